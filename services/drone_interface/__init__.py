@@ -1,0 +1,1 @@
+"""The drone_interface service."""
