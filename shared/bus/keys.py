@@ -1,0 +1,150 @@
+"""Every zenoh key expression of MDS, and the delivery class of each.
+
+No key string is written anywhere else: code builds keys with the functions here. Keys are rooted at
+``mds/``; ids (service instance, mission, pilot, vehicle) are chunks of their own and must be plain
+names; wildcards appear only in patterns for subscriptions, liveliness queries and requests that fan out.
+
+::
+
+    mds/svc/<service>/<instance>               liveliness token of a live process
+    mds/svc/<service>/<instance>/info          queryable: ServiceInfo (pid, uptime, bus counters)
+    mds/svc/<service>/<instance>/trace         queryable: TraceRequest -> TraceReply (diagnostic chain)
+    mds/calc/run                               queryable: calculation requests
+    mds/missions/<mission>/state               mission state changes
+    mds/pilots/<pilot>/inbox                   notifications for one pilot
+    mds/vehicles/<vehicle>/state               vehicle state changes (armed, mode, mission progress)
+    mds/vehicles/<vehicle>/telemetry/<kind>    high-rate telemetry (position, attitude, battery...)
+    mds/vehicles/<vehicle>/cmd                 commands to the drone interface for one vehicle
+    mds/vehicles/<vehicle>/measurements        measurements announced by the onboard controller
+
+Delivery: :attr:`Qos.CONTROL` (commands, missions, state changes) is sent reliably with congestion
+control BLOCK at priority INTERACTIVE_HIGH, so back-pressure slows the sender instead of losing it;
+:attr:`Qos.TELEMETRY` may be dropped under back-pressure (a newer sample follows).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from enum import Enum
+
+__all__ = [
+    "ANY",
+    "ROOT",
+    "SERVICES",
+    "Key",
+    "Qos",
+    "calc_run",
+    "mission_state",
+    "pilot_inbox",
+    "service_info",
+    "service_token",
+    "service_trace",
+    "validate_id",
+    "vehicle_cmd",
+    "vehicle_measurements",
+    "vehicle_state",
+    "vehicle_telemetry",
+]
+
+ROOT = "mds"
+ANY = "*"
+"""Stands for any one id in a pattern."""
+
+SERVICES: tuple[str, ...] = (
+    "definition",
+    "calculation",
+    "notifications",
+    "drone_interface",
+    "measurement",
+    "sim_vehicle",
+)
+"""The six MDS services, in the order a mission flows through them."""
+
+_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}")
+
+
+class Qos(Enum):
+    """Delivery class of a key."""
+
+    CONTROL = "control"
+    TELEMETRY = "telemetry"
+
+
+@dataclass(frozen=True, slots=True)
+class Key:
+    """A key expression with its delivery class. Build with the functions of this module."""
+
+    expr: str
+    qos: Qos = Qos.CONTROL
+
+    @property
+    def is_pattern(self) -> bool:
+        """True where the key holds a wildcard (valid only for subscribing and querying)."""
+        return any(chunk in ("*", "**") for chunk in self.expr.split("/"))
+
+    def __str__(self) -> str:
+        return self.expr
+
+
+def validate_id(value: str, what: str = "id") -> str:
+    """Return ``value`` if it is a plain id chunk (or :data:`ANY`), else raise ``ValueError`` naming it."""
+    if value == ANY or _ID.fullmatch(value):
+        return value
+    raise ValueError(
+        f"invalid {what} {value!r}: use 1-128 letters, digits, '_', '-' or '.', starting with a letter or digit"
+    )
+
+
+def _service(service: str) -> str:
+    if service != ANY and service not in SERVICES and service != "router":
+        raise ValueError(f"unknown service {service!r}; known: {', '.join(SERVICES)}")
+    return service
+
+
+def _key(*chunks: str, qos: Qos = Qos.CONTROL) -> Key:
+    return Key("/".join((ROOT, *chunks)), qos)
+
+
+def service_token(service: str = ANY, instance: str = ANY) -> Key:
+    """Liveliness token of a live process; the default arguments give the pattern of all of them."""
+    return _key("svc", _service(service), validate_id(instance, "instance"))
+
+
+def service_info(service: str, instance: str) -> Key:
+    return _key("svc", _service(service), validate_id(instance, "instance"), "info")
+
+
+def service_trace(service: str, instance: str = ANY) -> Key:
+    return _key("svc", _service(service), validate_id(instance, "instance"), "trace")
+
+
+def calc_run() -> Key:
+    return _key("calc", "run")
+
+
+def mission_state(mission_id: str = ANY) -> Key:
+    return _key("missions", validate_id(mission_id, "mission id"), "state")
+
+
+def pilot_inbox(pilot_id: str) -> Key:
+    return _key("pilots", validate_id(pilot_id, "pilot id"), "inbox")
+
+
+def vehicle_state(vehicle_id: str = ANY) -> Key:
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "state")
+
+
+def vehicle_telemetry(vehicle_id: str = ANY, kind: str = ANY) -> Key:
+    return _key(
+        "vehicles", validate_id(vehicle_id, "vehicle id"), "telemetry", validate_id(kind, "telemetry kind"),
+        qos=Qos.TELEMETRY,
+    )
+
+
+def vehicle_cmd(vehicle_id: str) -> Key:
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "cmd")
+
+
+def vehicle_measurements(vehicle_id: str = ANY) -> Key:
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurements")

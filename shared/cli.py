@@ -1,0 +1,244 @@
+"""The ``mds`` command line: one entry point for every user-facing operation.
+
+Each sub-command is a function ``cmd_<name>(args, settings) -> int``; errors of the MDS tree become one
+line on stderr and a non-zero exit code (2 for bad input or configuration, 1 for everything else).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from shared import __version__
+from shared.bus import keys
+from shared.config import MdsSettings, load_settings
+from shared.errors import BusError, ConfigError, InputError, MdsError, ProcessError
+
+__all__ = ["main"]
+
+Command = Callable[[argparse.Namespace, MdsSettings], int]
+
+
+# -- system --------------------------------------------------------------------------------------
+def cmd_up(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from shared.supervisor import _alive, state_paths
+
+    if args.foreground:
+        from shared.supervisor import main as supervisor_main
+
+        return supervisor_main()
+    paths = state_paths(settings)
+    try:
+        running = int(paths.pid.read_text().strip())
+    except (OSError, ValueError):
+        running = 0
+    if running and _alive(running):
+        raise ProcessError(f"MDS is already running (supervisor pid {running}); `mds down` stops it")
+    paths.logs.mkdir(parents=True, exist_ok=True)
+    log_path = paths.logs / "supervisor.log"
+    with open(log_path, "ab") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "shared.supervisor"],
+            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        )
+    limit = settings.supervisor.start_timeout_s + 10
+    deadline = time.monotonic() + limit
+    while True:
+        code = proc.poll()
+        if code is not None:
+            tail = log_path.read_text(errors="replace").splitlines()[-8:]
+            print("\n".join(tail), file=sys.stderr)
+            raise ProcessError(f"the supervisor exited with code {code} during start-up; full log: {log_path}")
+        state = _read_json(paths.state)
+        if state and state.get("ready") and state.get("supervisor_pid") == proc.pid:
+            break
+        if time.monotonic() > deadline:
+            raise ProcessError(f"MDS did not come up within {limit:g} s; see {log_path}")
+        time.sleep(0.1)
+    print(f"MDS is up (supervisor pid {proc.pid}); logs in {paths.logs}")
+    return _print_status(settings, as_json=False)
+
+
+def cmd_down(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from shared.supervisor import stop_supervisor
+
+    if stop_supervisor(settings):
+        print("MDS is down")
+    else:
+        print("MDS was not running")
+    return 0
+
+
+def cmd_status(args: argparse.Namespace, settings: MdsSettings) -> int:
+    return _print_status(settings, as_json=args.json)
+
+
+def _print_status(settings: MdsSettings, *, as_json: bool) -> int:
+    from shared.bus.zenoh_bus import open_bus
+    from shared.messages.system import ServiceInfo, ServiceInfoRequest
+    from shared.supervisor import read_state
+
+    state = read_state(settings) or {}
+    restarts = {p["token"]: p["restarts"] for p in state.get("processes", {}).values()}
+    rows: list[dict[str, Any]] = []
+    with open_bus(settings.bus, wait_s=2.0) as bus:
+        for token in bus.alive(keys.service_token()):
+            _, _, service, instance = token.split("/")
+            row: dict[str, Any] = {"service": service, "instance": instance, "restarts": restarts.get(token)}
+            if service != "router":
+                try:
+                    info = bus.request(keys.service_info(service, instance), ServiceInfoRequest(), ServiceInfo)
+                    row |= {"pid": info.pid, "host": info.host, "uptime_s": round(info.uptime_s, 1),
+                            "received": info.bus.received, "invalid": info.bus.invalid}
+                except BusError as exc:
+                    row["error"] = str(exc)
+            rows.append(row)
+    if as_json:
+        print(json.dumps({"services": rows, "supervisor_pid": state.get("supervisor_pid")}, indent=2))
+        return 0
+    header = ("SERVICE", "INSTANCE", "PID", "HOST", "UPTIME_S", "RECEIVED", "INVALID", "RESTARTS")
+    table = [header] + [
+        tuple(str(r.get(k, "-") if r.get(k) is not None else "-")
+              for k in ("service", "instance", "pid", "host", "uptime_s", "received", "invalid", "restarts"))
+        for r in rows
+    ]
+    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    for row in table:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+    missing = [s for s in keys.SERVICES if s not in {r["service"] for r in rows}]
+    if missing:
+        print(f"not running: {', '.join(missing)}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace, settings: MdsSettings) -> int:
+    import importlib
+
+    if args.service not in keys.SERVICES:
+        raise InputError(f"unknown service {args.service!r}; choose one of {', '.join(keys.SERVICES)}")
+    module = importlib.import_module(f"services.{args.service}.__main__")
+    return int(module.main(args.rest))
+
+
+def cmd_sim(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.sim_vehicle.__main__ import main as sim_main
+
+    return int(sim_main(["--instance", str(args.id), *args.rest]))
+
+
+def cmd_router(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from shared.bus.router import main as router_main
+
+    return router_main(args.rest)
+
+
+def cmd_trace(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from shared.bus.zenoh_bus import open_bus
+    from shared.messages.system import TraceReply, TraceRequest
+
+    route = args.route.split(",") if args.route else list(keys.SERVICES)
+    for service in route:
+        if service not in keys.SERVICES:
+            raise InputError(f"--route: unknown service {service!r}; choose from {', '.join(keys.SERVICES)}")
+    try:
+        request = TraceRequest(trace_id=uuid.uuid4().hex[:12], route=route, hop_timeout_s=args.timeout)
+    except ValueError as exc:
+        raise InputError(f"--route: {exc}") from None
+    with open_bus(settings.bus, wait_s=2.0) as bus:
+        sent_ns = time.time_ns()
+        reply = bus.request(keys.service_trace(route[0]), request, TraceReply,
+                            timeout_s=args.timeout * len(route))
+        total_ms = (time.time_ns() - sent_ns) / 1e6
+    if args.json:
+        print(reply.model_dump_json(indent=2))
+        return 0
+    print(f"trace {reply.trace_id}: {len(reply.hops)} hops, round trip {total_ms:.2f} ms")
+    for hop in reply.hops:
+        at_ms = (hop.received_unix_ns - sent_ns) / 1e6
+        print(f"  +{at_ms:7.2f} ms  {hop.service}/{hop.instance} (pid {hop.pid})  {hop.detail}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace, settings: MdsSettings) -> int:
+    import shared.messages
+    from shared.messages.base import message_types
+
+    del shared.messages
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    for schema_id, model in message_types().items():
+        if out is None:
+            print(schema_id)
+            continue
+        path = out / (schema_id.replace("/", ".v") + ".json")
+        path.write_text(json.dumps(model.json_schema(), indent=2) + "\n")
+    if out is not None:
+        print(f"wrote {len(message_types())} schemas to {out}")
+    return 0
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())  # type: ignore[no-any-return]
+    except (OSError, ValueError):
+        return None
+
+
+# -- parser --------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mds", description="MDS: drone inspection missions, from shapes to flights.")
+    parser.add_argument("--version", action="version", version=f"mds {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str, func: Command, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(func=func)
+        return p
+
+    p = add("up", cmd_up, "start the router and every service, supervised; return once all are live")
+    p.add_argument("--foreground", action="store_true", help="stay attached; Ctrl-C stops everything")
+    add("down", cmd_down, "stop everything `mds up` started")
+    p = add("status", cmd_status, "list the live services on the bus")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = add("run", cmd_run, "run one service process in the foreground")
+    p.add_argument("service", help=f"one of {', '.join(keys.SERVICES)}")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the service (e.g. --instance NAME)")
+    p = add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550)")
+    p.add_argument("--id", type=int, default=1, help="vehicle instance number (default 1)")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="further simulator arguments")
+    p = add("router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)")
+    p.add_argument("rest", nargs=argparse.REMAINDER, help="--listen ENDPOINT / --connect ENDPOINT")
+    p = add("trace", cmd_trace, "send a request through a chain of services and show each hop")
+    p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")
+    p.add_argument("--timeout", type=float, default=2.0, help="seconds allowed per hop (default 2)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = add("schema", cmd_schema, "list the message schemas, or write their JSON Schemas to a folder")
+    p.add_argument("-o", "--out", help="folder to write <schema>.json files into")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        settings = load_settings()
+        return int(args.func(args, settings))
+    except (ConfigError, InputError) as exc:
+        print(f"mds {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except MdsError as exc:
+        print(f"mds {args.command}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

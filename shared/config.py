@@ -1,0 +1,134 @@
+"""MDS settings: one TOML file of defaults (``deploy/mds.toml``), every value overridable by environment.
+
+Precedence, highest first: keyword arguments, environment variables (``MDS_<SECTION>__<KEY>``, e.g.
+``MDS_BUS__ROUTER_ENDPOINTS='["tcp/127.0.0.1:17447"]'``, ``MDS_LOG__LEVEL=DEBUG``, ``MDS_STATE_DIR=/tmp/x``),
+the file named by ``MDS_CONFIG`` (or the packaged ``deploy/mds.toml``), then the defaults below, which the
+packaged file repeats so that it documents them (a test holds the two equal).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+from shared.errors import ConfigError
+from shared.paths import deploy_dir
+
+__all__ = [
+    "BusSettings",
+    "LogSettings",
+    "MdsSettings",
+    "SupervisorSettings",
+    "config_file",
+    "load_settings",
+]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BusSettings(_Section):
+    """How a process joins the zenoh bus."""
+
+    mode: Literal["client", "peer"] = "client"
+    """``client``: connect to a router (the default, for ``mds up`` and multi-host); ``peer``: mesh."""
+    router_endpoints: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
+    """Endpoints clients connect to; the local router (``mds up``) listens on them unless ``router_listen``."""
+    router_listen: list[str] | None = None
+    """Endpoints the local router listens on, e.g. ``["tcp/0.0.0.0:7447"]`` to accept other hosts."""
+    listen: list[str] = Field(default_factory=list)
+    """Endpoints a peer-mode process listens on (ignored in client mode)."""
+    multicast_scouting: bool = False
+    """Multicast discovery; off because sandboxes and many networks have no multicast."""
+    lease_ms: int = Field(default=3000, ge=500)
+    """Transport lease: how soon a dead process (and its liveliness token) is noticed."""
+    request_timeout_s: float = Field(default=2.0, gt=0)
+    """Default deadline of a request/reply."""
+    queue_depth: int = Field(default=4096, ge=16)
+    """Samples buffered per subscription between the zenoh callback and the handler thread."""
+
+
+class SupervisorSettings(_Section):
+    """How ``mds up`` starts, watches and stops the processes."""
+
+    start_timeout_s: float = Field(default=45.0, gt=0)
+    stop_timeout_s: float = Field(default=10.0, gt=0)
+    """Grace after SIGTERM before a process is killed."""
+    backoff_initial_s: float = Field(default=0.25, ge=0)
+    backoff_max_s: float = Field(default=10.0, gt=0)
+    backoff_reset_after_s: float = Field(default=30.0, gt=0)
+    """A process that stayed up this long restarts from the initial backoff again."""
+    layout: Path | None = None
+    """Process layout file; default: the packaged ``deploy/processes.toml``."""
+
+
+class LogSettings(_Section):
+    level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    format: Literal["json", "text"] = "json"
+
+
+class MdsSettings(BaseSettings):
+    """All MDS settings. Build once in ``main`` and pass down."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="MDS_",
+        env_nested_delimiter="__",
+        extra="forbid",
+        frozen=True,
+    )
+
+    state_dir: Path = Path("~/.local/state/mds")
+    """Pid files, process logs and other run-time state of ``mds up``."""
+    bus: BusSettings = Field(default_factory=BusSettings)
+    supervisor: SupervisorSettings = Field(default_factory=SupervisorSettings)
+    log: LogSettings = Field(default_factory=LogSettings)
+
+    @field_validator("state_dir")
+    @classmethod
+    def _expand(cls, value: Path) -> Path:
+        return value.expanduser()
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        return (init_settings, env_settings, TomlConfigSettingsSource(settings_cls, toml_file=config_file()))
+
+
+def config_file() -> Path:
+    """The configuration file in effect: ``$MDS_CONFIG`` or the packaged ``deploy/mds.toml``."""
+    named = os.environ.get("MDS_CONFIG")
+    if named:
+        path = Path(named).expanduser()
+        if not path.is_file():
+            raise ConfigError(f"MDS_CONFIG names {path}, which is not a file")
+        return path
+    return deploy_dir() / "mds.toml"
+
+
+def load_settings(**overrides: object) -> MdsSettings:
+    """Build the settings, turning any validation problem into one :class:`ConfigError` naming the setting."""
+    try:
+        return MdsSettings(**overrides)  # type: ignore[arg-type]
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in err['loc'])}: {err['msg']}" for err in exc.errors()
+        )
+        raise ConfigError(f"invalid MDS configuration ({config_file()}): {problems}") from None
+    except ValueError as exc:  # malformed JSON in an environment variable, unreadable TOML
+        raise ConfigError(f"invalid MDS configuration ({config_file()}): {exc}") from None

@@ -1,0 +1,466 @@
+"""Mission specification: take-off and landing, vehicle and sensors, obstacles and basic inspections.
+
+Frames and units
+----------------
+* Positions are geodetic WGS-84 :class:`GeoPoint` (``latitude_deg``, ``longitude_deg``) with a height in
+  metres **above the take-off point** (``height_above_takeoff_m``). The take-off point alone carries an
+  altitude above mean sea level (``altitude_amsl_m``), which anchors the local frame.
+* Directions (plane normals, prism offsets) are local East-North-Up vectors (``_enu``; ``_enu_m`` when they
+  are displacements in metres) of the stereographic frame centred at take-off (see :mod:`shared.geodesy`).
+* Angles are degrees. ``yaw_deg`` is a compass yaw, clockwise from north; ``tilt_deg`` is the gimbal pitch,
+  positive up, ``-90`` straight down. The gimbal never pans (pan fixed at zero): the drone yaws instead.
+
+Shapes form a discriminated union on ``kind``; each shape lists the sub-figures a measurement process can
+sample (``SUBFIGURES``, the first is the default). Range checks live here; checks that need metres
+(degenerate axes, planarity, truncation planes) are made by the calculation after projection and raise
+:class:`shared.errors.InputError` naming the field.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated, ClassVar, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from shared.messages.base import MdsMessage
+
+__all__ = [
+    "STRATEGY_KINDS",
+    "CatenaryShape",
+    "CircleShape",
+    "ConeShape",
+    "ConstantTiltNormalYawStrategy",
+    "ConstantTiltYawStrategy",
+    "CylinderShape",
+    "GeoPoint",
+    "Inspection",
+    "LatLon",
+    "LineShape",
+    "MeasurementProcess",
+    "MissionSpec",
+    "NoFlyVolume",
+    "NormalStrategy",
+    "Obstacle",
+    "PointShape",
+    "PolygonShape",
+    "PolylineShape",
+    "PrismShape",
+    "PyramidShape",
+    "SensorSpec",
+    "Shape",
+    "Standoff",
+    "Strategy",
+    "TakeoffPoint",
+    "TruncatedConeShape",
+    "TruncatedCylinderShape",
+    "TruncationPlane",
+    "VehicleSpec",
+    "subfigure_names",
+]
+
+Vec3 = tuple[float, float, float]
+"""A 3-vector, East-North-Up."""
+
+
+class LatLon(MdsMessage):
+    """A WGS-84 horizontal position (degrees)."""
+
+    latitude_deg: float = Field(ge=-90.0, le=90.0)
+    longitude_deg: float = Field(ge=-180.0, le=180.0)
+
+
+class GeoPoint(LatLon):
+    """A WGS-84 position with its height in metres above the take-off point."""
+
+    height_above_takeoff_m: float = 0.0
+
+
+class TakeoffPoint(LatLon):
+    """The take-off point: origin of the local ENU frame; its altitude is above mean sea level (m)."""
+
+    altitude_amsl_m: float = 0.0
+
+
+class TruncationPlane(MdsMessage):
+    """A plane through ``point`` with ``normal_enu`` pointing *away* from the part that is kept."""
+
+    point: GeoPoint
+    normal_enu: Vec3
+
+
+# ----------------------------------------------------------------------------------------------- shapes
+
+
+class _Shape(MdsMessage):
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ()
+    INDEXED_SUBFIGURES: ClassVar[tuple[str, ...]] = ()
+    """Sub-figure families addressable one by one as ``<family>_<k>`` (faces, edges of polyhedra)."""
+
+
+class PointShape(_Shape):
+    """A single point."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("point",)
+    kind: Literal["point"] = "point"
+    position: GeoPoint
+
+
+class LineShape(_Shape):
+    """A straight segment."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("line",)
+    kind: Literal["line"] = "line"
+    start: GeoPoint
+    end: GeoPoint
+
+
+class PolylineShape(_Shape):
+    """Consecutive straight segments through ``vertices``."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("polyline",)
+    kind: Literal["polyline"] = "polyline"
+    vertices: tuple[GeoPoint, ...] = Field(min_length=2)
+
+
+class CatenaryShape(_Shape):
+    """A hanging cable between two attachment points; ``sag_m`` is measured vertically at mid-span
+    below the chord joining them."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("catenary",)
+    kind: Literal["catenary"] = "catenary"
+    start: GeoPoint
+    end: GeoPoint
+    sag_m: float = Field(gt=0.0)
+
+
+class PolygonShape(_Shape):
+    """A planar simple polygon. Its inspected side is the one from which the vertices run
+    counter-clockwise (right-hand rule): the outward normal is ``(v1 - v0) x (v2 - v1)`` summed."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("surface", "edges")
+    kind: Literal["polygon"] = "polygon"
+    vertices: tuple[GeoPoint, ...] = Field(min_length=3)
+
+
+class CircleShape(_Shape):
+    """A flat disc of ``radius_m`` around ``center``; ``normal_enu`` points to its inspected side."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("circumference", "disc")
+    kind: Literal["circle"] = "circle"
+    center: GeoPoint
+    radius_m: float = Field(gt=0.0)
+    normal_enu: Vec3 = (0.0, 0.0, 1.0)
+
+
+class CylinderShape(_Shape):
+    """A right circular cylinder between two base centres (any orientation: an oblique cylinder is one
+    whose axis is not vertical)."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = (
+        "wall",
+        "bottom_circumference",
+        "top_circumference",
+        "bottom_base",
+        "top_base",
+    )
+    kind: Literal["cylinder"] = "cylinder"
+    bottom_center: GeoPoint
+    top_center: GeoPoint
+    radius_m: float = Field(gt=0.0)
+
+
+class TruncatedCylinderShape(CylinderShape):
+    """A cylinder cut by two planes; the bottom/top sub-figures are the elliptical cut sections.
+
+    Each plane must cut every generator of the cylinder between its base centres, the bottom plane
+    below the top one."""
+
+    kind: Literal["truncated_cylinder"] = "truncated_cylinder"  # type: ignore[assignment]
+    bottom_plane: TruncationPlane
+    top_plane: TruncationPlane
+
+
+class ConeShape(_Shape):
+    """A right circular cone from a base circle to an apex (any orientation)."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("wall", "base_circumference", "base", "apex")
+    kind: Literal["cone"] = "cone"
+    base_center: GeoPoint
+    apex: GeoPoint
+    radius_m: float = Field(gt=0.0)
+
+
+class TruncatedConeShape(ConeShape):
+    """A cone cut by two planes (a frustum when the planes are parallel to the base).
+
+    Each plane must cut every generator between the base and the apex, the bottom plane nearer the
+    base."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = (
+        "wall",
+        "bottom_circumference",
+        "top_circumference",
+        "bottom_base",
+        "top_base",
+    )
+    kind: Literal["truncated_cone"] = "truncated_cone"  # type: ignore[assignment]
+    bottom_plane: TruncationPlane
+    top_plane: TruncationPlane
+
+
+class PrismShape(_Shape):
+    """A prism: a planar base polygon translated by ``top_offset_enu_m`` (oblique when the offset is
+    not along the base normal). Vertices may run either way; faces are oriented outward."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = (
+        "lateral_faces",
+        "bottom_face",
+        "top_face",
+        "lateral_edges",
+        "bottom_edges",
+        "top_edges",
+    )
+    INDEXED_SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_face", "lateral_edge")
+    kind: Literal["prism"] = "prism"
+    base_vertices: tuple[GeoPoint, ...] = Field(min_length=3)
+    top_offset_enu_m: Vec3
+
+
+class PyramidShape(_Shape):
+    """A pyramid: a planar convex base polygon and an apex (oblique when the apex is not above the
+    base centroid)."""
+
+    SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_faces", "base_face", "lateral_edges", "base_edges", "apex")
+    INDEXED_SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_face", "lateral_edge")
+    kind: Literal["pyramid"] = "pyramid"
+    base_vertices: tuple[GeoPoint, ...] = Field(min_length=3)
+    apex: GeoPoint
+
+
+Shape = Annotated[
+    PointShape
+    | LineShape
+    | PolylineShape
+    | CatenaryShape
+    | PolygonShape
+    | CircleShape
+    | CylinderShape
+    | TruncatedCylinderShape
+    | ConeShape
+    | TruncatedConeShape
+    | PrismShape
+    | PyramidShape,
+    Field(discriminator="kind"),
+]
+
+_INDEXED = re.compile(r"^(?P<family>[a-z_]+?)_(?P<index>\d+)$")
+
+
+def subfigure_names(shape: _Shape) -> tuple[str, ...]:
+    """The sub-figure names a measurement process may sample on ``shape`` (groups, then indexed items)."""
+    names = list(type(shape).SUBFIGURES)
+    n_sides = len(getattr(shape, "base_vertices", ()))
+    for family in type(shape).INDEXED_SUBFIGURES:
+        names += [f"{family}_{k}" for k in range(n_sides)]
+    return tuple(names)
+
+
+# ------------------------------------------------------------------------------------------ strategies
+
+
+class NormalStrategy(MdsMessage):
+    """Waypoints on the outward surface normal at ``d_med = (d_min + d_max) / 2`` (paper eq. 4-5)."""
+
+    kind: Literal["normal"] = "normal"
+    yaw_when_vertical_deg: float = Field(
+        default=0.0, description="compass yaw used where the line of sight is vertical and yaw is free"
+    )
+
+
+class ConstantTiltYawStrategy(MdsMessage):
+    """Every waypoint looks at its sampling point with the same camera tilt and drone yaw (eq. 6-7)."""
+
+    kind: Literal["constant_tilt_yaw"] = "constant_tilt_yaw"
+    tilt_deg: float = Field(ge=-90.0, le=90.0)
+    yaw_deg: float = Field(ge=-360.0, le=360.0)
+
+
+class ConstantTiltNormalYawStrategy(MdsMessage):
+    """Constant camera tilt; the drone yaws to face the horizontal part of the surface normal."""
+
+    kind: Literal["constant_tilt_normal_yaw"] = "constant_tilt_normal_yaw"
+    tilt_deg: float = Field(ge=-90.0, le=90.0)
+
+
+Strategy = Annotated[
+    NormalStrategy | ConstantTiltYawStrategy | ConstantTiltNormalYawStrategy, Field(discriminator="kind")
+]
+STRATEGY_KINDS = ("normal", "constant_tilt_yaw", "constant_tilt_normal_yaw")
+
+
+# ----------------------------------------------------------------------------------------- inspections
+
+
+class Standoff(MdsMessage):
+    """Allowed distance from the drone to the inspected shape (m)."""
+
+    min_m: float = Field(gt=0.0)
+    max_m: float = Field(gt=0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Standoff:
+        if self.min_m > self.max_m:
+            raise ValueError(f"min_m ({self.min_m:g} m) must not exceed max_m ({self.max_m:g} m)")
+        return self
+
+    @property
+    def med_m(self) -> float:
+        """The target standoff ``d_med = (d_min + d_max) / 2`` (m)."""
+        return 0.5 * (self.min_m + self.max_m)
+
+
+class MeasurementProcess(MdsMessage):
+    """One sensor's sampling of some sub-figures of an inspection.
+
+    ``linear_sampling_distance_m`` spaces samples along lengths (heights, edges, radii, face grids);
+    ``angular_sampling_distance_deg`` spaces them around circles. A process must give the one(s) its
+    sub-figures need. Captures per waypoint: ``max(1, ceil(duration / period))``, the first at arrival.
+    """
+
+    id: str = Field(min_length=1)
+    sensor_id: str = Field(min_length=1)
+    measurement_duration_s: float = Field(ge=0.0)
+    measurement_period_s: float = Field(gt=0.0)
+    linear_sampling_distance_m: float | None = Field(default=None, gt=0.0)
+    angular_sampling_distance_deg: float | None = Field(default=None, gt=0.0, le=360.0)
+    subfigures: tuple[str, ...] | None = Field(
+        default=None, description="sub-figures sampled by this process; default: the shape's first"
+    )
+
+
+class Inspection(MdsMessage):
+    """A basic inspection: a shape, a standoff band, an illumination strategy, measurement processes."""
+
+    id: str = Field(min_length=1)
+    description: str = ""
+    shape: Shape
+    standoff: Standoff
+    strategy: Strategy = Field(default_factory=NormalStrategy)
+    processes: tuple[MeasurementProcess, ...] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _known_subfigures(self) -> Inspection:
+        allowed = subfigure_names(self.shape)
+        for k, process in enumerate(self.processes):
+            for name in process.subfigures or ():
+                if name not in allowed:
+                    raise ValueError(
+                        f"processes[{k}].subfigures: {name!r} is not a sub-figure of a {self.shape.kind}"
+                        f" (expected one of {', '.join(allowed)})"
+                    )
+        ids = [p.id for p in self.processes]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"processes: duplicate process ids in {ids}")
+        return self
+
+
+# ------------------------------------------------------------------------------ vehicle and obstacles
+
+
+class SensorSpec(MdsMessage):
+    """A sensor on a fixed-pan gimbal; its tilt range is in degrees, positive up."""
+
+    id: str = Field(min_length=1)
+    kind: Literal["optical", "thermal", "video", "lidar", "other"] = "optical"
+    tilt_min_deg: float = Field(default=-90.0, ge=-90.0, le=90.0)
+    tilt_max_deg: float = Field(default=30.0, ge=-90.0, le=90.0)
+    horizontal_fov_deg: float | None = Field(default=None, gt=0.0, lt=180.0)
+    vertical_fov_deg: float | None = Field(default=None, gt=0.0, lt=180.0)
+
+    @model_validator(mode="after")
+    def _range(self) -> SensorSpec:
+        if self.tilt_min_deg > self.tilt_max_deg:
+            raise ValueError(f"tilt_min_deg ({self.tilt_min_deg:g}) exceeds tilt_max_deg ({self.tilt_max_deg:g})")
+        return self
+
+
+class VehicleSpec(MdsMessage):
+    """The drone that flies the mission, its safety envelope and its sensors."""
+
+    id: str = Field(min_length=1)
+    model: str = ""
+    safety_margin_m: float = Field(default=1.0, ge=0.0, description="minimum clearance to any solid")
+    min_height_above_takeoff_m: float = Field(default=2.0, description="no waypoint or leg below this height")
+    max_upward_tilt_deg: float = Field(
+        default=45.0,
+        ge=0.0,
+        le=90.0,
+        description="above this camera tilt the airframe is in the sensor's own line of sight",
+    )
+    cruise_speed_m_s: float = Field(default=5.0, gt=0.0)
+    vertical_speed_m_s: float = Field(default=2.0, gt=0.0)
+    yaw_rate_deg_s: float = Field(default=45.0, gt=0.0)
+    sensors: tuple[SensorSpec, ...] = Field(min_length=1)
+
+
+class Obstacle(MdsMessage):
+    """A solid (or a thin structure such as a cable) to keep clear of; it is not inspected."""
+
+    id: str = Field(min_length=1)
+    shape: Shape
+
+
+class NoFlyVolume(MdsMessage):
+    """A vertical prism over a footprint between two heights above take-off (m)."""
+
+    id: str = Field(min_length=1)
+    footprint: tuple[LatLon, ...] = Field(min_length=3)
+    floor_m: float = -1000.0
+    ceiling_m: float = 10000.0
+
+    @model_validator(mode="after")
+    def _ordered(self) -> NoFlyVolume:
+        if self.floor_m >= self.ceiling_m:
+            raise ValueError(f"floor_m ({self.floor_m:g}) must be below ceiling_m ({self.ceiling_m:g})")
+        return self
+
+
+class MissionSpec(MdsMessage):
+    """A mission: where to take off and land, what flies, what to avoid and what to inspect."""
+
+    SCHEMA = "mds.MissionSpec/1"
+
+    id: str = Field(min_length=1)
+    description: str = ""
+    takeoff: TakeoffPoint
+    landing: GeoPoint
+    vehicle: VehicleSpec
+    obstacles: tuple[Obstacle, ...] = ()
+    no_fly_volumes: tuple[NoFlyVolume, ...] = ()
+    inspections: tuple[Inspection, ...] = Field(min_length=1)
+    visit_order: Literal["pattern", "shortest"] = Field(
+        default="pattern",
+        description="pattern: predefined per-shape patterns that change few controls per leg; "
+        "shortest: shortest path over each inspection's waypoints",
+    )
+
+    @field_validator("inspections")
+    @classmethod
+    def _unique_ids(cls, inspections: tuple[Inspection, ...]) -> tuple[Inspection, ...]:
+        ids = [i.id for i in inspections]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"duplicate inspection ids in {ids}")
+        return inspections
+
+    @model_validator(mode="after")
+    def _known_sensors(self) -> MissionSpec:
+        sensors = {s.id for s in self.vehicle.sensors}
+        for i, inspection in enumerate(self.inspections):
+            for k, process in enumerate(inspection.processes):
+                if process.sensor_id not in sensors:
+                    raise ValueError(
+                        f"inspections[{i}].processes[{k}].sensor_id: unknown sensor {process.sensor_id!r}"
+                        f" (vehicle has {', '.join(sorted(sensors))})"
+                    )
+        return self

@@ -1,0 +1,409 @@
+"""The process supervisor behind ``mds up`` / ``mds down``.
+
+It starts the zenoh router, then every service of the layout (``deploy/processes.toml``) as a
+separate OS process, waits until each one's liveliness token is on the bus, then watches them: a
+process that exits is restarted after an exponential backoff, and the restart is logged. SIGTERM or
+SIGINT stops the services (SIGTERM, then SIGKILL after a grace), then the router, and removes the state.
+
+States of one supervised process::
+
+    starting --(token seen)--> running --(exit)--> backoff --(delay over)--> starting
+        any --(supervisor stopping)--> stopped
+
+Run-time state lives in ``<state_dir>``: ``supervisor.pid``, ``state.json`` (pids, restarts, ready
+flag, written atomically) and ``logs/<process>.log`` (each process's stdout and stderr).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from shared.bus import keys
+from shared.config import MdsSettings, load_settings
+from shared.errors import ConfigError, DeadlineError, MdsError, ProcessError
+from shared.logs import setup_logging
+from shared.paths import deploy_dir
+
+__all__ = [
+    "Layout",
+    "ProcessSpec",
+    "Supervisor",
+    "load_layout",
+    "main",
+    "read_state",
+    "state_paths",
+    "stop_supervisor",
+]
+
+_log = logging.getLogger("mds.supervisor")
+
+
+class ProcessSpec(BaseModel):
+    """One supervised service process."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1)
+    service: str
+    instance: str = "main"
+    module: str
+    args: list[str] = Field(default_factory=list)
+    serves: list[str] = Field(default_factory=list)
+    publishes: list[str] = Field(default_factory=list)
+    subscribes: list[str] = Field(default_factory=list)
+
+    @property
+    def token(self) -> str:
+        return keys.service_token(self.service, self.instance).expr
+
+
+class RouterSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    module: str = "shared.bus.router"
+
+
+class Layout(BaseModel):
+    """The process layout: a router and the services."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    router: RouterSpec = Field(default_factory=RouterSpec)
+    service: list[ProcessSpec] = Field(min_length=1)
+
+
+def load_layout(path: Path | None = None) -> Layout:
+    """Read and validate a layout file (default: the packaged ``deploy/processes.toml``)."""
+    path = path or deploy_dir() / "processes.toml"
+    try:
+        layout = Layout.model_validate(tomllib.loads(path.read_text()))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read process layout {path}: {exc}") from None
+    except ValidationError as exc:
+        raise ConfigError(f"invalid process layout {path}: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}") from None
+    names = [p.name for p in layout.service]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"process names repeat in {path}: {names}")
+    return layout
+
+
+@dataclass(frozen=True)
+class StatePaths:
+    root: Path
+
+    @property
+    def pid(self) -> Path:
+        return self.root / "supervisor.pid"
+
+    @property
+    def state(self) -> Path:
+        return self.root / "state.json"
+
+    @property
+    def logs(self) -> Path:
+        return self.root / "logs"
+
+
+def state_paths(settings: MdsSettings) -> StatePaths:
+    return StatePaths(settings.state_dir)
+
+
+def read_state(settings: MdsSettings) -> dict[str, Any] | None:
+    """The supervisor's published state, or None when no supervisor runs."""
+    try:
+        return json.loads(state_paths(settings).state.read_text())  # type: ignore[no-any-return]
+    except (OSError, ValueError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A zombie (exited, not yet reaped) still answers kill(0); it is not running.
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def _router_tcp(endpoint: str) -> tuple[str, int] | None:
+    proto, _, address = endpoint.partition("/")
+    if proto != "tcp":
+        return None
+    host, _, port = address.rpartition(":")
+    return host.strip("[]"), int(port)
+
+
+@dataclass
+class _Child:
+    name: str
+    argv: list[str]
+    token: str | None
+    log_path: Path
+    popen: subprocess.Popen[bytes] | None = None
+    started_at: float = 0.0
+    restarts: int = 0
+    backoff_s: float = 0.0
+    restart_at: float | None = None
+    exit_codes: list[int] = field(default_factory=list)
+
+    @property
+    def pid(self) -> int | None:
+        return self.popen.pid if self.popen is not None else None
+
+
+class Supervisor:
+    """Start, watch and stop the MDS processes of one layout."""
+
+    def __init__(self, settings: MdsSettings, layout: Layout) -> None:
+        self.settings = settings
+        self.layout = layout
+        self.paths = state_paths(settings)
+        self._stop = threading.Event()
+        self._ready = False
+        python = sys.executable
+        self.router = _Child("router", [python, "-m", layout.router.module], None, self.paths.logs / "router.log")
+        self.children = [
+            _Child(spec.name, [python, "-m", spec.module, *spec.args], spec.token, self.paths.logs / f"{spec.name}.log")
+            for spec in layout.service
+        ]
+        self._bus: Any = None
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def request_stop(self) -> None:
+        self._stop.set()
+
+    def run(self) -> int:
+        """Bring everything up, supervise until asked to stop, bring everything down. Return exit code."""
+        self._claim_pid_file()
+        try:
+            self._start_all()
+            self._ready = True
+            self._write_state()
+            _log.info("all processes live", extra={"processes": {c.name: c.pid for c in self.children}})
+            self._watch()
+            return 0
+        except MdsError as exc:
+            _log.error("%s", exc)
+            return 1
+        finally:
+            self._stop_all()
+            for path in (self.paths.state, self.paths.pid):
+                path.unlink(missing_ok=True)
+            _log.info("supervisor stopped")
+
+    def _claim_pid_file(self) -> None:
+        self.paths.logs.mkdir(parents=True, exist_ok=True)
+        try:
+            fd = os.open(self.paths.pid, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            try:
+                other = int(self.paths.pid.read_text().strip() or 0)
+            except (OSError, ValueError):
+                other = 0
+            if other and _alive(other):
+                raise ProcessError(f"MDS is already running (supervisor pid {other}); `mds down` stops it") from None
+            self.paths.pid.unlink(missing_ok=True)
+            fd = os.open(self.paths.pid, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        with os.fdopen(fd, "w") as out:
+            out.write(f"{os.getpid()}\n")
+
+    def _start_all(self) -> None:
+        deadline = time.monotonic() + self.settings.supervisor.start_timeout_s
+        self._spawn(self.router)
+        self._wait_router(deadline)
+        from shared.bus.zenoh_bus import open_bus  # after the router is up; this process never forks after
+
+        self._bus = open_bus(self.settings.bus, wait_s=max(1.0, deadline - time.monotonic()))
+        for child in self.children:
+            self._spawn(child)
+        missing: list[str] = []
+        while time.monotonic() < deadline and not self._stop.is_set():
+            for child in self.children:
+                self._reap_and_schedule(child)
+            live = set(self._bus.alive(keys.service_token(), timeout_s=0.5))
+            missing = [c.name for c in self.children if c.token not in live]
+            if not missing:
+                return
+            time.sleep(0.1)
+        if self._stop.is_set():
+            raise ProcessError("stopped while starting")
+        raise DeadlineError(
+            "not every service announced itself on the bus",
+            self.settings.supervisor.start_timeout_s,
+            f"missing {', '.join(missing)}; see their logs in {self.paths.logs}",
+        )
+
+    def _wait_router(self, deadline: float) -> None:
+        endpoints = self.settings.bus.router_listen or self.settings.bus.router_endpoints
+        address = next((a for a in map(_router_tcp, endpoints) if a is not None), None)
+        while time.monotonic() < deadline:
+            if self.router.popen is not None and self.router.popen.poll() is not None:
+                raise ProcessError(
+                    f"the router exited with code {self.router.popen.returncode}; see {self.router.log_path}"
+                )
+            if address is None:
+                return  # not TCP: open_bus below retries until it connects
+            host = "127.0.0.1" if address[0] in ("0.0.0.0", "::", "") else address[0]
+            try:
+                with socket.create_connection((host, address[1]), timeout=0.2):
+                    return
+            except OSError:
+                time.sleep(0.05)
+        raise DeadlineError(f"the router did not accept connections on {endpoints}", self.settings.supervisor.start_timeout_s)
+
+    def _spawn(self, child: _Child) -> None:
+        child.log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(child.log_path, "ab") as log:
+            child.popen = subprocess.Popen(
+                child.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, close_fds=True
+            )
+        child.started_at = time.monotonic()
+        child.restart_at = None
+        _log.info("started", extra={"proc": child.name, "child_pid": child.popen.pid, "argv": child.argv})
+
+    def _reap_and_schedule(self, child: _Child) -> None:
+        """Notice an exited process and schedule its restart with backoff; restart when due."""
+        cfg = self.settings.supervisor
+        now = time.monotonic()
+        if child.popen is not None and child.restart_at is None:
+            code = child.popen.poll()
+            if code is None:
+                return
+            child.exit_codes.append(code)
+            uptime = now - child.started_at
+            if uptime >= cfg.backoff_reset_after_s or child.backoff_s == 0.0:
+                child.backoff_s = cfg.backoff_initial_s  # first failure, or after a stable run
+            else:
+                child.backoff_s = min(cfg.backoff_max_s, child.backoff_s * 2)
+            child.restart_at = now + child.backoff_s
+            _log.warning(
+                "process exited; restarting",
+                extra={"proc": child.name, "code": code, "uptime_s": round(uptime, 3), "backoff_s": child.backoff_s},
+            )
+        if child.restart_at is not None and now >= child.restart_at and not self._stop.is_set():
+            child.restarts += 1
+            self._spawn(child)
+            _log.warning("restarted", extra={"proc": child.name, "restarts": child.restarts, "child_pid": child.pid})
+            self._write_state()
+
+    def _watch(self) -> None:
+        while not self._stop.wait(0.05):
+            for child in (self.router, *self.children):
+                self._reap_and_schedule(child)
+
+    def _stop_all(self) -> None:
+        grace = self.settings.supervisor.stop_timeout_s
+        if self._bus is not None:
+            try:
+                self._bus.close()
+            except Exception:
+                _log.exception("closing the supervisor's bus session failed")
+        for group in (self.children, [self.router]):
+            running = [c for c in group if c.popen is not None and c.popen.poll() is None]
+            for child in running:
+                child.popen.send_signal(signal.SIGTERM)  # type: ignore[union-attr]
+            deadline = time.monotonic() + grace
+            for child in running:
+                try:
+                    child.popen.wait(max(0.0, deadline - time.monotonic()))  # type: ignore[union-attr]
+                except subprocess.TimeoutExpired:
+                    _log.warning("did not stop in time; killing", extra={"proc": child.name, "grace_s": grace})
+                    child.popen.kill()  # type: ignore[union-attr]
+                    child.popen.wait()  # type: ignore[union-attr]
+            for child in group:
+                if child.popen is not None:
+                    child.popen.poll()
+
+    def _write_state(self) -> None:
+        state = {
+            "supervisor_pid": os.getpid(),
+            "ready": self._ready,
+            "router": {"pid": self.router.pid, "restarts": self.router.restarts},
+            "processes": {
+                c.name: {"pid": c.pid, "token": c.token, "restarts": c.restarts, "log": str(c.log_path)}
+                for c in self.children
+            },
+        }
+        tmp = self.paths.state.with_suffix(".tmp")
+        tmp.write_text(json.dumps(state, indent=2))
+        os.replace(tmp, self.paths.state)
+
+
+def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) -> bool:
+    """Stop a running supervisor and make sure none of its processes survive. False if none ran."""
+    paths = state_paths(settings)
+    state = read_state(settings) or {}
+    try:
+        pid = int(paths.pid.read_text().strip())
+    except (OSError, ValueError):
+        pid = 0
+    children = [p["pid"] for p in state.get("processes", {}).values() if p.get("pid")]
+    if state.get("router", {}).get("pid"):
+        children.append(state["router"]["pid"])
+    if not pid or not _alive(pid):
+        for path in (paths.state, paths.pid):
+            path.unlink(missing_ok=True)
+        survivors = [c for c in children if _alive(c)]
+        for c in survivors:
+            os.kill(c, signal.SIGKILL)
+        return bool(survivors)
+    os.kill(pid, signal.SIGTERM)
+    limit = timeout_s if timeout_s is not None else settings.supervisor.stop_timeout_s * 2 + 5
+    deadline = time.monotonic() + limit
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if _alive(pid):
+        os.kill(pid, signal.SIGKILL)
+    for c in children:  # belt and braces: a supervisor killed hard leaves orphans
+        if _alive(c):
+            os.kill(c, signal.SIGKILL)
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the supervisor in the foreground (``mds up --foreground``)."""
+    try:
+        settings = load_settings()
+        layout = load_layout(settings.supervisor.layout)
+    except MdsError as exc:
+        logging.basicConfig()
+        _log.error("%s", exc)
+        return 2
+    setup_logging("supervisor", settings.log)
+    supervisor = Supervisor(settings, layout)
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        _log.info("received %s, stopping everything", signal.Signals(signum).name)
+        supervisor.request_stop()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        return supervisor.run()
+    except MdsError as exc:
+        _log.error("%s", exc)
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
