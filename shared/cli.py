@@ -87,6 +87,8 @@ def _print_status(settings: MdsSettings, *, as_json: bool) -> int:
 
     state = read_state(settings) or {}
     restarts = {p["token"]: p["restarts"] for p in state.get("processes", {}).values()}
+    if "router" in state:
+        restarts[keys.service_token("router", "main").expr] = state["router"]["restarts"]
     rows: list[dict[str, Any]] = []
     with open_bus(settings.bus, wait_s=2.0) as bus:
         for token in bus.alive(keys.service_token()):
@@ -166,6 +168,32 @@ def cmd_trace(args: argparse.Namespace, settings: MdsSettings) -> int:
     return 0
 
 
+def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
+    """The end-to-end demo: bring MDS up, pass a request through every service, show status, bring it down.
+
+    Later capabilities (calculation, approval, flight, recording, evaluation) extend this same command.
+    """
+    from shared.supervisor import _alive, state_paths
+
+    paths = state_paths(settings)
+    try:
+        already = int(paths.pid.read_text().strip())
+    except (OSError, ValueError):
+        already = 0
+    started_here = not (already and _alive(already))
+    if started_here:
+        print("== bringing MDS up")
+        cmd_up(argparse.Namespace(foreground=False), settings)
+    try:
+        print("\n== a request through every service (mds trace)")
+        cmd_trace(argparse.Namespace(route=None, timeout=2.0, json=False), settings)
+    finally:
+        if started_here and not args.keep:
+            print("\n== bringing MDS down")
+            cmd_down(args, settings)
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace, settings: MdsSettings) -> int:
     import shared.messages
     from shared.messages.base import message_types
@@ -220,6 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds allowed per hop (default 2)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = add("demo", cmd_demo, "run the end-to-end demo (starts and stops MDS unless it is already up)")
+    p.add_argument("--keep", action="store_true", help="leave MDS running afterwards")
     p = add("schema", cmd_schema, "list the message schemas, or write their JSON Schemas to a folder")
     p.add_argument("-o", "--out", help="folder to write <schema>.json files into")
     return parser

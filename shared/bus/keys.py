@@ -16,6 +16,7 @@ names; wildcards appear only in patterns for subscriptions, liveliness queries a
     mds/vehicles/<vehicle>/telemetry/<kind>    high-rate telemetry (position, attitude, battery...)
     mds/vehicles/<vehicle>/cmd                 commands to the drone interface for one vehicle
     mds/vehicles/<vehicle>/measurements        measurements announced by the onboard controller
+    mds/bench/<name>                           benchmarks of the bus itself (bench/bus.py)
 
 Delivery: :attr:`Qos.CONTROL` (commands, missions, state changes) is sent reliably with congestion
 control BLOCK at priority INTERACTIVE_HIGH, so back-pressure slows the sender instead of losing it;
@@ -34,6 +35,7 @@ __all__ = [
     "SERVICES",
     "Key",
     "Qos",
+    "bench",
     "calc_run",
     "mission_state",
     "pilot_inbox",
@@ -148,3 +150,8 @@ def vehicle_cmd(vehicle_id: str) -> Key:
 
 def vehicle_measurements(vehicle_id: str = ANY) -> Key:
     return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurements")
+
+
+def bench(name: str, qos: Qos = Qos.CONTROL) -> Key:
+    """Keys of the bus benchmark; ``qos`` chooses the delivery class under test."""
+    return _key("bench", validate_id(name, "bench name"), qos=qos)

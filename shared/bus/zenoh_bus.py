@@ -31,6 +31,9 @@ R = TypeVar("R", bound=MdsMessage)
 
 _log = logging.getLogger(__name__)
 
+_ERROR_ENCODING = "text/plain;mds.error"
+"""Encoding of the error replies MDS responders send, told apart from zenoh's own (a timeout)."""
+
 _QOS: dict[Qos, dict[str, Any]] = {
     Qos.CONTROL: {
         "congestion_control": zenoh.CongestionControl.BLOCK,
@@ -186,6 +189,7 @@ class ZenohBus:
             priority=zenoh.Priority.INTERACTIVE_HIGH,
         )
         errors: list[str] = []
+        timed_out = False
         for reply in replies:
             if reply.ok is not None:
                 sample = reply.ok
@@ -194,9 +198,14 @@ class ZenohBus:
                 except MessageError:
                     self.stats.count("invalid", str(sample.key_expr))
                     raise
+            if reply.err is not None and str(reply.err.encoding) != _ERROR_ENCODING:
+                timed_out = True  # zenoh's own "Timeout" error, not a responder's
+                continue
             errors.append(reply.err.payload.to_string() if reply.err is not None else "unknown error")
         if errors:
             raise RemoteError(key.expr, errors[0])
+        if timed_out:
+            raise RequestTimeout(key.expr, timeout)
         # Zenoh ends a query at once when no queryable matches; silence up to the deadline means one did.
         if time.monotonic() - started < 0.9 * timeout:
             raise NoResponderError(key.expr)
@@ -206,8 +215,6 @@ class ZenohBus:
         if key.is_pattern:
             raise ValueError(f"serve needs a concrete key, not the pattern {key.expr}")
         self._check_open()
-        qos = _QOS[Qos.CONTROL]
-        reply_qos = {"congestion_control": qos["congestion_control"], "priority": qos["priority"]}
 
         def process(query: zenoh.Query) -> None:
             try:
@@ -218,7 +225,7 @@ class ZenohBus:
                 except MessageError as exc:
                     self.stats.count("invalid", key.expr)
                     _log.warning("refused invalid request", extra={"key": key.expr, "error": str(exc)})
-                    query.reply_err(str(exc).encode(), **reply_qos)
+                    query.reply_err(str(exc).encode(), encoding=_ERROR_ENCODING)
                     return
                 try:
                     answer = server(request)
@@ -226,9 +233,9 @@ class ZenohBus:
                 except Exception as exc:
                     self.stats.count("handler_errors")
                     _log.exception("request handler failed", extra={"key": key.expr})
-                    query.reply_err(f"{type(exc).__name__}: {exc}".encode(), **reply_qos)
+                    query.reply_err(f"{type(exc).__name__}: {exc}".encode(), encoding=_ERROR_ENCODING)
                     return
-                query.reply(key.expr, body, encoding=answer_encoding, **reply_qos)
+                query.reply(key.expr, body, encoding=answer_encoding)
                 self.stats.count("requests_served")
             finally:
                 query.drop()
@@ -238,7 +245,7 @@ class ZenohBus:
         def on_query(query: zenoh.Query) -> None:
             if not pump.offer(query):
                 self.stats.count("dropped")
-                query.reply_err(f"{key.expr} is overloaded, retry later".encode())
+                query.reply_err(f"{key.expr} is overloaded, retry later".encode(), encoding=_ERROR_ENCODING)
                 query.drop()
 
         queryable = self._session.declare_queryable(key.expr, on_query)

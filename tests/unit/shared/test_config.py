@@ -1,0 +1,61 @@
+"""Settings: the packaged file documents the defaults; environment overrides; errors name the setting."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from shared.config import MdsSettings, load_settings
+from shared.errors import ConfigError
+from shared.paths import deploy_dir
+
+
+def test_packaged_file_equals_the_code_defaults(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    for name in list(__import__("os").environ):
+        if name.startswith("MDS_"):
+            monkeypatch.delenv(name)
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    monkeypatch.setenv("MDS_CONFIG", str(empty))
+    from_code = load_settings()
+    monkeypatch.delenv("MDS_CONFIG")
+    from_file = load_settings()
+    assert from_file == from_code
+    assert tomllib.loads((deploy_dir() / "mds.toml").read_text())["bus"]["multicast_scouting"] is False
+
+
+def test_environment_overrides_nested_settings(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("MDS_BUS__ROUTER_ENDPOINTS", '["tcp/127.0.0.1:17000"]')
+    monkeypatch.setenv("MDS_LOG__LEVEL", "DEBUG")
+    monkeypatch.setenv("MDS_STATE_DIR", "~/somewhere")
+    settings = load_settings()
+    assert settings.bus.router_endpoints == ["tcp/127.0.0.1:17000"]
+    assert settings.log.level == "DEBUG"
+    assert settings.state_dir == Path("~/somewhere").expanduser()
+
+
+def test_invalid_value_names_the_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("MDS_BUS__LEASE_MS", "10")
+    with pytest.raises(ConfigError, match=r"bus\.lease_ms"):
+        load_settings()
+
+
+def test_missing_config_file_is_named(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("MDS_CONFIG", str(tmp_path / "absent.toml"))
+    with pytest.raises(ConfigError, match="absent.toml"):
+        load_settings()
+
+
+def test_unknown_key_in_file_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[bus]\nmod = 'client'\n")
+    monkeypatch.setenv("MDS_CONFIG", str(bad))
+    with pytest.raises(ConfigError, match=r"bus\.mod"):
+        load_settings()
+
+
+def test_settings_are_frozen() -> None:
+    with pytest.raises(ValueError):
+        MdsSettings().state_dir = Path("/x")  # type: ignore[misc]
