@@ -23,11 +23,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from shared.bus import keys  # noqa: E402
-from shared.bus.zenoh_bus import open_bus  # noqa: E402
-from shared.config import BusSettings  # noqa: E402
-from shared.messages import TraceHop, TraceReply, TraceRequest, VehiclePosition  # noqa: E402
-from shared.messages.base import MdsMessage  # noqa: E402
+from shared.bus import keys
+from shared.bus.zenoh_bus import open_bus
+from shared.config import BusSettings
+from shared.messages import TraceHop, TraceReply, TraceRequest, VehiclePosition
+from shared.messages.base import MdsMessage
 
 
 class BenchCount(MdsMessage):
@@ -46,8 +46,7 @@ def server(endpoint: str) -> int:
     counts = {"n": 0, "first": 0.0, "last": 0.0}
     lock = threading.Lock()
     with open_bus(settings_for(endpoint)) as bus:
-        bus.serve(keys.bench("echo"), TraceRequest,
-                  lambda r: TraceReply(trace_id=r.trace_id, hops=r.hops))
+        bus.serve(keys.bench("echo"), TraceRequest, lambda r: TraceReply(trace_id=r.trace_id, hops=r.hops))
 
         def on_position(_key: str, _msg: VehiclePosition) -> None:
             now = time.perf_counter()
@@ -59,8 +58,12 @@ def server(endpoint: str) -> int:
 
         def report(_: TraceRequest) -> BenchCount:
             with lock:
-                reply = BenchCount(received=int(counts["n"]), invalid=bus.stats.invalid,
-                                   first_s=counts["first"], last_s=counts["last"])
+                reply = BenchCount(
+                    received=int(counts["n"]),
+                    invalid=bus.stats.invalid,
+                    first_s=counts["first"],
+                    last_s=counts["last"],
+                )
                 counts.update(n=0, first=0.0, last=0.0)
             return reply
 
@@ -73,9 +76,17 @@ def server(endpoint: str) -> int:
 
 
 def position(n: int) -> VehiclePosition:
-    return VehiclePosition(vehicle_id="1", seq=n, time_s=n * 0.02, latitude_deg=40.4521, longitude_deg=-3.7265,
-                           altitude_amsl_m=700.5, altitude_above_home_m=20.5,
-                           velocity_ned_m_s=(1.5, -0.2, 0.1), heading_deg=90.0)
+    return VehiclePosition(
+        vehicle_id="1",
+        seq=n,
+        time_s=n * 0.02,
+        latitude_deg=40.4521,
+        longitude_deg=-3.7265,
+        altitude_amsl_m=700.5,
+        altitude_above_home_m=20.5,
+        velocity_ned_m_s=(1.5, -0.2, 0.1),
+        heading_deg=90.0,
+    )
 
 
 def client(n_requests: int, n_messages: int) -> int:
@@ -86,8 +97,9 @@ def client(n_requests: int, n_messages: int) -> int:
     env = dict(os.environ, MDS_BUS__ROUTER_ENDPOINTS=f'["{endpoint}"]', MDS_LOG__LEVEL="WARNING")
     router = subprocess.Popen([sys.executable, "-m", "shared.bus.router"], env=env, stderr=subprocess.DEVNULL)
     time.sleep(1.0)
-    srv = subprocess.Popen([sys.executable, __file__, "--role", "server", "--endpoint", endpoint],
-                           stdin=subprocess.PIPE, env=env)
+    srv = subprocess.Popen(
+        [sys.executable, __file__, "--role", "server", "--endpoint", endpoint], stdin=subprocess.PIPE, env=env
+    )
     rows: list[tuple[str, str, str]] = []
     try:
         with open_bus(settings_for(endpoint)) as bus:
@@ -128,16 +140,23 @@ def client(n_requests: int, n_messages: int) -> int:
                 span = max(count.last_s - count.first_s, 1e-9)
                 rate = count.received / max(span, send_s)
                 rows.append((f"one-way validated msgs/s ({qos.value})", f"{rate:,.0f}", "target >= 20,000"))
-                rows.append((f"  delivered / sent ({qos.value})", f"{count.received:,} / {n_messages:,}",
-                             f"invalid {count.invalid}"))
+                rows.append(
+                    (
+                        f"  delivered / sent ({qos.value})",
+                        f"{count.received:,} / {n_messages:,}",
+                        f"invalid {count.invalid}",
+                    )
+                )
     finally:
         if srv.stdin:
             srv.stdin.close()
         srv.wait(10)
         router.terminate()
         router.wait(10)
-    print(f"bus benchmark — {platform.node()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"{n_requests} requests, {n_messages} messages of {len(position(0).model_dump_json())} B JSON")
+    print(
+        f"bus benchmark — {platform.node()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"{n_requests} requests, {n_messages} messages of {len(position(0).model_dump_json())} B JSON"
+    )
     width = max(len(r[0]) for r in rows)
     for name, value, note in rows:
         print(f"  {name.ljust(width)}  {value:>18}  {note}")

@@ -46,7 +46,10 @@ def cmd_up(args: argparse.Namespace, settings: MdsSettings) -> int:
     with open(log_path, "ab") as log:
         proc = subprocess.Popen(
             [sys.executable, "-m", "shared.supervisor"],
-            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
         )
     limit = settings.supervisor.start_timeout_s + 10
     deadline = time.monotonic() + limit
@@ -55,7 +58,9 @@ def cmd_up(args: argparse.Namespace, settings: MdsSettings) -> int:
         if code is not None:
             tail = log_path.read_text(errors="replace").splitlines()[-8:]
             print("\n".join(tail), file=sys.stderr)
-            raise ProcessError(f"the supervisor exited with code {code} during start-up; full log: {log_path}")
+            raise ProcessError(
+                f"the supervisor exited with code {code} during start-up; full log: {log_path}"
+            )
         state = _read_json(paths.state)
         if state and state.get("ready") and state.get("supervisor_pid") == proc.pid:
             break
@@ -96,24 +101,28 @@ def _print_status(settings: MdsSettings, *, as_json: bool) -> int:
             row: dict[str, Any] = {"service": service, "instance": instance, "restarts": restarts.get(token)}
             if service != "router":
                 try:
-                    info = bus.request(keys.service_info(service, instance), ServiceInfoRequest(), ServiceInfo)
-                    row |= {"pid": info.pid, "host": info.host, "uptime_s": round(info.uptime_s, 1),
-                            "received": info.bus.received, "invalid": info.bus.invalid}
+                    info = bus.request(
+                        keys.service_info(service, instance), ServiceInfoRequest(), ServiceInfo
+                    )
+                    row |= {
+                        "pid": info.pid,
+                        "host": info.host,
+                        "uptime_s": round(info.uptime_s, 1),
+                        "received": info.bus.received,
+                        "invalid": info.bus.invalid,
+                    }
                 except BusError as exc:
                     row["error"] = str(exc)
             rows.append(row)
     if as_json:
         print(json.dumps({"services": rows, "supervisor_pid": state.get("supervisor_pid")}, indent=2))
         return 0
-    header = ("SERVICE", "INSTANCE", "PID", "HOST", "UPTIME_S", "RECEIVED", "INVALID", "RESTARTS")
-    table = [header] + [
-        tuple(str(r.get(k, "-") if r.get(k) is not None else "-")
-              for k in ("service", "instance", "pid", "host", "uptime_s", "received", "invalid", "restarts"))
-        for r in rows
-    ]
-    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
-    for row in table:
-        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+    columns = ("service", "instance", "pid", "host", "uptime_s", "received", "invalid", "restarts")
+    table = [tuple(c.upper() for c in columns)]
+    table += [tuple("-" if r.get(c) is None else str(r[c]) for c in columns) for r in rows]
+    widths = [max(len(line[i]) for line in table) for i in range(len(columns))]
+    for line in table:
+        print("  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)).rstrip())
     missing = [s for s in keys.SERVICES if s not in {r["service"] for r in rows}]
     if missing:
         print(f"not running: {', '.join(missing)}")
@@ -155,8 +164,9 @@ def cmd_trace(args: argparse.Namespace, settings: MdsSettings) -> int:
         raise InputError(f"--route: {exc}") from None
     with open_bus(settings.bus, wait_s=2.0) as bus:
         sent_ns = time.time_ns()
-        reply = bus.request(keys.service_trace(route[0]), request, TraceReply,
-                            timeout_s=args.timeout * len(route))
+        reply = bus.request(
+            keys.service_trace(route[0]), request, TraceReply, timeout_s=args.timeout * len(route)
+        )
         total_ms = (time.time_ns() - sent_ns) / 1e6
     if args.json:
         print(reply.model_dump_json(indent=2))
@@ -222,7 +232,9 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 # -- parser --------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mds", description="MDS: drone inspection missions, from shapes to flights.")
+    parser = argparse.ArgumentParser(
+        prog="mds", description="MDS: drone inspection missions, from shapes to flights."
+    )
     parser.add_argument("--version", action="version", version=f"mds {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -242,7 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550)")
     p.add_argument("--id", type=int, default=1, help="vehicle instance number (default 1)")
     p.add_argument("rest", nargs=argparse.REMAINDER, help="further simulator arguments")
-    p = add("router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)")
+    p = add(
+        "router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)"
+    )
     p.add_argument("rest", nargs=argparse.REMAINDER, help="--listen ENDPOINT / --connect ENDPOINT")
     p = add("trace", cmd_trace, "send a request through a chain of services and show each hop")
     p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")

@@ -43,7 +43,7 @@ class BusSettings(_Section):
     mode: Literal["client", "peer"] = "client"
     """``client``: connect to a router (the default, for ``mds up`` and multi-host); ``peer``: mesh."""
     router_endpoints: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
-    """Endpoints clients connect to; the local router (``mds up``) listens on them unless ``router_listen``."""
+    """Endpoints clients connect to; the router of ``mds up`` listens on them (see ``router_listen``)."""
     router_listen: list[str] | None = None
     """Endpoints the local router listens on, e.g. ``["tcp/0.0.0.0:7447"]`` to accept other hosts."""
     listen: list[str] = Field(default_factory=list)
@@ -126,9 +126,7 @@ def load_settings(**overrides: object) -> MdsSettings:
     try:
         return MdsSettings(**overrides)  # type: ignore[arg-type]
     except ValidationError as exc:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in err['loc'])}: {err['msg']}" for err in exc.errors()
-        )
+        problems = "; ".join(f"{'.'.join(str(p) for p in err['loc'])}: {err['msg']}" for err in exc.errors())
         raise ConfigError(f"invalid MDS configuration ({config_file()}): {problems}") from None
     except ValueError as exc:  # malformed JSON in an environment variable, unreadable TOML
         raise ConfigError(f"invalid MDS configuration ({config_file()}): {exc}") from None

@@ -52,7 +52,9 @@ Describe = Callable[[], str]
 def service_arg_parser(service: str) -> argparse.ArgumentParser:
     """The arguments every service process accepts."""
     parser = argparse.ArgumentParser(prog=f"mds run {service}", description=f"Run the MDS {service} service.")
-    parser.add_argument("--instance", default="main", help="instance name, unique per service (default: main)")
+    parser.add_argument(
+        "--instance", default="main", help="instance name, unique per service (default: main)"
+    )
     return parser
 
 
@@ -141,7 +143,9 @@ def run_service(
     except MdsError as exc:
         _log.error("%s", exc)
         return 1
-    ctx = ServiceContext(service=service, instance=args.instance, settings=settings, bus=bus, stop=stop, args=args)
+    ctx = ServiceContext(
+        service=service, instance=args.instance, settings=settings, bus=bus, stop=stop, args=args
+    )
     handles: list[Handle] = []
     code = 0
     try:

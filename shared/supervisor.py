@@ -94,7 +94,9 @@ def load_layout(path: Path | None = None) -> Layout:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"cannot read process layout {path}: {exc}") from None
     except ValidationError as exc:
-        raise ConfigError(f"invalid process layout {path}: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}") from None
+        raise ConfigError(
+            f"invalid process layout {path}: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}"
+        ) from None
     names = [p.name for p in layout.service]
     if len(set(names)) != len(names):
         raise ConfigError(f"process names repeat in {path}: {names}")
@@ -181,9 +183,16 @@ class Supervisor:
         self._stop = threading.Event()
         self._ready = False
         python = sys.executable
-        self.router = _Child("router", [python, "-m", layout.router.module], None, self.paths.logs / "router.log")
+        self.router = _Child(
+            "router", [python, "-m", layout.router.module], None, self.paths.logs / "router.log"
+        )
         self.children = [
-            _Child(spec.name, [python, "-m", spec.module, *spec.args], spec.token, self.paths.logs / f"{spec.name}.log")
+            _Child(
+                spec.name,
+                [python, "-m", spec.module, *spec.args],
+                spec.token,
+                self.paths.logs / f"{spec.name}.log",
+            )
             for spec in layout.service
         ]
         self._bus: Any = None
@@ -221,7 +230,9 @@ class Supervisor:
             except (OSError, ValueError):
                 other = 0
             if other and _alive(other):
-                raise ProcessError(f"MDS is already running (supervisor pid {other}); `mds down` stops it") from None
+                raise ProcessError(
+                    f"MDS is already running (supervisor pid {other}); `mds down` stops it"
+                ) from None
             self.paths.pid.unlink(missing_ok=True)
             fd = os.open(self.paths.pid, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         with os.fdopen(fd, "w") as out:
@@ -269,7 +280,9 @@ class Supervisor:
                     return
             except OSError:
                 time.sleep(0.05)
-        raise DeadlineError(f"the router did not accept connections on {endpoints}", self.settings.supervisor.start_timeout_s)
+        raise DeadlineError(
+            f"the router did not accept connections on {endpoints}", self.settings.supervisor.start_timeout_s
+        )
 
     def _spawn(self, child: _Child) -> None:
         child.log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -298,12 +311,19 @@ class Supervisor:
             child.restart_at = now + child.backoff_s
             _log.warning(
                 "process exited; restarting",
-                extra={"proc": child.name, "code": code, "uptime_s": round(uptime, 3), "backoff_s": child.backoff_s},
+                extra={
+                    "proc": child.name,
+                    "code": code,
+                    "uptime_s": round(uptime, 3),
+                    "backoff_s": child.backoff_s,
+                },
             )
         if child.restart_at is not None and now >= child.restart_at and not self._stop.is_set():
             child.restarts += 1
             self._spawn(child)
-            _log.warning("restarted", extra={"proc": child.name, "restarts": child.restarts, "child_pid": child.pid})
+            _log.warning(
+                "restarted", extra={"proc": child.name, "restarts": child.restarts, "child_pid": child.pid}
+            )
             self._write_state()
 
     def _watch(self) -> None:
@@ -327,7 +347,9 @@ class Supervisor:
                 try:
                     child.popen.wait(max(0.0, deadline - time.monotonic()))  # type: ignore[union-attr]
                 except subprocess.TimeoutExpired:
-                    _log.warning("did not stop in time; killing", extra={"proc": child.name, "grace_s": grace})
+                    _log.warning(
+                        "did not stop in time; killing", extra={"proc": child.name, "grace_s": grace}
+                    )
                     child.popen.kill()  # type: ignore[union-attr]
                     child.popen.wait()  # type: ignore[union-attr]
             for child in group:

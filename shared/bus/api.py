@@ -75,7 +75,9 @@ class Bus(Protocol):
         """
         ...
 
-    def request(self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None) -> R:
+    def request(
+        self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None
+    ) -> R:
         """Send a request and return the first valid reply.
 
         Raises :class:`~shared.errors.NoResponderError` when nothing serves the key,

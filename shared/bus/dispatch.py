@@ -7,6 +7,7 @@ decoding and calls the handler. One dispatcher per subscription keeps each strea
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import threading
@@ -51,10 +52,8 @@ class Dispatcher(Generic[T]):
                 self._queue.put_nowait(_STOP)
                 break
             except queue.Full:
-                try:
+                with contextlib.suppress(queue.Empty):
                     self._queue.get_nowait()
-                except queue.Empty:
-                    pass
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout_s)
 

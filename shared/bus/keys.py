@@ -94,7 +94,8 @@ def validate_id(value: str, what: str = "id") -> str:
     if value == ANY or _ID.fullmatch(value):
         return value
     raise ValueError(
-        f"invalid {what} {value!r}: use 1-128 letters, digits, '_', '-' or '.', starting with a letter or digit"
+        f"invalid {what} {value!r}: use 1-128 letters, digits, '_', '-' or '.', "
+        "starting with a letter or digit"
     )
 
 
@@ -139,7 +140,10 @@ def vehicle_state(vehicle_id: str = ANY) -> Key:
 
 def vehicle_telemetry(vehicle_id: str = ANY, kind: str = ANY) -> Key:
     return _key(
-        "vehicles", validate_id(vehicle_id, "vehicle id"), "telemetry", validate_id(kind, "telemetry kind"),
+        "vehicles",
+        validate_id(vehicle_id, "vehicle id"),
+        "telemetry",
+        validate_id(kind, "telemetry kind"),
         qos=Qos.TELEMETRY,
     )
 

@@ -58,7 +58,9 @@ class InMemoryBus:
         self._timeout_s = request_timeout_s
         self._lock = threading.Lock()
         self._subscribers: list[tuple[str, Dispatcher[tuple[str, bytes, str]]]] = []
-        self._servers: dict[str, Dispatcher[tuple[bytes, str, concurrent.futures.Future[tuple[bytes, str]]]]] = {}
+        self._servers: dict[
+            str, Dispatcher[tuple[bytes, str, concurrent.futures.Future[tuple[bytes, str]]]]
+        ] = {}
         self._tokens: list[str] = []
         self._closed = False
         self.stats = BusStats()
@@ -119,7 +121,9 @@ class InMemoryBus:
 
         return _Handle(close)
 
-    def request(self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None) -> R:
+    def request(
+        self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None
+    ) -> R:
         self._check_open()
         timeout = timeout_s if timeout_s is not None else self._timeout_s
         payload, encoding = encode(message)

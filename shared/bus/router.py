@@ -31,8 +31,12 @@ _log = logging.getLogger("mds.router")
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="mds router", description="Run the MDS zenoh router.")
-    parser.add_argument("--listen", action="append", help="endpoint to listen on (repeatable); default from config")
-    parser.add_argument("--connect", action="append", default=[], help="another router to connect to (repeatable)")
+    parser.add_argument(
+        "--listen", action="append", help="endpoint to listen on (repeatable); default from config"
+    )
+    parser.add_argument(
+        "--connect", action="append", default=[], help="another router to connect to (repeatable)"
+    )
     args = parser.parse_args(argv)
     try:
         settings = load_settings()

@@ -48,7 +48,9 @@ _QOS: dict[Qos, dict[str, Any]] = {
 }
 
 
-def zenoh_config(settings: BusSettings, *, mode: str | None = None, listen: list[str] | None = None) -> zenoh.Config:
+def zenoh_config(
+    settings: BusSettings, *, mode: str | None = None, listen: list[str] | None = None
+) -> zenoh.Config:
     """Zenoh configuration from MDS settings: explicit endpoints, multicast scouting off by default.
 
     ``mode="router"`` with ``listen`` builds the configuration of the local router process.
@@ -59,7 +61,9 @@ def zenoh_config(settings: BusSettings, *, mode: str | None = None, listen: list
     config.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
     config.insert_json5("transport/link/tx/lease", json.dumps(settings.lease_ms))
     if mode == "router":
-        config.insert_json5("listen/endpoints", json.dumps(listen if listen is not None else settings.router_endpoints))
+        config.insert_json5(
+            "listen/endpoints", json.dumps(listen if listen is not None else settings.router_endpoints)
+        )
     elif mode == "client":
         config.insert_json5("connect/endpoints", json.dumps(settings.router_endpoints))
     else:  # peer: listen where told, connect to the router endpoints too if any
@@ -159,7 +163,9 @@ class ZenohBus:
                 self.stats.count("handler_errors")
                 _log.exception("handler failed", extra={"key": key_expr, "schema": model.SCHEMA})
 
-        pump: Dispatcher[tuple[str, bytes, str]] = Dispatcher(f"sub {key.expr}", self._settings.queue_depth, process)
+        pump: Dispatcher[tuple[str, bytes, str]] = Dispatcher(
+            f"sub {key.expr}", self._settings.queue_depth, process
+        )
 
         def on_sample(sample: zenoh.Sample) -> None:
             item = (str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
@@ -175,7 +181,9 @@ class ZenohBus:
         return _Declared(self, close)
 
     # -- request/reply ---------------------------------------------------------------------------
-    def request(self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None) -> R:
+    def request(
+        self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None
+    ) -> R:
         self._check_open()
         timeout = timeout_s if timeout_s is not None else self._settings.request_timeout_s
         payload, encoding = encode(message)
@@ -194,7 +202,9 @@ class ZenohBus:
             if reply.ok is not None:
                 sample = reply.ok
                 try:
-                    return decode(reply_model, sample.payload.to_bytes(), str(sample.encoding), str(sample.key_expr))
+                    return decode(
+                        reply_model, sample.payload.to_bytes(), str(sample.encoding), str(sample.key_expr)
+                    )
                 except MessageError:
                     self.stats.count("invalid", str(sample.key_expr))
                     raise
@@ -266,8 +276,11 @@ class ZenohBus:
 
     def alive(self, pattern: Key, *, timeout_s: float = 1.0) -> list[str]:
         self._check_open()
-        found = {str(reply.ok.key_expr) for reply in self._session.liveliness().get(pattern.expr, timeout=timeout_s)
-                 if reply.ok is not None}
+        found = {
+            str(reply.ok.key_expr)
+            for reply in self._session.liveliness().get(pattern.expr, timeout=timeout_s)
+            if reply.ok is not None
+        }
         return sorted(found)
 
     # -- shutdown --------------------------------------------------------------------------------

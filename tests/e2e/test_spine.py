@@ -1,4 +1,4 @@
-"""The spine end to end: `mds up` as real processes, a request through all six, SIGKILL and restart, `mds down`."""
+"""The spine end to end: `mds up`, a request through all six, SIGKILL and restart, `mds down`."""
 
 from __future__ import annotations
 
@@ -23,7 +23,11 @@ pytestmark = pytest.mark.slow
 
 def mds(env: dict[str, str], *args: str, timeout_s: float = 90) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "shared.cli", *args], env=env, capture_output=True, text=True, timeout=timeout_s
+        [sys.executable, "-m", "shared.cli", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
     )
 
 
@@ -79,7 +83,7 @@ def test_up_trace_restart_down(mds_env: dict[str, str], monkeypatch: pytest.Monk
 
         with open_bus(settings.bus) as bus:
             # A malformed request is refused by the real service, which stays up and keeps serving.
-            with pytest.raises(RemoteError, match="invalid mds.TraceRequest/1"):
+            with pytest.raises(RemoteError, match=r"invalid mds\.TraceRequest/1"):
                 bus.request(keys.service_trace("calculation", "main"), ServiceInfoRequest(), TraceReply)
             info = bus.request(keys.service_info("calculation", "main"), ServiceInfoRequest(), ServiceInfo)
             assert info.bus.invalid == 1
@@ -90,8 +94,12 @@ def test_up_trace_restart_down(mds_env: dict[str, str], monkeypatch: pytest.Monk
 
             def restarted() -> bool:
                 try:
-                    now = bus.request(keys.service_info("calculation", "main"), ServiceInfoRequest(), ServiceInfo,
-                                      timeout_s=0.5)
+                    now = bus.request(
+                        keys.service_info("calculation", "main"),
+                        ServiceInfoRequest(),
+                        ServiceInfo,
+                        timeout_s=0.5,
+                    )
                 except Exception:
                     return False
                 every_pid.add(now.pid)
@@ -99,8 +107,12 @@ def test_up_trace_restart_down(mds_env: dict[str, str], monkeypatch: pytest.Monk
 
             took = wait_until(restarted, 5.0, "calculation restarted by the supervisor")
             print(f"calculation back after {took:.2f} s")
-            reply = bus.request(keys.service_trace("definition"), TraceRequest(trace_id="after", route=list(keys.SERVICES)),
-                                TraceReply, timeout_s=12)
+            reply = bus.request(
+                keys.service_trace("definition"),
+                TraceRequest(trace_id="after", route=list(keys.SERVICES)),
+                TraceReply,
+                timeout_s=12,
+            )
             assert [h.service for h in reply.hops] == list(keys.SERVICES)
 
         log = (settings.state_dir / "logs" / "supervisor.log").read_text()
@@ -111,8 +123,12 @@ def test_up_trace_restart_down(mds_env: dict[str, str], monkeypatch: pytest.Monk
         down = mds(mds_env, "down")
     assert down.returncode == 0, down.stderr
     assert "MDS is down" in down.stdout
-    wait_until(lambda: not any(alive(p) for p in every_pid), 5, "no MDS process left",
-               last=lambda: sorted(p for p in every_pid if alive(p)))
+    wait_until(
+        lambda: not any(alive(p) for p in every_pid),
+        5,
+        "no MDS process left",
+        last=lambda: sorted(p for p in every_pid if alive(p)),
+    )
     assert not state_file.exists()
     assert mds(mds_env, "status").returncode == 1
 
@@ -124,16 +140,28 @@ def test_down_when_nothing_runs(mds_env: dict[str, str]) -> None:
 
 def test_service_process_stops_cleanly_on_sigterm(mds_env: dict[str, str]) -> None:
     """A service started alone waits for its router, and exits 0 on SIGTERM (its zenoh session closed)."""
-    router = subprocess.Popen([sys.executable, "-m", "shared.bus.router"], env=mds_env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    service = subprocess.Popen([sys.executable, "-m", "services.measurement"], env=mds_env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    router = subprocess.Popen(
+        [sys.executable, "-m", "shared.bus.router"],
+        env=mds_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    service = subprocess.Popen(
+        [sys.executable, "-m", "services.measurement"],
+        env=mds_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 20
         status = None
         while time.monotonic() < deadline:
             status = mds(mds_env, "status", "--json", timeout_s=20)
-            if status.returncode == 0 and any(s["service"] == "measurement" for s in json.loads(status.stdout)["services"]):
+            if status.returncode == 0 and any(
+                s["service"] == "measurement" for s in json.loads(status.stdout)["services"]
+            ):
                 break
             time.sleep(0.2)
         else:

@@ -99,6 +99,10 @@ def test_key_strings_appear_only_in_keys_module() -> None:
         if name == "shared.bus.keys":
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value.startswith("mds/"):
+            if (
+                isinstance(node, ast.Constant)
+                and isinstance(node.value, str)
+                and node.value.startswith("mds/")
+            ):
                 offenders.append(f"{name}: {node.value!r}")
     assert not offenders, offenders

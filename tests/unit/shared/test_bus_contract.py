@@ -187,7 +187,7 @@ def test_handler_error_and_invalid_request_become_remote_errors(buses: tuple[Any
     wait_for(lambda: _remote_error(client, key), 5, "the queryable to be routed")
     with pytest.raises(RemoteError, match="ValueError: cannot plan t0"):
         client.request(key, make_request(), TraceReply)
-    with pytest.raises(RemoteError, match="invalid mds.TraceRequest/1"):
+    with pytest.raises(RemoteError, match=r"invalid mds\.TraceRequest/1"):
         client.request(key, ServiceInfoRequest(), TraceReply)
     assert server.stats.invalid == 1
 
@@ -205,7 +205,9 @@ def _remote_error(client: Any, key: keys.Key) -> bool:
 def test_liveliness_tokens_come_and_go(buses: tuple[Any, Any]) -> None:
     observer, service = buses
     token = service.announce(keys.service_token("measurement", "main"))
-    wait_for(lambda: observer.alive(keys.service_token()) == ["mds/svc/measurement/main"], 5, "the token seen")
+    wait_for(
+        lambda: observer.alive(keys.service_token()) == ["mds/svc/measurement/main"], 5, "the token seen"
+    )
     token.close()
     wait_for(lambda: observer.alive(keys.service_token()) == [], 5, "the token gone")
 
@@ -223,4 +225,7 @@ def test_patterns_cannot_be_published_served_or_announced(buses: tuple[Any, Any]
 def test_key_matching_of_the_fake_follows_zenoh() -> None:
     cases = [("mds/*/a", "mds/x/a"), ("mds/**", "mds/x/y/z"), ("mds/**/z", "mds/z"), ("mds/*", "mds/x/y")]
     for pattern, expr in cases:
-        assert key_matches(pattern, expr) == zenoh.KeyExpr(pattern).intersects(zenoh.KeyExpr(expr)), (pattern, expr)
+        assert key_matches(pattern, expr) == zenoh.KeyExpr(pattern).intersects(zenoh.KeyExpr(expr)), (
+            pattern,
+            expr,
+        )

@@ -21,8 +21,16 @@ BUILDERS = {
 
 def concrete_args(func):
     params = inspect.signature(func).parameters
-    values = {"service": "calculation", "instance": "main", "mission_id": "m-42", "pilot_id": "p7",
-              "vehicle_id": "3", "kind": "position", "name": "rtt", "qos": keys.Qos.CONTROL}
+    values = {
+        "service": "calculation",
+        "instance": "main",
+        "mission_id": "m-42",
+        "pilot_id": "p7",
+        "vehicle_id": "3",
+        "kind": "position",
+        "name": "rtt",
+        "qos": keys.Qos.CONTROL,
+    }
     return {name: values[name] for name in params}
 
 

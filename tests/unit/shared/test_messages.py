@@ -22,7 +22,7 @@ def test_registry_ids_are_well_formed_and_unique() -> None:
     for schema_id, model in types.items():
         name, _, version = schema_id.partition("/")
         assert name.startswith("mds.") and version.isdigit(), schema_id
-        assert model.SCHEMA == schema_id
+        assert schema_id == model.SCHEMA
 
 
 @pytest.mark.parametrize("schema_id", sorted(message_types()))
@@ -50,14 +50,14 @@ def test_unknown_field_and_nan_are_refused() -> None:
 def test_duplicate_schema_id_is_a_type_error() -> None:
     with pytest.raises(TypeError, match="used by both"):
 
-        class Clash(MdsMessage):  # noqa: F841
+        class Clash(MdsMessage):
             SCHEMA = "mds.TraceRequest/1"
 
 
 def test_bad_schema_id_is_a_type_error() -> None:
     with pytest.raises(TypeError, match="must look like"):
 
-        class Bad(MdsMessage):  # noqa: F841
+        class Bad(MdsMessage):
             SCHEMA = "TraceRequest"
 
 
@@ -76,7 +76,9 @@ def test_inline_refs_refuses_recursion() -> None:
 
 
 def test_empty_request_round_trips() -> None:
-    assert ServiceInfoRequest.model_validate_json(ServiceInfoRequest().model_dump_json()) == ServiceInfoRequest()
+    assert (
+        ServiceInfoRequest.model_validate_json(ServiceInfoRequest().model_dump_json()) == ServiceInfoRequest()
+    )
 
 
 @pytest.mark.parametrize("schema_id", sorted(message_types()))
