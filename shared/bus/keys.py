@@ -11,11 +11,15 @@ names; wildcards appear only in patterns for subscriptions, liveliness queries a
     mds/svc/<service>/<instance>/trace         queryable: TraceRequest -> TraceReply (diagnostic chain)
     mds/calc/run                               queryable: calculation requests
     mds/missions/<mission>/state               mission state changes
-    mds/pilots/<pilot>/inbox                   notifications for one pilot
+    mds/notifications/send                     queryable: a notification to deliver to a pilot
+    mds/pilots/<pilot>/inbox                   notifications for one pilot (kept until acknowledged)
+    mds/pilots/<pilot>/pending                 queryable: a pilot's unacknowledged notifications
+    mds/pilots/<pilot>/ack                     a pilot acknowledges a notification
     mds/vehicles/<vehicle>/state               vehicle state changes (armed, mode, mission progress)
     mds/vehicles/<vehicle>/telemetry/<kind>    high-rate telemetry (position, attitude, battery...)
     mds/vehicles/<vehicle>/cmd                 commands to the drone interface for one vehicle
     mds/vehicles/<vehicle>/measurements        measurements announced by the onboard controller
+    mds/vehicles/<vehicle>/measurement_plan    the measurement plan handed to the onboard controller
     mds/bench/<name>                           benchmarks of the bus itself (bench/bus.py)
 
 Delivery: :attr:`Qos.CONTROL` (commands, missions, state changes) is sent reliably with congestion
@@ -38,12 +42,16 @@ __all__ = [
     "bench",
     "calc_run",
     "mission_state",
+    "notifications_send",
+    "pilot_ack",
+    "pilot_pending",
     "pilot_inbox",
     "service_info",
     "service_token",
     "service_trace",
     "validate_id",
     "vehicle_cmd",
+    "vehicle_measurement_plan",
     "vehicle_measurements",
     "vehicle_state",
     "vehicle_telemetry",
@@ -132,6 +140,22 @@ def mission_state(mission_id: str = ANY) -> Key:
 
 def pilot_inbox(pilot_id: str) -> Key:
     return _key("pilots", validate_id(pilot_id, "pilot id"), "inbox")
+
+
+def notifications_send() -> Key:
+    return _key("notifications", "send")
+
+
+def pilot_pending(pilot_id: str) -> Key:
+    return _key("pilots", validate_id(pilot_id, "pilot id"), "pending")
+
+
+def pilot_ack(pilot_id: str = ANY) -> Key:
+    return _key("pilots", validate_id(pilot_id, "pilot id"), "ack")
+
+
+def vehicle_measurement_plan(vehicle_id: str = ANY) -> Key:
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurement_plan")
 
 
 def vehicle_state(vehicle_id: str = ANY) -> Key:
