@@ -1,0 +1,373 @@
+"""Flight plan + measurement plan to MAVLink missions (paper section 3.4.4, Figure 6).
+
+The mapping is vehicle-neutral first: the plan becomes a sequence of *actions* —
+
+    start video, take off, then per waypoint: [set gimbal tilt], go there with its yaw,
+    [start still captures (count, interval) · hold for the measurement time · stop captures],
+    ..., stop video, land
+
+— and a :class:`Profile` renders each action as the mission items one family of autopilots accepts.
+
+``px4`` (PX4 v1.16, see ../shared/DESIGN.md): yaw is NAV_WAYPOINT's own param 4 (PX4 refuses
+CONDITION_YAW as a mission item); gimbal tilt is DO_GIMBAL_MANAGER_PITCHYAW; camera, gimbal and delay
+items are in MAV_FRAME_MISSION (PX4 refuses them in a global frame); the hover is NAV_DELAY, so the
+captures run while the vehicle holds position, after it reached the waypoint within the acceptance
+radius given in param 2.
+
+``generic`` (ArduPilot-style autopilots): NAV_WAYPOINT with yaw left to the autopilot followed by
+CONDITION_YAW (absolute), DO_MOUNT_CONTROL for the tilt, every item in the relative-altitude frame.
+
+A plan needing more items than the vehicle holds is split into several flights, each taking off and
+landing, never truncated; a single waypoint that alone exceeds the capacity is refused.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from shared.errors import InputError
+from shared.messages.mavlink import MavItem, MavMission
+from shared.messages.mission import MissionSpec
+from shared.messages.plan import FlightPlan, MeasurementPlan, Waypoint, WaypointMeasurements
+
+__all__ = ["PROFILES", "Cmd", "Frame", "Profile", "translate"]
+
+
+class Cmd:
+    """MAV_CMD values used by the translation (MAVLink common.xml)."""
+
+    NAV_WAYPOINT = 16
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    NAV_DELAY = 93
+    CONDITION_YAW = 115
+    DO_CHANGE_SPEED = 178
+    DO_MOUNT_CONTROL = 205
+    DO_GIMBAL_MANAGER_PITCHYAW = 1000
+    IMAGE_START_CAPTURE = 2000
+    IMAGE_STOP_CAPTURE = 2001
+    VIDEO_START_CAPTURE = 2500
+    VIDEO_STOP_CAPTURE = 2501
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
+    NAV_RALLY_POINT = 5100
+
+
+class Frame:
+    """MAV_FRAME values used here."""
+
+    GLOBAL = 0
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How one autopilot family wants the actions written."""
+
+    name: str
+    max_items: int
+    """Mission items the vehicle holds. PX4 keeps missions in its dataman: 500 items on boards built
+    with RAM-based missions, 2000 on most NuttX boards, 65534 in SITL; 500 is the safe default and
+    ``translate(max_items=...)`` sets the real one."""
+    firmware_type: int
+    """MAV_AUTOPILOT of the .plan file (12 PX4, 3 ArduPilot)."""
+    yaw_in_waypoint: bool
+    gimbal_command: int
+    do_frame: int
+    """Frame of camera, gimbal and delay items."""
+
+
+PROFILES: dict[str, Profile] = {
+    "px4": Profile("px4", 500, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION),
+    "generic": Profile("generic", 500, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT),
+}
+
+
+@dataclass(frozen=True)
+class _Item:
+    """An item before numbering: command, frame, params 1-4, x/y/z and the waypoint it serves."""
+
+    command: int
+    frame: int
+    params: tuple[float | None, float | None, float | None, float | None] = (0.0, 0.0, 0.0, 0.0)
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    waypoint: int | None = None
+
+
+def translate(
+    plan: FlightPlan,
+    measurements: MeasurementPlan,
+    mission: MissionSpec,
+    *,
+    profile: str = "px4",
+    max_items: int | None = None,
+    camera_items: bool = True,
+    acceptance_radius_m: float = 1.0,
+    takeoff_min_alt_m: float = 2.5,
+) -> list[MavMission]:
+    """Translate a plan into one or more uploadable MAVLink missions.
+
+    Parameters
+    ----------
+    plan, measurements, mission
+        The calculation's outputs and the mission they came from (sensors, no-fly volumes).
+    profile
+        Key of :data:`PROFILES`.
+    max_items
+        Vehicle capacity in mission items; default: the profile's.
+    camera_items
+        True: the autopilot triggers the cameras (Bebop-style, paper Figure 6). False: the onboard
+        measurement controller triggers them (DJI/NUC-style); holds stay, camera items go.
+    acceptance_radius_m
+        Param 2 of inspection waypoints (m): a capture starts only this close to the waypoint.
+    takeoff_min_alt_m
+        Lowest take-off climb (m above home); the climb goes to the first waypoint's height.
+
+    Raises
+    ------
+    InputError
+        Unknown profile, a plan without take-off and landing, or a waypoint that alone needs more
+        items than the vehicle holds.
+    """
+    if profile not in PROFILES:
+        raise InputError(f"profile: unknown MAVLink profile {profile!r}; choose one of {', '.join(PROFILES)}")
+    prof = PROFILES[profile]
+    capacity = max_items if max_items is not None else prof.max_items
+    if capacity < 4:
+        raise InputError(f"max_items: a vehicle must hold at least 4 mission items, not {capacity}")
+    wps = plan.waypoints
+    if wps[0].role != "takeoff" or wps[-1].role != "landing":
+        raise InputError("flight plan: the first waypoint must be the take-off and the last the landing")
+    sensors = {s.id: s for s in mission.vehicle.sensors}
+    still_ids = {s.id: n + 1 for n, s in enumerate(s for s in mission.vehicle.sensors if s.kind != "video")}
+    by_waypoint = {m.waypoint_index: m for m in measurements.items}
+    uses_video = any(sensors[a.sensor_id].kind == "video" for m in measurements.items for a in m.actions)
+    uses_video = uses_video and camera_items
+
+    middle = list(wps[1:-1])
+    blocks = []
+    tilt: float | None = None
+    for w in middle:
+        set_tilt = w.role == "inspection" and w.tilt_deg != tilt
+        blocks.append(
+            _waypoint_block(
+                w,
+                by_waypoint.get(w.index),
+                prof,
+                still_ids,
+                sensors,
+                camera_items,
+                acceptance_radius_m,
+                set_tilt,
+            )
+        )
+        tilt = w.tilt_deg if set_tilt else tilt
+    flights = _pack(blocks, capacity, overhead=_overhead(uses_video))
+    missions: list[MavMission] = []
+    for flight_index, (first, last) in enumerate(flights):
+        flight_wps = middle[first:last]
+        first_height = flight_wps[0].height_above_takeoff_m if flight_wps else takeoff_min_alt_m
+        items: list[_Item] = []
+        if uses_video:
+            items.append(_Item(Cmd.VIDEO_START_CAPTURE, prof.do_frame, (0.0, 1.0, 0.0, 0.0)))
+        yaw0 = flight_wps[0].yaw_deg if flight_wps else wps[0].yaw_deg
+        items.append(
+            _Item(
+                Cmd.NAV_TAKEOFF,
+                Frame.GLOBAL_RELATIVE_ALT,
+                (0.0, 0.0, 0.0, yaw0),
+                wps[0].latitude_deg,
+                wps[0].longitude_deg,
+                max(takeoff_min_alt_m, first_height),
+                wps[0].index,
+            )
+        )
+        for block in blocks[first:last]:
+            items.extend(block)
+        if uses_video:
+            items.append(_Item(Cmd.VIDEO_STOP_CAPTURE, prof.do_frame, (0.0, 0.0, 0.0, 0.0)))
+        land = wps[-1]
+        items.append(
+            _Item(
+                Cmd.NAV_LAND,
+                Frame.GLOBAL_RELATIVE_ALT,
+                (0.0, 0.0, 0.0, None),
+                land.latitude_deg,
+                land.longitude_deg,
+                0.0,
+                land.index,
+            )
+        )
+        missions.append(
+            MavMission(
+                mission_id=plan.mission_id,
+                vehicle_id=plan.vehicle_id,
+                profile=prof.name,
+                flight_index=flight_index,
+                flight_count=len(flights),
+                waypoint_first=flight_wps[0].index if flight_wps else land.index,
+                waypoint_last=flight_wps[-1].index if flight_wps else land.index,
+                home_latitude_deg=plan.origin.latitude_deg,
+                home_longitude_deg=plan.origin.longitude_deg,
+                home_altitude_amsl_m=plan.origin.altitude_amsl_m,
+                items=tuple(_number(items, 0)),
+                fence=tuple(_fence(mission)),
+                rally=tuple(_rally(plan)),
+                cruise_speed_m_s=mission.vehicle.cruise_speed_m_s,
+            )
+        )
+    return missions
+
+
+def _overhead(uses_video: bool) -> int:
+    return 2 + (2 if uses_video else 0)  # take-off, land, video start/stop
+
+
+def _waypoint_block(
+    wp: Waypoint,
+    meas: WaypointMeasurements | None,
+    prof: Profile,
+    still_ids: dict[str, int],
+    sensors: dict[str, object],
+    camera_items: bool,
+    acceptance_radius_m: float,
+    set_tilt: bool,
+) -> list[_Item]:
+    """The items of one flight-plan waypoint: gimbal (when the tilt changes), go-to with yaw, captures, hold."""
+    block: list[_Item] = []
+    do = prof.do_frame
+    if set_tilt:
+        if prof.gimbal_command == Cmd.DO_GIMBAL_MANAGER_PITCHYAW:
+            # pitch, yaw relative to the vehicle (pan fixed at zero), rates unset, flags 0, gimbal 0 (all)
+            block.append(
+                _Item(
+                    Cmd.DO_GIMBAL_MANAGER_PITCHYAW,
+                    do,
+                    (wp.tilt_deg, 0.0, None, None),
+                    0.0,
+                    0.0,
+                    0.0,
+                    wp.index,
+                )
+            )
+        else:
+            block.append(
+                _Item(Cmd.DO_MOUNT_CONTROL, do, (wp.tilt_deg, 0.0, 0.0, 0.0), 0.0, 0.0, 2.0, wp.index)
+            )
+    radius = acceptance_radius_m if wp.role == "inspection" else 0.0
+    yaw_param: float | None = wp.yaw_deg if prof.yaw_in_waypoint else None
+    block.append(
+        _Item(
+            Cmd.NAV_WAYPOINT,
+            Frame.GLOBAL_RELATIVE_ALT,
+            (0.0, radius, 0.0, yaw_param),
+            wp.latitude_deg,
+            wp.longitude_deg,
+            wp.height_above_takeoff_m,
+            wp.index,
+        )
+    )
+    if not prof.yaw_in_waypoint:
+        block.append(_Item(Cmd.CONDITION_YAW, do, (wp.yaw_deg, 0.0, 0.0, 0.0), waypoint=wp.index))
+    hover_s = meas.hover_s if meas is not None else wp.hover_s
+    started: list[int] = []  # cameras shooting several frames: stopped after the hold, as in Figure 6
+    if meas is not None and camera_items:
+        for action in meas.actions:
+            kind = getattr(sensors.get(action.sensor_id), "kind", "optical")
+            if kind == "video":
+                continue  # video runs for the whole flight
+            camera = still_ids[action.sensor_id]
+            block.append(
+                _Item(
+                    Cmd.IMAGE_START_CAPTURE,
+                    do,
+                    (float(camera), action.period_s, float(action.captures), 0.0),
+                    waypoint=wp.index,
+                )
+            )
+            if action.captures > 1:
+                started.append(camera)
+    if hover_s > 0:
+        block.append(_Item(Cmd.NAV_DELAY, do, (hover_s, -1.0, -1.0, -1.0), waypoint=wp.index))
+    for camera in started:
+        block.append(_Item(Cmd.IMAGE_STOP_CAPTURE, do, (float(camera), 0.0, 0.0, 0.0), waypoint=wp.index))
+    return block
+
+
+def _pack(blocks: Sequence[list[_Item]], capacity: int, overhead: int) -> list[tuple[int, int]]:
+    """Greedy split of waypoint blocks into flights of at most ``capacity`` items: [first, last) ranges."""
+    room = capacity - overhead
+    flights: list[tuple[int, int]] = []
+    start, used = 0, 0
+    for k, block in enumerate(blocks):
+        if len(block) > room:
+            raise InputError(
+                f"waypoint {block[0].waypoint}: needs {len(block)} mission items, but a flight holds at most "
+                f"{room} besides take-off and landing (vehicle capacity {capacity})"
+            )
+        if used + len(block) > room:
+            flights.append((start, k))
+            start, used = k, 0
+        used += len(block)
+    flights.append((start, len(blocks)))
+    return flights
+
+
+def _number(items: Sequence[_Item], mission_type: int) -> list[MavItem]:
+    return [
+        MavItem(
+            seq=n,
+            frame=i.frame,
+            command=i.command,
+            current=1 if n == 0 and mission_type == 0 else 0,
+            param1=i.params[0],
+            param2=i.params[1],
+            param3=i.params[2],
+            param4=i.params[3],
+            x=i.x,
+            y=i.y,
+            z=i.z,
+            mission_type=mission_type,
+            waypoint_index=i.waypoint,
+        )  # type: ignore[arg-type]
+        for n, i in enumerate(items)
+    ]
+
+
+def _fence(mission: MissionSpec) -> list[MavItem]:
+    """No-fly volumes as exclusion polygons (MAVLink fences are 2D: floor and ceiling are not carried)."""
+    items: list[_Item] = []
+    for volume in mission.no_fly_volumes:
+        count = float(len(volume.footprint))
+        for vertex in volume.footprint:
+            items.append(
+                _Item(
+                    Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                    Frame.GLOBAL,
+                    (count, 0.0, 0.0, 0.0),
+                    vertex.latitude_deg,
+                    vertex.longitude_deg,
+                    0.0,
+                )
+            )
+    return _number(items, 1)
+
+
+def _rally(plan: FlightPlan) -> list[MavItem]:
+    """Take-off and landing points as rally points (safe places to return to), at the first waypoint height."""
+    wps = plan.waypoints
+    height = wps[1].height_above_takeoff_m if len(wps) > 2 else 10.0
+    points = [(wps[0].latitude_deg, wps[0].longitude_deg)]
+    if not math.isclose(wps[-1].latitude_deg, wps[0].latitude_deg) or not math.isclose(
+        wps[-1].longitude_deg, wps[0].longitude_deg
+    ):
+        points.append((wps[-1].latitude_deg, wps[-1].longitude_deg))
+    items = [
+        _Item(Cmd.NAV_RALLY_POINT, Frame.GLOBAL_RELATIVE_ALT, (0.0, 0.0, 0.0, 0.0), lat, lon, height)
+        for lat, lon in points
+    ]
+    return _number(items, 2)

@@ -1,0 +1,116 @@
+"""Flight plan -> MAVLink missions: the item sequence a PX4 v1.16 vehicle accepts, and capacity splitting."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from services.drone_interface.translation import Cmd, Frame, translate
+from shared.errors import InputError
+
+NAV = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}
+
+
+@pytest.mark.parametrize("name", ["hv_tower", "complex"])
+def test_px4_items_follow_figure_6_and_px4_rules(planned, name: str) -> None:
+    mission, plan, meas = planned(name)
+    missions = translate(plan, meas, mission, profile="px4", max_items=100_000)
+    assert len(missions) == 1
+    items = missions[0].items
+    commands = [i.command for i in items]
+    assert Cmd.NAV_TAKEOFF in commands[:2] and commands[-1] == Cmd.NAV_LAND
+    assert [i.seq for i in items] == list(range(len(items)))
+    assert Cmd.CONDITION_YAW not in commands, "PX4 refuses CONDITION_YAW as a mission item"
+    for item in items:
+        if item.command in NAV:
+            assert item.frame == Frame.GLOBAL_RELATIVE_ALT
+        else:
+            assert item.frame == Frame.MISSION, f"PX4 needs MAV_FRAME_MISSION for command {item.command}"
+    # every flight-plan waypoint is flown in order, with its own yaw and height
+    goto = [i for i in items if i.command == Cmd.NAV_WAYPOINT]
+    assert [i.waypoint_index for i in goto] == [w.index for w in plan.waypoints[1:-1]]
+    for item in goto:
+        wp = plan.waypoints[item.waypoint_index]
+        assert item.param4 == pytest.approx(wp.yaw_deg)
+        assert (item.x, item.y, item.z) == pytest.approx(
+            (wp.latitude_deg, wp.longitude_deg, wp.height_above_takeoff_m)
+        )
+    # the captures equal the measurement plan's, and each hold covers its measurement time
+    still = {s.id for s in mission.vehicle.sensors if s.kind != "video"}
+    planned_captures = sum(a.captures for m in meas.items for a in m.actions if a.sensor_id in still)
+    assert sum(int(i.param3) for i in items if i.command == Cmd.IMAGE_START_CAPTURE) == planned_captures
+    holds = {i.waypoint_index: i.param1 for i in items if i.command == Cmd.NAV_DELAY}
+    for m in meas.items:
+        assert holds[m.waypoint_index] == pytest.approx(m.hover_s)
+        assert m.hover_s >= max((a.captures - 1) * a.period_s for a in m.actions) - 1e-9
+
+
+def test_gimbal_is_set_before_the_waypoint_and_only_when_the_tilt_changes(planned) -> None:
+    mission, plan, meas = planned("complex")
+    items = translate(plan, meas, mission, max_items=100_000)[0].items
+    tilt = None
+    for k, item in enumerate(items):
+        if item.command == Cmd.DO_GIMBAL_MANAGER_PITCHYAW:
+            following = next(i for i in items[k:] if i.command == Cmd.NAV_WAYPOINT)
+            assert item.param1 == pytest.approx(plan.waypoints[following.waypoint_index].tilt_deg)
+            assert item.param1 != tilt
+            tilt = item.param1
+        elif item.command == Cmd.NAV_WAYPOINT and plan.waypoints[item.waypoint_index].role == "inspection":
+            assert plan.waypoints[item.waypoint_index].tilt_deg == pytest.approx(tilt)
+
+
+def test_generic_profile_uses_condition_yaw_and_mount_control(planned) -> None:
+    mission, plan, meas = planned("hv_tower")
+    items = translate(plan, meas, mission, profile="generic", max_items=100_000)[0].items
+    commands = [i.command for i in items]
+    assert Cmd.DO_GIMBAL_MANAGER_PITCHYAW not in commands and Cmd.DO_MOUNT_CONTROL in commands
+    for k, item in enumerate(items):
+        if item.command == Cmd.NAV_WAYPOINT:
+            assert item.param4 is None
+            assert items[k + 1].command == Cmd.CONDITION_YAW
+            assert items[k + 1].param1 == pytest.approx(plan.waypoints[item.waypoint_index].yaw_deg)
+
+
+def test_autopilot_triggering_can_be_left_to_the_onboard_controller(planned) -> None:
+    mission, plan, meas = planned("hv_tower")
+    items = translate(plan, meas, mission, camera_items=False, max_items=100_000)[0].items
+    commands = {i.command for i in items}
+    assert not commands & {Cmd.IMAGE_START_CAPTURE, Cmd.IMAGE_STOP_CAPTURE, Cmd.VIDEO_START_CAPTURE}
+    assert Cmd.NAV_DELAY in commands  # the vehicle still holds still while the controller measures
+
+
+@pytest.mark.parametrize("capacity", [12, 40, 333])
+def test_a_plan_beyond_capacity_is_split_never_truncated(planned, capacity: int) -> None:
+    mission, plan, meas = planned("complex")
+    missions = translate(plan, meas, mission, max_items=capacity)
+    assert len(missions) > 1
+    flown = []
+    for k, m in enumerate(missions):
+        assert (m.flight_index, m.flight_count) == (k, len(missions))
+        assert len(m.items) <= capacity
+        commands = [i.command for i in m.items]
+        assert commands[0] == Cmd.NAV_TAKEOFF and commands[-1] == Cmd.NAV_LAND
+        flown += [i.waypoint_index for i in m.items if i.command == Cmd.NAV_WAYPOINT]
+    assert flown == [w.index for w in plan.waypoints[1:-1]], "every waypoint once, in order"
+
+
+def test_a_waypoint_larger_than_the_vehicle_is_refused(planned) -> None:
+    mission, plan, meas = planned("hv_tower")
+    with pytest.raises(InputError, match=r"needs \d+ mission items, but a flight holds at most"):
+        translate(plan, meas, mission, max_items=5)
+
+
+def test_unknown_profile_is_refused_by_name(planned) -> None:
+    mission, plan, meas = planned("hv_tower")
+    with pytest.raises(InputError, match="profile: unknown MAVLink profile 'ardu'"):
+        translate(plan, meas, mission, profile="ardu")
+
+
+def test_fence_and_rally(planned) -> None:
+    mission, plan, meas = planned("complex")
+    m = translate(plan, meas, mission, max_items=100_000)[0]
+    vertices = sum(len(v.footprint) for v in mission.no_fly_volumes)
+    assert len(m.fence) == vertices
+    assert all(i.command == Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION and i.mission_type == 1 for i in m.fence)
+    assert m.rally and all(i.mission_type == 2 and not math.isnan(i.z) for i in m.rally)
