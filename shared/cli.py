@@ -204,6 +204,29 @@ def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
     return 0
 
 
+def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.drone_interface.recording import RecordingError, summarize
+
+    try:
+        info = summarize(args.file)
+    except RecordingError as exc:
+        raise InputError(str(exc)) from None
+    if args.json:
+        print(info.model_dump_json(indent=2))
+        return 0
+    state = "complete" if info.complete else "CUT (no footer: read up to the last complete chunk)"
+    print(f"{info.path}: {state}, {info.messages} messages over {info.duration_s:.1f} s")
+    for key, value in sorted(info.metadata.items()):
+        print(f"  {key}: {value}")
+    width = max((len(c.topic) for c in info.channels), default=5)
+    print(f"  {'TOPIC'.ljust(width)}  {'SCHEMA':<24} {'MESSAGES':>8} {'MAX_GAP_S':>9} {'TIME_GAPS':>9} {'SEQ_GAPS':>8}")
+    for c in info.channels:
+        gap = f"{c.max_interval_s:.2f}" if c.max_interval_s is not None else "-"
+        print(f"  {c.topic.ljust(width)}  {c.schema_name:<24} {c.messages:>8} {gap:>9} {c.time_gaps:>9} "
+              f"{c.sequence_gaps:>8}")
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace, settings: MdsSettings) -> int:
     import shared.messages
     from shared.messages.base import message_types
@@ -262,6 +285,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds allowed per hop (default 2)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
+    record = p.add_subparsers(dest="record_command", required=True, metavar="SUBCOMMAND")
+    q = record.add_parser("info", help="summarise a recording: channels, counts, duration, gaps")
+    q.add_argument("file", help="an .mcap recording (complete or cut)")
+    q.add_argument("--json", action="store_true", help="machine-readable output")
+    q.set_defaults(record_func=cmd_record_info)
     p = add("demo", cmd_demo, "run the end-to-end demo (starts and stops MDS unless it is already up)")
     p.add_argument("--keep", action="store_true", help="leave MDS running afterwards")
     p = add("schema", cmd_schema, "list the message schemas, or write their JSON Schemas to a folder")

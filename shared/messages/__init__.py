@@ -1,6 +1,22 @@
 """Every message model of MDS. Importing this package registers them all (see :func:`message_types`)."""
 
 from shared.messages.base import MdsMessage, inline_refs, message_types
+from shared.messages.calc import CalcOptions, CalcReply, CalcRequest
+from shared.messages.definition import (
+    MissionFacts,
+    MissionStateChanged,
+    NotificationAck,
+    NotificationReceipt,
+    PendingNotifications,
+    PendingQuery,
+    PilotDirectory,
+    PilotEntry,
+    PilotNotification,
+    PilotRegistration,
+    PilotsQuery,
+)
+from shared.messages.mavlink import MavItem, MavMission
+from shared.messages.recording import ChannelSummary, RecordingSummary
 from shared.messages.system import (
     BusCounters,
     ServiceInfo,
@@ -13,6 +29,24 @@ from shared.messages.telemetry import VehiclePosition
 
 __all__ = [
     "BusCounters",
+    "CalcOptions",
+    "CalcReply",
+    "CalcRequest",
+    "ChannelSummary",
+    "MissionFacts",
+    "MissionStateChanged",
+    "NotificationAck",
+    "NotificationReceipt",
+    "PendingNotifications",
+    "PendingQuery",
+    "PilotDirectory",
+    "PilotEntry",
+    "PilotNotification",
+    "PilotRegistration",
+    "PilotsQuery",
+    "RecordingSummary",
+    "MavItem",
+    "MavMission",
     "MdsMessage",
     "ServiceInfo",
     "ServiceInfoRequest",
