@@ -1,0 +1,454 @@
+"""Multicopter flight dynamics and PX4-style cascaded controllers of the simulated vehicle.
+
+Written independently of the trajectory predictor in ``services/calculation`` (they share no code, so a
+comparison of the two means something). Frames: local NED metres centred on home, body FRD.
+
+Cascade (as PX4's ``mc_pos_control``)::
+
+    Setpoint --[Guidance: jerk/acc/speed-limited reference]--> (p_ref, v_ref, a_ref)
+      --[position P]--> v_sp --[velocity PID]--> a_sp --[acc -> body z + collective]--> (b3_sp, T_sp)
+      --[attitude: first-order lag, yaw rate limit]--> b3, yaw --[motors: lag + saturation]--> T
+      --[rigid point mass: thrust + gravity + drag(air-relative) ]--> p, v
+
+Wind is a seeded mean plus Ornstein-Uhlenbeck gusts; GPS and barometer noise are Gauss-Markov
+processes; the battery discharges with the electrical power the thrust draws. All randomness comes
+from the injected ``np.random.Generator``.
+
+State layout (named once): ``position_ned_m (3,)``, ``velocity_ned_m_s (3,)``, ``body_z_ned (3,)``
+(unit vector of the body z axis; thrust acts along ``-body_z_ned``), ``yaw_rad``, ``thrust`` (collective,
+normalised 0..1), ``battery_remaining`` (0..1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "GRAVITY_M_S2",
+    "Airframe",
+    "ControlGains",
+    "Dynamics",
+    "Guidance",
+    "GuidanceLimits",
+    "SensorReading",
+    "Setpoint",
+    "WindModel",
+    "body_z_yaw_to_rotation",
+    "rotation_to_euler",
+    "rotation_to_quaternion",
+]
+
+GRAVITY_M_S2 = 9.80665
+
+
+@dataclass(frozen=True, slots=True)
+class Airframe:
+    """Physical parameters of the quadrotor (a 1.5 kg, 4S, 450 mm class frame)."""
+
+    mass_kg: float = 1.5
+    hover_thrust: float = 0.5  # collective that balances gravity (MPC_THR_HOVER)
+    thrust_min: float = 0.05
+    thrust_max: float = 1.0
+    motor_time_constant_s: float = 0.04
+    attitude_time_constant_s: float = 0.10
+    drag_linear_n_s_m: float = 0.10  # N per m/s of air-relative speed
+    drag_quadratic_n_s2_m2: float = 0.06  # N per (m/s)^2
+    battery_capacity_wh: float = 80.0
+    battery_cells: int = 4
+    hover_power_w: float = 180.0
+    idle_power_w: float = 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceLimits:
+    """Limits of the auto-mode trajectory generator, read from PX4 parameters (m/s, m/s^2, m/s^3, rad/s)."""
+
+    speed_xy_m_s: float = 5.0
+    speed_up_m_s: float = 3.0
+    speed_down_m_s: float = 1.5
+    accel_xy_m_s2: float = 3.0
+    accel_up_m_s2: float = 4.0
+    accel_down_m_s2: float = 3.0
+    jerk_m_s3: float = 4.0
+    yaw_rate_rad_s: float = math.radians(45.0)
+    tilt_max_rad: float = math.radians(45.0)
+
+
+@dataclass(frozen=True, slots=True)
+class ControlGains:
+    """Cascade gains (PX4 parameter names in comments)."""
+
+    pos_xy_p: float = 0.95  # MPC_XY_P
+    pos_z_p: float = 1.0  # MPC_Z_P
+    vel_xy_p: float = 1.8  # MPC_XY_VEL_P_ACC
+    vel_xy_i: float = 0.4  # MPC_XY_VEL_I_ACC
+    vel_xy_d: float = 0.2  # MPC_XY_VEL_D_ACC
+    vel_z_p: float = 4.0  # MPC_Z_VEL_P_ACC
+    vel_z_i: float = 2.0  # MPC_Z_VEL_I_ACC
+    vel_z_d: float = 0.0  # MPC_Z_VEL_D_ACC
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """What the navigator asks of the position controller.
+
+    ``position_ned_m`` is the target the guidance moves the reference to; ``yaw_rad`` ``None`` keeps the
+    current heading. Speeds are the limits for this leg (cruise, climb, descent) in m/s.
+    """
+
+    position_ned_m: tuple[float, float, float]
+    yaw_rad: float | None = None
+    speed_xy_m_s: float | None = None
+    speed_up_m_s: float | None = None
+    speed_down_m_s: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class SensorReading:
+    """What the GPS and barometer report, with noise (NED m, m/s; AMSL offsets added by the caller)."""
+
+    gps_position_ned_m: tuple[float, float, float]
+    gps_velocity_ned_m_s: tuple[float, float, float]
+    baro_down_m: float
+    eph_m: float
+    epv_m: float
+    satellites: int
+    fix_type: int
+
+
+class WindModel:
+    """Seeded wind: a constant mean plus Ornstein-Uhlenbeck gusts per axis (NED m/s).
+
+    Parameters
+    ----------
+    mean_ned_m_s
+        Mean wind velocity (the direction the air moves towards), NED m/s.
+    gust_std_m_s
+        Stationary standard deviation of the gusts, m/s (0: steady wind).
+    gust_time_constant_s
+        Correlation time of the gusts, s.
+    rng
+        The random generator (injected, seeded by the caller).
+    """
+
+    def __init__(
+        self,
+        mean_ned_m_s: tuple[float, float, float],
+        gust_std_m_s: float,
+        gust_time_constant_s: float,
+        rng: np.random.Generator,
+    ) -> None:
+        self._mean = np.asarray(mean_ned_m_s, dtype=float)
+        self._std = float(gust_std_m_s)
+        self._tau = float(gust_time_constant_s)
+        self._rng = rng
+        self._gust = np.zeros(3)
+
+    def step(self, dt_s: float) -> np.ndarray:
+        """Advance the gusts by *dt_s* and return the wind velocity NED m/s, shape (3,)."""
+        if self._std > 0.0:
+            a = math.exp(-dt_s / self._tau)
+            self._gust = a * self._gust + self._std * math.sqrt(1.0 - a * a) * self._rng.standard_normal(3)
+            self._gust[2] *= 0.3  # vertical gusts are weaker near the ground
+        return self._mean + self._gust
+
+
+def body_z_yaw_to_rotation(body_z_ned: np.ndarray, yaw_rad: float) -> np.ndarray:
+    """Rotation body FRD -> NED (3, 3) from the body z axis and a yaw (PX4's ``bodyzToAttitude``)."""
+    z = body_z_ned / np.linalg.norm(body_z_ned)
+    y_c = np.array([-math.sin(yaw_rad), math.cos(yaw_rad), 0.0])
+    x = np.cross(y_c, z)
+    n = np.linalg.norm(x)
+    x = np.array([1.0, 0.0, 0.0]) if n < 1e-9 else x / n
+    y = np.cross(z, x)
+    return np.column_stack((x, y, z))
+
+
+def rotation_to_euler(r: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad, ZYX) of a body->NED rotation."""
+    roll = math.atan2(r[2, 1], r[2, 2])
+    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
+    yaw = math.atan2(r[1, 0], r[0, 0])
+    return roll, pitch, yaw
+
+
+def rotation_to_quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
+    """Hamilton quaternion (w, x, y, z) of a body->NED rotation, w >= 0."""
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        q = (0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2.0
+        q = ((r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
+    elif r[1, 1] > r[2, 2]:
+        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2.0
+        q = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s)
+    else:
+        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2.0
+        q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
+    return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+
+
+def _wrap_pi(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Guidance:
+    """Jerk-, acceleration- and speed-limited reference that moves towards the setpoint (PX4-like smoothing).
+
+    Horizontal and vertical are shaped separately, each slowing down so that it can stop at the target.
+    """
+
+    def __init__(self, limits: GuidanceLimits) -> None:
+        self.limits = limits
+        self.position_ned_m = np.zeros(3)
+        self.velocity_ned_m_s = np.zeros(3)
+        self.accel_ned_m_s2 = np.zeros(3)
+
+    def reset(self, position_ned_m: np.ndarray, velocity_ned_m_s: np.ndarray) -> None:
+        """Restart the reference at the vehicle's state (on arming and on mode changes)."""
+        self.position_ned_m = np.array(position_ned_m, dtype=float)
+        self.velocity_ned_m_s = np.array(velocity_ned_m_s, dtype=float)
+        self.accel_ned_m_s2 = np.zeros(3)
+
+    def step(self, setpoint: Setpoint, dt_s: float) -> None:
+        """Advance the reference by *dt_s* towards *setpoint*."""
+        lim = self.limits
+        vxy_max = lim.speed_xy_m_s if setpoint.speed_xy_m_s is None else setpoint.speed_xy_m_s
+        vup_max = lim.speed_up_m_s if setpoint.speed_up_m_s is None else setpoint.speed_up_m_s
+        vdn_max = lim.speed_down_m_s if setpoint.speed_down_m_s is None else setpoint.speed_down_m_s
+        err = np.asarray(setpoint.position_ned_m, dtype=float) - self.position_ned_m
+        # horizontal: speed that can still stop at the target under the acceleration limit
+        dist_xy = math.hypot(err[0], err[1])
+        v_des = np.zeros(3)
+        if dist_xy > 1e-6:
+            speed = min(vxy_max, math.sqrt(2.0 * 0.7 * lim.accel_xy_m_s2 * dist_xy), 1.2 * dist_xy)
+            v_des[0:2] = err[0:2] / dist_xy * speed
+        dz = err[2]
+        if dz < 0.0:  # up
+            v_des[2] = -min(vup_max, math.sqrt(2.0 * 0.7 * lim.accel_down_m_s2 * -dz), 1.2 * -dz)
+        elif dz > 0.0:
+            v_des[2] = min(vdn_max, math.sqrt(2.0 * 0.7 * lim.accel_up_m_s2 * dz), 1.2 * dz)
+        # acceleration towards the desired velocity, limited, then slewed by the jerk limit
+        a_des = (v_des - self.velocity_ned_m_s) / 0.3
+        a_xy = math.hypot(a_des[0], a_des[1])
+        if a_xy > lim.accel_xy_m_s2:
+            a_des[0:2] *= lim.accel_xy_m_s2 / a_xy
+        a_des[2] = min(max(a_des[2], -lim.accel_up_m_s2), lim.accel_down_m_s2)
+        da = a_des - self.accel_ned_m_s2
+        max_da = lim.jerk_m_s3 * dt_s * 4.0  # PX4 auto jerk shapes the xy path; z uses a looser limit
+        n = float(np.linalg.norm(da))
+        if n > max_da:
+            da *= max_da / n
+        self.accel_ned_m_s2 = self.accel_ned_m_s2 + da
+        self.velocity_ned_m_s = self.velocity_ned_m_s + self.accel_ned_m_s2 * dt_s
+        self.position_ned_m = self.position_ned_m + self.velocity_ned_m_s * dt_s
+
+
+@dataclass(slots=True)
+class _Integrators:
+    vel_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    vel_z: float = 0.0
+
+
+class Dynamics:
+    """The vehicle model with its controllers; one :meth:`step` per simulation tick.
+
+    Parameters
+    ----------
+    rng
+        Seeded random generator for wind gusts and sensor noise.
+    airframe, limits, gains
+        Physical parameters, guidance limits, controller gains.
+    wind
+        The wind model (``None``: still air).
+    """
+
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        airframe: Airframe | None = None,
+        limits: GuidanceLimits | None = None,
+        gains: ControlGains | None = None,
+        wind: WindModel | None = None,
+    ) -> None:
+        self.rng = rng
+        self.airframe = airframe or Airframe()
+        self.gains = gains or ControlGains()
+        self.guidance = Guidance(limits or GuidanceLimits())
+        self.wind = wind
+        self.position_ned_m = np.zeros(3)
+        self.velocity_ned_m_s = np.zeros(3)
+        self.accel_ned_m_s2 = np.zeros(3)
+        self.body_z_ned = np.array([0.0, 0.0, 1.0])
+        self.yaw_rad = 0.0
+        self.yaw_rate_rad_s = 0.0
+        self.thrust = 0.0
+        self.battery_remaining = 1.0
+        self.energy_used_wh = 0.0
+        self.power_w = 0.0
+        self.armed = False
+        self.on_ground = True
+        self.wind_ned_m_s = np.zeros(3)
+        self._int = _Integrators()
+        self._prev_vel_err = np.zeros(3)
+        self._gps_err = np.zeros(3)
+        self._baro_err = 0.0
+
+    # ------------------------------------------------------------------ control
+    @property
+    def limits(self) -> GuidanceLimits:
+        return self.guidance.limits
+
+    def set_limits(self, limits: GuidanceLimits) -> None:
+        """Replace the guidance limits (after a parameter change)."""
+        self.guidance.limits = limits
+
+    def reset_reference(self) -> None:
+        """Restart the guidance reference and the integrators at the current state."""
+        self.guidance.reset(self.position_ned_m, self.velocity_ned_m_s if not self.on_ground else np.zeros(3))
+        self._int = _Integrators()
+        self._prev_vel_err = np.zeros(3)
+
+    def _control(self, setpoint: Setpoint, dt_s: float) -> tuple[np.ndarray, float, float]:
+        """Cascade: returns (desired body z NED, desired collective, desired yaw)."""
+        g = self.gains
+        lim = self.limits
+        ref = self.guidance
+        ref.step(setpoint, dt_s)
+        # position P with velocity feed-forward
+        pos_err = ref.position_ned_m - self.position_ned_m
+        v_sp = ref.velocity_ned_m_s + np.array(
+            [g.pos_xy_p * pos_err[0], g.pos_xy_p * pos_err[1], g.pos_z_p * pos_err[2]]
+        )
+        vxy = math.hypot(v_sp[0], v_sp[1])
+        vxy_max = max(lim.speed_xy_m_s, setpoint.speed_xy_m_s or 0.0) * 1.2 + 0.5
+        if vxy > vxy_max:
+            v_sp[0:2] *= vxy_max / vxy
+        v_sp[2] = min(max(v_sp[2], -lim.speed_up_m_s * 1.2 - 0.3), lim.speed_down_m_s * 1.2 + 0.3)
+        # velocity PID with acceleration feed-forward
+        vel_err = v_sp - self.velocity_ned_m_s
+        d_err = (vel_err - self._prev_vel_err) / dt_s
+        self._prev_vel_err = vel_err
+        a_sp = ref.accel_ned_m_s2.copy()
+        a_sp[0:2] += g.vel_xy_p * vel_err[0:2] + g.vel_xy_i * self._int.vel_xy + g.vel_xy_d * d_err[0:2]
+        a_sp[2] += g.vel_z_p * vel_err[2] + g.vel_z_i * self._int.vel_z + g.vel_z_d * d_err[2]
+        # acceleration -> thrust vector, tilt-limited (PX4 limits tilt, keeping the vertical component)
+        f = a_sp - np.array([0.0, 0.0, GRAVITY_M_S2])  # specific force the thrust must provide
+        f[2] = min(f[2], -0.2 * GRAVITY_M_S2)
+        fxy = math.hypot(f[0], f[1])
+        max_xy = -f[2] * math.tan(lim.tilt_max_rad)
+        saturated_xy = fxy > max_xy
+        if saturated_xy:
+            f[0:2] *= max_xy / fxy
+        thrust_sp = float(np.linalg.norm(f)) * self.airframe.hover_thrust / GRAVITY_M_S2
+        saturated_z = not self.airframe.thrust_min <= thrust_sp <= self.airframe.thrust_max
+        # anti-windup: integrate only when the output is not saturated
+        if not saturated_xy:
+            self._int.vel_xy = np.clip(self._int.vel_xy + vel_err[0:2] * dt_s, -5.0, 5.0)
+        if not saturated_z:
+            self._int.vel_z = min(max(self._int.vel_z + vel_err[2] * dt_s, -5.0), 5.0)
+        body_z_sp = -f / float(np.linalg.norm(f))
+        yaw_sp = self.yaw_rad if setpoint.yaw_rad is None else setpoint.yaw_rad
+        return body_z_sp, thrust_sp, yaw_sp
+
+    # ------------------------------------------------------------------ physics
+    def step(self, setpoint: Setpoint | None, dt_s: float) -> None:
+        """Advance the vehicle by *dt_s*; ``setpoint`` ``None`` means motors off (disarmed)."""
+        af = self.airframe
+        wind = self.wind.step(dt_s) if self.wind is not None else np.zeros(3)
+        self.wind_ned_m_s = wind
+        if setpoint is None or not self.armed:
+            thrust_sp, body_z_sp, yaw_sp = 0.0, np.array([0.0, 0.0, 1.0]), self.yaw_rad
+        else:
+            body_z_sp, thrust_sp, yaw_sp = self._control(setpoint, dt_s)
+            thrust_sp = min(max(thrust_sp, af.thrust_min), af.thrust_max)
+        # motors: first-order lag, then saturation
+        self.thrust += (thrust_sp - self.thrust) * min(1.0, dt_s / af.motor_time_constant_s)
+        self.thrust = min(max(self.thrust, 0.0), af.thrust_max)
+        # attitude: body z follows its setpoint with a first-order lag; yaw rate-limited
+        if not self.on_ground or self.thrust > af.hover_thrust * 0.5:
+            bz = self.body_z_ned + (body_z_sp - self.body_z_ned) * min(
+                1.0, dt_s / af.attitude_time_constant_s
+            )
+            self.body_z_ned = bz / float(np.linalg.norm(bz))
+            dyaw = _wrap_pi(yaw_sp - self.yaw_rad)
+            max_step = self.limits.yaw_rate_rad_s * dt_s
+            step = min(max(dyaw, -max_step), max_step)
+            self.yaw_rate_rad_s = step / dt_s
+            self.yaw_rad = _wrap_pi(self.yaw_rad + step)
+        else:
+            self.yaw_rate_rad_s = 0.0
+        # translational dynamics: thrust + gravity + drag on the air-relative velocity
+        thrust_acc = self.thrust * GRAVITY_M_S2 / af.hover_thrust
+        v_air = self.velocity_ned_m_s - wind
+        speed_air = float(np.linalg.norm(v_air))
+        drag = -(af.drag_linear_n_s_m + af.drag_quadratic_n_s2_m2 * speed_air) * v_air / af.mass_kg
+        acc = -thrust_acc * self.body_z_ned + np.array([0.0, 0.0, GRAVITY_M_S2]) + drag
+        if self.on_ground:
+            acc[0:2] = 0.0  # ground friction holds it until it lifts off
+            if acc[2] > 0.0:
+                acc[2] = 0.0
+        self.accel_ned_m_s2 = acc
+        self.velocity_ned_m_s = self.velocity_ned_m_s + acc * dt_s
+        if self.on_ground:
+            self.velocity_ned_m_s[0:2] = 0.0
+        self.position_ned_m = self.position_ned_m + self.velocity_ned_m_s * dt_s
+        # ground contact at the home plane (flat terrain)
+        if self.position_ned_m[2] >= 0.0:
+            self.position_ned_m[2] = 0.0
+            if self.velocity_ned_m_s[2] > 0.0:
+                self.velocity_ned_m_s[2] = 0.0
+            self.on_ground = thrust_acc < GRAVITY_M_S2 * 1.02
+            if self.on_ground:
+                self.velocity_ned_m_s[:] = 0.0
+                self.body_z_ned = np.array([0.0, 0.0, 1.0])
+        else:
+            self.on_ground = False
+        # battery: power grows with thrust^1.5 (momentum theory)
+        if self.armed:
+            self.power_w = af.hover_power_w * (self.thrust / af.hover_thrust) ** 1.5 + af.idle_power_w
+        else:
+            self.power_w = af.idle_power_w
+        self.energy_used_wh += self.power_w * dt_s / 3600.0
+        self.battery_remaining = max(0.0, 1.0 - self.energy_used_wh / af.battery_capacity_wh)
+
+    # ------------------------------------------------------------------ outputs
+    def rotation(self) -> np.ndarray:
+        """Body FRD -> NED rotation, shape (3, 3)."""
+        return body_z_yaw_to_rotation(self.body_z_ned, self.yaw_rad)
+
+    def battery_voltage_v(self) -> float:
+        """Pack voltage under load: a linear cell curve 3.5..4.2 V plus a sag with power."""
+        af = self.airframe
+        cell = 3.5 + 0.7 * self.battery_remaining
+        return af.battery_cells * cell - 0.002 * self.power_w
+
+    def battery_current_a(self) -> float:
+        """Pack current, A."""
+        return self.power_w / max(self.battery_voltage_v(), 1.0)
+
+    def sense(self, dt_s: float) -> SensorReading:
+        """Advance the sensor error processes by *dt_s* and return noisy GPS and barometer readings."""
+        a = math.exp(-dt_s / 5.0)
+        drift = np.array([0.4, 0.4, 0.8]) * math.sqrt(1.0 - a * a)
+        self._gps_err = a * self._gps_err + drift * self.rng.standard_normal(3)
+        b = math.exp(-dt_s / 2.0)
+        self._baro_err = b * self._baro_err + 0.15 * math.sqrt(1.0 - b * b) * float(
+            self.rng.standard_normal()
+        )
+        pos = self.position_ned_m + self._gps_err
+        vel = self.velocity_ned_m_s + 0.05 * self.rng.standard_normal(3)
+        return SensorReading(
+            gps_position_ned_m=(float(pos[0]), float(pos[1]), float(pos[2])),
+            gps_velocity_ned_m_s=(float(vel[0]), float(vel[1]), float(vel[2])),
+            baro_down_m=float(self.position_ned_m[2] + self._baro_err),
+            eph_m=0.8,
+            epv_m=1.2,
+            satellites=14,
+            fix_type=3,
+        )

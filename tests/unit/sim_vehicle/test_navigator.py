@@ -1,0 +1,257 @@
+"""Navigator: pre-arm checks, mission execution, RTL profile, failsafes (each limit from both sides)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.sim_vehicle.dynamics import Dynamics
+from services.sim_vehicle.mission_items import CMD, FRAME, MISSION_TYPE, MissionItem
+from services.sim_vehicle.navigator import (
+    ACK,
+    CameraAction,
+    FlightMode,
+    GimbalAction,
+    Home,
+    ItemReached,
+    Navigator,
+    StatusText,
+)
+from services.sim_vehicle.params import ParamTable
+
+HOME = Home(47.397742, 8.545594, 488.0)
+LAT, LON = int(HOME.latitude_deg * 1e7), int(HOME.longitude_deg * 1e7)
+DT = 0.02
+REL = FRAME.GLOBAL_RELATIVE_ALT_INT
+
+
+def _nav(**params: float) -> Navigator:
+    nav = Navigator(Dynamics(np.random.default_rng(0)), ParamTable(params), HOME)
+    nav.home_set = True
+    return nav
+
+
+def _run(nav: Navigator, seconds: float, until: object = None) -> float:
+    t0 = nav.now_s
+    for _ in range(int(seconds / DT)):
+        now = nav.now_s + DT
+        nav.dyn.step(nav.step(now, DT), DT)
+        if until is not None and until():  # type: ignore[operator]
+            break
+    return nav.now_s - t0
+
+
+def _wp(
+    seq: int, north_m: float, east_m: float, alt_m: float, command: int = CMD.NAV_WAYPOINT, **kw: float
+) -> MissionItem:
+    dlat = north_m / 6_371_000.0 * 180 / math.pi
+    dlon = east_m / (6_371_000.0 * math.cos(math.radians(HOME.latitude_deg))) * 180 / math.pi
+    fields = {"param4": float("nan"), **kw}
+    return MissionItem(seq, REL, command, x=LAT + int(dlat * 1e7), y=LON + int(dlon * 1e7), z=alt_m, **fields)  # type: ignore[arg-type]
+
+
+def _do(seq: int, command: int, **kw: float) -> MissionItem:
+    return MissionItem(seq, FRAME.MISSION, command, **kw)  # type: ignore[arg-type]
+
+
+def _texts(nav: Navigator) -> list[str]:
+    return [e.text for e in nav.events if isinstance(e, StatusText)]
+
+
+def test_prearm_refuses_without_home_and_in_manual() -> None:
+    nav = _nav()
+    nav.home_set = False
+    assert nav.arm() == ACK.DENIED
+    assert "home" in _texts(nav)[-1]
+    nav.home_set = True
+    nav.set_mode(FlightMode.MANUAL)
+    assert nav.arm() == ACK.DENIED
+    nav.set_mode(FlightMode.HOLD)
+    assert nav.arm() == ACK.ACCEPTED and nav.armed
+
+
+def test_prearm_battery_threshold_both_sides() -> None:
+    nav = _nav()
+    nav.dyn.battery_remaining = 0.149
+    assert nav.arm() == ACK.DENIED
+    nav.dyn.battery_remaining = 0.151
+    assert nav.arm() == ACK.ACCEPTED
+
+
+def test_invalid_mission_blocks_arming() -> None:
+    nav = _nav(GF_MAX_HOR_DIST=100.0)
+    nav.set_mission([_wp(0, 500.0, 0.0, 10.0)])
+    assert not nav.mission_valid
+    assert nav.arm() == ACK.DENIED and "mission" in _texts(nav)[-1]
+    nav.set_mission([_wp(0, 90.0, 0.0, 10.0)])
+    assert nav.mission_valid and nav.arm() == ACK.ACCEPTED
+
+
+def test_mission_runs_items_in_order_with_hold_time_camera_gimbal_and_lands() -> None:
+    nav = _nav()
+    mission = [
+        _wp(0, 0.0, 0.0, 10.0, CMD.NAV_TAKEOFF),
+        _wp(1, 30.0, 0.0, 10.0, param1=3.0),  # hold 3 s
+        _do(2, CMD.DO_MOUNT_CONTROL, param1=-45.0),
+        _do(3, CMD.IMAGE_START_CAPTURE, param2=1.0),
+        _wp(4, 30.0, 30.0, 15.0),
+        _do(5, CMD.IMAGE_STOP_CAPTURE),
+        _wp(6, 0.0, 0.0, 0.0, CMD.NAV_LAND),
+    ]
+    nav.set_mission(mission)
+    assert nav.arm() == ACK.ACCEPTED
+    assert nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
+    reached_at: dict[int, float] = {}
+    t = 0.0
+    while t < 120.0 and nav.armed:
+        now = nav.now_s + DT
+        nav.dyn.step(nav.step(now, DT), DT)
+        t += DT
+        for ev in nav.events:
+            if isinstance(ev, ItemReached):
+                reached_at[ev.seq] = t
+        if any(isinstance(e, GimbalAction) for e in nav.events):
+            assert nav.gimbal_pitch_deg == -45.0
+        nav.events[:] = [e for e in nav.events if isinstance(e, CameraAction | StatusText)]
+    assert list(reached_at) == list(range(7)), f"reached {reached_at}"
+    assert reached_at[2] - reached_at[1] < 0.1 and reached_at[3] == reached_at[2]  # DO items complete at once
+    assert not nav.armed and nav.landed  # auto-disarmed after landing
+    kinds = [e.kind for e in nav.events if isinstance(e, CameraAction)]
+    assert kinds == ["image_start", "image_stop"]
+
+
+def test_waypoint_hold_time_is_honoured() -> None:
+    nav = _nav()
+    nav.set_mission(
+        [_wp(0, 0.0, 0.0, 5.0, CMD.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 5.0, param1=4.0), _wp(2, 10.0, 0, 5.0)]
+    )
+    nav.arm()
+    nav.set_mode(FlightMode.MISSION)
+    times: dict[int, float] = {}
+
+    def seen() -> bool:
+        for e in nav.events:
+            if isinstance(e, ItemReached):
+                times[e.seq] = nav.now_s
+        nav.events.clear()
+        return 1 in times
+
+    _run(nav, 60.0, seen)
+    assert 1 in times and 0 in times
+    assert 4.0 <= times[1] - times[0] <= 4.5
+
+
+def test_rtl_climbs_to_return_altitude_before_flying_home() -> None:
+    nav = _nav(RTL_RETURN_ALT=30.0)
+    nav.arm()
+    nav.takeoff(None)
+    nav.set_mode(FlightMode.TAKEOFF)
+    _run(nav, 10.0)
+    assert nav.mode is FlightMode.HOLD and abs(-nav.dyn.position_ned_m[2] - 2.5) < 0.5  # MIS_TAKEOFF_ALT
+    nav.dyn.position_ned_m[:] = [60.0, 0.0, -10.0]
+    nav.dyn.reset_reference()
+    assert nav.return_to_launch() == ACK.ACCEPTED
+    max_north_while_low, climbed = 0.0, False
+    for _ in range(int(120 / DT)):
+        nav.dyn.step(nav.step(nav.now_s + DT, DT), DT)
+        alt = -nav.dyn.position_ned_m[2]
+        climbed = climbed or alt > 29.5
+        if not climbed:
+            max_north_while_low = max(max_north_while_low, 60.0 - nav.dyn.position_ned_m[0])
+        if not nav.armed:
+            break
+    assert climbed
+    assert max_north_while_low < 1.0  # no progress home before reaching the return altitude
+    assert not nav.armed and abs(nav.dyn.position_ned_m[0]) < 1.5
+
+
+def test_datalink_loss_triggers_rtl_only_after_the_timeout() -> None:
+    nav = _nav(NAV_DLL_ACT=2, COM_DL_LOSS_T=5.0)
+    nav.gcs_heartbeat()
+    nav.arm()
+    nav.set_mode(FlightMode.TAKEOFF)
+    _run(nav, 4.9)
+    assert nav.mode is not FlightMode.RTL
+    _run(nav, 0.3)
+    assert nav.mode is FlightMode.RTL
+    assert "lost" in " ".join(_texts(nav))
+
+
+def test_low_battery_rtl_at_critical_then_land_at_emergency() -> None:
+    nav = _nav(COM_LOW_BAT_ACT=3)
+    nav.arm()
+    nav.set_mode(FlightMode.TAKEOFF)
+    _run(nav, 5.0)
+    nav.dyn.energy_used_wh = nav.dyn.airframe.battery_capacity_wh * (1 - 0.071)
+    _run(nav, 0.1)
+    assert nav.mode is FlightMode.HOLD
+    nav.dyn.energy_used_wh = nav.dyn.airframe.battery_capacity_wh * (1 - 0.069)
+    _run(nav, 0.1)
+    assert nav.mode is FlightMode.RTL
+    nav.dyn.energy_used_wh = nav.dyn.airframe.battery_capacity_wh * (1 - 0.049)
+    _run(nav, 0.1)
+    assert nav.mode is FlightMode.LAND
+
+
+@pytest.mark.parametrize(
+    ("action", "mode"), [(2, FlightMode.HOLD), (3, FlightMode.RTL), (5, FlightMode.LAND)]
+)
+def test_geofence_breach_runs_the_configured_action(action: int, mode: FlightMode) -> None:
+    nav = _nav(GF_ACTION=action, GF_MAX_HOR_DIST=40.0)
+    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, CMD.NAV_TAKEOFF), _wp(1, 35.0, 0.0, 10.0)])
+    nav.arm()
+    nav.set_mode(FlightMode.MISSION)
+    _run(nav, 40.0)
+    assert nav.mode is FlightMode.MISSION  # 35 m is inside
+    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, CMD.NAV_TAKEOFF), _wp(1, 35.0, 0.0, 10.0)])
+    nav.dyn.position_ned_m[0] = 41.0  # pushed out by a gust
+    _run(nav, 0.1)
+    assert nav.mode is mode
+    assert "Geofence breached" in _texts(nav)
+
+
+def test_fence_polygon_inclusion_and_exclusion() -> None:
+    nav = _nav()
+    square = [
+        MissionItem(
+            i,
+            REL,
+            CMD.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            param1=4,
+            x=x,
+            y=y,
+            mission_type=MISSION_TYPE.FENCE,
+        )
+        for i, (x, y) in enumerate(
+            [
+                (LAT - 1000, LON - 1000),
+                (LAT + 1000, LON - 1000),
+                (LAT + 1000, LON + 1000),
+                (LAT - 1000, LON + 1000),
+            ]
+        )
+    ]
+    nav.set_fence(
+        [*square, MissionItem(4, REL, CMD.NAV_FENCE_CIRCLE_EXCLUSION, param1=3.0, x=LAT, y=LON + 500)]
+    )
+    assert not nav.fence_violated(0.0, 0.0)
+    assert nav.fence_violated(12.0, 0.0)  # 1000e-7 deg ~ 11.1 m
+    assert nav.fence_violated(0.0, 3.77)  # inside the exclusion circle
+    assert not nav.fence_violated(0.0, -3.77)
+
+
+def test_commands_in_the_wrong_state_are_refused_not_stuck() -> None:
+    nav = _nav()
+    assert nav.set_mode(FlightMode.MISSION) == ACK.DENIED  # no mission
+    assert nav.mission_start(0, None) == ACK.DENIED
+    nav.arm()
+    nav.set_mode(FlightMode.TAKEOFF)
+    _run(nav, 5.0)
+    assert nav.disarm() == ACK.DENIED  # in the air
+    assert nav.condition_yaw(90.0, 1, False) == ACK.ACCEPTED
+    assert nav.change_speed(float("nan")) == ACK.DENIED
+    assert nav.land() == ACK.ACCEPTED
+    _run(nav, 20.0)
+    assert not nav.armed
