@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     def add(name: str, func: Command, help_text: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
-        p.set_defaults(func=func)
+        p.set_defaults(func=func, rest=[])
         return p
 
     p = add("up", cmd_up, "start the router and every service, supervised; return once all are live")
@@ -271,16 +271,14 @@ def build_parser() -> argparse.ArgumentParser:
     add("down", cmd_down, "stop everything `mds up` started")
     p = add("status", cmd_status, "list the live services on the bus")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p = add("run", cmd_run, "run one service process in the foreground")
+    p = add("run", cmd_run, "run one service process in the foreground (further options go to the service)")
     p.add_argument("service", help=f"one of {', '.join(keys.SERVICES)}")
-    p.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the service (e.g. --instance NAME)")
-    p = add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550)")
+    p = add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550); "
+            "see `mds run sim_vehicle --help` for its options")
     p.add_argument("--id", type=int, default=1, help="vehicle instance number (default 1)")
-    p.add_argument("rest", nargs=argparse.REMAINDER, help="further simulator arguments")
     p = add(
         "router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)"
     )
-    p.add_argument("rest", nargs=argparse.REMAINDER, help="--listen ENDPOINT / --connect ENDPOINT")
     p = add("trace", cmd_trace, "send a request through a chain of services and show each hop")
     p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds allowed per hop (default 2)")
@@ -298,8 +296,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_PASSTHROUGH = {"run", "sim", "router"}
+"""Commands whose unknown options belong to the process they start."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        if args.command not in _PASSTHROUGH:
+            parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+        args.rest = [*getattr(args, "rest", []), *unknown]
     try:
         settings = load_settings()
         return int(args.func(args, settings))

@@ -100,7 +100,9 @@ class LocalFrame:
         g = np.asarray(geodetic, dtype=float)
         rows = np.atleast_2d(g)
         if rows.shape[-1] != 3:
-            raise InputError(f"geodetic: expected rows of (latitude_deg, longitude_deg, altitude_m), got {g.shape}")
+            raise InputError(
+                f"geodetic: expected rows of (latitude_deg, longitude_deg, altitude_m), got {g.shape}"
+            )
         _check_latitude(rows[:, 0], "latitude_deg")
         east, north = self._forward.transform(rows[:, 1], rows[:, 0], errcheck=True)
         out = np.column_stack([east, north, rows[:, 2] - self.altitude_m])

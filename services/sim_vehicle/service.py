@@ -1,22 +1,133 @@
-"""Bus adapter of the sim_vehicle service: declares its subscriptions and queryables on the bus."""
+"""Bus adapter of the simulated vehicle: runs one PX4-like vehicle and publishes its true state.
+
+The vehicle itself speaks only MAVLink (UDP, PX4 SITL ports); the bus sees its presence
+(``mds/svc/sim_vehicle/<N>``) and its true state (``mds/sim/<N>/truth``), never commands.
+"""
 
 from __future__ import annotations
 
+import argparse
+import logging
+import threading
 from collections.abc import Sequence
 
+from services.sim_vehicle.vehicle import SimVehicleConfig, VehicleState, run_vehicle
+from shared.bus import keys
 from shared.bus.api import Handle
-from shared.runtime import ServiceContext
+from shared.errors import InputError
+from shared.messages.telemetry import SimTruth
+from shared.runtime import ServiceContext, service_arg_parser
 
-__all__ = ["SERVICE", "attach", "describe"]
+__all__ = ["SERVICE", "attach", "build_parser", "config_from_args", "describe"]
 
 SERVICE = "sim_vehicle"
 
+_log = logging.getLogger(__name__)
+_described = {"text": "sim_vehicle: not started"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = service_arg_parser(SERVICE)
+    parser.description = "Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports)."
+    parser.set_defaults(instance="1")
+    parser.add_argument("--speed-factor", type=float, default=1.0,
+                        help="simulated seconds per wall second (default 1; 0 = as fast as possible)")
+    parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
+                        help="home position, degrees and metres AMSL (default PX4's Zurich home)")
+    parser.add_argument("--gcs-port", type=int, default=14550, help="ground-station UDP port (0 = off)")
+    parser.add_argument("--api-port", type=int, default=None, help="API UDP port (default 14540 + N)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of noise and gusts")
+    parser.add_argument("--wind", default="0,0", metavar="NORTH,EAST", help="steady wind (m/s)")
+    parser.add_argument("--gust-std", type=float, default=0.0, help="gust standard deviation (m/s)")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="PX4 parameter override (repeatable), e.g. MPC_XY_CRUISE=8")
+    return parser
+
+
+def _floats(text: str, count: int, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise InputError(f"{what}: expected {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def config_from_args(args: argparse.Namespace) -> SimVehicleConfig:
+    """The vehicle configuration from the command line; :class:`InputError` names a bad argument."""
+    try:
+        instance = int(args.instance)
+    except ValueError:
+        raise InputError(f"--instance: a simulated vehicle's instance is a number, not {args.instance!r}") from None
+    fields: dict[str, object] = {
+        "instance": instance,
+        "speed_factor": args.speed_factor,
+        "gcs_port": args.gcs_port or None,
+        "api_port": args.api_port,
+        "seed": args.seed,
+        "gust_std_m_s": args.gust_std,
+    }
+    if args.home:
+        lat, lon, alt = _floats(args.home, 3, "--home")
+        fields |= {"home_latitude_deg": lat, "home_longitude_deg": lon, "home_altitude_amsl_m": alt}
+    north, east = _floats(args.wind, 2, "--wind")
+    fields |= {"wind_north_m_s": north, "wind_east_m_s": east}
+    params: dict[str, float] = {}
+    for item in args.param:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise InputError(f"--param: expected NAME=VALUE, got {item!r}")
+        params[name.strip()] = _floats(value, 1, f"--param {name}")[0]
+    fields["params"] = params
+    try:
+        return SimVehicleConfig(**fields)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise InputError(f"simulated vehicle settings: {exc}") from None
+
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
-    """Declare the service's own bus entities (the runtime adds presence, info and trace)."""
-    return []
+    """Start the vehicle on its own thread; stop it (and close its sockets) when the service stops."""
+    config = config_from_args(ctx.args)
+    vehicle_id = str(ctx.instance)
+    key = keys.sim_truth(vehicle_id)
+    counter = {"seq": 0}
+
+    def on_state(state: VehicleState) -> None:
+        fields = state.model_dump()
+        fields["altitude_above_home_m"] = fields.pop("relative_altitude_m")
+        truth = SimTruth(vehicle_id=vehicle_id, seq=counter["seq"], **fields)
+        counter["seq"] += 1
+        ctx.bus.publish(key, truth)
+        _described["text"] = (f"sim_vehicle {vehicle_id}: sysid {state.system_id}, {state.mode}, "
+                              f"{'armed' if state.armed else 'disarmed'}, t={state.time_s:.1f} s")
+
+    stop = threading.Event()
+    failed: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            run_vehicle(config, stop, on_state)
+        except Exception as exc:  # a vehicle that cannot run ends the process (the supervisor restarts it)
+            failed.append(exc)
+            _log.exception("the simulated vehicle stopped")
+            ctx.stop.set()
+
+    thread = threading.Thread(target=run, name=f"sim-vehicle-{vehicle_id}", daemon=True)
+    thread.start()
+    _described["text"] = (f"sim_vehicle {vehicle_id}: sysid {config.resolved_system_id}, "
+                          f"MAVLink on udp 127.0.0.1:{config.resolved_api_port} (api) and :{config.gcs_port} (gcs)")
+    _log.info("vehicle started", extra={"system_id": config.resolved_system_id, "api_port": config.resolved_api_port,
+                                        "gcs_port": config.gcs_port, "speed_factor": config.speed_factor})
+
+    class _VehicleHandle:
+        def close(self) -> None:
+            stop.set()
+            thread.join(10)
+
+    return [_VehicleHandle()]
 
 
 def describe() -> str:
-    """One line for the trace: what this process offers on the bus."""
-    return "sim_vehicle: spine (presence, info, trace)"
+    """One line for the trace: the vehicle's identity and state."""
+    return _described["text"]

@@ -20,7 +20,10 @@ names; wildcards appear only in patterns for subscriptions, liveliness queries a
     mds/vehicles/<vehicle>/cmd                 commands to the drone interface for one vehicle
     mds/vehicles/<vehicle>/measurements        measurements announced by the onboard controller
     mds/vehicles/<vehicle>/measurement_plan    the measurement plan handed to the onboard controller
+    mds/sim/<vehicle>/truth                    a simulated vehicle's true state (telemetry class)
     mds/bench/<name>                           benchmarks of the bus itself (bench/bus.py)
+    mds/notifications/register                 queryable: a pilot joins the notifications registry
+    mds/notifications/pilots                   queryable: the pilot registry (available pilots)
 
 Delivery: :attr:`Qos.CONTROL` (commands, missions, state changes) is sent reliably with congestion
 control BLOCK at priority INTERACTIVE_HIGH, so back-pressure slows the sender instead of losing it;
@@ -42,6 +45,8 @@ __all__ = [
     "bench",
     "calc_run",
     "mission_state",
+    "notifications_pilots",
+    "notifications_register",
     "notifications_send",
     "pilot_ack",
     "pilot_pending",
@@ -49,6 +54,7 @@ __all__ = [
     "service_info",
     "service_token",
     "service_trace",
+    "sim_truth",
     "validate_id",
     "vehicle_cmd",
     "vehicle_measurement_plan",
@@ -180,6 +186,18 @@ def vehicle_measurements(vehicle_id: str = ANY) -> Key:
     return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurements")
 
 
+def sim_truth(vehicle_id: str = ANY) -> Key:
+    return _key("sim", validate_id(vehicle_id, "vehicle id"), "truth", qos=Qos.TELEMETRY)
+
+
 def bench(name: str, qos: Qos = Qos.CONTROL) -> Key:
     """Keys of the bus benchmark; ``qos`` chooses the delivery class under test."""
     return _key("bench", validate_id(name, "bench name"), qos=qos)
+
+
+def notifications_register() -> Key:
+    return _key("notifications", "register")
+
+
+def notifications_pilots() -> Key:
+    return _key("notifications", "pilots")

@@ -83,7 +83,8 @@ class TakeoffPoint(LatLon):
 
 
 class TruncationPlane(MdsMessage):
-    """A plane through ``point`` with ``normal_enu`` pointing *away* from the part that is kept."""
+    """A plane through ``point`` with normal ``normal_enu`` (its sense does not matter: the calculation
+    orients it away from the kept part, between the two planes)."""
 
     point: GeoPoint
     normal_enu: Vec3
@@ -231,7 +232,13 @@ class PyramidShape(_Shape):
     """A pyramid: a planar convex base polygon and an apex (oblique when the apex is not above the
     base centroid)."""
 
-    SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_faces", "base_face", "lateral_edges", "base_edges", "apex")
+    SUBFIGURES: ClassVar[tuple[str, ...]] = (
+        "lateral_faces",
+        "base_face",
+        "lateral_edges",
+        "base_edges",
+        "apex",
+    )
     INDEXED_SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_face", "lateral_edge")
     kind: Literal["pyramid"] = "pyramid"
     base_vertices: tuple[GeoPoint, ...] = Field(min_length=3)
@@ -381,7 +388,9 @@ class SensorSpec(MdsMessage):
     @model_validator(mode="after")
     def _range(self) -> SensorSpec:
         if self.tilt_min_deg > self.tilt_max_deg:
-            raise ValueError(f"tilt_min_deg ({self.tilt_min_deg:g}) exceeds tilt_max_deg ({self.tilt_max_deg:g})")
+            raise ValueError(
+                f"tilt_min_deg ({self.tilt_min_deg:g}) exceeds tilt_max_deg ({self.tilt_max_deg:g})"
+            )
         return self
 
 

@@ -1,0 +1,157 @@
+"""Sampling points of sub-figures: the sample set type and the generic samplers (segments, grids, polar).
+
+Sample counts (both ends always included, spacing never above the requested distance):
+
+* a length ``L`` at linear distance ``d``: ``n = max(1, ceil(L / d)) + 1`` points, spacing ``L / (n - 1)``;
+* a full turn at angular distance ``d_theta``: ``n = max(1, ceil(2 pi / d_theta))`` angles, spacing
+  ``2 pi / n`` (the paper's ``i`` from 0 to ``2 pi / d_theta``, without repeating angle 0 at ``2 pi``);
+* a cylinder wall of height ``H``: ``n_angles x (max(1, ceil(H / d_H)) + 1)`` (the paper's equation 1
+  gives ``H / d_H`` circles, which misses the top circle whenever ``d_H`` does not divide ``H``);
+* a plane face: a grid of ``(ceil(W / d) + 1) x (ceil(H / d) + 1)`` over the face's bounding rectangle in
+  its ``(u, v)`` axes (``u`` level), keeping the nodes on or inside the face.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from services.calculation.geometry import plane_basis, polygon_sdf_2d
+
+__all__ = [
+    "ConicalSurface",
+    "SampleSet",
+    "angle_count",
+    "face_grid",
+    "segment_count",
+    "segment_samples",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+Element = Literal["point", "curve", "plane", "cylinder", "cone"]
+
+
+def segment_count(length_m: float, step_m: float) -> int:
+    """Number of samples on a length ``length_m`` at spacing at most ``step_m`` (both ends included)."""
+    if length_m <= 0.0:
+        return 1
+    return max(1, math.ceil(length_m / step_m - 1e-9)) + 1
+
+
+def angle_count(step_rad: float) -> int:
+    """Number of angles on a full turn at spacing at most ``step_rad``."""
+    return max(1, math.ceil(2.0 * math.pi / step_rad - 1e-9))
+
+
+@dataclass(frozen=True)
+class ConicalSurface:
+    """The lateral surface of a right circular cylinder (``apex_height_m = None``) or cone, for the exact
+    constant-tilt standoff.
+
+    Attributes
+    ----------
+    base_enu_m : (3,) centre of the base circle.
+    axis_enu : (3,) unit axis from the base towards the top / apex.
+    radius_m : base radius.
+    apex_height_m : distance from the base centre to the apex along the axis; ``None`` for a cylinder.
+    """
+
+    base_enu_m: FloatArray
+    axis_enu: FloatArray
+    radius_m: float
+    apex_height_m: float | None = None
+
+    def signed_distance(self, points_enu_m: FloatArray) -> FloatArray:
+        """Signed distance (m, positive outside) from ``(N, 3)`` points to the infinite lateral surface
+        (for a cone: to the generator line in the point's meridian half-plane)."""
+        p = points_enu_m - self.base_enu_m
+        z = p @ self.axis_enu
+        rho = np.linalg.norm(p - z[:, None] * self.axis_enu, axis=1)
+        if self.apex_height_m is None:
+            return rho - self.radius_m
+        h, r = self.apex_height_m, self.radius_m
+        return (h * rho + r * z - r * h) / math.hypot(h, r)
+
+
+@dataclass(frozen=True, eq=False)
+class SampleSet:
+    """Sampling points of one sub-figure for one measurement process.
+
+    Attributes
+    ----------
+    subfigure : name of the sub-figure (``"wall"``, ``"lateral_face_2"``...).
+    points_enu_m : (N, 3) points on the sub-figure.
+    normals_enu : (N, 3) outward unit normals, or ``None`` where the normal is undefined (points, free
+        curves): normal illumination is then ambiguous.
+    element : what the constant-tilt standoff is measured to: the point, the tangent line of a curve,
+        the tangent plane of a flat face, or the cylinder / cone surface.
+    tangents_enu : (N, 3) unit tangents for curves.
+    surface : the cylinder / cone for those elements.
+    runs : the visit pattern: index arrays of consecutive sweeps (generators of a wall, rows of a face,
+        rings of a disc); the pattern visits them in order, reversing every other one.
+    """
+
+    subfigure: str
+    points_enu_m: FloatArray
+    normals_enu: FloatArray | None
+    element: Element
+    tangents_enu: FloatArray | None = None
+    surface: ConicalSurface | None = None
+    runs: tuple[IntArray, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        if not self.runs:
+            object.__setattr__(self, "runs", (np.arange(len(self.points_enu_m)),))
+
+    def __len__(self) -> int:
+        return len(self.points_enu_m)
+
+
+def segment_samples(a: FloatArray, b: FloatArray, step_m: float) -> FloatArray:
+    """Evenly spaced points from ``a`` to ``b`` inclusive, spacing at most ``step_m`` (shape (n, 3))."""
+    n = segment_count(float(np.linalg.norm(b - a)), step_m)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return a + t * (b - a)
+
+
+def face_grid(
+    vertices_enu_m: FloatArray, normal_enu: FloatArray, step_m: float
+) -> tuple[FloatArray, tuple[IntArray, ...]]:
+    """Grid samples of a planar polygon at linear distance ``step_m``.
+
+    Parameters
+    ----------
+    vertices_enu_m : (M, 3) vertices of a planar simple polygon.
+    normal_enu : (3,) its unit normal.
+    step_m : grid spacing upper bound (m).
+
+    Returns
+    -------
+    points : (N, 3) grid nodes on or inside the polygon.
+    runs : sweeps for the visit pattern: columns (constant ``u``, running up the face) on steep faces
+        (``|n_z| < 0.5``) so legs are near vertical, rows (constant ``v``, level) otherwise.
+    """
+    origin = vertices_enu_m[0]
+    basis = plane_basis(normal_enu, first=vertices_enu_m[1] - vertices_enu_m[0])
+    uv = (vertices_enu_m - origin) @ basis.T
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    nu = segment_count(float(hi[0] - lo[0]), step_m)
+    nv = segment_count(float(hi[1] - lo[1]), step_m)
+    gu = np.linspace(lo[0], hi[0], nu) if nu > 1 else np.array([0.5 * (lo[0] + hi[0])])
+    gv = np.linspace(lo[1], hi[1], nv) if nv > 1 else np.array([0.5 * (lo[1] + hi[1])])
+    uu, vv = np.meshgrid(gu, gv, indexing="ij")  # (nu, nv)
+    nodes = np.column_stack([uu.ravel(), vv.ravel()])
+    scale = max(float(np.max(hi - lo)), 1.0)
+    keep = polygon_sdf_2d(nodes, uv) <= 1e-9 * scale
+    index = np.full(nu * nv, -1)
+    index[keep] = np.arange(int(keep.sum()))
+    grid = index.reshape(nu, nv)
+    points = origin + nodes[keep] @ basis
+    lines = grid if abs(float(normal_enu[2])) < 0.5 else grid.T
+    runs = tuple(r[r >= 0] for r in lines if np.any(r >= 0))
+    return points, runs

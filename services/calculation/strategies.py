@@ -1,0 +1,192 @@
+"""Waypoint strategies: normal illumination, constant tilt and yaw, constant tilt with normal yaw.
+
+Angles: compass yaw (deg clockwise from north), tilt above the horizontal (deg); the line of sight
+``l`` runs from the waypoint to its sampling point and ``u = -l`` from the sample to the waypoint, as
+the paper's ``u = (-cos(yaw) cos(tilt), -sin(yaw) cos(tilt), -sin(tilt))`` with its ENU yaw.
+
+Constant-tilt standoff (paper equations 6-7). The paper steps one metre along ``u``, measures the gain
+in axis distance ``R_1m - R`` and scales linearly, which is exact only when the axis distance grows
+linearly along the ray (never, for a curved wall). Here the waypoint is ``s + lambda u`` with ``lambda``
+solved exactly so the waypoint is ``d_med`` from the sampled element:
+
+* point: ``lambda = d_med``;
+* curve (lines, edges, rims, cables): distance to the local tangent line, ``lambda = d_med / |u x t|``;
+* plane face: ``lambda = d_med / (u . n)``;
+* cylinder wall: axis distance ``R + d_med``: the positive root of
+  ``|p_perp + lambda u_perp|^2 = (R + d_med)^2``;
+* cone wall: distance ``d_med`` to the lateral surface (the generator line in the waypoint's meridian
+  half-plane), by vectorised bisection.
+
+Where the ray enters the surface (``u . n <= 0``; the paper's "negative ``R_1m - R``") or runs along the
+element, there is no waypoint and the sample is rejected with ``no_solution``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from services.calculation.geometry import unit
+from services.calculation.sampling import ConicalSurface, SampleSet
+from shared.geodesy import direction_enu_to_yaw_tilt_deg, yaw_tilt_deg_to_direction_enu
+from shared.messages import mission as m
+
+__all__ = ["StrategyResult", "apply_strategy", "constant_direction_standoff"]
+
+FloatArray = NDArray[np.float64]
+_EPS = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class StrategyResult:
+    """Candidate waypoints of a sample set.
+
+    Attributes
+    ----------
+    positions_enu_m : (N, 3) waypoints; rows of unsolved samples are NaN.
+    yaw_deg, tilt_deg : (N,) compass yaw and tilt of the line of sight (NaN where unsolved).
+    failure : (N,) object array: ``None`` or ``(code, detail)`` for samples with no waypoint.
+    """
+
+    positions_enu_m: FloatArray
+    yaw_deg: FloatArray
+    tilt_deg: FloatArray
+    failure: NDArray[np.object_]
+
+
+def _mark(failure: NDArray[np.object_], mask: NDArray[np.bool_], value: tuple[str, str]) -> None:
+    for k in np.flatnonzero(mask):
+        failure[k] = value
+
+
+def _cone_lambda(surface: ConicalSurface, s: FloatArray, u: FloatArray, d: float) -> FloatArray:
+    """Smallest ``lambda > 0`` with signed cone distance of ``s + lambda u`` equal to ``d`` (NaN if none
+    within ``1e4 d``); assumes the ray leaves the surface (``u . n > 0``)."""
+    n = len(s)
+    lo = np.zeros(n)
+    hi = np.full(n, d)
+    found = np.zeros(n, dtype=bool)
+    for _ in range(14):  # bracket: double until the distance exceeds d
+        f = surface.signed_distance(s + hi[:, None] * u) - d
+        found |= f >= 0.0
+        if found.all():
+            break
+        hi = np.where(found, hi, 2.0 * hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        f = surface.signed_distance(s + mid[:, None] * u) - d
+        below = f < 0.0
+        lo = np.where(below, mid, lo)
+        hi = np.where(below, hi, mid)
+    return np.where(found, 0.5 * (lo + hi), np.nan)
+
+
+def constant_direction_standoff(
+    sample_set: SampleSet, away_enu: FloatArray, standoff_m: float
+) -> tuple[FloatArray, NDArray[np.object_]]:
+    """Distance ``lambda`` (m) along unit ``away_enu`` ``(N, 3)`` (sample -> waypoint) that puts each
+    waypoint ``standoff_m`` from its element (see module docstring); NaN and a failure where none."""
+    s, u, d = sample_set.points_enu_m, away_enu, standoff_m
+    n_pts = len(s)
+    lam = np.full(n_pts, np.nan)
+    failure = np.full(n_pts, None, dtype=object)
+    normals = sample_set.normals_enu
+    if normals is not None and sample_set.element != "point":
+        facing = np.einsum("ij,ij->i", u, normals)
+        away = facing <= 1e-6
+        _mark(failure, away, ("no_solution", "the surface faces away from the requested line of sight"))
+    else:
+        away = np.zeros(n_pts, dtype=bool)
+    element = sample_set.element
+    if element == "point":
+        lam[:] = d
+    elif element == "curve":
+        t = sample_set.tangents_enu
+        assert t is not None
+        perp = np.linalg.norm(np.cross(u, t), axis=1)
+        along = perp < 1e-6
+        _mark(failure, along & ~away, ("no_solution", "the line of sight runs along the inspected curve"))
+        lam = np.where(along, np.nan, d / np.where(along, 1.0, perp))
+    elif element == "plane":
+        assert normals is not None
+        lam = d / np.maximum(np.einsum("ij,ij->i", u, normals), 1e-6)
+    elif element == "cylinder":
+        surf = sample_set.surface
+        assert surf is not None
+        w = surf.axis_enu
+        p = s - surf.base_enu_m
+        p_perp = p - (p @ w)[:, None] * w
+        u_perp = u - (u @ w)[:, None] * w
+        a = np.einsum("ij,ij->i", u_perp, u_perp)
+        b = 2.0 * np.einsum("ij,ij->i", p_perp, u_perp)
+        c = np.einsum("ij,ij->i", p_perp, p_perp) - (surf.radius_m + d) ** 2
+        parallel = a < 1e-12
+        _mark(
+            failure, parallel & ~away, ("no_solution", "the line of sight is parallel to the cylinder axis")
+        )
+        disc = np.sqrt(np.maximum(b * b - 4.0 * a * c, 0.0))
+        lam = np.where(parallel, np.nan, (-b + disc) / (2.0 * np.where(parallel, 1.0, a)))
+    elif element == "cone":
+        surf = sample_set.surface
+        assert surf is not None
+        lam = _cone_lambda(surf, s, u, d)
+        _mark(
+            failure,
+            np.isnan(lam) & ~away,
+            ("no_solution", "the standoff is not reached along the line of sight"),
+        )
+    lam = np.where(away, np.nan, lam)
+    return lam, failure
+
+
+def apply_strategy(sample_set: SampleSet, strategy: m.Strategy, standoff_m: float) -> StrategyResult:
+    """Candidate waypoints for every sample of ``sample_set`` (vectorised).
+
+    Parameters
+    ----------
+    sample_set : the samples (with normals unless the strategy is constant tilt and yaw).
+    strategy : one of the mission strategies.
+    standoff_m : ``d_med`` (m).
+
+    Notes
+    -----
+    Normal illumination (paper eq. 4-5): ``w = s + d_med n``; the line of sight is ``-n``. Callers
+    refuse it (and the normal-yaw strategy) beforehand where normals are undefined.
+    """
+    s = sample_set.points_enu_m
+    n_pts = len(s)
+    failure = np.full(n_pts, None, dtype=object)
+    if isinstance(strategy, m.NormalStrategy):
+        normals = sample_set.normals_enu
+        assert normals is not None
+        positions = s + standoff_m * normals
+        yaw, tilt = direction_enu_to_yaw_tilt_deg(-normals, strategy.yaw_when_vertical_deg)
+        return StrategyResult(positions, yaw, tilt, failure)
+    if isinstance(strategy, m.ConstantTiltYawStrategy):
+        yaw = np.full(n_pts, strategy.yaw_deg % 360.0)
+        tilt = np.full(n_pts, float(strategy.tilt_deg))
+    else:
+        normals = sample_set.normals_enu
+        assert normals is not None
+        horizontal = -normals.copy()
+        horizontal[:, 2] = 0.0
+        undefined = np.linalg.norm(horizontal, axis=1) < 1e-6
+        _mark(
+            failure,
+            undefined,
+            ("yaw_undefined", "the surface normal is vertical, so a normal yaw does not exist"),
+        )
+        yaw, _ = direction_enu_to_yaw_tilt_deg(unit(horizontal))
+        yaw = np.where(undefined, np.nan, yaw)
+        tilt = np.full(n_pts, float(strategy.tilt_deg))
+    los = yaw_tilt_deg_to_direction_enu(np.nan_to_num(yaw), tilt)
+    lam, fail2 = constant_direction_standoff(sample_set, -los, standoff_m)
+    unset = failure == None  # noqa: E711 - element-wise on an object array
+    failure[unset] = fail2[unset]
+    solved = np.isfinite(lam) & (failure == None)  # noqa: E711
+    positions = np.where(solved[:, None], s - lam[:, None] * los, np.nan)
+    yaw = np.where(solved, yaw, np.nan)
+    tilt = np.where(solved, tilt, np.nan)
+    return StrategyResult(positions, yaw, tilt, failure)

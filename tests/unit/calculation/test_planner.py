@@ -1,0 +1,273 @@
+"""The whole calculation: example missions, bad input refused by field, atomic outputs, plan models."""
+
+from __future__ import annotations
+
+import ast
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from services.calculation import outputs
+from services.calculation.outputs import load_mission, write_plan_outputs
+from services.calculation.planner import mission_frame, plan_mission
+from shared.errors import InputError
+from shared.messages.mission import MissionSpec
+from shared.messages.plan import FlightPlan, MeasurementPlan
+
+ROOT = Path(__file__).resolve().parents[3]
+EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
+CALC = ROOT / "services" / "calculation"
+
+
+@pytest.fixture(scope="module")
+def plans() -> dict[str, tuple[MissionSpec, FlightPlan, MeasurementPlan]]:
+    out = {}
+    for path in EXAMPLES:
+        mission = load_mission(path)
+        flight, measurement = plan_mission(mission)
+        out[path.stem] = (mission, flight, measurement)
+    return out
+
+
+def test_all_five_examples_exist() -> None:
+    assert {p.stem for p in EXAMPLES} >= {
+        "hv_tower",
+        "cell_tower",
+        "complex",
+        "oblique_cylinder",
+        "solar_field",
+    }
+
+
+def test_plans_start_at_takeoff_end_at_landing_and_are_consistent(plans) -> None:
+    for name, (mission, flight, measurement) in plans.items():
+        wps = flight.waypoints
+        assert wps[0].role == "takeoff" and wps[-1].role == "landing", name
+        assert wps[0].position_enu_m == (0.0, 0.0, 0.0)
+        assert [leg.start for leg in flight.legs] == list(range(len(wps) - 1))
+        assert all(leg.collision_free for leg in flight.legs), name
+        lengths = [
+            np.linalg.norm(np.subtract(wps[leg.end].position_enu_m, wps[leg.start].position_enu_m))
+            for leg in flight.legs
+        ]
+        assert flight.total_length_m == pytest.approx(sum(lengths))
+        # every inspection waypoint looks at its first target with its yaw and tilt, within its standoff band
+        standoff = {i.id: i.standoff for i in mission.inspections}
+        for w in wps:
+            if w.role != "inspection":
+                continue
+            los = np.subtract(w.targets[0].point_enu_m, w.position_enu_m)
+            tilt = np.degrees(np.arctan2(los[2], np.hypot(los[0], los[1])))
+            assert tilt == pytest.approx(w.tilt_deg, abs=1e-6)
+            if abs(tilt) < 89.9:
+                assert (
+                    np.degrees(np.arctan2(los[0], los[1])) - w.yaw_deg + 180
+                ) % 360 - 180 == pytest.approx(0.0, abs=1e-6)
+            band = standoff[w.inspection_id]
+            assert w.standoff_m >= band.min_m - 1e-6
+            assert w.height_above_takeoff_m >= mission.vehicle.min_height_above_takeoff_m
+        # measurement plan: one item per waypoint with targets; hover = longest action
+        by_index = {item.waypoint_index: item for item in measurement.items}
+        assert set(by_index) == {w.index for w in wps if w.targets}
+        for item in measurement.items:
+            assert wps[item.waypoint_index].hover_s == max(a.duration_s for a in item.actions)
+
+
+def test_waypoint_geodetic_matches_enu(plans) -> None:
+    mission, flight, _ = plans["hv_tower"]
+    frame = mission_frame(mission)
+    for w in flight.waypoints[::7]:
+        e = frame.geodetic_to_enu(
+            [w.latitude_deg, w.longitude_deg, frame.altitude_m + w.height_above_takeoff_m]
+        )
+        np.testing.assert_allclose(e, w.position_enu_m, atol=1e-6)
+
+
+def test_vertical_cylinder_pattern_uses_vertical_legs(plans) -> None:
+    _, flight, _ = plans["cell_tower"]
+    wall_legs = [
+        leg
+        for leg in flight.legs
+        if leg.kind == "inspection"
+        and flight.waypoints[leg.start].inspection_id == "antenna-head"
+        and flight.waypoints[leg.start].targets[0].subfigure == "wall"
+        and flight.waypoints[leg.end].targets[0].subfigure == "wall"
+    ]
+    vertical = [leg for leg in wall_legs if leg.changed_controls == ("up",)]
+    assert len(vertical) >= 0.7 * len(wall_legs)
+
+
+def test_two_processes_on_the_same_samples_share_waypoints(plans) -> None:
+    """The tower lines: optical every 1 m and thermal every 2 m, same strategy: thermal stops coincide."""
+    _, _, measurement = plans["hv_tower"]
+    both = [item for item in measurement.items if {a.sensor_id for a in item.actions} == {"rgb", "ir"}]
+    assert both
+    assert all(a.captures == 2 for item in both for a in item.actions)  # 2 s / 1 s and 1 s / 0.5 s
+
+
+def test_unattainable_samples_are_kept_with_reasons(plans) -> None:
+    _, flight, _ = plans["oblique_cylinder"]
+    codes = {r.code for s in flight.rejected for r in s.reasons}
+    assert "tilt_out_of_range" in codes  # the underside of the tilted duct is seen from below
+    assert any("not attainable" in w for w in flight.warnings)
+
+
+def test_outputs_round_trip_and_are_atomic(plans, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    mission = load_mission(ROOT / "examples" / "solar_field.yaml")
+    result = plan_mission(mission)
+    written = write_plan_outputs(result, tmp_path / "out")
+    assert [p.name for p in written] == ["flight_plan.json", "measurement_plan.json"]
+    assert FlightPlan.model_validate_json(written[0].read_text()) == result.flight_plan
+    assert MeasurementPlan.model_validate_json(written[1].read_text()) == result.measurement_plan
+    assert json.loads(written[0].read_text())["waypoints"][1]["role"] == "via"
+
+    calls = {"n": 0}
+    real = outputs._dump
+
+    def failing(message):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError("disk full")
+        return real(message)
+
+    monkeypatch.setattr(outputs, "_dump", failing)
+    with pytest.raises(OSError):
+        write_plan_outputs(result, tmp_path / "atomic")
+    assert list((tmp_path / "atomic").iterdir()) == []
+
+
+def _mission_dict() -> dict:
+    return yaml.safe_load((ROOT / "examples" / "complex.yaml").read_text())
+
+
+def _edit(path: str, value) -> dict:
+    data = _mission_dict()
+    node = data
+    keys = path.split(".")
+    for k in keys[:-1]:
+        node = node[int(k)] if k.isdigit() else node[k]
+    last = keys[-1]
+    node[int(last) if last.isdigit() else last] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "expected"),
+    [
+        ("inspections.1.shape.radius_m", -1.5, r"inspections\[1\]\.shape\.radius_m"),
+        ("inspections.1.standoff.min_m", 9.0, r"inspections\[1\]\.standoff.*min_m"),
+        ("inspections.1.processes.0.linear_sampling_distance_m", 0.0, r"linear_sampling_distance_m"),
+        ("inspections.1.processes.0.angular_sampling_distance_deg", 0.0, r"angular_sampling_distance_deg"),
+        ("takeoff.latitude_deg", 91.0, r"takeoff\.latitude_deg"),
+        (
+            "inspections.0.shape.vertices.0.latitude_deg",
+            -95.0,
+            r"inspections\[0\]\.shape\.vertices\[0\]\.latitude_deg",
+        ),
+    ],
+)
+def test_bad_fields_are_refused_by_the_loader(tmp_path: Path, path: str, value, expected: str) -> None:
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(_edit(path, value)))
+    with pytest.raises(InputError, match=expected) as info:
+        load_mission(f)
+    assert str(f) in str(info.value)
+
+
+def _plan_and_write(data: dict, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    try:
+        write_plan_outputs(plan_mission(MissionSpec.model_validate(data)), out)
+    finally:
+        assert not out.exists()  # nothing written
+
+
+def test_degenerate_axis_is_refused(tmp_path: Path) -> None:
+    data = _mission_dict()
+    data["inspections"][1]["shape"]["top_center"] = copy.deepcopy(
+        data["inspections"][1]["shape"]["bottom_center"]
+    )
+    with pytest.raises(InputError, match=r"inspections\[1\]\.shape\.top_center: coincides"):
+        _plan_and_write(data, tmp_path)
+
+
+def test_truncation_plane_that_misses_is_refused(tmp_path: Path) -> None:
+    data = _mission_dict()
+    data["inspections"][2]["shape"]["top_plane"]["point"]["height_above_takeoff_m"] = 40.0
+    with pytest.raises(InputError, match=r"inspections\[2\]\.shape\.top_plane: does not cut"):
+        _plan_and_write(data, tmp_path)
+
+
+def test_non_planar_and_self_intersecting_polygons_are_refused(tmp_path: Path) -> None:
+    data = _mission_dict()
+    data["inspections"][0]["shape"]["vertices"][2]["height_above_takeoff_m"] = 5.0
+    with pytest.raises(InputError, match=r"inspections\[0\]\.shape\.vertices: the polygon is not planar"):
+        _plan_and_write(data, tmp_path)
+    data = _mission_dict()
+    v = data["inspections"][0]["shape"]["vertices"]
+    v[1], v[2] = v[2], v[1]
+    with pytest.raises(
+        InputError, match=r"inspections\[0\]\.shape\.vertices: the polygon is self-intersecting"
+    ):
+        _plan_and_write(data, tmp_path)
+
+
+def test_ambiguous_strategy_is_refused(tmp_path: Path) -> None:
+    data = yaml.safe_load((ROOT / "examples" / "hv_tower.yaml").read_text())
+    data["inspections"][0]["strategy"] = {"kind": "normal"}
+    with pytest.raises(InputError, match=r"inspections\[0\]\.strategy: normal is ambiguous for a line"):
+        _plan_and_write(data, tmp_path)
+
+
+def test_missing_sampling_distance_names_the_field() -> None:
+    data = _mission_dict()
+    del data["inspections"][1]["processes"][0]["angular_sampling_distance_deg"]
+    with pytest.raises(
+        InputError, match=r"inspections\[1\]\.processes\[0\]\.angular_sampling_distance_deg: required"
+    ):
+        plan_mission(MissionSpec.model_validate(data))
+
+
+def test_json_mission_files_load(tmp_path: Path) -> None:
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps(_mission_dict()))
+    assert load_mission(f).id == "complex-0001"
+    (tmp_path / "x.json").write_text("{nope")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_mission(tmp_path / "x.json")
+
+
+def test_shortest_order_is_not_longer_than_the_pattern() -> None:
+    data = _mission_dict()
+    pattern = plan_mission(MissionSpec.model_validate(data)).flight_plan
+    data["visit_order"] = "shortest"
+    shortest = plan_mission(MissionSpec.model_validate(data)).flight_plan
+    assert len(shortest.waypoints) > 0
+    assert shortest.total_length_m <= pattern.total_length_m * 1.05
+
+
+def test_schema_ids() -> None:
+    assert MissionSpec.SCHEMA == "mds.MissionSpec/1"
+    assert FlightPlan.SCHEMA == "mds.FlightPlan/1"
+    assert MeasurementPlan.SCHEMA == "mds.MeasurementPlan/1"
+
+
+def test_calculation_modules_stay_pure() -> None:
+    forbidden = {"zenoh", "pymavlink", "fastapi", "shared.bus"}
+    for path in CALC.glob("*.py"):
+        if path.name in {"service.py", "__main__.py"}:
+            continue  # the bus adapter and the entry point may import the bus
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else ([node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            )
+            for name in names:
+                assert not any(name == f or name.startswith(f + ".") for f in forbidden), (
+                    f"{path.name} imports {name}"
+                )

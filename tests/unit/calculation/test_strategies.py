@@ -1,0 +1,148 @@
+"""Waypoint strategies: exact standoff along the normal, requested angles, exact constant-tilt standoff."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from services.calculation.sampling import SampleSet
+from services.calculation.shapes import ConicalGeometry, PolygonGeometry, PolylineGeometry, SamplingSteps
+from services.calculation.strategies import apply_strategy
+from shared.geodesy import direction_enu_to_yaw_tilt_deg, wrap_deg_180
+from shared.messages import mission as m
+
+vec = st.tuples(*[st.floats(-20.0, 20.0)] * 3).map(np.array).filter(lambda v: np.linalg.norm(v) > 0.5)
+point = st.tuples(*[st.floats(-50.0, 50.0)] * 3).map(np.array)
+standoff = st.floats(0.5, 30.0)
+STEPS = SamplingSteps(1.5, math.radians(40.0), "p")
+
+
+def axis_distance(p: np.ndarray, base: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    w = axis / np.linalg.norm(axis)
+    rel = p - base
+    return np.linalg.norm(rel - np.outer(rel @ w, w), axis=1)
+
+
+def angle_error_deg(a: np.ndarray, b: float) -> np.ndarray:
+    return np.abs(wrap_deg_180(a - b))
+
+
+@settings(max_examples=60, deadline=None)
+@given(base=point, axis=vec, radius=st.floats(0.2, 8.0), d=standoff, cone=st.booleans())
+def test_normal_waypoints_sit_at_d_med_on_the_outward_normal(base, axis, radius, d, cone) -> None:
+    g = ConicalGeometry(
+        "cone" if cone else "cylinder", base, axis, radius, 0.0 if cone else radius, None, "s"
+    )
+    for sub in (
+        "wall",
+        "top_base" if not cone else "base",
+        "bottom_circumference" if not cone else "base_circumference",
+    ):
+        ss = g.samples(sub, STEPS)[0]
+        res = apply_strategy(ss, m.NormalStrategy(), d)
+        offset = res.positions_enu_m - ss.points_enu_m
+        assert_allclose(np.linalg.norm(offset, axis=1), d, atol=1e-3)
+        assert_allclose(offset / d, ss.normals_enu, atol=1e-3 / d)
+        # the camera looks back along the normal
+        _, tilt = direction_enu_to_yaw_tilt_deg(-ss.normals_enu)
+        assert_allclose(res.tilt_deg, tilt, atol=1e-9)
+    wall = g.samples("wall", STEPS)[0]
+    res = apply_strategy(wall, m.NormalStrategy(), d)
+    assert_allclose(g.surface.signed_distance(res.positions_enu_m), d, atol=1e-3)  # the surface is d away
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    base=point,
+    axis=vec,
+    radius=st.floats(0.2, 8.0),
+    d=standoff,
+    yaw=st.floats(0.0, 359.0),
+    tilt=st.floats(-80.0, 60.0),
+)
+def test_constant_tilt_yaw_on_a_cylinder_is_exact(base, axis, radius, d, yaw, tilt) -> None:
+    g = ConicalGeometry("cylinder", base, axis, radius, radius, None, "s")
+    wall = g.samples("wall", STEPS)[0]
+    res = apply_strategy(wall, m.ConstantTiltYawStrategy(tilt_deg=tilt, yaw_deg=yaw), d)
+    ok = np.isfinite(res.positions_enu_m[:, 0])
+    # the printed equation 7 only approximates this: the axis distance is exactly R + d_med
+    assert_allclose(axis_distance(res.positions_enu_m[ok], base, axis), radius + d, atol=1e-6)
+    los_yaw, los_tilt = direction_enu_to_yaw_tilt_deg(wall.points_enu_m[ok] - res.positions_enu_m[ok])
+    assert np.all(angle_error_deg(los_yaw, yaw) < 1e-6) or abs(tilt) > 89.9
+    assert_allclose(los_tilt, tilt, atol=1e-6)
+    # rejected samples are exactly those whose surface faces away from the camera
+    u = -np.stack(
+        [
+            np.cos(np.radians(tilt)) * np.sin(np.radians(yaw)),
+            np.cos(np.radians(tilt)) * np.cos(np.radians(yaw)),
+            np.sin(np.radians(tilt)),
+        ]
+    )
+    facing = wall.normals_enu @ u
+    assert np.all(facing[~ok] <= 1e-6) and np.all(facing[ok] > 1e-6)
+    assert all(f[0] == "no_solution" for f in res.failure[~ok])
+
+
+def test_constant_tilt_known_answer_on_a_vertical_cylinder() -> None:
+    """R = 2, d_med = 5, looking west (yaw 270) 30 deg down at the east point:
+    w = (2 + 5, 0, z + 5 tan 30)."""
+    g = ConicalGeometry("cylinder", np.zeros(3), np.array([0, 0, 10.0]), 2.0, 2.0, None, "s")
+    wall = g.samples("wall", SamplingSteps(5.0, math.radians(90.0), "p"))[0]
+    res = apply_strategy(wall, m.ConstantTiltYawStrategy(tilt_deg=-30.0, yaw_deg=270.0), 5.0)
+    east = np.flatnonzero(np.isclose(wall.points_enu_m[:, 0], 2.0))
+    assert_allclose(
+        res.positions_enu_m[east],
+        wall.points_enu_m[east] + [5.0, 0.0, 5.0 * math.tan(math.radians(30))],
+        atol=1e-9,
+    )
+    west = np.flatnonzero(np.isclose(wall.points_enu_m[:, 0], -2.0))
+    assert np.all(np.isnan(res.positions_enu_m[west]))  # facing away: no waypoint
+
+
+@settings(max_examples=40, deadline=None)
+@given(base=point, axis=vec, radius=st.floats(0.5, 8.0), d=standoff, tilt=st.floats(-60.0, 20.0))
+def test_constant_tilt_normal_yaw_on_a_cone(base, axis, radius, d, tilt) -> None:
+    g = ConicalGeometry("cone", base, axis, radius, 0.0, None, "s")
+    wall = g.samples("wall", STEPS)[0]
+    res = apply_strategy(wall, m.ConstantTiltNormalYawStrategy(tilt_deg=tilt), d)
+    ok = np.isfinite(res.positions_enu_m[:, 0])
+    horizontal = -wall.normals_enu[ok].copy()
+    horizontal[:, 2] = 0.0
+    normal_yaw, _ = direction_enu_to_yaw_tilt_deg(horizontal)
+    los_yaw, los_tilt = direction_enu_to_yaw_tilt_deg(wall.points_enu_m[ok] - res.positions_enu_m[ok])
+    assert np.all(angle_error_deg(los_yaw, normal_yaw) < 1e-6)
+    assert_allclose(los_tilt, tilt, atol=1e-6)
+    assert_allclose(g.surface.signed_distance(res.positions_enu_m[ok]), d, atol=1e-6)
+
+
+def test_plane_and_curve_standoffs() -> None:
+    face = PolygonGeometry(np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0.0]]), "v")
+    ss = face.samples("surface", SamplingSteps(5.0, None, "p"))[0]
+    res = apply_strategy(ss, m.ConstantTiltYawStrategy(tilt_deg=-60.0, yaw_deg=45.0), 8.0)
+    assert_allclose(res.positions_enu_m[:, 2], 8.0)  # 8 m from the plane
+    line = PolylineGeometry("line", np.array([[0, 0, 10.0], [20, 0, 10.0]]), "s")
+    ls = line.samples("line", SamplingSteps(5.0, None, "p"))[0]
+    res = apply_strategy(ls, m.ConstantTiltYawStrategy(tilt_deg=-45.0, yaw_deg=30.0), 6.0)
+    dist = np.linalg.norm(res.positions_enu_m[:, 1:] - [0.0, 10.0], axis=1)  # distance to the x-axis line
+    assert_allclose(dist, 6.0, atol=1e-9)
+    along = apply_strategy(ls, m.ConstantTiltYawStrategy(tilt_deg=0.0, yaw_deg=90.0), 6.0)  # looking along it
+    assert np.all(np.isnan(along.positions_enu_m)) and along.failure[0][0] == "no_solution"
+
+
+def test_normal_yaw_is_undefined_on_a_level_face() -> None:
+    face = PolygonGeometry(np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0.0]]), "v")
+    ss = face.samples("surface", SamplingSteps(5.0, None, "p"))[0]
+    res = apply_strategy(ss, m.ConstantTiltNormalYawStrategy(tilt_deg=-45.0), 5.0)
+    assert all(f[0] == "yaw_undefined" for f in res.failure)
+
+
+def test_point_with_constant_direction() -> None:
+    ss = SampleSet("point", np.array([[1.0, 2.0, 3.0]]), None, "point")
+    res = apply_strategy(ss, m.ConstantTiltYawStrategy(tilt_deg=-90.0, yaw_deg=0.0), 4.0)
+    assert_allclose(res.positions_enu_m, [[1.0, 2.0, 7.0]], atol=1e-12)
+    assert pytest.approx(float(res.tilt_deg[0])) == -90.0
