@@ -204,6 +204,93 @@ def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
     return 0
 
 
+def _progress_printer(enabled: bool) -> Callable[[str, float], None] | None:
+    """A progress line on stderr, rewritten in place on a terminal."""
+    if not enabled:
+        return None
+    tty = sys.stderr.isatty()
+    last = {"stage": ""}
+
+    def show(stage: str, fraction: float) -> None:
+        if tty:
+            bar = "#" * int(30 * fraction)
+            print(
+                f"\r  [{bar:<30}] {fraction:4.0%} {stage:<12}",
+                end="" if fraction < 1 else "\n",
+                file=sys.stderr,
+            )
+        elif stage != last["stage"]:
+            print(f"  {fraction:4.0%} {stage}", file=sys.stderr)
+        last["stage"] = stage
+
+    return show
+
+
+def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.calculation.outputs import load_mission
+    from services.calculation.pipeline import calculate, write_outputs
+
+    mission = load_mission(args.mission)
+    started = time.perf_counter()
+    products = calculate(
+        mission,
+        profile=args.profile,
+        max_items=args.max_items,
+        camera_items=not args.no_camera_items,
+        progress=_progress_printer(not args.quiet),
+    )
+    written = write_outputs(products, args.out)
+    plan, meas = products.plan.flight_plan, products.plan.measurement_plan
+    inspection = sum(1 for w in plan.waypoints if w.role == "inspection")
+    print(
+        f"mission {mission.id}: {len(plan.waypoints)} waypoints ({inspection} inspection), "
+        f"{len(plan.legs)} legs, {plan.total_length_m:.0f} m, hover {plan.total_hover_s:.0f} s, "
+        f"{meas.total_captures} captures, {len(plan.rejected)} samples rejected, "
+        f"{len(products.missions)} flight(s) of {', '.join(str(len(m.items)) for m in products.missions)} "
+        f"MAVLink items  [{time.perf_counter() - started:.2f} s]"
+    )
+    for warning in products.warnings:
+        print(f"  warning: {warning}")
+    print(f"wrote {len(written)} files to {args.out}: {', '.join(p.name for p in written)}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from pydantic import ValidationError
+
+    from services.calculation.outputs import FLIGHT_PLAN_FILE, MEASUREMENT_PLAN_FILE, load_mission
+    from shared.files import write_files_atomically
+    from shared.mavlink import export_files, translate
+    from shared.messages.plan import FlightPlan, MeasurementPlan
+
+    source = Path(args.dir)
+    mission = load_mission(args.mission)
+    try:
+        plan = FlightPlan.model_validate_json((source / FLIGHT_PLAN_FILE).read_text())
+        meas = MeasurementPlan.model_validate_json((source / MEASUREMENT_PLAN_FILE).read_text())
+    except OSError as exc:
+        raise InputError(f"{source}: no calculation output here ({exc.strerror}: {exc.filename})") from None
+    except ValidationError as exc:
+        raise InputError(
+            f"{source}: invalid plan file: {exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}"
+        ) from None
+    if plan.mission_id != mission.id:
+        raise InputError(
+            f"--mission: {args.mission} is mission {mission.id!r}, the plan is of {plan.mission_id!r}"
+        )
+    missions = translate(
+        plan,
+        meas,
+        mission,
+        profile=args.profile,
+        max_items=args.max_items,
+        camera_items=not args.no_camera_items,
+    )
+    written = write_files_atomically(args.out or source, export_files(missions, plan, mission))
+    print(f"wrote {', '.join(p.name for p in written)} to {args.out or source}")
+    return 0
+
+
 def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.drone_interface.recording import RecordingError, summarize
 
@@ -219,11 +306,15 @@ def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
     for key, value in sorted(info.metadata.items()):
         print(f"  {key}: {value}")
     width = max((len(c.topic) for c in info.channels), default=5)
-    print(f"  {'TOPIC'.ljust(width)}  {'SCHEMA':<24} {'MESSAGES':>8} {'MAX_GAP_S':>9} {'TIME_GAPS':>9} {'SEQ_GAPS':>8}")
+    print(
+        f"  {'TOPIC'.ljust(width)}  {'SCHEMA':<24} {'MESSAGES':>8} {'MAX_GAP_S':>9} {'TIME_GAPS':>9} {'SEQ_GAPS':>8}"
+    )
     for c in info.channels:
         gap = f"{c.max_interval_s:.2f}" if c.max_interval_s is not None else "-"
-        print(f"  {c.topic.ljust(width)}  {c.schema_name:<24} {c.messages:>8} {gap:>9} {c.time_gaps:>9} "
-              f"{c.sequence_gaps:>8}")
+        print(
+            f"  {c.topic.ljust(width)}  {c.schema_name:<24} {c.messages:>8} {gap:>9} {c.time_gaps:>9} "
+            f"{c.sequence_gaps:>8}"
+        )
     return 0
 
 
@@ -254,6 +345,21 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 
 # -- parser --------------------------------------------------------------------------------------
+def _mavlink_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--profile", default="px4", help="MAVLink profile: px4 (default) or generic")
+    p.add_argument(
+        "--max-items",
+        type=int,
+        default=None,
+        help="vehicle mission capacity in items (default: the profile's); more becomes several flights",
+    )
+    p.add_argument(
+        "--no-camera-items",
+        action="store_true",
+        help="leave the cameras to the onboard measurement controller (no camera items)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mds", description="MDS: drone inspection missions, from shapes to flights."
@@ -273,8 +379,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p = add("run", cmd_run, "run one service process in the foreground (further options go to the service)")
     p.add_argument("service", help=f"one of {', '.join(keys.SERVICES)}")
-    p = add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550); "
-            "see `mds run sim_vehicle --help` for its options")
+    p = add(
+        "sim",
+        cmd_sim,
+        "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550); "
+        "see `mds run sim_vehicle --help` for its options",
+    )
     p.add_argument("--id", type=int, default=1, help="vehicle instance number (default 1)")
     p = add(
         "router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)"
@@ -283,6 +393,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds allowed per hop (default 2)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p = add(
+        "calc", cmd_calc, "calculate a mission: flight plan, measurement plan, MAVLink files, GeoJSON/KML"
+    )
+    p.add_argument("mission", help="mission file (.yaml, .yml or .json)")
+    p.add_argument("-o", "--out", required=True, help="output folder (created if needed)")
+    _mavlink_options(p)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    p = add("export", cmd_export, "write the MAVLink/GIS exports again from a calculation folder")
+    p.add_argument("dir", help="folder holding flight_plan.json and measurement_plan.json")
+    p.add_argument("--mission", required=True, help="the mission file the plan was calculated from")
+    p.add_argument("-o", "--out", help="output folder (default: DIR)")
+    _mavlink_options(p)
     p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
     record = p.add_subparsers(dest="record_command", required=True, metavar="SUBCOMMAND")
     q = record.add_parser("info", help="summarise a recording: channels, counts, duration, gaps")

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -13,10 +11,11 @@ from pydantic import ValidationError
 
 from services.calculation.planner import PlanResult
 from shared.errors import InputError
+from shared.files import write_files_atomically
 from shared.messages.base import MdsMessage
 from shared.messages.mission import MissionSpec
 
-__all__ = ["FLIGHT_PLAN_FILE", "MEASUREMENT_PLAN_FILE", "load_mission", "write_plan_outputs"]
+__all__ = ["FLIGHT_PLAN_FILE", "MEASUREMENT_PLAN_FILE", "load_mission", "plan_files", "write_plan_outputs"]
 
 FLIGHT_PLAN_FILE = "flight_plan.json"
 MEASUREMENT_PLAN_FILE = "measurement_plan.json"
@@ -84,35 +83,12 @@ def _dump(message: MdsMessage) -> bytes:
     return message.model_dump_json(indent=1).encode("utf-8")
 
 
+def plan_files(result: PlanResult) -> dict[str, bytes]:
+    """File name -> content of the two plan files."""
+    return {FLIGHT_PLAN_FILE: _dump(result.flight_plan), MEASUREMENT_PLAN_FILE: _dump(result.measurement_plan)}
+
+
 def write_plan_outputs(result: PlanResult, out_dir: Path | str) -> list[Path]:
-    """Write ``flight_plan.json`` and ``measurement_plan.json`` into ``out_dir`` (created if needed).
-
-    Both files are written to temporary files in ``out_dir`` first and renamed only when both are
-    complete, so an error leaves neither half-written (a failure between the two renames, which are
-    atomic each, leaves the new flight plan beside the old measurement plan).
-
-    Returns
-    -------
-    The written paths.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    payloads = [
-        (out / FLIGHT_PLAN_FILE, _dump(result.flight_plan)),
-        (out / MEASUREMENT_PLAN_FILE, _dump(result.measurement_plan)),
-    ]
-    temps: list[Path] = []
-    try:
-        for final, data in payloads:
-            fd, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=out)
-            temps.append(Path(name))
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-        for (final, _), temp in zip(payloads, temps, strict=True):
-            os.replace(temp, final)
-    finally:
-        for temp in temps:
-            temp.unlink(missing_ok=True)
-    return [final for final, _ in payloads]
+    """Write ``flight_plan.json`` and ``measurement_plan.json`` into ``out_dir`` (created if needed)
+    all or nothing (see :func:`shared.files.write_files_atomically`). Returns the written paths."""
+    return write_files_atomically(out_dir, plan_files(result))

@@ -137,7 +137,8 @@ def test_outputs_round_trip_and_are_atomic(plans, tmp_path: Path, monkeypatch: p
     monkeypatch.setattr(outputs, "_dump", failing)
     with pytest.raises(OSError):
         write_plan_outputs(result, tmp_path / "atomic")
-    assert list((tmp_path / "atomic").iterdir()) == []
+    atomic = tmp_path / "atomic"
+    assert not atomic.exists() or list(atomic.iterdir()) == []
 
 
 def _mission_dict() -> dict:

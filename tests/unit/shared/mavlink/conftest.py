@@ -9,7 +9,7 @@ import pytest
 from services.calculation.outputs import load_mission
 from services.calculation.planner import plan_mission
 
-EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[4] / "examples"
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from services.drone_interface.translation import Cmd, Frame, translate
+from shared.mavlink.translation import Cmd, Frame, translate
 from shared.errors import InputError
 
 NAV = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}

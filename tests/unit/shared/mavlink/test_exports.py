@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from pymavlink import mavwp
 
-from services.drone_interface.exports import export_files, geojson, kml, plan_json, wpl
-from services.drone_interface.translation import translate
+from shared.mavlink.exports import export_files, geojson, kml, plan_json, wpl
+from shared.mavlink.translation import translate
 from shared.files import write_files_atomically
 
 
