@@ -25,7 +25,8 @@ from shared.messages.system import (
     TraceReply,
     TraceRequest,
 )
-from shared.messages.telemetry import VehiclePosition
+from shared.messages.telemetry import SimTruth, VehiclePosition
+from shared.messages.trajectory import FlightSegment, PredictionSummary
 
 __all__ = [
     "BusCounters",
@@ -44,12 +45,15 @@ __all__ = [
     "PilotNotification",
     "PilotRegistration",
     "PilotsQuery",
+    "PredictionSummary",
     "RecordingSummary",
+    "FlightSegment",
     "MavItem",
     "MavMission",
     "MdsMessage",
     "ServiceInfo",
     "ServiceInfoRequest",
+    "SimTruth",
     "TraceHop",
     "TraceReply",
     "TraceRequest",

@@ -1,0 +1,84 @@
+"""Flight assessment: duration, path length, energy, and the split into flights that each fit a battery."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from services.calculation.prediction.integrate import Samples
+from shared.messages.trajectory import FlightSegment
+
+__all__ = ["path_length_m", "split_flights"]
+
+
+def path_length_m(samples: Samples) -> float:
+    """Length of the sampled path (m)."""
+    return float(np.linalg.norm(np.diff(samples.position_enu_m, axis=0), axis=1).sum())
+
+
+def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[float], usable_wh: float,
+                  ferry: Callable[[int, int], tuple[float, float, float, float]],
+                  warnings: list[str]) -> tuple[FlightSegment, ...]:
+    """Cut the mission into flights that each use at most ``usable_wh``.
+
+    The whole plan is one flight when its energy fits (``energy <= usable_wh``, the comparison the
+    tests hold exactly). Otherwise, greedily, each flight takes off (a ferry flight to its first waypoint),
+    flies as many waypoints as fit and returns to land; the last one ends with the plan's own landing.
+
+    Parameters
+    ----------
+    arrival_s, departure_s
+        Per waypoint of the plan, when it is reached and left (s).
+    usable_wh
+        Battery energy minus the reserve (Wh).
+    ferry
+        ``ferry(first, last) -> (out_s, out_wh, back_s, back_wh)``: the take-off and transit to waypoint
+        ``first`` and the return from waypoint ``last`` to touch-down.
+    """
+    t, e = samples.t_s, samples.energy_wh
+    total = float(e[-1])
+    n = len(arrival_s)
+    if total <= usable_wh:
+        return (FlightSegment(index=0, first_waypoint=0, last_waypoint=n - 1, duration_s=float(t[-1]),
+                              energy_wh=total),)
+
+    def e_at(time_s: float) -> float:
+        return float(np.interp(time_s, t, e))
+
+    flights: list[FlightSegment] = []
+    first = 0
+    while first < n - 1:
+        if first == 0:
+            out_s, out_wh, t_from = 0.0, 0.0, 0.0
+        else:
+            out_s, out_wh, _, _ = ferry(first, first)
+            t_from = arrival_s[first]
+        best: tuple[int, float, float] | None = None
+        for last in range(first, n):
+            if last == n - 1:
+                dur = out_s + t[-1] - t_from
+                wh = out_wh + total - e_at(t_from)
+            else:
+                _, _, back_s, back_wh = ferry(first, last)
+                dur = out_s + departure_s[last] - t_from + back_s
+                wh = out_wh + e_at(departure_s[last]) - e_at(t_from) + back_wh
+            if wh > usable_wh:
+                break
+            best = (last, dur, wh)
+        if best is None:
+            warnings.append(f"waypoint {first} cannot be reached and left within one battery "
+                            f"({usable_wh:.1f} Wh usable): the split stops there")
+            break
+        last, dur, wh = best
+        flights.append(FlightSegment(index=len(flights), first_waypoint=first, last_waypoint=last,
+                                     duration_s=dur, energy_wh=wh))
+        if last >= n - 1:
+            break
+        first = last + 1
+    if not flights:
+        flights.append(FlightSegment(index=0, first_waypoint=0, last_waypoint=n - 1, duration_s=float(t[-1]),
+                                     energy_wh=total))
+    warnings.append(f"the mission needs {total:.1f} Wh, more than the {usable_wh:.1f} Wh usable per battery: "
+                    f"split into {len(flights)} flights")
+    return tuple(flights)

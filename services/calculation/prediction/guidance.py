@@ -1,0 +1,101 @@
+"""PX4 v1.16 multicopter mission guidance parameters, by their PX4 names, with the v1.16 defaults.
+
+What they drive (PX4 ``FlightTaskAuto`` and the navigator's ``MissionBlock``), as modelled by
+:mod:`.instructions`:
+
+* Horizontal legs follow a jerk-limited (double-S) profile: speed ``MPC_XY_CRUISE``, acceleration
+  ``MPC_ACC_HOR``, jerk ``MPC_JERK_AUTO``; vertical legs climb at ``MPC_Z_V_AUTO_UP`` with
+  ``MPC_ACC_UP_MAX`` and descend at ``MPC_Z_V_AUTO_DN`` with ``MPC_ACC_DOWN_MAX``; an oblique leg gets the
+  tightest per-axis limit projected on its direction (PX4 synchronises the xy and z trajectories).
+* The target speed at a waypoint is zero unless the leg and the next one are horizontal at the same
+  altitude (``NAV_MC_ALT_RAD``), the waypoint has no hold time and the turn is straight
+  (PX4 ``math::trajectory::computeXYSpeedFromWaypoints``: corner speed ``sqrt(MPC_XY_TRAJ_P *
+  MPC_ACC_HOR * NAV_ACC_RAD * tan(alpha / 2))``).
+* A waypoint is *reached* inside ``NAV_ACC_RAD`` horizontally and ``NAV_MC_ALT_RAD`` vertically; its
+  hold time (loiter time, mission item param 1) counts from then, and it is left only once the yaw
+  error is below ``MIS_YAW_ERR`` (``MissionBlock::is_mission_item_reached_or_completed``).
+* Yaw moves to the target waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
+  acceleration ``MPC_YAWRAUTO_ACC``.
+* Take-off climbs vertically at ``MPC_TKO_SPEED`` with acceleration ``MPC_TKO_SPEED / MPC_TKO_RAMP_T``
+  below ``MPC_LAND_ALT1``; landing descends at ``MPC_Z_V_AUTO_DN`` above ``MPC_LAND_ALT1``, blends
+  linearly down to ``MPC_LAND_SPEED`` at ``MPC_LAND_ALT2`` and keeps it to touch-down
+  (``FlightTaskAuto``: ``math::gradual(dist_to_ground, ALT2, ALT1, LAND_SPEED, speed_down)``).
+
+Sources of the defaults: PX4-Autopilot ``src/modules/mc_pos_control/multicopter_autonomous_params.yaml``,
+``multicopter_takeoff_land_params.yaml``, ``multicopter_position_control_limits_params.yaml``,
+``src/modules/navigator/navigator_params.yaml`` and ``mission_params.yaml``; ``NAV_ACC_RAD`` is 10 m in
+the navigator table but every multicopter airframe sets 2 m in ``ROMFS/px4fmu_common/init.d/rc.mc_defaults``.
+``MPC_YAWRAUTO_MAX`` is 60 deg/s in the parameter file read (older releases had 45 deg/s): pass the
+vehicle's own value through :meth:`GuidanceParams.from_px4_params` when it is known.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+
+from shared.errors import InputError
+
+__all__ = ["PX4_NAMES", "GuidanceParams"]
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceParams:
+    """The autopilot's mission guidance parameters (SI units: m, s, deg as the names say).
+
+    Field ``mpc_xy_cruise_m_s`` is PX4 ``MPC_XY_CRUISE`` and so on: see :data:`PX4_NAMES`.
+    """
+
+    mpc_xy_cruise_m_s: float = 5.0
+    mpc_xy_vel_max_m_s: float = 12.0
+    mpc_acc_hor_m_s2: float = 3.0
+    mpc_jerk_auto_m_s3: float = 4.0
+    mpc_z_v_auto_up_m_s: float = 3.0
+    mpc_z_v_auto_dn_m_s: float = 1.5
+    mpc_acc_up_max_m_s2: float = 4.0
+    mpc_acc_down_max_m_s2: float = 3.0
+    mpc_tko_speed_m_s: float = 1.5
+    mpc_tko_ramp_t_s: float = 3.0
+    mpc_land_speed_m_s: float = 0.7
+    mpc_land_alt1_m: float = 10.0
+    mpc_land_alt2_m: float = 5.0
+    mpc_yawrauto_max_deg_s: float = 60.0
+    mpc_yawrauto_acc_deg_s2: float = 20.0
+    mpc_xy_traj_p: float = 0.5
+    mpc_tiltmax_air_deg: float = 45.0
+    nav_acc_rad_m: float = 2.0
+    nav_mc_alt_rad_m: float = 0.8
+    mis_yaw_err_deg: float = 12.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not math.isfinite(value) or value <= 0.0:
+                raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be a positive number, got {value!r}")
+        if self.mpc_land_alt2_m >= self.mpc_land_alt1_m:
+            raise InputError(
+                f"guidance MPC_LAND_ALT2 ({self.mpc_land_alt2_m:g} m) must be below MPC_LAND_ALT1 "
+                f"({self.mpc_land_alt1_m:g} m)"
+            )
+
+    @classmethod
+    def from_px4_params(cls, params: Mapping[str, float]) -> GuidanceParams:
+        """Build from a PX4 parameter table (e.g. read from the vehicle); unknown names are ignored,
+        missing ones keep the v1.16 default."""
+        by_px4 = {v: k for k, v in PX4_NAMES.items()}
+        return replace(cls(), **{by_px4[k]: float(v) for k, v in params.items() if k in by_px4})
+
+    def to_px4_params(self) -> dict[str, float]:
+        """The parameters by PX4 name."""
+        return {PX4_NAMES[f.name]: float(getattr(self, f.name)) for f in fields(self)}
+
+
+#: Field name -> PX4 parameter id.
+PX4_NAMES: dict[str, str] = {
+    f.name: f.name.rsplit("_", 2)[0].upper()
+    if f.name.endswith(("_m_s", "_m_s2", "_m_s3", "_deg_s", "_deg_s2"))
+    else f.name.rsplit("_", 1)[0].upper()
+    for f in fields(GuidanceParams)
+}
+PX4_NAMES["mpc_xy_traj_p"] = "MPC_XY_TRAJ_P"

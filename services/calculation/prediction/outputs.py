@@ -1,0 +1,77 @@
+"""Write a prediction beside the flight plan: trajectory.csv and summary.json, each atomically."""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from services.calculation.prediction import Prediction
+
+__all__ = ["CSV_COLUMNS", "write_prediction_outputs"]
+
+#: (header, format) of every trajectory.csv column, units in the header.
+CSV_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("t_s", "%.3f"),
+    ("east_m", "%.3f"), ("north_m", "%.3f"), ("up_m", "%.3f"),
+    ("latitude_deg", "%.8f"), ("longitude_deg", "%.8f"), ("altitude_amsl_m", "%.3f"),
+    ("v_east_m_s", "%.3f"), ("v_north_m_s", "%.3f"), ("v_up_m_s", "%.3f"),
+    ("roll_deg", "%.3f"), ("pitch_deg", "%.3f"), ("yaw_deg", "%.3f"),
+    ("thrust_n", "%.3f"), ("rotor_speed_rad_s", "%.2f"), ("power_w", "%.2f"), ("energy_wh", "%.4f"),
+    ("instruction", "%d"), ("leg", "%d"), ("law", "%s"), ("flags", "%d"),
+)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def trajectory_csv_bytes(prediction: Prediction) -> bytes:
+    """The CSV text of the sampled trajectory."""
+    s = prediction.samples
+    ins = prediction.instructions.instructions
+    legs = np.array([i.leg for i in ins])[s.instruction]
+    laws = np.array([f"{i.law}:{i.phase}" for i in ins])[s.instruction]
+    numeric = np.column_stack([s.t_s, s.position_enu_m, prediction.geodetic, s.velocity_enu_m_s,
+                               s.roll_deg, s.pitch_deg, s.yaw_deg, s.thrust_n, s.rotor_speed_rad_s,
+                               s.power_w, s.energy_wh])
+    buf = io.StringIO()
+    buf.write(",".join(name for name, _ in CSV_COLUMNS) + "\n")
+    fmt_num = ",".join(f for _, f in CSV_COLUMNS[:17])
+    num_txt = io.StringIO()
+    np.savetxt(num_txt, numeric, fmt=fmt_num.split(","), delimiter=",")
+    tail = [f"{i},{leg},{law},{fl}" for i, leg, law, fl in zip(s.instruction, legs, laws, s.flags, strict=True)]
+    for head, rest in zip(num_txt.getvalue().splitlines(), tail, strict=True):
+        buf.write(head + "," + rest + "\n")
+    return buf.getvalue().encode()
+
+
+def write_prediction_outputs(prediction: Prediction, out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write ``trajectory.csv`` and ``summary.json`` into ``out_dir``; returns their paths.
+
+    Each file goes to a temporary file in the same directory, is flushed, then renamed over the target:
+    a reader never sees a half-written file, and nothing is left behind on error. Both contents are built
+    before either file is replaced.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    csv = trajectory_csv_bytes(prediction)
+    summary = (prediction.summary.model_dump_json(indent=2) + "\n").encode()
+    paths = [out / "trajectory.csv", out / "summary.json"]
+    _atomic_write(paths[0], csv)
+    _atomic_write(paths[1], summary)
+    return paths

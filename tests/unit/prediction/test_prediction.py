@@ -1,0 +1,259 @@
+"""Trajectory prediction against closed-form answers, continuity, limits, splitting and bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+import services.calculation.prediction as pred
+from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
+from services.calculation.prediction.guidance import GuidanceParams
+from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route, double_s
+from services.calculation.prediction.weather import WeatherModel
+from shared.errors import InputError
+from shared.messages import plan as p
+
+QUAD = CATALOG["generic_quad_5kg"]
+G = GuidanceParams()
+
+
+def route(points, yaws=None, holds=None, roles=None) -> Route:
+    pts = np.asarray(points, dtype=float)
+    n = len(pts)
+    return Route(pts, np.zeros(n) if yaws is None else np.asarray(yaws, float),
+                 np.zeros(n) if holds is None else np.asarray(holds, float),
+                 roles or tuple(["inspection"] * n))
+
+
+def run(r: Route, apm=QUAD, weather=None, guidance=None, dt=0.01):
+    return pred.predict_route(r, vehicle=apm, weather=weather, guidance=guidance, dt_s=dt)
+
+
+def test_straight_leg_accelerate_cruise_decelerate_time() -> None:
+    length, v, a, j = 100.0, G.mpc_xy_cruise_m_s, G.mpc_acc_hor_m_s2, G.mpc_jerk_auto_m_s3
+    ins, s, warnings = run(route([[0, 0, 10], [length, 0, 10]]))
+    assert warnings == []
+    assert_allclose(ins.end_s, length / v + v / a + a / j, rtol=1e-9)  # double-S, v >= a^2/j
+    assert_allclose(s.position_enu_m[-1], [length, 0, 10], atol=1e-9)
+    assert_allclose(np.abs(s.velocity_enu_m_s).max(), v, rtol=1e-9)
+    assert np.abs(s.acceleration_enu_m_s2).max() <= a + 1e-9
+
+
+def test_short_leg_never_reaches_cruise_and_still_ends_at_rest() -> None:
+    phases, vp = double_s(3.0, 0.0, 0.0, 5.0, 3.0, 4.0)
+    assert vp < 5.0
+    ins, s, _ = run(route([[0, 0, 10], [3, 0, 10]]))
+    assert_allclose(s.position_enu_m[-1], [3, 0, 10], atol=1e-9)
+    assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-9)
+
+
+def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
+    _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 5]))
+    assert_allclose(s.thrust_n, QUAD.mass_kg * GRAVITY_M_S2, rtol=1e-12)
+    assert_allclose(s.rotor_speed_rad_s, math.sqrt(QUAD.weight_n / (4 * QUAD.thrust_coefficient_n_s2)), rtol=1e-12)
+    assert_allclose(s.roll_deg, 0.0, atol=1e-12)
+    assert_allclose(s.t_s[-1], 5.0, atol=1e-9)
+
+
+def test_steady_tilt_under_known_wind_and_friction() -> None:
+    wind = (4.0, -3.0, 0.0)
+    _, s, _ = run(route([[0, 0, 10], [200, 0, 10]]), weather=WeatherModel(wind_enu_m_s=wind))
+    mid = len(s.t_s) // 2  # cruising east at 5 m/s
+    assert_allclose(s.velocity_enu_m_s[mid], [5, 0, 0], atol=1e-9)
+    rel = np.array([5.0, 0.0, 0.0]) - wind
+    expected = math.degrees(math.atan(QUAD.k_s_n_s_m * np.linalg.norm(rel) / QUAD.weight_n))
+    assert_allclose(s.tilt_deg[mid], expected, rtol=1e-9)
+    assert_allclose(s.thrust_n[mid], math.hypot(QUAD.k_s_n_s_m * np.linalg.norm(rel), QUAD.weight_n), rtol=1e-9)
+    # heading east (yaw 90) with the air coming from ahead-left: nose down, roll right into the crosswind
+    _, s2, _ = run(route([[0, 0, 10], [200, 0, 10]], yaws=[90, 90]), weather=WeatherModel(wind_enu_m_s=(0, 0, 0)))
+    assert s2.pitch_deg[mid] < 0 and abs(s2.roll_deg[mid]) < 1e-9
+
+
+def test_vertical_climb_limited_by_maximum_rotor_speed() -> None:
+    weak = dataclasses.replace(QUAD, name="weak", max_rotor_speed_rad_s=QUAD.max_rotor_speed_rad_s * 0.8,
+                               k_u_n_s_m=5.0)
+    u_max = weak.max_thrust_n
+    v_expected = ((1 - THRUST_RESERVE_FRACTION) * u_max - weak.weight_n) / weak.k_u_n_s_m
+    assert v_expected < G.mpc_z_v_auto_up_m_s
+    ins, s, warnings = run(route([[0, 0, 5], [0, 0, 80]]), apm=weak)
+    assert_allclose(s.velocity_enu_m_s[:, 2].max(), v_expected, rtol=1e-6)
+    assert any("speed (m/s) reduced" in w and "rotor speed" in w for w in warnings)
+    assert s.rotor_speed_rad_s.max() <= weak.max_rotor_speed_rad_s * (1 + 1e-9)
+    assert not s.flags.any()
+
+
+def mission_route() -> Route:
+    return route([[0, 0, 0], [0, 0, 20], [30, 0, 20], [30, 40, 25], [30, 40, 2], [0, 0, 2], [0, 0, 0]],
+                 yaws=[0, 0, 90, 180, 180, 350, 350], holds=[0, 2, 5, 0.5, 0, 0, 0],
+                 roles=("takeoff", "inspection", "inspection", "inspection", "via", "via", "landing"))
+
+
+def test_continuity_across_instruction_boundaries() -> None:
+    ins, s, _ = run(mission_route(), dt=0.01)
+    from services.calculation.prediction.integrate import evaluate_kinematics
+
+    bounds = np.array(ins.t0[1:] + ins.yt0[1:])
+    eps = 1e-7
+    before = evaluate_kinematics(ins, bounds - eps)
+    after = evaluate_kinematics(ins, bounds + eps)
+    for k, tol in ((0, 1e-5), (1, 1e-5), (3, 1e-5), (4, 1e-5)):  # position, velocity, yaw, yaw rate
+        assert_allclose(before[k], after[k], atol=tol)
+    # sampled: no jump larger than the limits allow over one step (touch-down excluded)
+    dv = np.linalg.norm(np.diff(s.velocity_enu_m_s[:-1], axis=0), axis=1)
+    assert dv.max() <= 0.01 * max(G.mpc_acc_up_max_m_s2, G.mpc_acc_hor_m_s2) * 1.5
+
+
+def test_every_waypoint_reached_and_limits_respected() -> None:
+    r = mission_route()
+    ins, s, warnings = run(r)
+    for wp in r.positions_enu_m:
+        assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < 1e-6
+    speed_h = np.linalg.norm(s.velocity_enu_m_s[:, :2], axis=1)
+    assert speed_h.max() <= G.mpc_xy_cruise_m_s + 1e-9
+    assert s.velocity_enu_m_s[:, 2].max() <= G.mpc_z_v_auto_up_m_s + 1e-9
+    assert -s.velocity_enu_m_s[:, 2].max() <= G.mpc_z_v_auto_dn_m_s + 1e-9
+    assert np.abs(s.yaw_rate_deg_s).max() <= G.mpc_yawrauto_max_deg_s + 1e-9
+    assert np.abs(s.velocity_enu_m_s[s.position_enu_m[:, 2] < 1.0, 2]).max() <= G.mpc_land_speed_m_s + 1.6
+    assert not s.flags.any() and warnings == []
+    # a hold is counted from entering the acceptance radius and the yaw must be reached before leaving
+    assert all(d >= a - 1e-9 for a, d in zip(ins.arrival_s, ins.departure_s, strict=False))
+
+
+def test_landing_touches_down_at_land_speed() -> None:
+    _, s, _ = run(route([[0, 0, 30], [0, 0, 0]], roles=("inspection", "landing")))
+    assert_allclose(s.position_enu_m[-1], [0, 0, 0], atol=1e-9)
+    assert_allclose(s.velocity_enu_m_s[-1, 2], -G.mpc_land_speed_m_s, rtol=1e-9)
+    high = s.position_enu_m[:, 2] > G.mpc_land_alt1_m + 1
+    assert_allclose(s.velocity_enu_m_s[high, 2].min(), -G.mpc_z_v_auto_dn_m_s, rtol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(3, 40)), min_size=2, max_size=5),
+       st.lists(st.floats(0, 359), min_size=5, max_size=5), st.floats(0, 3))
+def test_random_plans_end_exactly_and_never_nan(points, yaws, hold) -> None:
+    pts = np.array(points)
+    ins, s, _ = run(route(pts, yaws=yaws[: len(pts)], holds=[hold] * len(pts)), dt=0.05)
+    assert np.all(np.isfinite(s.position_enu_m)) and np.all(np.isfinite(s.power_w))
+    assert_allclose(s.position_enu_m[-1], pts[-1], atol=1e-6)
+    for wp in pts:
+        assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < 0.3  # sampled at 0.05 s
+
+
+def plan_for(r: Route) -> tuple[p.FlightPlan, p.MeasurementPlan]:
+    wps = tuple(
+        p.Waypoint(index=i, role=role, position_enu_m=tuple(map(float, pos)), latitude_deg=40.0,
+                   longitude_deg=-3.0, height_above_takeoff_m=float(pos[2]), yaw_deg=float(yaw), tilt_deg=0.0,
+                   hover_s=float(h))
+        for i, (pos, yaw, h, role) in enumerate(zip(r.positions_enu_m, r.yaw_deg, r.hold_s, r.roles, strict=True)))
+    legs = tuple(p.Leg(index=i, start=i, end=i + 1, kind="transit",
+                       length_m=float(np.linalg.norm(r.positions_enu_m[i + 1] - r.positions_enu_m[i])),
+                       yaw_start_deg=float(r.yaw_deg[i]), yaw_end_deg=float(r.yaw_deg[i + 1]), tilt_end_deg=0.0)
+                 for i in range(len(wps) - 1))
+    fp = p.FlightPlan(mission_id="m", vehicle_id="v", origin=p.PlanOrigin(latitude_deg=40.0, longitude_deg=-3.0,
+                      altitude_amsl_m=600.0), waypoints=wps, legs=legs, total_length_m=1.0, total_hover_s=1.0)
+    mp = p.MeasurementPlan(mission_id="m", vehicle_id="v", sensor_ids=(), items=(), total_captures=0)
+    return fp, mp
+
+
+def test_split_exactly_when_energy_exceeds_capacity_minus_reserve(tmp_path) -> None:
+    fp, mp = plan_for(mission_route())
+    one = pred.predict(fp, mp, vehicle=QUAD, dt_s=0.02)
+    assert len(one.summary.flights) == 1
+    energy = one.summary.energy_wh
+    reserve = 0.2
+    fits = dataclasses.replace(QUAD, battery_capacity_mah=energy / (1 - reserve) / QUAD.battery_voltage_v * 1e3
+                               * (1 + 1e-6))
+    short = dataclasses.replace(QUAD, battery_capacity_mah=energy / (1 - reserve) / QUAD.battery_voltage_v * 1e3
+                                * (1 - 1e-6))
+    assert len(pred.predict(fp, mp, vehicle=fits, dt_s=0.02, reserve_fraction=reserve).summary.flights) == 1
+    split = pred.predict(fp, mp, vehicle=short, dt_s=0.02, reserve_fraction=reserve).summary
+    assert len(split.flights) >= 2
+    assert split.flights[-1].last_waypoint == len(fp.waypoints) - 1
+    assert all(f.energy_wh <= energy for f in split.flights)
+    paths = pred.write_prediction_outputs(one, tmp_path)
+    summary = json.loads(paths[1].read_text())
+    assert set(summary) >= {"duration_s", "path_length_m", "max_speed_m_s", "energy_wh", "flights", "warnings"}
+    lines = paths[0].read_text().splitlines()
+    assert lines[0].startswith("t_s,east_m,north_m,up_m,latitude_deg") and len(lines) == one.summary.samples + 1
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_prediction_is_longer_than_the_constant_speed_estimate() -> None:
+    fp, mp = plan_for(mission_route())
+    s = pred.predict(fp, mp, vehicle="generic_quad_5kg", dt_s=0.02).summary
+    assert s.duration_s > 1.2 * s.constant_speed_estimate_s
+
+
+def test_vehicle_that_cannot_hover_is_refused() -> None:
+    with pytest.raises(InputError, match="cannot hover"):
+        dataclasses.replace(QUAD, max_rotor_speed_rad_s=QUAD.max_rotor_speed_rad_s * 0.5)
+    with pytest.raises(InputError, match="mass_kg"):
+        dataclasses.replace(QUAD, mass_kg=0.0)
+    with pytest.raises(InputError, match="MPC_ACC_HOR"):
+        GuidanceParams(mpc_acc_hor_m_s2=-1.0)
+    with pytest.raises(InputError, match="not in the catalog"):
+        pred.resolve_vehicle("no such drone")
+
+
+def test_wind_beyond_what_the_vehicle_holds_is_a_warning_not_nan() -> None:
+    _, s, warnings = run(route([[0, 0, 10], [50, 0, 10]], holds=[0, 2]),
+                         weather=WeatherModel(wind_enu_m_s=(40.0, 0.0, 0.0)))
+    assert any("cannot hold its position against the wind" in w for w in warnings)
+    assert s.flags.any() and np.all(np.isfinite(s.thrust_n)) and np.all(np.isfinite(s.power_w))
+
+
+def test_gusts_are_seeded_and_reproducible() -> None:
+    wm = WeatherModel(wind_enu_m_s=(3.0, 0, 0), gust_sigma_m_s=1.5, gust_seed=7)
+    t = np.arange(0, 100, 0.01)
+    w1, w2 = wm.wind(t, np.full(t.size, 10.0)), wm.wind(t, np.full(t.size, 10.0))
+    assert_allclose(w1, w2)
+    assert_allclose(w1[:, 0].std(), 1.5, rtol=0.35)
+    sheared = WeatherModel(wind_enu_m_s=(5.0, 0, 0), shear_exponent=1 / 7, reference_height_m=10.0)
+    assert_allclose(sheared.mean_wind(np.array([40.0]))[0, 0], 5.0 * 4 ** (1 / 7))
+
+
+def test_hover_power_matches_the_catalog_calibration() -> None:
+    for apm in CATALOG.values():
+        _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 60]), apm=apm, dt=0.1)
+        assert_allclose(s.power_w, apm.hover_power_w(), rtol=1e-6)
+        assert_allclose(s.energy_wh[-1], apm.hover_power_w() * 60 / 3600, rtol=1e-6)
+
+
+def test_px4_names_round_trip() -> None:
+    g = GuidanceParams.from_px4_params({"MPC_XY_CRUISE": 8.0, "NAV_ACC_RAD": 1.0, "UNRELATED": 3})
+    assert g.mpc_xy_cruise_m_s == 8.0 and g.nav_acc_rad_m == 1.0
+    assert GuidanceParams.from_px4_params(g.to_px4_params()) == g
+
+
+def test_package_all_is_honest() -> None:
+    for name in pred.__all__:
+        assert hasattr(pred, name), name
+
+
+def test_forward_integration_of_eqs_10_to_12_reproduces_the_trajectory() -> None:
+    from scipy.integrate import solve_ivp
+
+    wind = np.array([3.0, 1.0, 0.0])
+    _, s, _ = run(route([[0, 0, 10], [40, 30, 15]], yaws=[0, 60]), weather=WeatherModel(wind_enu_m_s=tuple(wind)))
+    phi, theta = np.radians(s.roll_deg), -np.radians(s.pitch_deg)
+    psi = np.radians(90 - s.yaw_deg)
+    m, ks, ku = QUAD.mass_kg, QUAD.k_s_n_s_m, QUAD.k_u_n_s_m
+
+    def rhs(t, y):
+        i = min(int(round(t / 0.01)), len(s.t_s) - 1)
+        u1, f, th, ps = s.thrust_n[i], phi[i], theta[i], psi[i]
+        ax = ((math.cos(f) * math.sin(th) * math.cos(ps) + math.sin(f) * math.sin(ps)) * u1 - ks * (y[3] - wind[0])) / m
+        ay = ((math.cos(f) * math.sin(th) * math.sin(ps) - math.sin(f) * math.cos(ps)) * u1 - ks * (y[4] - wind[1])) / m
+        az = (math.cos(f) * math.cos(th) * u1 - ku * (y[5] - wind[2])) / m - GRAVITY_M_S2
+        return [y[3], y[4], y[5], ax, ay, az]
+
+    sol = solve_ivp(rhs, (0, s.t_s[-1]), [0, 0, 10, 0, 0, 0], max_step=0.01, rtol=1e-8, atol=1e-8)
+    assert sol.success, sol.message
+    assert_allclose(sol.y[:3, -1], [40, 30, 15], atol=0.5)
