@@ -12,7 +12,7 @@ landing:
   height_above_takeoff_m: 0.0
 vehicle:
   id: dji-m210-1
-  model: DJI Matrice 210
+  model: generic_quad_5kg
   safety_margin_m: 1.5
   min_height_above_takeoff_m: 2.0
   max_upward_tilt_deg: 30.0

@@ -231,12 +231,24 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.calculation.pipeline import calculate, write_outputs
 
     mission = load_mission(args.mission)
+    weather = None
+    if args.wind:
+        from services.calculation.prediction import WeatherModel
+
+        try:
+            east, north = (float(v) for v in args.wind.split(","))
+        except ValueError:
+            raise InputError(f"--wind: expected EAST,NORTH in m/s, got {args.wind!r}") from None
+        weather = WeatherModel(wind_enu_m_s=(east, north, 0.0))
     started = time.perf_counter()
     products = calculate(
         mission,
         profile=args.profile,
         max_items=args.max_items,
         camera_items=not args.no_camera_items,
+        predict_trajectory=not args.no_prediction,
+        weather=weather,
+        reserve_fraction=args.reserve,
         progress=_progress_printer(not args.quiet),
     )
     written = write_outputs(products, args.out)
@@ -245,9 +257,20 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
     print(
         f"mission {mission.id}: {len(plan.waypoints)} waypoints ({inspection} inspection), "
         f"{len(plan.legs)} legs, {plan.total_length_m:.0f} m, hover {plan.total_hover_s:.0f} s, "
-        f"{meas.total_captures} captures, {len(plan.rejected)} samples rejected, "
-        f"{len(products.missions)} flight(s) of {', '.join(str(len(m.items)) for m in products.missions)} "
-        f"MAVLink items  [{time.perf_counter() - started:.2f} s]"
+        f"{meas.total_captures} captures, {len(plan.rejected)} samples rejected"
+    )
+    if products.prediction is not None:
+        summary = products.prediction.summary
+        print(
+            f"predicted ({summary.vehicle_model}): {summary.duration_s:.0f} s flight, "
+            f"{summary.path_length_m:.0f} m, max {summary.max_speed_m_s:.1f} m/s, {summary.energy_wh:.1f} Wh "
+            f"of {summary.battery_energy_wh:.0f} Wh, {len(summary.flights)} battery flight(s); "
+            f"a constant-speed estimate would say {summary.constant_speed_estimate_s:.0f} s"
+        )
+    print(
+        f"MAVLink ({args.profile}): {len(products.missions)} upload(s) of "
+        f"{', '.join(str(len(m.items)) for m in products.missions)} items  "
+        f"[{time.perf_counter() - started:.2f} s]"
     )
     for warning in products.warnings:
         print(f"  warning: {warning}")
@@ -399,6 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("mission", help="mission file (.yaml, .yml or .json)")
     p.add_argument("-o", "--out", required=True, help="output folder (created if needed)")
     _mavlink_options(p)
+    p.add_argument("--no-prediction", action="store_true", help="skip the trajectory prediction")
+    p.add_argument("--wind", default=None, metavar="EAST,NORTH", help="constant wind for the prediction (m/s)")
+    p.add_argument("--reserve", type=float, default=0.2, help="battery reserve fraction (default 0.2)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     p = add("export", cmd_export, "write the MAVLink/GIS exports again from a calculation folder")
     p.add_argument("dir", help="folder holding flight_plan.json and measurement_plan.json")

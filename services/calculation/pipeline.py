@@ -1,4 +1,4 @@
-"""The whole calculation of one mission: flight plan, measurement plan, MAVLink missions and exports.
+"""The whole calculation of one mission: plans, predicted trajectory, MAVLink missions and exports.
 
 Stateless (the calculation service holds nothing between requests): the same function serves
 ``mds calc`` and the ``mds/calc/run`` queryable, so both give the same products for the same mission.
@@ -12,6 +12,8 @@ from pathlib import Path
 
 from services.calculation.outputs import plan_files
 from services.calculation.planner import PlanResult, plan_mission
+from services.calculation.prediction import Prediction, WeatherModel, predict
+from services.calculation.prediction.outputs import prediction_files
 from shared.files import write_files_atomically
 from shared.mavlink import export_files, translate
 from shared.messages.mavlink import MavMission
@@ -30,6 +32,7 @@ class CalcProducts:
     mission: MissionSpec
     plan: PlanResult
     missions: tuple[MavMission, ...]
+    prediction: Prediction | None = None
     files: dict[str, bytes | str] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
@@ -40,9 +43,12 @@ def calculate(
     profile: str = "px4",
     max_items: int | None = None,
     camera_items: bool = True,
+    predict_trajectory: bool = True,
+    weather: WeatherModel | None = None,
+    reserve_fraction: float = 0.2,
     progress: Progress | None = None,
 ) -> CalcProducts:
-    """Plan a mission and translate it for its vehicle.
+    """Plan a mission, predict how its vehicle flies it, and translate it for the autopilot.
 
     Parameters
     ----------
@@ -50,42 +56,51 @@ def calculate(
         A validated mission specification.
     profile, max_items, camera_items
         MAVLink translation options (see :func:`shared.mavlink.translate`).
+    predict_trajectory, weather, reserve_fraction
+        Predict the flown trajectory (PX4 guidance, point-mass model, the vehicle's APM from
+        ``mission.vehicle.model``) and split it into battery flights keeping ``reserve_fraction``;
+        the MAVLink missions follow that split.
     progress
         Optional progress callback.
 
     Raises
     ------
     InputError
-        The mission cannot be planned or translated; the message names the offending field.
+        The mission cannot be planned, predicted or translated; the message names the field.
     """
 
     def report(stage: str, fraction: float) -> None:
         if progress is not None:
             progress(stage, fraction)
 
-    plan = plan_mission(
-        mission, progress=lambda stage, f: report("planned" if stage == "done" else stage, 0.85 * f)
-    )
-    report("mavlink", 0.9)
-    missions = translate(
-        plan.flight_plan,
-        plan.measurement_plan,
-        mission,
-        profile=profile,
-        max_items=max_items,
-        camera_items=camera_items,
-    )
+    plan = plan_mission(mission, progress=lambda stage, f: report("planned" if stage == "done" else stage, 0.3 * f))
+    prediction = None
+    segments = None
+    if predict_trajectory:
+        prediction = predict(plan.flight_plan, plan.measurement_plan, vehicle=mission.vehicle.model,
+                             weather=weather, reserve_fraction=reserve_fraction,
+                             progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
+        segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
+    report("mavlink", 0.85)
+    missions = translate(plan.flight_plan, plan.measurement_plan, mission, profile=profile,
+                         max_items=max_items, camera_items=camera_items, segments=segments)
+    report("files", 0.9)
     files: dict[str, bytes | str] = dict(plan_files(plan))
-    files.update(export_files(missions, plan.flight_plan, mission))
+    if prediction is not None:
+        files.update(prediction_files(prediction))
+    trajectory = prediction.geodetic if prediction is not None else None
+    files.update(export_files(missions, plan.flight_plan, mission, trajectory))
     warnings = list(plan.warnings)
-    if len(missions) > 1:
-        warnings.append(
-            f"the mission needs {len(missions)} flights: it exceeds the vehicle's mission capacity"
-        )
+    if prediction is not None:
+        warnings += prediction.summary.warnings
+        if len(prediction.summary.flights) > 1:
+            warnings.append(f"the mission needs {len(prediction.summary.flights)} batteries "
+                            f"(reserve {reserve_fraction:.0%})")
+    if len(missions) > (len(segments) if segments else 1):
+        warnings.append(f"{len(missions)} uploads: a flight exceeds the vehicle's mission capacity")
     report("done", 1.0)
-    return CalcProducts(
-        mission=mission, plan=plan, missions=tuple(missions), files=files, warnings=tuple(warnings)
-    )
+    return CalcProducts(mission=mission, plan=plan, missions=tuple(missions), prediction=prediction,
+                        files=files, warnings=tuple(warnings))
 
 
 def write_outputs(products: CalcProducts, out_dir: Path | str) -> list[Path]:

@@ -108,6 +108,7 @@ def translate(
     camera_items: bool = True,
     acceptance_radius_m: float = 1.0,
     takeoff_min_alt_m: float = 2.5,
+    segments: Sequence[tuple[int, int]] | None = None,
 ) -> list[MavMission]:
     """Translate a plan into one or more uploadable MAVLink missions.
 
@@ -126,6 +127,9 @@ def translate(
         Param 2 of inspection waypoints (m): a capture starts only this close to the waypoint.
     takeoff_min_alt_m
         Lowest take-off climb (m above home); the climb goes to the first waypoint's height.
+    segments
+        Flights decided beforehand (the battery split of the prediction) as inclusive ranges of
+        flight-plan waypoint indices; each is further split if it exceeds the capacity.
 
     Raises
     ------
@@ -166,7 +170,20 @@ def translate(
             )
         )
         tilt = w.tilt_deg if set_tilt else tilt
-    flights = _pack(blocks, capacity, overhead=_overhead(uses_video))
+    flights: list[tuple[int, int]] = []
+    covered = 0
+    for first_index, last_index in segments or [(middle[0].index if middle else 0, wps[-1].index)]:
+        members = [k for k, w in enumerate(middle) if first_index <= w.index <= last_index]
+        covered += len(members)
+        if members:
+            offset = members[0]
+            flights += [(offset + a, offset + b) for a, b in
+                        _pack(blocks[members[0]:members[-1] + 1], capacity, overhead=_overhead(uses_video))]
+    if covered != len(middle):
+        raise InputError(f"segments: the flights cover {covered} of the plan's {len(middle)} waypoints "
+                         "between take-off and landing (each must be flown exactly once)")
+    if not flights:
+        flights = [(0, 0)]
     missions: list[MavMission] = []
     for flight_index, (first, last) in enumerate(flights):
         flight_wps = middle[first:last]

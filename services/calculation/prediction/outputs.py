@@ -1,19 +1,27 @@
-"""Write a prediction beside the flight plan: trajectory.csv and summary.json, each atomically."""
+"""A prediction's files beside the flight plan: trajectory.csv (a header with units) and summary.json."""
 
 from __future__ import annotations
 
 import io
 import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from shared.files import write_files_atomically
+
 if TYPE_CHECKING:
     from services.calculation.prediction import Prediction
 
-__all__ = ["CSV_COLUMNS", "write_prediction_outputs"]
+__all__ = [
+    "CSV_COLUMNS",
+    "SUMMARY_FILE",
+    "TRAJECTORY_FILE",
+    "prediction_files",
+    "trajectory_csv_bytes",
+    "write_prediction_outputs",
+]
 
 #: (header, format) of every trajectory.csv column, units in the header.
 CSV_COLUMNS: tuple[tuple[str, str], ...] = (
@@ -25,19 +33,6 @@ CSV_COLUMNS: tuple[tuple[str, str], ...] = (
     ("thrust_n", "%.3f"), ("rotor_speed_rad_s", "%.2f"), ("power_w", "%.2f"), ("energy_wh", "%.4f"),
     ("instruction", "%d"), ("leg", "%d"), ("law", "%s"), ("flags", "%d"),
 )
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def trajectory_csv_bytes(prediction: Prediction) -> bytes:
@@ -60,18 +55,18 @@ def trajectory_csv_bytes(prediction: Prediction) -> bytes:
     return buf.getvalue().encode()
 
 
-def write_prediction_outputs(prediction: Prediction, out_dir: str | os.PathLike[str]) -> list[Path]:
-    """Write ``trajectory.csv`` and ``summary.json`` into ``out_dir``; returns their paths.
+TRAJECTORY_FILE = "trajectory.csv"
+SUMMARY_FILE = "summary.json"
 
-    Each file goes to a temporary file in the same directory, is flushed, then renamed over the target:
-    a reader never sees a half-written file, and nothing is left behind on error. Both contents are built
-    before either file is replaced.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    csv = trajectory_csv_bytes(prediction)
-    summary = (prediction.summary.model_dump_json(indent=2) + "\n").encode()
-    paths = [out / "trajectory.csv", out / "summary.json"]
-    _atomic_write(paths[0], csv)
-    _atomic_write(paths[1], summary)
-    return paths
+
+def prediction_files(prediction: Prediction) -> dict[str, bytes]:
+    """File name -> content: ``trajectory.csv`` and ``summary.json``."""
+    return {
+        TRAJECTORY_FILE: trajectory_csv_bytes(prediction),
+        SUMMARY_FILE: (prediction.summary.model_dump_json(indent=2) + "\n").encode(),
+    }
+
+
+def write_prediction_outputs(prediction: Prediction, out_dir: str | os.PathLike[str]) -> list[Path]:
+    """Write ``trajectory.csv`` and ``summary.json`` into ``out_dir``, all or nothing; returns their paths."""
+    return write_files_atomically(out_dir, prediction_files(prediction))
