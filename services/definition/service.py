@@ -1,22 +1,89 @@
-"""Bus adapter of the definition service: declares its subscriptions and queryables on the bus."""
+"""Bus adapter of the definition service: the mission repository, the use cases and the web server.
+
+It asks the calculation service on ``calc_run``, hands notifications to the notifications service,
+publishes every state change on ``mission_state(<mission>)`` and keeps the latest vehicle position
+(``vehicle_telemetry(*, position)``) for the pilot app's live view. Settings: :class:`DefinitionSettings`.
+"""
 
 from __future__ import annotations
 
+import logging
+import threading
 from collections.abc import Sequence
+from typing import Any
 
-from shared.bus.api import Handle
+from services.definition.calculator import BusCalculator
+from services.definition.notifier import BusNotifier
+from services.definition.repository import SqliteRepository
+from services.definition.settings import DefinitionSettings
+from services.definition.usecases import Missions
+from services.definition.web.service import WebServer, create_app
+from shared.bus import keys
+from shared.bus.api import Bus, Handle
+from shared.errors import MdsError
+from shared.messages.definition import MissionStateChanged
+from shared.messages.telemetry import VehiclePosition
 from shared.runtime import ServiceContext
 
-__all__ = ["SERVICE", "attach", "describe"]
+__all__ = ["SERVICE", "LatestPositions", "attach", "describe"]
 
 SERVICE = "definition"
+
+_log = logging.getLogger(__name__)
+
+
+class LatestPositions:
+    """The latest :class:`VehiclePosition` of each vehicle, as JSON for the live view."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._latest: dict[str, dict[str, Any]] = {}
+
+    def on_position(self, _key: str, position: VehiclePosition) -> None:
+        with self._lock:
+            self._latest[position.vehicle_id] = position.model_dump(mode="json")
+
+    def __call__(self, vehicle_id: str) -> dict[str, Any] | None:
+        with self._lock:
+            return self._latest.get(vehicle_id)
+
+
+def build(bus: Bus, settings: DefinitionSettings, state_dir: Any) -> tuple[Missions, LatestPositions, SqliteRepository]:
+    repo = SqliteRepository(settings.database or state_dir / "definition" / "missions.sqlite3")
+
+    def announce(change: MissionStateChanged) -> None:
+        bus.publish(keys.mission_state(change.mission_id), change)
+
+    missions = Missions(
+        repo,
+        BusCalculator(bus, timeout_s=settings.calc_timeout_s),
+        BusNotifier(bus, timeout_s=settings.notify_timeout_s),
+        events=announce,
+    )
+    return missions, LatestPositions(), repo
 
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
     """Declare the service's own bus entities (the runtime adds presence, info and trace)."""
-    return []
+    settings = DefinitionSettings()
+    missions, positions, repo = build(ctx.bus, settings, ctx.settings.state_dir)
+
+    class _Repo:
+        def close(self) -> None:
+            repo.close()
+
+    handles: list[Handle] = [_Repo()]
+    handles.append(ctx.bus.subscribe(keys.vehicle_telemetry(keys.ANY, "position"), VehiclePosition, positions.on_position))
+    notifier = BusNotifier(ctx.bus, timeout_s=settings.notify_timeout_s)
+    for pilot in repo.actors("pilot"):  # let the registry know our pilots; it may start after us
+        try:
+            notifier.register(pilot.id, pilot.display_name)
+        except MdsError as exc:
+            _log.warning("pilot %s not registered with notifications yet: %s", pilot.id, exc)
+    handles.append(WebServer(create_app(missions, settings, live=positions), settings.host, settings.port).start())
+    return handles
 
 
 def describe() -> str:
     """One line for the trace: what this process offers on the bus."""
-    return "definition: spine (presence, info, trace)"
+    return "definition: missions, lifecycle, REST API and web HMI"

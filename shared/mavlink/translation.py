@@ -68,9 +68,9 @@ class Profile:
 
     name: str
     max_items: int
-    """Mission items the vehicle holds. PX4 keeps missions in its dataman: 500 items on boards built
-    with RAM-based missions, 2000 on most NuttX boards, 65534 in SITL; 500 is the safe default and
-    ``translate(max_items=...)`` sets the real one."""
+    """Mission items the vehicle holds. PX4 keeps missions in its dataman: 2000 items on NuttX boards
+    (the default here, and what the simulated vehicle holds), 500 on boards built with RAM-based
+    missions, 65534 in SITL; ``translate(max_items=...)`` / ``mds calc --max-items`` set the real one."""
     firmware_type: int
     """MAV_AUTOPILOT of the .plan file (12 PX4, 3 ArduPilot)."""
     yaw_in_waypoint: bool
@@ -80,8 +80,9 @@ class Profile:
 
 
 PROFILES: dict[str, Profile] = {
-    "px4": Profile("px4", 500, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION),
-    "generic": Profile("generic", 500, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT),
+    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION),
+    # ArduPilot keeps missions in storage sized per board; ~700 items is common on 2 MB boards.
+    "generic": Profile("generic", 700, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT),
 }
 
 
