@@ -54,8 +54,12 @@ def axis_rotation(axis: ArrayLike) -> FloatArray:
     if length == 0.0:
         raise ValueError("axis must be non-zero")
     horizontal = float(np.hypot(d[0], d[1]))
-    polar = np.arctan2(horizontal, d[2])  # pi/2 - elevation, quadrant-safe
-    heading = np.arctan2(d[1], d[0]) if horizontal > 1e-12 * length else 0.0
+    if horizontal > 1e-12 * length:
+        polar = np.arctan2(horizontal, d[2])  # pi/2 - elevation, quadrant-safe
+        heading = np.arctan2(d[1], d[0])
+    else:  # vertical within rounding: snap both angles, so the result stays within 1e-12 of the axis
+        polar = 0.0 if d[2] > 0 else np.pi
+        heading = 0.0
     cp, sp = np.cos(polar), np.sin(polar)
     ch, sh = np.cos(heading), np.sin(heading)
     rz = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])

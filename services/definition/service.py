@@ -48,7 +48,9 @@ class LatestPositions:
             return self._latest.get(vehicle_id)
 
 
-def build(bus: Bus, settings: DefinitionSettings, state_dir: Any) -> tuple[Missions, LatestPositions, SqliteRepository]:
+def build(
+    bus: Bus, settings: DefinitionSettings, state_dir: Any
+) -> tuple[Missions, LatestPositions, SqliteRepository]:
     repo = SqliteRepository(settings.database or state_dir / "definition" / "missions.sqlite3")
 
     def announce(change: MissionStateChanged) -> None:
@@ -73,14 +75,20 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
             repo.close()
 
     handles: list[Handle] = [_Repo()]
-    handles.append(ctx.bus.subscribe(keys.vehicle_telemetry(keys.ANY, "position"), VehiclePosition, positions.on_position))
+    handles.append(
+        ctx.bus.subscribe(
+            keys.vehicle_telemetry(keys.ANY, "position"), VehiclePosition, positions.on_position
+        )
+    )
     notifier = BusNotifier(ctx.bus, timeout_s=settings.notify_timeout_s)
     for pilot in repo.actors("pilot"):  # let the registry know our pilots; it may start after us
         try:
             notifier.register(pilot.id, pilot.display_name)
         except MdsError as exc:
             _log.warning("pilot %s not registered with notifications yet: %s", pilot.id, exc)
-    handles.append(WebServer(create_app(missions, settings, live=positions), settings.host, settings.port).start())
+    handles.append(
+        WebServer(create_app(missions, settings, live=positions), settings.host, settings.port).start()
+    )
     return handles
 
 

@@ -77,9 +77,13 @@ class Notifications:
             def pending(query: PendingQuery, pilot_id: str = pilot_id) -> PendingNotifications:
                 if query.pilot_id != pilot_id:
                     raise ValueError(f"pending query for {query.pilot_id} arrived on the key of {pilot_id}")
-                return PendingNotifications(pilot_id=pilot_id, notifications=tuple(self._store.pending(pilot_id)))
+                return PendingNotifications(
+                    pilot_id=pilot_id, notifications=tuple(self._store.pending(pilot_id))
+                )
 
-            self._pending_handles[pilot_id] = self._bus.serve(keys.pilot_pending(pilot_id), PendingQuery, pending)
+            self._pending_handles[pilot_id] = self._bus.serve(
+                keys.pilot_pending(pilot_id), PendingQuery, pending
+            )
 
     def _send(self, notification: PilotNotification) -> NotificationReceipt:
         count = self._store.add(notification)
@@ -87,7 +91,11 @@ class Notifications:
         self._bus.publish(keys.pilot_inbox(notification.pilot_id), notification)
         _log.info(
             "notification kept and delivered",
-            extra={"pilot": notification.pilot_id, "notification": notification.notification_id, "pending": count},
+            extra={
+                "pilot": notification.pilot_id,
+                "notification": notification.notification_id,
+                "pending": count,
+            },
         )
         return NotificationReceipt(
             notification_id=notification.notification_id, pilot_id=notification.pilot_id, pending=count

@@ -348,6 +348,15 @@ class SimVehicle:
         self._outbox.append(Outgoing(link, AUTOPILOT_COMPONENT_ID, msg))
 
     # ------------------------------------------------------------------ time
+    def replies(self) -> list[Outgoing]:
+        """Take the messages queued by :meth:`handle` (acks, mission requests, parameters) to send now.
+
+        PX4 answers protocol messages from its MAVLink receiver thread at once, not at the next
+        control step; a ground station's mission transfer runs at link speed because of it.
+        """
+        out, self._outbox = self._outbox, []
+        return out
+
     def step(self, wall_s: float) -> list[Outgoing]:
         """Advance one physics tick; returns everything to send (replies, events, due telemetry)."""
         dt = self.clock.step_s
@@ -767,6 +776,8 @@ def vehicle_loop(
         wait = clock.wall_due_s()
         for link, msg in links.receive(max(wait, 0.0)):
             vehicle.handle(link, msg, time.monotonic())
+        for out in vehicle.replies():
+            links.send(out.link, out.component_id, out.message)
         if clock.wall_due_s() > 0.0:
             continue  # woke up early for a message; the step is not due yet
         for out in vehicle.step(time.monotonic()):

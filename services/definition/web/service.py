@@ -1,0 +1,418 @@
+"""REST API, web HMI and pilot app of the definition service (FastAPI, served by uvicorn in-process).
+
+Every ``/api`` route needs ``Authorization: Bearer <token>``. Versions travel as ETags (``"<version>"``);
+``PUT`` needs ``If-Match`` (428 without it, 409 when stale); actions accept an optional ``If-Match``.
+Error bodies are ``{"detail": ..., "message": "<one sentence>"}``. No script comes from the internet:
+the pages and their scripts are files of this package, and the Swagger UI (a CDN page) is switched off;
+the OpenAPI document is at ``/openapi.json``.
+"""
+
+import json
+import logging
+import threading
+import time
+from collections.abc import Awaitable, Callable, MutableMapping
+from pathlib import Path
+from typing import Annotated, Any
+
+import uvicorn
+from fastapi import Body, Depends, FastAPI, Header, Request, Response
+from fastapi import Path as PathParam
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse
+from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel, ConfigDict, Field
+
+from services.definition.access import Actor, authenticate, can_see
+from services.definition.errors import (
+    AuthError,
+    ForbiddenError,
+    NotFoundError,
+    UnavailableError,
+    VersionConflict,
+)
+from services.definition.samples import template_mission
+from services.definition.settings import DefinitionSettings
+from services.definition.usecases import Missions, MissionView
+from shared.errors import DeadlineError, InputError, MdsError
+from shared.messages.mission import MissionSpec
+
+__all__ = ["BodyLimit", "WebServer", "create_app"]
+
+_log = logging.getLogger(__name__)
+
+STATIC = Path(__file__).parent / "static"
+MissionId = Annotated[str, PathParam(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}$")]
+Live = Callable[[str], dict[str, Any] | None]
+
+_STATUS: tuple[tuple[type[Exception], int], ...] = (
+    (AuthError, 401),
+    (ForbiddenError, 403),
+    (NotFoundError, 404),
+    (VersionConflict, 409),
+    (InputError, 422),
+    (UnavailableError, 503),
+)
+
+_HEADERS = {
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "X-Frame-Options": "DENY",
+    "Content-Security-Policy": (
+        "default-src 'self'; img-src 'self' data:; object-src 'none'; frame-ancestors 'none'"
+    ),
+}
+
+
+class ApproveBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    pilot_id: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}$")
+    scheduled_date: str | None = Field(default=None, max_length=32, description="YYYY-MM-DD")
+
+
+class BodyLimit:
+    """ASGI middleware: refuse request bodies above ``limit`` bytes with 413, declared or streamed."""
+
+    def __init__(self, app: Any, limit: int) -> None:
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope: MutableMapping[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = dict(scope.get("headers") or []).get(b"content-length")
+        if declared is not None and (not declared.isdigit() or int(declared) > self.limit):
+            await self._refuse(send)
+            return
+        if scope.get("method") not in ("POST", "PUT", "PATCH"):
+            await self.app(scope, receive, send)
+            return
+        # Buffer the body (at most ``limit`` bytes) so a streamed, undeclared body is held to it too.
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            message = await receive()
+            if message["type"] != "http.request":
+                return  # the client went away
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > self.limit:
+                await self._refuse(send)
+                return
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                break
+        replayed = False
+
+        async def replay() -> dict[str, Any]:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": b"".join(chunks), "more_body": False}
+            result: dict[str, Any] = await receive()
+            return result
+
+        await self.app(scope, replay, send)
+
+    async def _refuse(self, send: Callable[[dict[str, Any]], Awaitable[None]]) -> None:
+        body = json.dumps(
+            {"detail": "payload too large", "message": f"the request body exceeds {self.limit} bytes"}
+        ).encode()
+        await send(
+            {
+                "type": "http.response.start",
+                "status": 413,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ],
+            }
+        )
+        await send({"type": "http.response.body", "body": body})
+
+
+def _etag(version: int) -> str:
+    return f'"{version}"'
+
+
+def _if_match(value: str | None) -> int | None:
+    if value is None:
+        return None
+    text = value.strip().removeprefix("W/").strip('"')
+    if not text.isdigit():
+        raise InputError(f"If-Match: {value!r} is not a mission version (send the ETag you read)")
+    return int(text)
+
+
+def _mission_response(view: MissionView, status: int = 200) -> JSONResponse:
+    return JSONResponse(view.as_json(), status_code=status, headers={"ETag": _etag(view.record.version)})
+
+
+def create_app(missions: Missions, settings: DefinitionSettings, *, live: Live | None = None) -> FastAPI:
+    """The ASGI application: REST API under ``/api``, the HMI at ``/``, the pilot app at ``/pilot``."""
+    app = FastAPI(
+        title="MDS mission definition",
+        version="1",
+        description="Missions, their lifecycle, pilot notifications and flight-plan downloads.",
+        docs_url=None,
+        redoc_url=None,
+    )
+
+    @app.exception_handler(MdsError)
+    async def _mds_error(_: Request, exc: MdsError) -> JSONResponse:
+        for kind, status in _STATUS:
+            if isinstance(exc, kind):
+                headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+                return JSONResponse(
+                    {"detail": str(exc), "message": str(exc)}, status_code=status, headers=headers
+                )
+        _log.error("unmapped error: %s", exc)
+        return JSONResponse({"detail": str(exc), "message": str(exc)}, status_code=500)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = exc.errors()
+        fields = [".".join(str(p) for p in err["loc"] if p != "body") or "body" for err in errors]
+        message = "; ".join(f"{f}: {err['msg']}" for f, err in zip(fields, errors, strict=True))[:2000]
+        detail = [
+            {"loc": list(err["loc"]), "field": f, "msg": err["msg"], "type": err["type"]}
+            for f, err in zip(fields, errors, strict=True)
+        ][:50]
+        return JSONResponse({"detail": detail, "message": message}, status_code=422)
+
+    @app.middleware("http")
+    async def _security_headers(request: Request, call_next: Any) -> Response:
+        response: Response = await call_next(request)
+        for name, value in _HEADERS.items():
+            response.headers.setdefault(name, value)
+        if request.url.path.startswith("/api"):
+            response.headers.setdefault("Cache-Control", "no-store")
+        return response
+
+    def actor(authorization: Annotated[str | None, Header()] = None) -> Actor:
+        return authenticate(missions.repo, authorization)
+
+    Who = Annotated[Actor, Depends(actor)]
+    IfMatch = Annotated[str | None, Header(alias="If-Match")]
+
+    # -- identity, schema, template
+
+    @app.get("/api/me", tags=["access"])
+    def me(who: Who) -> dict[str, str]:
+        return {"id": who.id, "role": who.role, "display_name": who.display_name}
+
+    @app.get("/api/schema/mission", tags=["missions"])
+    def mission_schema() -> dict[str, Any]:
+        """JSON Schema of a mission (``$ref``s inlined): the HMI renders its forms from it."""
+        return MissionSpec.json_schema()
+
+    @app.get("/api/template", tags=["missions"])
+    def template() -> dict[str, Any]:
+        """A small valid mission to start from."""
+        return template_mission().model_dump(mode="json")
+
+    # -- missions
+
+    @app.get("/api/missions", tags=["missions"])
+    def list_missions(who: Who) -> list[dict[str, Any]]:
+        return [v.as_json() for v in missions.list_for(who)]
+
+    @app.post("/api/missions", status_code=201, tags=["missions"])
+    def define(who: Who, spec: Annotated[MissionSpec, Body()]) -> JSONResponse:
+        record = missions.create(who, spec)
+        return _mission_response(missions.view(who, record.id), 201)
+
+    @app.get("/api/missions/{mission_id}", tags=["missions"])
+    def read(who: Who, mission_id: MissionId) -> JSONResponse:
+        return _mission_response(missions.view(who, mission_id))
+
+    @app.put("/api/missions/{mission_id}", tags=["missions"])
+    def modify(
+        who: Who, mission_id: MissionId, spec: Annotated[MissionSpec, Body()], if_match: IfMatch = None
+    ) -> JSONResponse:
+        version = _if_match(if_match)
+        if version is None:
+            return JSONResponse(
+                {
+                    "detail": "If-Match required",
+                    "message": "send If-Match with the ETag of the version you edited",
+                },
+                status_code=428,
+            )
+        missions.modify(who, mission_id, spec, version)
+        return _mission_response(missions.view(who, mission_id))
+
+    @app.post("/api/missions/{mission_id}/clone", status_code=201, tags=["missions"])
+    def clone(who: Who, mission_id: MissionId) -> JSONResponse:
+        record = missions.clone(who, mission_id)
+        return _mission_response(missions.view(who, record.id), 201)
+
+    @app.post("/api/missions/{mission_id}/generate", tags=["lifecycle"])
+    def generate(who: Who, mission_id: MissionId, if_match: IfMatch = None) -> JSONResponse:
+        """Have the calculation service compute the flight plan, measurement plan and trajectory."""
+        missions.generate(who, mission_id, _if_match(if_match))
+        return _mission_response(missions.view(who, mission_id))
+
+    @app.post("/api/missions/{mission_id}/approve", tags=["lifecycle"])
+    def approve(who: Who, mission_id: MissionId, body: ApproveBody, if_match: IfMatch = None) -> JSONResponse:
+        """Assign a pilot and notify them."""
+        missions.approve(
+            who,
+            mission_id,
+            body.pilot_id,
+            scheduled_date=body.scheduled_date,
+            expected_version=_if_match(if_match),
+        )
+        return _mission_response(missions.view(who, mission_id))
+
+    def _step(name: str, summary: str) -> None:
+        method = getattr(missions, name)
+
+        def step(who: Who, mission_id: MissionId, if_match: IfMatch = None) -> JSONResponse:
+            record = method(who, mission_id, _if_match(if_match))
+            if not can_see(who, record):  # a pilot who declined no longer sees the mission
+                body = {"id": record.id, "state": record.state.value, "version": record.version}
+                return JSONResponse(body, headers={"ETag": _etag(record.version)})
+            return _mission_response(missions.view(who, mission_id))
+
+        path = {"start_flight": "start"}.get(name, name)
+        app.post(f"/api/missions/{{mission_id}}/{path}", tags=["lifecycle"], summary=summary, name=name)(step)
+
+    _step("cancel", "Cancel a mission before it flies (author)")
+    _step("accept", "Accept an approved mission (assigned pilot)")
+    _step("decline", "Decline an approved mission (assigned pilot)")
+    _step("start_flight", "Mark an accepted mission as flying (assigned pilot)")
+    _step("end", "End a flown mission (assigned pilot)")
+
+    @app.get("/api/missions/{mission_id}/audit", tags=["missions"])
+    def audit(who: Who, mission_id: MissionId) -> list[dict[str, Any]]:
+        return [
+            {
+                "seq": e.seq,
+                "actor_id": e.actor_id,
+                "action": e.action,
+                "from_state": e.from_state,
+                "to_state": e.to_state,
+                "version": e.version,
+                "at_unix_s": e.at_unix_s,
+                "detail": e.detail,
+            }
+            for e in missions.audit(who, mission_id)
+        ]
+
+    # -- visualisation and downloads
+
+    @app.get("/api/missions/{mission_id}/calc", tags=["visualise"])
+    def calc(who: Who, mission_id: MissionId) -> dict[str, Any]:
+        """Everything the calculation produced: flight plan, measurement plan, prediction summary, exports."""
+        return missions.calc_reply(who, mission_id).model_dump(mode="json")
+
+    @app.get("/api/missions/{mission_id}/text", response_class=PlainTextResponse, tags=["visualise"])
+    def text(who: Who, mission_id: MissionId) -> str:
+        return missions.text(who, mission_id)
+
+    def _download(content: str, media_type: str, filename: str) -> Response:
+        return Response(
+            content,
+            media_type=media_type,
+            headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+        )
+
+    @app.get("/api/missions/{mission_id}/mission.waypoints", tags=["downloads"])
+    def wpl(who: Who, mission_id: MissionId) -> Response:
+        """The flight plan as a QGC WPL 110 (MAVLink mission) file."""
+        return _download(
+            missions.calc_reply(who, mission_id).wpl_text, "text/plain", f"{mission_id}.waypoints"
+        )
+
+    @app.get("/api/missions/{mission_id}/mission.plan", tags=["downloads"])
+    def plan(who: Who, mission_id: MissionId) -> Response:
+        """The flight plan as a QGroundControl .plan file."""
+        return _download(
+            missions.calc_reply(who, mission_id).plan_json, "application/json", f"{mission_id}.plan"
+        )
+
+    @app.get("/api/missions/{mission_id}/flight_plan.json", tags=["downloads"])
+    def flight_plan(who: Who, mission_id: MissionId) -> Response:
+        body = missions.calc_reply(who, mission_id).flight_plan.model_dump_json(indent=1)
+        return _download(body, "application/json", f"{mission_id}.flight_plan.json")
+
+    @app.get("/api/missions/{mission_id}/measurement_plan.json", tags=["downloads"])
+    def measurement_plan(who: Who, mission_id: MissionId) -> Response:
+        body = missions.calc_reply(who, mission_id).measurement_plan.model_dump_json(indent=1)
+        return _download(body, "application/json", f"{mission_id}.measurement_plan.json")
+
+    @app.get("/api/missions/{mission_id}/live", tags=["visualise"])
+    def live_position(who: Who, mission_id: MissionId) -> dict[str, Any]:
+        """The latest reported position of the mission's vehicle (``position`` is null until one arrives)."""
+        record = missions.get(who, mission_id)
+        vehicle_id = str(record.spec["vehicle"]["id"])
+        return {
+            "vehicle_id": vehicle_id,
+            "state": record.state.value,
+            "position": live(vehicle_id) if live else None,
+        }
+
+    # -- pilots
+
+    @app.get("/api/pilots", tags=["access"])
+    def pilots(who: Who) -> list[dict[str, str]]:
+        """The pilots a mission can be approved for (authors only)."""
+        return missions.pilots(who)
+
+    @app.get("/api/pilot/inbox", tags=["pilot"])
+    def inbox(who: Who) -> dict[str, Any]:
+        """The signed-in pilot's unacknowledged notifications."""
+        return missions.inbox(who).model_dump(mode="json")
+
+    @app.post("/api/pilot/inbox/{notification_id}/ack", status_code=204, tags=["pilot"])
+    def ack(who: Who, notification_id: MissionId) -> Response:
+        missions.acknowledge(who, notification_id)
+        return Response(status_code=204)
+
+    # -- pages
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(STATIC / "index.html")
+
+    @app.get("/pilot", include_in_schema=False)
+    def pilot_page() -> FileResponse:
+        return FileResponse(STATIC / "pilot.html")
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)  # outermost: before anything reads the body
+    return app
+
+
+class WebServer:
+    """uvicorn on its own thread; :meth:`close` stops it (the ``Handle`` of the bus adapter)."""
+
+    def __init__(self, app: Any, host: str, port: int) -> None:
+        config = uvicorn.Config(
+            app, host=host, port=port, log_level="warning", lifespan="off", access_log=False
+        )
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, name="definition-web", daemon=True)
+        self.host = host
+        self.port = port
+
+    def start(self, timeout_s: float = 10.0) -> "WebServer":
+        self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise DeadlineError(f"the web server did not start on {self.host}:{self.port}", timeout_s)
+            time.sleep(0.02)
+        self.port = self._server.servers[0].sockets[0].getsockname()[1]
+        _log.info("web HMI on http://%s:%d/", self.host, self.port)
+        return self
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    def close(self) -> None:
+        self._server.should_exit = True
+        self._thread.join(10.0)

@@ -1,0 +1,98 @@
+"""SQLite repository: durability, migrations, persistence, versioning, audit; the lifecycle table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from services.definition.access import create_actor
+from services.definition.errors import TransitionError, VersionConflict
+from services.definition.lifecycle import ACTIONS, TRANSITIONS, MissionState, check_transition
+from services.definition.repository import MIGRATIONS, SqliteRepository
+
+
+def test_pragmas_are_durable(tmp_path: Path) -> None:
+    repo = SqliteRepository(tmp_path / "m.sqlite3")
+    try:
+        assert repo.pragma("journal_mode") == "wal"
+        assert repo.pragma("synchronous") == 2  # FULL
+        assert repo.pragma("foreign_keys") == 1
+        assert repo.pragma("user_version") == len(MIGRATIONS)
+    finally:
+        repo.close()
+
+
+def test_changes_survive_reopen_and_migrations_are_idempotent(tmp_path: Path) -> None:
+    path = tmp_path / "m.sqlite3"
+    repo = SqliteRepository(path)
+    create_actor(repo, "alice", "user")
+    record = repo.create_mission("m-1", "alice", "{}", action="create")
+    repo.update_mission(
+        "m-1",
+        expected_version=record.version,
+        actor_id="alice",
+        action="generate",
+        state=MissionState.CALCULATED,
+        calc_json='{"x": 1}',
+    )
+    repo.close()
+    again = SqliteRepository(path)
+    try:
+        assert again.mission("m-1").state is MissionState.CALCULATED
+        assert again.calc_result("m-1") == '{"x": 1}'
+        assert [a.action for a in again.audit("m-1")] == ["create", "generate"]
+    finally:
+        again.close()
+
+
+def test_a_newer_schema_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "m.sqlite3"
+    repo = SqliteRepository(path)
+    repo._db.execute("PRAGMA user_version = 99")
+    repo.close()
+    with pytest.raises(ValueError, match="newer than this MDS"):
+        SqliteRepository(path)
+
+
+def test_stale_version_changes_nothing(tmp_path: Path) -> None:
+    repo = SqliteRepository(tmp_path / "m.sqlite3")
+    try:
+        create_actor(repo, "alice", "user")
+        repo.create_mission("m-1", "alice", "{}", action="create")
+        with pytest.raises(VersionConflict, match="at version 1, not 5"):
+            repo.update_mission(
+                "m-1", expected_version=5, actor_id="alice", action="x", state=MissionState.CANCELLED
+            )
+        assert repo.mission("m-1").state is MissionState.DRAFT and len(repo.audit("m-1")) == 1
+    finally:
+        repo.close()
+
+
+def test_foreign_keys_hold(tmp_path: Path) -> None:
+    repo = SqliteRepository(tmp_path / "m.sqlite3")
+    try:
+        import sqlite3
+
+        with pytest.raises(sqlite3.IntegrityError):
+            repo.create_mission("m-1", "nobody", "{}", action="create")
+    finally:
+        repo.close()
+
+
+def test_every_action_is_an_edge_of_the_lifecycle() -> None:
+    for action, (target, role, starts) in ACTIONS.items():
+        assert role in ("user", "pilot"), action
+        for start in starts:
+            assert target in TRANSITIONS[start], (action, start)
+    assert TRANSITIONS[MissionState.END] == () and TRANSITIONS[MissionState.CANCELLED] == ()
+    before_flying = [
+        s for s in MissionState if s not in (MissionState.FLYING, MissionState.END, MissionState.CANCELLED)
+    ]
+    assert all(MissionState.CANCELLED in TRANSITIONS[s] for s in before_flying)
+
+
+def test_transition_error_is_stable() -> None:
+    with pytest.raises(TransitionError) as info:
+        check_transition("m-1", MissionState.END, MissionState.DRAFT)
+    assert str(info.value) == "mission m-1 cannot go from END to DRAFT; allowed from END: none (final state)"
