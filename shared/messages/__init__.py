@@ -27,12 +27,21 @@ from shared.messages.system import (
 )
 from shared.messages.telemetry import SimTruth, VehiclePosition
 from shared.messages.trajectory import FlightSegment, PredictionSummary
+from shared.messages.vehicle import (
+    CameraCapture,
+    MeasurementAssignment,
+    VehicleAttitude,
+    VehicleCommand,
+    VehicleCommandReply,
+    VehicleStatus,
+)
 
 __all__ = [
     "BusCounters",
     "CalcOptions",
     "CalcReply",
     "CalcRequest",
+    "CameraCapture",
     "ChannelSummary",
     "MissionFacts",
     "MissionStateChanged",
@@ -49,6 +58,7 @@ __all__ = [
     "RecordingSummary",
     "FlightSegment",
     "MavItem",
+    "MeasurementAssignment",
     "MavMission",
     "MdsMessage",
     "ServiceInfo",
@@ -57,7 +67,11 @@ __all__ = [
     "TraceHop",
     "TraceReply",
     "TraceRequest",
+    "VehicleAttitude",
+    "VehicleCommand",
+    "VehicleCommandReply",
     "VehiclePosition",
+    "VehicleStatus",
     "inline_refs",
     "message_types",
 ]

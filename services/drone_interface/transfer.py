@@ -1,0 +1,196 @@
+"""The MAVLink mission microservice, ground side: upload, download and verify, with PX4's timeouts.
+
+Upload: MISSION_COUNT, answer each MISSION_REQUEST_INT (or legacy MISSION_REQUEST) with its
+MISSION_ITEM_INT, finish on MISSION_ACK. Silence resends the last message (PX4: 1.5 s for the count,
+0.25 s per item, 5 retries). Download: MISSION_REQUEST_LIST, MISSION_COUNT, MISSION_REQUEST_INT per
+item, MISSION_ACK. An upload counts as done only when the download equals it item by item.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from services.drone_interface.link import LinkError, VehicleLink
+from services.drone_interface.px4 import MAV_MISSION_RESULT
+from shared.geodesy import deg_to_dege7, dege7_to_deg
+from shared.messages.mavlink import MavItem
+
+__all__ = ["TransferError", "download", "items_differ", "upload", "upload_verified"]
+
+_GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
+_MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
+
+
+class TransferError(LinkError):
+    """A mission transfer failed; ``code`` is the MAV_MISSION_RESULT name when the vehicle refused."""
+
+    def __init__(self, message: str, code: str | None = None, seq: int | None = None) -> None:
+        self.code = code
+        self.seq = seq
+        super().__init__(message)
+
+
+def _nan(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _encode(link: VehicleLink, item: MavItem) -> Any:
+    if item.frame in _GLOBAL_FRAMES:
+        x, y = int(deg_to_dege7(item.x)), int(deg_to_dege7(item.y))
+    else:
+        x, y = int(round(item.x)), int(round(item.y))
+    return link.mav.mission_item_int_encode(
+        link.target_system, link.target_component, item.seq, item.frame, item.command, item.current,
+        item.autocontinue, _nan(item.param1), _nan(item.param2), _nan(item.param3), _nan(item.param4),
+        x, y, float(item.z), item.mission_type,
+    )
+
+
+def _decode(msg: Any, mission_type: int) -> MavItem:
+    def param(v: float) -> float | None:
+        return None if math.isnan(v) else float(v)
+
+    is_int = msg.get_type() == "MISSION_ITEM_INT"
+    if msg.frame in _GLOBAL_FRAMES:
+        x = float(dege7_to_deg(msg.x)) if is_int else float(msg.x)
+        y = float(dege7_to_deg(msg.y)) if is_int else float(msg.y)
+    else:
+        x, y = float(msg.x), float(msg.y)
+    return MavItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
+                   autocontinue=msg.autocontinue, param1=param(msg.param1), param2=param(msg.param2),
+                   param3=param(msg.param3), param4=param(msg.param4), x=x, y=y, z=float(msg.z),
+                   mission_type=mission_type)  # type: ignore[arg-type]
+
+
+def upload(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0, *,
+           count_timeout_s: float = 1.5, item_timeout_s: float = 0.25, retries: int = 5) -> None:
+    """Upload ``items`` (numbered 0..n-1) as ``mission_type``; :class:`TransferError` on refusal or silence."""
+    name = _MISSION_TYPE_NAMES.get(mission_type, str(mission_type))
+    sys_id, comp_id = link.target_system, link.target_component
+    if sys_id == 0:
+        raise TransferError(f"{name} upload: no vehicle heard on {link.url} yet")
+    if [i.seq for i in items] != list(range(len(items))):
+        raise TransferError(f"{name} upload: items must be numbered 0..{len(items) - 1}")
+    waiter = link.expect(
+        {"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"},
+        lambda m: getattr(m, "mission_type", 0) == mission_type,
+    )
+    try:
+        last = link.mav.mission_count_encode(sys_id, comp_id, len(items), mission_type)
+        link.send(last)
+        timeout, silent, highest = count_timeout_s, 0, -1
+        while True:
+            msg = link.wait(waiter, timeout)
+            if msg is None:
+                silent += 1
+                if silent > retries:
+                    raise TransferError(f"{name} upload: the vehicle went silent after item {highest} "
+                                        f"of {len(items)} ({retries} retries)", seq=highest)
+                link.send(last)
+                continue
+            silent = 0
+            if msg.get_type() == "MISSION_ACK":
+                if msg.type == 0 and (highest == len(items) - 1 or not items):
+                    return
+                code = MAV_MISSION_RESULT.get(msg.type, str(msg.type))
+                where = f" at item {highest}" if highest >= 0 else ""
+                raise TransferError(f"{name} upload refused by the vehicle: {code}{where}", code=code,
+                                    seq=highest if highest >= 0 else None)
+            seq = msg.seq
+            if not 0 <= seq < len(items):
+                raise TransferError(f"{name} upload: the vehicle asked for item {seq} of {len(items)}")
+            highest = max(highest, seq)
+            last = _encode(link, items[seq])
+            link.send(last)
+            timeout = item_timeout_s * 4  # the vehicle's turn: allow for its own retries
+    finally:
+        link.release(waiter)
+
+
+def download(link: VehicleLink, mission_type: int = 0, *, timeout_s: float = 1.5,
+             item_timeout_s: float = 0.25, retries: int = 5) -> list[MavItem]:
+    """Read the vehicle's ``mission_type`` list back."""
+    name = _MISSION_TYPE_NAMES.get(mission_type, str(mission_type))
+    sys_id, comp_id = link.target_system, link.target_component
+    count_msg = None
+    for _ in range(retries + 1):
+        waiter = link.expect({"MISSION_COUNT"}, lambda m: getattr(m, "mission_type", 0) == mission_type)
+        try:
+            link.send(link.mav.mission_request_list_encode(sys_id, comp_id, mission_type))
+            count_msg = link.wait(waiter, timeout_s)
+        finally:
+            link.release(waiter)
+        if count_msg is not None:
+            break
+    if count_msg is None:
+        raise TransferError(f"{name} download: no MISSION_COUNT within {retries + 1} tries")
+    items: list[MavItem] = []
+    for seq in range(count_msg.count):
+        got = None
+        for _ in range(retries + 1):
+            waiter = link.expect({"MISSION_ITEM_INT", "MISSION_ITEM"},
+                                 lambda m, s=seq: m.seq == s and getattr(m, "mission_type", 0) == mission_type)
+            try:
+                link.send(link.mav.mission_request_int_encode(sys_id, comp_id, seq, mission_type))
+                got = link.wait(waiter, item_timeout_s * 4)
+            finally:
+                link.release(waiter)
+            if got is not None:
+                break
+        if got is None:
+            raise TransferError(f"{name} download: item {seq} of {count_msg.count} never came", seq=seq)
+        items.append(_decode(got, mission_type))
+    link.send(link.mav.mission_ack_encode(sys_id, comp_id, 0, mission_type))
+    return items
+
+
+def items_differ(sent: Sequence[MavItem], read: Sequence[MavItem]) -> list[str]:
+    """Differences between an uploaded and a downloaded list (float32 and degE7 resolution allowed)."""
+    problems: list[str] = []
+    if len(sent) != len(read):
+        return [f"the vehicle holds {len(read)} items, {len(sent)} were sent"]
+
+    def same(a: float | None, b: float | None, tol: float) -> bool:
+        if a is None or b is None:
+            return a is None and b is None
+        return abs(a - b) <= tol * max(1.0, abs(a))
+
+    for a, b in zip(sent, read, strict=True):
+        if (a.command, a.frame, a.autocontinue) != (b.command, b.frame, b.autocontinue):
+            problems.append(f"item {a.seq}: command/frame {a.command}/{a.frame} read back as {b.command}/{b.frame}")
+            continue
+        for field in ("param1", "param2", "param3", "param4", "z"):
+            if not same(getattr(a, field), getattr(b, field), 1e-6):
+                problems.append(f"item {a.seq}: {field} {getattr(a, field)} read back as {getattr(b, field)}")
+        for field in ("x", "y"):
+            tol = 1.5e-7 if a.frame in _GLOBAL_FRAMES else 0.5
+            if abs(getattr(a, field) - getattr(b, field)) > tol:
+                problems.append(f"item {a.seq}: {field} {getattr(a, field)} read back as {getattr(b, field)}")
+    return problems
+
+
+def upload_verified(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0,
+                    *, attempts: int = 2) -> float:
+    """Upload, download and compare; retry a transfer that failed in transit. Returns the seconds taken.
+
+    A refusal by the vehicle (a MISSION_ACK error) is not retried: it would be refused again.
+    """
+    started = time.monotonic()
+    last_error: TransferError | None = None
+    for _ in range(attempts):
+        try:
+            upload(link, items, mission_type)
+            problems = items_differ(items, download(link, mission_type))
+        except TransferError as exc:
+            if exc.code is not None:
+                raise
+            last_error = exc
+            continue
+        if not problems:
+            return time.monotonic() - started
+        last_error = TransferError("the mission read back differs from the upload: " + "; ".join(problems[:5]))
+    assert last_error is not None
+    raise last_error

@@ -1,0 +1,138 @@
+"""Vehicle state, attitude, camera events and commands: what the drone interface says and hears.
+
+Times: ``time_s`` is vehicle time since boot as the autopilot reports it (simulated time for a
+simulated vehicle); ``ground_unix_ns`` is the drone interface's wall clock when it received the data.
+Angles in degrees; yaw is compass yaw, clockwise from north in ``[0, 360)``.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from shared.messages.base import MdsMessage
+from shared.messages.mavlink import MavMission
+from shared.messages.mission import MissionSpec
+from shared.messages.plan import FlightPlan, MeasurementPlan
+
+__all__ = [
+    "CameraCapture",
+    "FlightPhase",
+    "MeasurementAssignment",
+    "VehicleAttitude",
+    "VehicleCommand",
+    "VehicleCommandReply",
+    "VehicleStatus",
+]
+
+FlightPhase = Literal["disconnected", "idle", "uploading", "ready", "flying", "landed", "lost"]
+"""``idle``: connected, no MDS mission; ``ready``: verified mission aboard, on the ground;
+``flying``: armed and executing; ``landed``: the mission ended on the ground; ``lost``: link silent."""
+
+
+class VehicleStatus(MdsMessage):
+    """A vehicle as the drone interface sees it; published on every change and at 1 Hz."""
+
+    SCHEMA = "mds.VehicleStatus/1"
+
+    vehicle_id: str
+    seq: int = Field(ge=0)
+    ground_unix_ns: int
+    phase: FlightPhase
+    connected: bool
+    system_id: int | None = None
+    armed: bool = False
+    mode: str = "UNKNOWN"
+    landed: bool | None = None
+    mission_id: str | None = Field(default=None, description="the MDS mission aboard, if MDS uploaded it")
+    mission_items: int = Field(default=0, ge=0)
+    current_seq: int | None = None
+    reached_seq: int | None = None
+    mission_finished: bool = False
+    battery_remaining: float | None = Field(default=None, ge=0, le=1)
+    battery_voltage_v: float | None = None
+    heartbeat_age_s: float | None = None
+    recording: str | None = Field(default=None, description="path of the flight's MCAP recording")
+    detail: str = ""
+
+
+class VehicleAttitude(MdsMessage):
+    """Attitude as the autopilot reports it (ATTITUDE), degrees."""
+
+    SCHEMA = "mds.VehicleAttitude/1"
+
+    vehicle_id: str
+    seq: int = Field(ge=0)
+    time_s: float = Field(ge=0)
+    roll_deg: float
+    pitch_deg: float
+    yaw_deg: float = Field(ge=0, lt=360)
+
+
+class CameraCapture(MdsMessage):
+    """A picture the vehicle's own camera took (CAMERA_IMAGE_CAPTURED), geotagged by the vehicle."""
+
+    SCHEMA = "mds.CameraCapture/1"
+
+    vehicle_id: str
+    camera_component: int
+    image_index: int
+    time_s: float = Field(ge=0)
+    latitude_deg: float = Field(ge=-90, le=90)
+    longitude_deg: float = Field(ge=-180, le=180)
+    altitude_amsl_m: float
+    altitude_above_home_m: float
+    success: bool
+
+
+class VehicleCommand(MdsMessage):
+    """A request to the drone interface for one vehicle (queryable ``mds/vehicles/<id>/cmd``).
+
+    ``upload`` sends, reads back and compares ``mission`` (refused while the vehicle flies another
+    mission unless ``force``); ``start`` arms and starts the uploaded mission — the definition service
+    sends it only for a mission its pilot accepted; ``rtl``/``land``/``pause``/``resume`` act at once;
+    ``status`` only answers.
+    """
+
+    SCHEMA = "mds.VehicleCommand/1"
+
+    kind: Literal["upload", "start", "pause", "resume", "rtl", "land", "status"]
+    mission_id: str | None = None
+    mission: MavMission | None = None
+    assignment: MeasurementAssignment | None = Field(
+        default=None, description="handed to the onboard measurement controller with the upload"
+    )
+    force: bool = False
+    requested_by: str = Field(min_length=1)
+
+
+class VehicleCommandReply(MdsMessage):
+    SCHEMA = "mds.VehicleCommandReply/1"
+
+    ok: bool
+    detail: str
+    status: VehicleStatus
+    upload_s: float | None = Field(default=None, description="upload + read-back + compare time")
+
+
+class MeasurementAssignment(MdsMessage):
+    """What the onboard measurement controller needs for one flight (paper 3.5: sent over WiFi to the NUC).
+
+    ``trigger``: ``controller`` — the controller fires the sensors itself when the vehicle is at an
+    inspection waypoint, its yaw within ``yaw_tolerance_deg`` and steady (the DJI/NUC path);
+    ``autopilot`` — the autopilot's camera items fire them and the controller records the captures
+    (the Bebop path).
+    """
+
+    SCHEMA = "mds.MeasurementAssignment/1"
+
+    mission_id: str
+    vehicle_id: str
+    mission: MissionSpec
+    flight_plan: FlightPlan
+    measurement_plan: MeasurementPlan
+    trigger: Literal["controller", "autopilot"] = "controller"
+    acceptance_radius_m: float = Field(default=1.0, gt=0)
+    yaw_tolerance_deg: float = Field(default=10.0, gt=0, le=180)
+    steady_speed_m_s: float = Field(default=0.3, gt=0, description="slower than this counts as steady")
