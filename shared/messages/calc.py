@@ -11,6 +11,7 @@ from typing import Any
 from pydantic import Field
 
 from shared.messages.base import MdsMessage
+from shared.messages.mavlink import MavMission
 from shared.messages.mission import MissionSpec
 from shared.messages.plan import FlightPlan, MeasurementPlan
 
@@ -42,10 +43,11 @@ class CalcReply(MdsMessage):
     ``prediction`` is a JSON-safe summary of the predicted trajectory or ``None`` when it was not
     computed; the definition service reads ``duration_s`` (s), ``flights`` (count) and
     ``samples_enu_m`` (a list of ``[east, north, up]`` points, m, for display) from it when present.
-    ``wpl_text`` is the QGC WPL 110 file, ``plan_json`` the QGroundControl ``.plan`` file as text.
+    ``wpl_text`` is the QGC WPL 110 file, ``plan_json`` the QGroundControl ``.plan`` file as text (of the
+    first flight); ``missions`` holds every upload (version 2 added it).
     """
 
-    SCHEMA = "mds.CalcReply/1"
+    SCHEMA = "mds.CalcReply/2"
 
     request_id: str = Field(min_length=1)
     flight_plan: FlightPlan
@@ -53,4 +55,7 @@ class CalcReply(MdsMessage):
     prediction: dict[str, Any] | None = None
     wpl_text: str
     plan_json: str
+    missions: tuple[MavMission, ...] = Field(
+        default=(), description="the uploads, one per flight; wpl_text and plan_json are the first one's"
+    )
     warnings: tuple[str, ...] = ()
