@@ -245,7 +245,7 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
         mission,
         profile=args.profile,
         max_items=args.max_items,
-        camera_items=not args.no_camera_items,
+        camera_items=False if args.no_camera_items else None,
         predict_trajectory=not args.no_prediction,
         weather=weather,
         reserve_fraction=args.reserve,
@@ -307,7 +307,7 @@ def cmd_export(args: argparse.Namespace, settings: MdsSettings) -> int:
         mission,
         profile=args.profile,
         max_items=args.max_items,
-        camera_items=not args.no_camera_items,
+        camera_items=False if args.no_camera_items else mission.vehicle.measurement_trigger == "autopilot",
     )
     written = write_files_atomically(args.out or source, export_files(missions, plan, mission))
     print(f"wrote {', '.join(p.name for p in written)} to {args.out or source}")

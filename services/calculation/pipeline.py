@@ -42,7 +42,7 @@ def calculate(
     *,
     profile: str = "px4",
     max_items: int | None = None,
-    camera_items: bool = True,
+    camera_items: bool | None = None,
     predict_trajectory: bool = True,
     weather: WeatherModel | None = None,
     reserve_fraction: float = 0.2,
@@ -55,7 +55,8 @@ def calculate(
     mission
         A validated mission specification.
     profile, max_items, camera_items
-        MAVLink translation options (see :func:`shared.mavlink.translate`).
+        MAVLink translation options (see :func:`shared.mavlink.translate`); ``camera_items`` defaults
+        to the vehicle's ``measurement_trigger`` (camera items only when the autopilot triggers).
     predict_trajectory, weather, reserve_fraction
         Predict the flown trajectory (PX4 guidance, point-mass model, the vehicle's APM from
         ``mission.vehicle.model``) and split it into battery flights keeping ``reserve_fraction``;
@@ -82,6 +83,8 @@ def calculate(
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
         segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
     report("mavlink", 0.85)
+    if camera_items is None:
+        camera_items = mission.vehicle.measurement_trigger == "autopilot"
     missions = translate(plan.flight_plan, plan.measurement_plan, mission, profile=profile,
                          max_items=max_items, camera_items=camera_items, segments=segments)
     report("files", 0.9)

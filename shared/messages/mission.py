@@ -411,6 +411,11 @@ class VehicleSpec(MdsMessage):
     vertical_speed_m_s: float = Field(default=2.0, gt=0.0)
     yaw_rate_deg_s: float = Field(default=45.0, gt=0.0)
     sensors: tuple[SensorSpec, ...] = Field(min_length=1)
+    measurement_trigger: Literal["autopilot", "controller"] = Field(
+        default="autopilot",
+        description="autopilot: camera mission items fire the sensors (Bebop-style); controller: the "
+        "onboard measurement controller fires them at each waypoint (DJI/NUC-style)",
+    )
 
 
 class Obstacle(MdsMessage):
