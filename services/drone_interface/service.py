@@ -1,22 +1,230 @@
-"""Bus adapter of the drone_interface service: declares its subscriptions and queryables on the bus."""
+"""Bus adapter of the drone interface: one MAVLink link per vehicle, commands in, state out, every flight recorded.
+
+Per vehicle V it serves ``mds/vehicles/V/cmd`` (VehicleCommand -> VehicleCommandReply), publishes
+VehicleStatus on ``mds/vehicles/V/state`` and VehiclePosition / VehicleAttitude / CameraCapture on
+``mds/vehicles/V/telemetry/<kind>``, hands the measurement assignment to the onboard controller on
+``mds/vehicles/V/measurement_plan``, and records each flight — from its upload to its landing — to one
+MCAP file: every bus message of that vehicle and mission, the raw MAVLink stream and Foxglove positions.
+"""
 
 from __future__ import annotations
 
+import argparse
+import datetime as dt
+import logging
+import threading
+import time
 from collections.abc import Sequence
+from pathlib import Path
 
-from shared.bus.api import Handle
-from shared.runtime import ServiceContext
+from services.drone_interface.controller import VehicleController
+from services.drone_interface.link import LinkError, VehicleLink
+from services.drone_interface.recording import FlightRecorder
+from shared.bus import keys
+from shared.bus.api import Bus, Handle
+from shared.errors import InputError, MdsError
+from shared.messages.base import MdsMessage
+from shared.messages.telemetry import VehiclePosition
+from shared.messages.vehicle import VehicleCommand, VehicleCommandReply
+from shared.runtime import ServiceContext, service_arg_parser
 
-__all__ = ["SERVICE", "attach", "describe"]
+__all__ = ["SERVICE", "FlightSession", "attach", "build_parser", "describe", "parse_vehicles"]
 
 SERVICE = "drone_interface"
 
+_log = logging.getLogger(__name__)
+_vehicles: dict[str, VehicleController] = {}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = service_arg_parser(SERVICE)
+    parser.description = "Run the drone interface: MAVLink links to vehicles, commands, telemetry, recordings."
+    parser.add_argument("--vehicle", action="append", default=[], metavar="ID=URL",
+                        help="a vehicle and its MAVLink connection (repeatable), e.g. 1=udpin:127.0.0.1:14541 "
+                             "(default: vehicle 1, the simulated vehicle instance 1)")
+    parser.add_argument("--recordings", default=None, help="folder of flight recordings (default <state_dir>/recordings)")
+    parser.add_argument("--position-rate-hz", type=float, default=10.0, help="position and attitude samples published per second of vehicle time (default 10)")
+    return parser
+
+
+def parse_vehicles(specs: Sequence[str]) -> dict[str, str]:
+    """``["1=udpin:127.0.0.1:14541", ...]`` -> ``{"1": "udpin:127.0.0.1:14541"}``; InputError names a bad one."""
+    vehicles: dict[str, str] = {}
+    for spec in specs or ["1=udpin:127.0.0.1:14541"]:
+        vehicle_id, sep, url = spec.partition("=")
+        if not sep or not url:
+            raise InputError(f"--vehicle: expected ID=URL, got {spec!r}")
+        try:
+            keys.validate_id(vehicle_id, "vehicle id")
+        except ValueError as exc:
+            raise InputError(f"--vehicle: {exc}") from None
+        if vehicle_id in vehicles:
+            raise InputError(f"--vehicle: vehicle {vehicle_id!r} given twice")
+        vehicles[vehicle_id] = url
+    return vehicles
+
+
+class FlightSession:
+    """The recording of one vehicle's flight: bus messages of the vehicle and mission plus raw MAVLink."""
+
+    def __init__(self, bus: Bus, link: VehicleLink, vehicle_id: str, folder: Path) -> None:
+        self._bus = bus
+        self._link = link
+        self._vehicle_id = vehicle_id
+        self._folder = folder
+        self._lock = threading.Lock()
+        self._recorder: FlightRecorder | None = None
+        self._handles: list[Handle] = []
+        self.path: Path | None = None
+
+    def start(self, mission_id: str, flight_index: int) -> Path:
+        self.stop()
+        stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+        path = self._folder / f"{mission_id}__{self._vehicle_id}__flight{flight_index + 1}__{stamp}.mcap"
+        recorder = FlightRecorder(path, metadata={
+            "mission_id": mission_id, "vehicle_id": self._vehicle_id, "flight_index": str(flight_index),
+            "started_utc": stamp, "link": self._link.url,
+        })
+        with self._lock:
+            self._recorder, self.path = recorder, path
+        v = self._vehicle_id
+        patterns = [keys.vehicle_state(v), keys.vehicle_telemetry(v), keys.vehicle_measurements(v),
+                    keys.vehicle_measurement_plan(v), keys.sim_truth(v), keys.mission_state(mission_id)]
+        self._handles = [self._bus.subscribe_any(p, self._on_message) for p in patterns]
+        self._link.add_tap(self._on_frame)
+        _log.info("recording", extra={"vehicle": v, "mission": mission_id, "path": str(path)})
+        return path
+
+    def _on_message(self, key_expr: str, message: MdsMessage) -> None:
+        now = time.time_ns()
+        with self._lock:
+            if self._recorder is None:
+                return
+            self._recorder.write_message(key_expr, message, now)
+            if isinstance(message, VehiclePosition):
+                self._recorder.write_location(message, now)
+
+    def _on_frame(self, frame: bytes, direction: str) -> None:
+        with self._lock:
+            if self._recorder is not None:
+                self._recorder.write_mavlink(frame, time.time_ns(), link=self._link_name(), direction=direction)
+
+    def _link_name(self) -> str:
+        return self._link.url.replace(":", "_").replace("/", "_")
+
+    def stop(self) -> Path | None:
+        self._link.remove_tap(self._on_frame)
+        for handle in self._handles:
+            handle.close()
+        self._handles = []
+        with self._lock:
+            recorder, self._recorder = self._recorder, None
+        if recorder is not None:
+            recorder.close()
+            _log.info("recording closed", extra={"path": str(recorder.path), "messages": recorder.messages})
+            return recorder.path
+        return None
+
+
+def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSession) -> Handle:
+    def publish_assignment(command: VehicleCommand) -> None:
+        if command.assignment is not None:
+            bus.publish(keys.vehicle_measurement_plan(controller.vehicle_id), command.assignment)
+
+    def handle(command: VehicleCommand) -> VehicleCommandReply:
+        upload_s = None
+        try:
+            if command.kind == "upload":
+                if command.mission is None or command.mission_id is None:
+                    raise InputError("upload: the command needs mission_id and mission")
+                if command.mission.mission_id != command.mission_id:
+                    raise InputError(f"upload: mission_id {command.mission_id!r} does not match the mission's "
+                                     f"{command.mission.mission_id!r}")
+                if controller.armed and not command.force:
+                    raise LinkError(f"vehicle {controller.vehicle_id} is armed: refusing to overwrite its mission")
+                path = session.start(command.mission_id, command.mission.flight_index)
+                controller.recording = str(path)
+                try:
+                    upload_s = controller.upload(command.mission, force=command.force)
+                except MdsError:
+                    session.stop()
+                    raise
+                publish_assignment(command)
+                detail = f"{len(command.mission.items)} items uploaded and verified in {upload_s:.2f} s"
+            elif command.kind == "start":
+                if command.mission_id is None:
+                    raise InputError("start: the command needs mission_id")
+                controller.start(command.mission_id)
+                detail = f"mission {command.mission_id} started"
+            elif command.kind == "rtl":
+                controller.rtl()
+                detail = "returning to launch"
+            elif command.kind == "land":
+                controller.land()
+                detail = "landing"
+            elif command.kind == "pause":
+                controller.pause()
+                detail = "holding position"
+            elif command.kind == "resume":
+                controller.resume()
+                detail = "mission resumed"
+            else:
+                detail = "status"
+        except MdsError as exc:
+            _log.warning("command refused", extra={"vehicle": controller.vehicle_id, "kind": command.kind,
+                                                   "error": str(exc), "by": command.requested_by})
+            return VehicleCommandReply(ok=False, detail=str(exc), status=controller.status())
+        _log.info("command done", extra={"vehicle": controller.vehicle_id, "kind": command.kind,
+                                         "by": command.requested_by, "detail": detail})
+        return VehicleCommandReply(ok=True, detail=detail, status=controller.status(), upload_s=upload_s)
+
+    return bus.serve(keys.vehicle_cmd(controller.vehicle_id), VehicleCommand, handle)
+
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
-    """Declare the service's own bus entities (the runtime adds presence, info and trace)."""
-    return []
+    """Open a link per vehicle, serve its commands, publish its state and telemetry."""
+    vehicles = parse_vehicles(ctx.args.vehicle)
+    folder = Path(ctx.args.recordings) if ctx.args.recordings else ctx.settings.state_dir / "recordings"
+    handles: list[Handle] = []
+    kinds = {"position": "position", "attitude": "attitude", "camera": "camera"}
+    for vehicle_id, url in vehicles.items():
+        link = VehicleLink(url)
+        session = FlightSession(ctx.bus, link, vehicle_id, folder)
+
+        def publish(kind: str, message: MdsMessage, v: str = vehicle_id) -> None:
+            key = keys.vehicle_state(v) if kind == "status" else keys.vehicle_telemetry(v, kinds[kind])
+            try:
+                ctx.bus.publish(key, message)
+            except MdsError as exc:  # the bus closing under a late message must not kill the reader
+                _log.debug("not published: %s", exc)
+
+        controller = VehicleController(vehicle_id, link, publish, position_rate_hz=ctx.args.position_rate_hz)
+
+        def flight_ended(c: VehicleController, s: FlightSession = session) -> None:
+            time.sleep(2.0)  # the last state changes and telemetry of the landing go into the file too
+            path = s.stop()
+            _log.info("flight ended", extra={"vehicle": c.vehicle_id, "recording": str(path)})
+
+        controller.on_flight_end = flight_ended
+        _vehicles[vehicle_id] = controller
+        handles.append(_serve_commands(ctx.bus, controller, session))
+
+        class _Closer:
+            def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:
+                self.c, self.s, self.lk = c, s, lk
+
+            def close(self) -> None:
+                self.s.stop()
+                self.c.close()
+                self.lk.close()
+
+        handles.append(_Closer(controller, session, link))
+        _log.info("vehicle link open", extra={"vehicle": vehicle_id, "url": url})
+    return handles
 
 
 def describe() -> str:
-    """One line for the trace: what this process offers on the bus."""
-    return "drone_interface: spine (presence, info, trace)"
+    """One line for the trace: the vehicles and their phases."""
+    if not _vehicles:
+        return "drone_interface: no vehicle"
+    return "drone_interface: " + ", ".join(f"{v} {c.phase}" for v, c in sorted(_vehicles.items()))

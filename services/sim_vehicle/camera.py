@@ -23,6 +23,7 @@ class Capture:
     altitude_amsl_m: float
     relative_altitude_m: float
     quaternion_wxyz: tuple[float, float, float, float]
+    camera_id: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,32 +44,39 @@ class Camera:
 
     def __init__(self) -> None:
         self.image_count = 0
-        self.interval_s = 0.0
-        self.remaining: int | None = None  # None: unlimited while capturing
-        self.capturing = False
         self.video_recording = False
         self.video_started_s: float | None = None
         self.trigger_distance_m = 0.0
-        self._next_s = 0.0
-        self._pending_single = 0
+        self._sequences: dict[int, list[float | int | None]] = {}  # camera id -> [interval, remaining, next]
+        self._pending_single: list[int] = []
         self._last_trigger_ne: tuple[float, float] | None = None
 
-    def start_images(self, now_s: float, interval_s: float, count: int) -> bool:
-        """IMAGE_START_CAPTURE: ``interval_s`` 0 and ``count`` 1 is one shot; count 0 is unlimited."""
+    @property
+    def capturing(self) -> bool:
+        return bool(self._sequences)
+
+    @property
+    def interval_s(self) -> float:
+        """The shortest interval of the running sequences (0 when none runs)."""
+        return min((float(seq[0]) for seq in self._sequences.values()), default=0.0)  # type: ignore[arg-type]
+
+    def start_images(self, now_s: float, interval_s: float, count: int, camera_id: int = 0) -> bool:
+        """IMAGE_START_CAPTURE for target camera ``camera_id`` (0 = all): ``interval_s`` 0 or ``count`` 1
+        is one shot; count 0 is unlimited. Each camera runs its own sequence, as separate camera
+        components would."""
         if not math.isfinite(interval_s) or interval_s < 0 or count < 0:
             return False
         if interval_s == 0.0 or count == 1:
-            self._pending_single += 1
+            self._pending_single.append(camera_id)
             return True
-        self.capturing = True
-        self.interval_s = interval_s
-        self.remaining = None if count == 0 else count
-        self._next_s = now_s
+        self._sequences[camera_id] = [interval_s, None if count == 0 else count, now_s]
         return True
 
-    def stop_images(self) -> None:
-        self.capturing = False
-        self.remaining = None
+    def stop_images(self, camera_id: int = 0) -> None:
+        if camera_id == 0:
+            self._sequences.clear()
+        else:
+            self._sequences.pop(camera_id, None)
         self.trigger_distance_m = 0.0
         self._last_trigger_ne = None
 
@@ -88,26 +96,25 @@ class Camera:
 
     def step(self, now_s: float, p: CameraPose) -> list[Capture]:
         """Captures due at *now_s* taken at pose *p*."""
-        shots = 0
-        if self._pending_single:
-            shots += self._pending_single
-            self._pending_single = 0
-        if self.capturing and now_s + 1e-9 >= self._next_s:
-            shots += 1
-            self._next_s = now_s + self.interval_s
-            if self.remaining is not None:
-                self.remaining -= 1
-                if self.remaining <= 0:
-                    self.capturing = False
-                    self.remaining = None
+        shots: list[int] = list(self._pending_single)
+        self._pending_single = []
+        for camera_id, sequence in list(self._sequences.items()):
+            interval_s, remaining, next_s = sequence
+            if now_s + 1e-9 >= float(next_s):  # type: ignore[arg-type]
+                shots.append(camera_id)
+                sequence[2] = now_s + float(interval_s)  # type: ignore[arg-type]
+                if remaining is not None:
+                    sequence[1] = int(remaining) - 1
+                    if sequence[1] <= 0:
+                        del self._sequences[camera_id]
         if self.trigger_distance_m > 0:
             if self._last_trigger_ne is None or math.hypot(p.north_m - self._last_trigger_ne[0], p.east_m - self._last_trigger_ne[1]) >= (
                 self.trigger_distance_m
             ):
                 self._last_trigger_ne = (p.north_m, p.east_m)
-                shots += 1
+                shots.append(0)
         out = []
-        for _ in range(shots):
+        for camera_id in shots:
             out.append(
                 Capture(
                     self.image_count,
@@ -117,6 +124,7 @@ class Camera:
                     p.altitude_amsl_m,
                     p.relative_altitude_m,
                     p.quaternion_wxyz,
+                    camera_id,
                 )
             )
             self.image_count += 1

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from services.sim_vehicle.camera import Camera
 from services.sim_vehicle.mission_items import CMD
-from services.sim_vehicle.navigator import ACK, FlightMode, Navigator
+from services.sim_vehicle.navigator import ACK, FlightMode, Navigator, camera_id
 from services.sim_vehicle.telemetry import MSG_ID, StreamScheduler
 
 __all__ = [
@@ -206,10 +206,10 @@ class CommandHandler:
         now = self._now_s()
         if command == CMD.IMAGE_START_CAPTURE:
             count = int(p[2]) if _finite(p[2]) else -1
-            ok = _finite(p[1]) and cam.start_images(now, p[1], count)
+            ok = _finite(p[1]) and cam.start_images(now, p[1], count, camera_id(p[0]))
             return CommandOutcome(ACK.ACCEPTED if ok else ACK.DENIED)
         if command == CMD.IMAGE_STOP_CAPTURE:
-            cam.stop_images()
+            cam.stop_images(camera_id(p[0]))
             return CommandOutcome(ACK.ACCEPTED)
         if command == CMD.VIDEO_START_CAPTURE:
             cam.start_video(now)

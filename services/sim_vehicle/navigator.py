@@ -47,6 +47,7 @@ __all__ = [
     "NavEvent",
     "Navigator",
     "StatusText",
+    "camera_id",
 ]
 
 
@@ -125,6 +126,11 @@ class GimbalAction:
     yaw_deg: float
 
 
+def camera_id(param: float) -> int:
+    """Target camera of a camera command's param 1: 0 = all, 1-6 = that camera."""
+    return int(param) if math.isfinite(param) and 0 < param <= 6 else 0
+
+
 @dataclass(frozen=True, slots=True)
 class CameraAction:
     """A camera command from the mission or a command: ``kind`` is image_start, image_stop, video_start,
@@ -134,6 +140,7 @@ class CameraAction:
     interval_s: float = 0.0
     count: int = 0
     distance_m: float = 0.0
+    camera_id: int = 0
 
 
 NavEvent = ItemReached | CurrentChanged | MissionFinished | StatusText | GimbalAction | CameraAction
@@ -856,9 +863,10 @@ class Navigator:
         elif c == CMD.DO_GIMBAL_MANAGER_PITCHYAW:
             self.gimbal(item.param1, item.param2)
         elif c == CMD.IMAGE_START_CAPTURE:
-            self.events.append(CameraAction("image_start", interval_s=item.param2, count=int(item.param3)))
+            self.events.append(CameraAction("image_start", interval_s=item.param2, count=int(item.param3),
+                                            camera_id=camera_id(item.param1)))
         elif c == CMD.IMAGE_STOP_CAPTURE:
-            self.events.append(CameraAction("image_stop"))
+            self.events.append(CameraAction("image_stop", camera_id=camera_id(item.param1)))
         elif c == CMD.VIDEO_START_CAPTURE:
             self.events.append(CameraAction("video_start"))
         elif c == CMD.VIDEO_STOP_CAPTURE:

@@ -406,9 +406,9 @@ class SimVehicle:
             elif isinstance(ev, CameraAction):
                 now = self.clock.now_s
                 if ev.kind == "image_start":
-                    self.camera.start_images(now, ev.interval_s, ev.count)
+                    self.camera.start_images(now, ev.interval_s, ev.count, ev.camera_id)
                 elif ev.kind == "image_stop":
-                    self.camera.stop_images()
+                    self.camera.stop_images(ev.camera_id)
                 elif ev.kind == "video_start":
                     self.camera.start_video(now)
                 elif ev.kind == "video_stop":
@@ -700,7 +700,7 @@ class SimVehicle:
         return mavlink.MAVLink_camera_image_captured_message(
             int(round(c.time_s * 1000)) & 0xFFFFFFFF,
             0,
-            0,
+            c.camera_id,
             int(round(c.latitude_deg * 1e7)),
             int(round(c.longitude_deg * 1e7)),
             int(round(c.altitude_amsl_m * 1000)),

@@ -13,7 +13,7 @@ from pydantic import ValidationError
 from shared.errors import MessageError
 from shared.messages.base import MdsMessage
 
-__all__ = ["JSON", "decode", "encode", "encoding_of"]
+__all__ = ["JSON", "decode", "decode_any", "encode", "encoding_of"]
 
 M = TypeVar("M", bound=MdsMessage)
 
@@ -47,3 +47,14 @@ def decode(model: type[M], payload: bytes, encoding: str | None, key_expr: str) 
             f"{'.'.join(str(p) for p in err['loc']) or '<root>'}: {err['msg']}" for err in exc.errors()[:5]
         )
         raise MessageError(key_expr, model.SCHEMA, problems) from None
+
+
+def decode_any(payload: bytes, encoding: str | None, key_expr: str) -> MdsMessage:
+    """Decode a payload by the schema id in its encoding (for recorders that take every message type)."""
+    from shared.messages.base import message_types
+
+    base, _, schema = (encoding or "").partition(";")
+    model = message_types().get(schema)
+    if base != JSON or model is None:
+        raise MessageError(key_expr, schema or "?", f"no known MDS schema in encoding {encoding!r}")
+    return decode(model, payload, encoding, key_expr)

@@ -20,6 +20,8 @@ names; wildcards appear only in patterns for subscriptions, liveliness queries a
     mds/vehicles/<vehicle>/cmd                 commands to the drone interface for one vehicle
     mds/vehicles/<vehicle>/measurements        measurements announced by the onboard controller
     mds/vehicles/<vehicle>/measurement_plan    the measurement plan handed to the onboard controller
+    mds/vehicles/<vehicle>/measurement_assign  queryable: MeasurementAssignment -> AssignmentAck (onboard)
+    mds/vehicles/<vehicle>/measurement_warnings  warnings of the onboard measurement controller
     mds/sim/<vehicle>/truth                    a simulated vehicle's true state (telemetry class)
     mds/bench/<name>                           benchmarks of the bus itself (bench/bus.py)
     mds/notifications/register                 queryable: a pilot joins the notifications registry
@@ -56,8 +58,10 @@ __all__ = [
     "service_trace",
     "sim_truth",
     "validate_id",
+    "measurement_assign",
     "vehicle_cmd",
     "vehicle_measurement_plan",
+    "vehicle_measurement_warnings",
     "vehicle_measurements",
     "vehicle_state",
     "vehicle_telemetry",
@@ -201,3 +205,12 @@ def notifications_register() -> Key:
 
 def notifications_pilots() -> Key:
     return _key("notifications", "pilots")
+
+
+def measurement_assign(vehicle_id: str) -> Key:
+    """Queryable of the onboard measurement controller: an assignment in, its ack out."""
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurement_assign")
+
+
+def vehicle_measurement_warnings(vehicle_id: str = ANY) -> Key:
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurement_warnings")

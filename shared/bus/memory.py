@@ -12,7 +12,7 @@ import threading
 from typing import TypeVar
 
 from shared.bus.api import BusStats, Handler, Server
-from shared.bus.codec import decode, encode
+from shared.bus.codec import decode, decode_any, encode
 from shared.bus.dispatch import Dispatcher
 from shared.bus.keys import Key
 from shared.errors import BusError, MessageError, NoResponderError, RemoteError, RequestTimeout
@@ -91,19 +91,26 @@ class InMemoryBus:
             pump.offer((key_expr, payload, encoding))
 
     def subscribe(self, key: Key, model: type[M], handler: Handler[M]) -> _Handle:
+        return self._subscribe(key, lambda p, e, k: decode(model, p, e, k), handler)
+
+    def subscribe_any(self, key: Key, handler: Handler[MdsMessage]) -> _Handle:
+        """Like :meth:`subscribe`, for every registered message type (decoded by its schema id)."""
+        return self._subscribe(key, decode_any, handler)
+
+    def _subscribe(self, key: Key, decoder: object, handler: object) -> _Handle:
         self._check_open()
 
         def process(item: tuple[str, bytes, str]) -> None:
             key_expr, payload, encoding = item
             try:
-                message = decode(model, payload, encoding, key_expr)
+                message = decoder(payload, encoding, key_expr)  # type: ignore[operator]
             except MessageError as exc:
                 self.stats.count("invalid", key_expr)
                 _log.warning("dropped invalid payload", extra={"key": key_expr, "error": str(exc)})
                 return
             self.stats.count("received")
             try:
-                handler(key_expr, message)
+                handler(key_expr, message)  # type: ignore[operator]
             except Exception:
                 self.stats.count("handler_errors")
                 _log.exception("handler failed", extra={"key": key_expr})

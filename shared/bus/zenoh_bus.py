@@ -17,7 +17,7 @@ from typing import Any, TypeVar
 import zenoh
 
 from shared.bus.api import BusStats, Handler, Server
-from shared.bus.codec import decode, encode
+from shared.bus.codec import decode, decode_any, encode
 from shared.bus.dispatch import Dispatcher
 from shared.bus.keys import Key, Qos
 from shared.config import BusSettings
@@ -146,12 +146,19 @@ class ZenohBus:
         self.stats.count("published")
 
     def subscribe(self, key: Key, model: type[M], handler: Handler[M]) -> _Declared:
+        return self._subscribe(key, lambda p, e, k: decode(model, p, e, k), handler, model.SCHEMA)
+
+    def subscribe_any(self, key: Key, handler: Handler[MdsMessage]) -> _Declared:
+        """Like :meth:`subscribe`, for every registered message type (decoded by its schema id)."""
+        return self._subscribe(key, decode_any, handler, "any")
+
+    def _subscribe(self, key: Key, decoder: Any, handler: Any, schema: str) -> _Declared:
         self._check_open()
 
         def process(item: tuple[str, bytes, str]) -> None:
             key_expr, payload, encoding = item
             try:
-                message = decode(model, payload, encoding, key_expr)
+                message = decoder(payload, encoding, key_expr)
             except MessageError as exc:
                 self.stats.count("invalid", key_expr)
                 _log.warning("dropped invalid payload", extra={"key": key_expr, "error": str(exc)})
@@ -161,7 +168,7 @@ class ZenohBus:
                 handler(key_expr, message)
             except Exception:
                 self.stats.count("handler_errors")
-                _log.exception("handler failed", extra={"key": key_expr, "schema": model.SCHEMA})
+                _log.exception("handler failed", extra={"key": key_expr, "schema": schema})
 
         pump: Dispatcher[tuple[str, bytes, str]] = Dispatcher(
             f"sub {key.expr}", self._settings.queue_depth, process

@@ -229,3 +229,21 @@ def test_key_matching_of_the_fake_follows_zenoh() -> None:
             pattern,
             expr,
         )
+
+
+def test_subscribe_any_decodes_each_message_by_its_schema(buses: tuple[Any, Any]) -> None:
+    from shared.messages import VehiclePosition
+
+    pub, sub = buses
+    got: queue.Queue = queue.Queue()
+    probe: queue.Queue = queue.Queue()
+    subscribe_until_ready(pub, sub, keys.vehicle_telemetry("7"), probe, keys.vehicle_telemetry("7", "probe"))
+    sub.subscribe_any(keys.vehicle_telemetry("7"), lambda k, m: got.put((k, m)))
+    time.sleep(0.2)
+    position = VehiclePosition(vehicle_id="7", seq=0, time_s=1.0, latitude_deg=40.0, longitude_deg=-3.0,
+                               altitude_amsl_m=700.0, altitude_above_home_m=10.0, velocity_ned_m_s=(0, 0, 0))
+    pub.publish(keys.vehicle_telemetry("7", "position"), position)
+    pub.publish(keys.vehicle_telemetry("7", "trace"), make_request(5))
+    received = {k: m for k, m in (got.get(timeout=2) for _ in range(2))}
+    assert received["mds/vehicles/7/telemetry/position"] == position
+    assert received["mds/vehicles/7/telemetry/trace"] == make_request(5)
