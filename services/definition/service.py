@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from services.definition.calculator import BusCalculator
+from services.definition.launcher import BusFlightLauncher
 from services.definition.notifier import BusNotifier
 from services.definition.repository import SqliteRepository
 from services.definition.settings import DefinitionSettings
@@ -61,6 +62,7 @@ def build(
         BusCalculator(bus, timeout_s=settings.calc_timeout_s),
         BusNotifier(bus, timeout_s=settings.notify_timeout_s),
         events=announce,
+        launcher=BusFlightLauncher(bus),
     )
     return missions, LatestPositions(), repo
 

@@ -19,6 +19,7 @@ from pydantic import ValidationError
 
 from services.definition.access import Actor, require_role, visible
 from services.definition.calculator import Calculator
+from services.definition.launcher import FlightLauncher
 from services.definition.errors import ForbiddenError, NotFoundError, UnavailableError, VersionConflict
 from services.definition.lifecycle import ACTIONS, MissionState, check_transition
 from services.definition.notifier import Notifier
@@ -132,9 +133,11 @@ class Missions:
         notifier: Notifier,
         *,
         events: Events | None = None,
+        launcher: FlightLauncher | None = None,
         clock: Callable[[], float] = time.time,
     ) -> None:
         self.repo = repo
+        self._launcher = launcher
         self._calculator = calculator
         self._notifier = notifier
         self._events = events
@@ -227,7 +230,8 @@ class Missions:
     def generate(self, actor: Actor, mission_id: str, expected_version: int | None = None) -> MissionRecord:
         record = self._for_action(actor, mission_id, "generate")
         version = self._version(record, expected_version)
-        spec = MissionSpec.model_validate_json(record.spec_json)
+        # the products carry the repository's id, so plans, uploads, recordings and states all agree
+        spec = MissionSpec.model_validate_json(record.spec_json).model_copy(update={"id": mission_id})
         request = CalcRequest(request_id=f"{mission_id}.v{version}", mission=spec, options=CalcOptions())
         reply = self._calculator.calculate(request)
         updated = self.repo.update_mission(
@@ -329,7 +333,27 @@ class Missions:
     def start_flight(
         self, actor: Actor, mission_id: str, expected_version: int | None = None
     ) -> MissionRecord:
-        return self._pilot_step(actor, mission_id, "start_flight", expected_version)
+        """The pilot's explicit start: with a launcher, upload and start the flight first; FLYING only
+        once the vehicle has the verified mission and runs it (otherwise nothing changes)."""
+        if self._launcher is None:
+            return self._pilot_step(actor, mission_id, "start_flight", expected_version)
+        record = self._for_action(actor, mission_id, "start_flight")
+        version = self._version(record, expected_version)
+        text = self.repo.calc_result(mission_id)
+        if text is None:
+            raise NotFoundError("flight plan for mission", f"{mission_id} (generate it first)")
+        spec = MissionSpec.model_validate(record.spec).model_copy(update={"id": mission_id})
+        detail = self._launcher.launch(spec, CalcReply.model_validate_json(text), requested_by=actor.id)
+        updated = self.repo.update_mission(
+            mission_id,
+            expected_version=version,
+            actor_id=actor.id,
+            action="start_flight",
+            state=ACTIONS["start_flight"][0],
+            detail=detail,
+        )
+        self._announce(updated, record.state, actor)
+        return updated
 
     def end(self, actor: Actor, mission_id: str, expected_version: int | None = None) -> MissionRecord:
         return self._pilot_step(actor, mission_id, "end", expected_version)

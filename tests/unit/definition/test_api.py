@@ -74,7 +74,8 @@ def test_define_read_list(client: TestClient, world: Any, spec_json: dict[str, A
 def test_generate_stores_plan_and_duration(client: TestClient, world: Any, spec_json: dict[str, Any]) -> None:
     mission = mission_in(client, world, spec_json, "CALCULATED")
     assert mission["calculated"] and mission["estimated_duration_s"] == pytest.approx(61.5)
-    assert world.calculator.calls[0].mission.id == spec_json["id"]
+    # the calculation gets the repository id, so every product (plans, uploads, recordings) carries it
+    assert world.calculator.calls[0].mission.id == mission["id"]
     calc = client.get(f"/api/missions/{mission['id']}/calc", headers=world.auth("alice")).json()
     assert len(calc["flight_plan"]["waypoints"]) == 3
 
