@@ -139,7 +139,7 @@ def test_visualise_text_and_downloads(client: TestClient, world: Any, spec_json:
     assert json.loads(plan.text)["fileType"] == "Plan"
     assert (
         client.get(f"{base}/flight_plan.json", headers=world.auth("alice")).json()["mission_id"]
-        == spec_json["id"]
+        == mission["id"]
     )
     assert (
         client.get(f"{base}/measurement_plan.json", headers=world.auth("alice")).json()["total_captures"] == 2
