@@ -179,29 +179,30 @@ def cmd_trace(args: argparse.Namespace, settings: MdsSettings) -> int:
 
 
 def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
-    """The end-to-end demo: bring MDS up, pass a request through every service, show status, bring it down.
-
-    Later capabilities (calculation, approval, flight, recording, evaluation) extend this same command.
-    """
+    """The end-to-end demo (see :mod:`shared.demo`); it starts its own MDS and stops it afterwards."""
+    from shared.demo import DemoOptions, run_demo
     from shared.supervisor import _alive, state_paths
 
-    paths = state_paths(settings)
     try:
-        already = int(paths.pid.read_text().strip())
+        running = int(state_paths(settings).pid.read_text().strip())
     except (OSError, ValueError):
-        already = 0
-    started_here = not (already and _alive(already))
-    if started_here:
-        print("== bringing MDS up")
-        cmd_up(argparse.Namespace(foreground=False), settings)
-    try:
-        print("\n== a request through every service (mds trace)")
-        cmd_trace(argparse.Namespace(route=None, timeout=2.0, json=False), settings)
-    finally:
-        if started_here and not args.keep:
-            print("\n== bringing MDS down")
-            cmd_down(args, settings)
-    return 0
+        running = 0
+    if running and _alive(running):
+        raise ProcessError(f"MDS is already running (supervisor pid {running}): the demo starts its own "
+                           "(simulated vehicle at a speed factor); run `mds down` first")
+    options = DemoOptions(mission=Path(args.mission) if args.mission else None, speed_factor=args.speed_factor,
+                          keep=args.keep, flight_timeout_s=args.timeout, out=Path(args.out) if args.out else None)
+
+    def start() -> None:
+        cmd_up(argparse.Namespace(foreground=False), load_settings())
+
+    def stop() -> None:
+        cmd_down(argparse.Namespace(), load_settings())
+
+    def trace() -> None:
+        cmd_trace(argparse.Namespace(route=None, timeout=5.0, json=False), load_settings())
+
+    return run_demo(options, start, stop, trace)
 
 
 def _progress_printer(enabled: bool) -> Callable[[str, float], None] | None:
@@ -437,7 +438,11 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("file", help="an .mcap recording (complete or cut)")
     q.add_argument("--json", action="store_true", help="machine-readable output")
     q.set_defaults(record_func=cmd_record_info)
-    p = add("demo", cmd_demo, "run the end-to-end demo (starts and stops MDS unless it is already up)")
+    p = add("demo", cmd_demo, "the end-to-end demo: up, define, calculate, approve, accept, fly, record, evaluate, down")
+    p.add_argument("--mission", help="mission file (default: examples/complex.yaml)")
+    p.add_argument("--speed-factor", type=float, default=20.0, help="simulated vehicle speed (default 20x)")
+    p.add_argument("--timeout", type=float, default=600.0, help="seconds allowed for the flight (wall clock)")
+    p.add_argument("-o", "--out", help="folder for the prediction and evaluation (default <state_dir>/demo/<time>)")
     p.add_argument("--keep", action="store_true", help="leave MDS running afterwards")
     p = add("schema", cmd_schema, "list the message schemas, or write their JSON Schemas to a folder")
     p.add_argument("-o", "--out", help="folder to write <schema>.json files into")

@@ -25,8 +25,10 @@ from shared.paths import deploy_dir
 
 __all__ = [
     "BusSettings",
+    "DroneInterfaceSettings",
     "LogSettings",
     "MdsSettings",
+    "SimVehicleSettings",
     "SupervisorSettings",
     "config_file",
     "load_settings",
@@ -72,6 +74,30 @@ class SupervisorSettings(_Section):
     """Process layout file; default: the packaged ``deploy/processes.toml``."""
 
 
+class SimVehicleSettings(_Section):
+    """Defaults of ``mds sim`` / the simulated vehicle of ``mds up`` (its command line overrides them)."""
+
+    speed_factor: float = Field(default=1.0, ge=0.0)
+    """Simulated seconds per wall second (0: as fast as possible)."""
+    home: tuple[float, float, float] | None = (40.453, -3.727, 655.0)
+    """Latitude, longitude (deg), altitude AMSL (m) of the vehicle at boot: the examples' take-off site.
+    None: PX4 SITL's default home."""
+    gcs_port: int = Field(default=14550, ge=0, le=65535)
+    """Ground-station UDP port (0: none)."""
+    seed: int = 0
+
+
+class DroneInterfaceSettings(_Section):
+    """Which vehicles the drone interface links to, and how it reports them."""
+
+    vehicles: dict[str, str] = Field(default_factory=lambda: {"1": "udpin:127.0.0.1:14541"})
+    """Vehicle id -> MAVLink connection URL (default: simulated vehicle 1 on its PX4 SITL API port)."""
+    position_rate_hz: float = Field(default=10.0, gt=0)
+    """Position and attitude samples published per second of vehicle time."""
+    recordings_dir: Path | None = None
+    """Where flight recordings go; default ``<state_dir>/recordings``."""
+
+
 class LogSettings(_Section):
     level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
     format: Literal["json", "text"] = "json"
@@ -92,6 +118,8 @@ class MdsSettings(BaseSettings):
     bus: BusSettings = Field(default_factory=BusSettings)
     supervisor: SupervisorSettings = Field(default_factory=SupervisorSettings)
     log: LogSettings = Field(default_factory=LogSettings)
+    sim_vehicle: SimVehicleSettings = Field(default_factory=SimVehicleSettings)
+    drone_interface: DroneInterfaceSettings = Field(default_factory=DroneInterfaceSettings)
 
     @field_validator("state_dir")
     @classmethod

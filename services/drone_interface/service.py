@@ -41,16 +41,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.description = "Run the drone interface: MAVLink links to vehicles, commands, telemetry, recordings."
     parser.add_argument("--vehicle", action="append", default=[], metavar="ID=URL",
                         help="a vehicle and its MAVLink connection (repeatable), e.g. 1=udpin:127.0.0.1:14541 "
-                             "(default: vehicle 1, the simulated vehicle instance 1)")
+                             "(default: [drone_interface.vehicles] of the settings)")
     parser.add_argument("--recordings", default=None, help="folder of flight recordings (default <state_dir>/recordings)")
-    parser.add_argument("--position-rate-hz", type=float, default=10.0, help="position and attitude samples published per second of vehicle time (default 10)")
+    parser.add_argument("--position-rate-hz", type=float, default=None,
+                        help="position and attitude samples per second of vehicle time (default from settings)")
     return parser
 
 
-def parse_vehicles(specs: Sequence[str]) -> dict[str, str]:
+def parse_vehicles(specs: Sequence[str], defaults: dict[str, str] | None = None) -> dict[str, str]:
     """``["1=udpin:127.0.0.1:14541", ...]`` -> ``{"1": "udpin:127.0.0.1:14541"}``; InputError names a bad one."""
     vehicles: dict[str, str] = {}
-    for spec in specs or ["1=udpin:127.0.0.1:14541"]:
+    for spec in specs or [f"{k}={v}" for k, v in (defaults or {"1": "udpin:127.0.0.1:14541"}).items()]:
         vehicle_id, sep, url = spec.partition("=")
         if not sep or not url:
             raise InputError(f"--vehicle: expected ID=URL, got {spec!r}")
@@ -183,8 +184,10 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
     """Open a link per vehicle, serve its commands, publish its state and telemetry."""
-    vehicles = parse_vehicles(ctx.args.vehicle)
-    folder = Path(ctx.args.recordings) if ctx.args.recordings else ctx.settings.state_dir / "recordings"
+    cfg = ctx.settings.drone_interface
+    vehicles = parse_vehicles(ctx.args.vehicle, cfg.vehicles)
+    folder = Path(ctx.args.recordings or cfg.recordings_dir or ctx.settings.state_dir / "recordings")
+    rate_hz = ctx.args.position_rate_hz or cfg.position_rate_hz
     handles: list[Handle] = []
     kinds = {"position": "position", "attitude": "attitude", "camera": "camera"}
     for vehicle_id, url in vehicles.items():
@@ -198,7 +201,7 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
             except MdsError as exc:  # the bus closing under a late message must not kill the reader
                 _log.debug("not published: %s", exc)
 
-        controller = VehicleController(vehicle_id, link, publish, position_rate_hz=ctx.args.position_rate_hz)
+        controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz)
 
         def flight_ended(c: VehicleController, s: FlightSession = session) -> None:
             time.sleep(2.0)  # the last state changes and telemetry of the landing go into the file too

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from services.sim_vehicle.vehicle import SimVehicleConfig, VehicleState, run_vehicle
 from shared.bus import keys
 from shared.bus.api import Handle
+from shared.config import SimVehicleSettings
 from shared.errors import InputError
 from shared.messages.telemetry import SimTruth
 from shared.runtime import ServiceContext, service_arg_parser
@@ -30,13 +31,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser = service_arg_parser(SERVICE)
     parser.description = "Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports)."
     parser.set_defaults(instance="1")
-    parser.add_argument("--speed-factor", type=float, default=1.0,
-                        help="simulated seconds per wall second (default 1; 0 = as fast as possible)")
+    parser.add_argument("--speed-factor", type=float, default=None,
+                        help="simulated seconds per wall second (default [sim_vehicle] speed_factor; 0 = fastest)")
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
-                        help="home position, degrees and metres AMSL (default PX4's Zurich home)")
-    parser.add_argument("--gcs-port", type=int, default=14550, help="ground-station UDP port (0 = off)")
+                        help="home position, degrees and metres AMSL (default [sim_vehicle] home)")
+    parser.add_argument("--gcs-port", type=int, default=None, help="ground-station UDP port (0 = off)")
     parser.add_argument("--api-port", type=int, default=None, help="API UDP port (default 14540 + N)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of noise and gusts")
+    parser.add_argument("--seed", type=int, default=None, help="seed of noise and gusts")
     parser.add_argument("--wind", default="0,0", metavar="NORTH,EAST", help="steady wind (m/s)")
     parser.add_argument("--gust-std", type=float, default=0.0, help="gust standard deviation (m/s)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
@@ -54,22 +55,25 @@ def _floats(text: str, count: int, what: str) -> list[float]:
     return values
 
 
-def config_from_args(args: argparse.Namespace) -> SimVehicleConfig:
-    """The vehicle configuration from the command line; :class:`InputError` names a bad argument."""
+def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | None = None) -> SimVehicleConfig:
+    """The vehicle configuration from the command line over the settings; :class:`InputError` names a bad one."""
+    defaults = defaults or SimVehicleSettings()
     try:
         instance = int(args.instance)
     except ValueError:
         raise InputError(f"--instance: a simulated vehicle's instance is a number, not {args.instance!r}") from None
+    gcs_port = args.gcs_port if args.gcs_port is not None else defaults.gcs_port
     fields: dict[str, object] = {
         "instance": instance,
-        "speed_factor": args.speed_factor,
-        "gcs_port": args.gcs_port or None,
+        "speed_factor": args.speed_factor if args.speed_factor is not None else defaults.speed_factor,
+        "gcs_port": gcs_port or None,
         "api_port": args.api_port,
-        "seed": args.seed,
+        "seed": args.seed if args.seed is not None else defaults.seed,
         "gust_std_m_s": args.gust_std,
     }
-    if args.home:
-        lat, lon, alt = _floats(args.home, 3, "--home")
+    home = tuple(_floats(args.home, 3, "--home")) if args.home else defaults.home
+    if home is not None:
+        lat, lon, alt = home
         fields |= {"home_latitude_deg": lat, "home_longitude_deg": lon, "home_altitude_amsl_m": alt}
     north, east = _floats(args.wind, 2, "--wind")
     fields |= {"wind_north_m_s": north, "wind_east_m_s": east}
@@ -88,7 +92,7 @@ def config_from_args(args: argparse.Namespace) -> SimVehicleConfig:
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
     """Start the vehicle on its own thread; stop it (and close its sockets) when the service stops."""
-    config = config_from_args(ctx.args)
+    config = config_from_args(ctx.args, ctx.settings.sim_vehicle)
     vehicle_id = str(ctx.instance)
     key = keys.sim_truth(vehicle_id)
     counter = {"seq": 0}

@@ -17,6 +17,7 @@ BUS_EDGE = {
     "shared.runtime",
     "shared.supervisor",
     "shared.cli",
+    "shared.demo",
 }
 EDGE_LIBRARIES = ("zenoh", "fastapi", "uvicorn", "starlette")
 EDGE_MODULES = ("shared.bus.zenoh_bus", "shared.runtime")

@@ -282,7 +282,7 @@ def create_app(missions: Missions, settings: DefinitionSettings, *, live: Live |
     _step("cancel", "Cancel a mission before it flies (author)")
     _step("accept", "Accept an approved mission (assigned pilot)")
     _step("decline", "Decline an approved mission (assigned pilot)")
-    _step("start_flight", "Mark an accepted mission as flying (assigned pilot)")
+    _step("start_flight", "Upload the verified mission to its vehicle, arm and start it (assigned pilot)")
     _step("end", "End a flown mission (assigned pilot)")
 
     @app.get("/api/missions/{mission_id}/audit", tags=["missions"])

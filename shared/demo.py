@@ -1,0 +1,204 @@
+"""The end-to-end demo behind ``mds demo``: the paper's whole chain on one machine, as real processes.
+
+Steps: bring MDS up (router + six services; the simulated vehicle at a speed factor), pass a trace
+through every service, add a mission author and a pilot, define the complex example mission over the
+REST API, generate it (calculation service), approve it to the pilot (notification), read the pilot's
+inbox, accept, start (the drone interface uploads, reads back, compares, arms and starts), follow the
+flight on the bus to the landing, end the mission, then summarise the MCAP recording and compare the
+flown trajectory with the prediction. Every wait has a deadline that names what it waited for.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from shared.bus import keys
+from shared.errors import DeadlineError, MdsError, ProcessError
+
+__all__ = ["DemoOptions", "run_demo"]
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+class DemoOptions:
+    def __init__(self, *, mission: Path | None = None, speed_factor: float = 20.0, keep: bool = False,
+                 flight_timeout_s: float = 600.0, out: Path | None = None) -> None:
+        self.mission = mission or EXAMPLES / "complex.yaml"
+        self.speed_factor = speed_factor
+        self.keep = keep
+        self.flight_timeout_s = flight_timeout_s
+        self.out = out
+
+
+def _step(text: str) -> None:
+    print(f"\n== {text}", flush=True)
+
+
+def _api(client: httpx.Client, method: str, path: str, token: str, **kwargs: Any) -> Any:
+    response = client.request(method, path, headers={"Authorization": f"Bearer {token}"}, **kwargs)
+    if response.status_code >= 400:
+        try:
+            detail = response.json().get("message") or response.json().get("detail") or response.text
+        except ValueError:
+            detail = response.text
+        raise ProcessError(f"{method} {path} answered {response.status_code}: {detail}")
+    return response.json() if response.content and "json" in response.headers.get("content-type", "") else response
+
+
+def _wait(predicate: Callable[[], bool], timeout_s: float, what: str, last: Callable[[], str]) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.2)
+    raise DeadlineError(what, timeout_s, last())
+
+
+def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[], None],
+             trace: Callable[[], None]) -> int:
+    """Run the demo; ``start``/``stop``/``trace`` are the CLI's ``mds up``/``mds down``/``mds trace``."""
+    from services.calculation.outputs import load_mission
+    from services.calculation.pipeline import calculate, write_outputs
+    from services.definition.access import create_actor
+    from services.definition.repository import SqliteRepository
+    from services.definition.settings import DefinitionSettings
+    from services.drone_interface.recording import summarize
+    from shared.bus.zenoh_bus import open_bus
+    from shared.config import load_settings
+    from shared.messages.vehicle import VehicleStatus
+
+    spec = load_mission(options.mission)
+    takeoff = spec.takeoff
+    # the simulated vehicle boots where the mission takes off, and runs faster than real time
+    os.environ["MDS_SIM_VEHICLE__SPEED_FACTOR"] = str(options.speed_factor)
+    os.environ["MDS_SIM_VEHICLE__HOME"] = json.dumps([takeoff.latitude_deg, takeoff.longitude_deg,
+                                                      takeoff.altitude_amsl_m])
+    settings = load_settings()
+    vehicle_id = next(iter(settings.drone_interface.vehicles))
+    spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": vehicle_id})})
+    definition = DefinitionSettings()
+    base_url = f"http://{definition.host}:{definition.port}"
+    out = options.out or settings.state_dir / "demo" / time.strftime("%Y%m%dT%H%M%S")
+
+    _step(f"bringing MDS up (simulated vehicle {vehicle_id} at {options.speed_factor:g}x real time)")
+    start()
+    try:
+        _step("a request through every service (mds trace)")
+        trace()
+
+        _step("a mission author and a pilot")
+        suffix = secrets.token_hex(3)
+        repo = SqliteRepository(definition.database or settings.state_dir / "definition" / "missions.sqlite3")
+        try:
+            author = create_actor(repo, f"demo-author-{suffix}", "user", "Demo author")
+            pilot_id = f"demo-pilot-{suffix}"
+            pilot = create_actor(repo, pilot_id, "pilot", "Demo pilot")
+        finally:
+            repo.close()
+        print(f"author demo-author-{suffix}, pilot {pilot_id} (tokens issued)")
+
+        with httpx.Client(base_url=base_url, timeout=180.0) as client, open_bus(settings.bus) as bus:
+            statuses: list[VehicleStatus] = []
+            lock = threading.Lock()
+
+            def on_status(_key: str, status: VehicleStatus) -> None:
+                with lock:
+                    statuses.append(status)
+
+            bus.subscribe(keys.vehicle_state(vehicle_id), VehicleStatus, on_status)
+
+            def latest() -> VehicleStatus | None:
+                with lock:
+                    return statuses[-1] if statuses else None
+
+            _step(f"defining {spec.id} over the REST API ({base_url})")
+            mission = _api(client, "POST", "/api/missions", author, json=json.loads(spec.model_dump_json()))
+            mission_id = mission["id"]
+            print(f"mission {mission_id}: {mission['state']}")
+
+            _step("generate: the calculation service computes plans, trajectory and MAVLink")
+            started = time.monotonic()
+            mission = _api(client, "POST", f"/api/missions/{mission_id}/generate", author)
+            print(f"{mission['state']} in {time.monotonic() - started:.1f} s; predicted flight "
+                  f"{mission.get('estimated_duration_s', 0):.0f} s")
+            products = calculate(spec.model_copy(update={"id": mission_id}))
+            write_outputs(products, out / "prediction")
+            print(f"prediction files in {out / 'prediction'}")
+
+            _step(f"approve to {pilot_id} (the notifications service delivers it)")
+            mission = _api(client, "POST", f"/api/missions/{mission_id}/approve", author,
+                           json={"pilot_id": pilot_id})
+            inbox = _api(client, "GET", "/api/pilot/inbox", pilot)
+            for note in inbox.get("notifications", []):
+                print(f"pilot inbox: {note.get('kind')}: {note.get('summary') or note.get('facts')}")
+
+            _step("the pilot accepts and starts the flight (upload, read back, compare, arm, start)")
+            _api(client, "POST", f"/api/missions/{mission_id}/accept", pilot)
+            mission = _api(client, "POST", f"/api/missions/{mission_id}/start", pilot)
+            print(f"mission {mission_id}: {mission['state']}")
+
+            _step("following the flight on the bus")
+            shown = {"seq": -1}
+
+            def landed() -> bool:
+                status = latest()
+                if status is None:
+                    return False
+                if status.current_seq is not None and status.current_seq >= shown["seq"] + 50:
+                    shown["seq"] = status.current_seq
+                    print(f"  item {status.current_seq}/{status.mission_items}  {status.mode}  "
+                          f"battery {100 * (status.battery_remaining or 0):.0f} %", flush=True)
+                return status.phase == "landed"
+
+            _wait(landed, options.flight_timeout_s, "the vehicle did not land", lambda: str(latest()))
+            final = latest()
+            assert final is not None
+            print(f"landed: mission finished={final.mission_finished}, recording {final.recording}")
+            _api(client, "POST", f"/api/missions/{mission_id}/end", pilot)
+            print(f"mission {mission_id}: END")
+
+        recording = Path(final.recording or "")
+        _step(f"the recording ({recording.name})")
+        _wait(lambda: recording.is_file() and summarize(recording).complete, 20,
+              "the recording was not finished", lambda: str(recording))
+        info = summarize(recording)
+        print(f"{info.messages} messages over {info.duration_s:.1f} s on {len(info.channels)} channels")
+        for channel in info.channels:
+            print(f"  {channel.topic}: {channel.messages} messages, {channel.sequence_gaps} sequence gaps")
+
+        _step("flown versus predicted")
+        try:
+            from services.drone_interface.evaluation import evaluate
+        except ImportError:
+            print("evaluation not available in this build")
+        else:
+            report = evaluate(recording, out / "prediction", out / "evaluation")
+            print(_report_lines(report))
+            print(f"report and plots in {out / 'evaluation'}")
+        print(f"\ndemo complete: recording {recording}\n               outputs   {out}")
+        return 0
+    except (MdsError, httpx.HTTPError) as exc:
+        raise ProcessError(f"demo failed: {exc}") from exc
+    finally:
+        if not options.keep:
+            _step("bringing MDS down")
+            stop()
+
+
+def _report_lines(report: Any) -> str:
+    data = json.loads(report.model_dump_json()) if hasattr(report, "model_dump_json") else dict(report)
+    keep = ("duration_flown_s", "duration_predicted_s", "duration_error_percent", "position_rms_m",
+            "takeoff_offset_s", "captures_planned", "captures_taken")
+    lines = [f"  {k}: {data[k]}" for k in keep if k in data]
+    return "\n".join(lines) if lines else json.dumps(data, indent=2)[:2000]
+
+
