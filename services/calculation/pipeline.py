@@ -12,7 +12,7 @@ from pathlib import Path
 
 from services.calculation.outputs import plan_files
 from services.calculation.planner import PlanResult, plan_mission
-from services.calculation.prediction import Prediction, WeatherModel, predict
+from services.calculation.prediction import GuidanceParams, Prediction, WeatherModel, predict
 from services.calculation.prediction.outputs import prediction_files
 from shared.files import write_files_atomically
 from shared.mavlink import export_files, translate
@@ -46,6 +46,7 @@ def calculate(
     predict_trajectory: bool = True,
     weather: WeatherModel | None = None,
     reserve_fraction: float = 0.2,
+    acceptance_radius_m: float = 1.0,
     progress: Progress | None = None,
 ) -> CalcProducts:
     """Plan a mission, predict how its vehicle flies it, and translate it for the autopilot.
@@ -61,6 +62,10 @@ def calculate(
         Predict the flown trajectory (PX4 guidance, point-mass model, the vehicle's APM from
         ``mission.vehicle.model``) and split it into battery flights keeping ``reserve_fraction``;
         the MAVLink missions follow that split.
+    acceptance_radius_m
+        How close the vehicle must come to an inspection waypoint before its hold (and its captures)
+        begin: param 2 of the uploaded waypoints, and the acceptance radius the prediction flies with,
+        so that both describe the same flight (PX4's NAV_ACC_RAD of 2 m applies only to the rest).
     progress
         Optional progress callback.
 
@@ -78,15 +83,17 @@ def calculate(
     prediction = None
     segments = None
     if predict_trajectory:
+        guidance = GuidanceParams(nav_acc_rad_m=acceptance_radius_m)
         prediction = predict(plan.flight_plan, plan.measurement_plan, vehicle=mission.vehicle.model,
-                             weather=weather, reserve_fraction=reserve_fraction,
+                             weather=weather, guidance=guidance, reserve_fraction=reserve_fraction,
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
         segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
     report("mavlink", 0.85)
     if camera_items is None:
         camera_items = mission.vehicle.measurement_trigger == "autopilot"
     missions = translate(plan.flight_plan, plan.measurement_plan, mission, profile=profile,
-                         max_items=max_items, camera_items=camera_items, segments=segments)
+                         max_items=max_items, camera_items=camera_items, segments=segments,
+                         acceptance_radius_m=acceptance_radius_m)
     report("files", 0.9)
     files: dict[str, bytes | str] = dict(plan_files(plan))
     if prediction is not None:
