@@ -18,6 +18,11 @@ def free_tcp_port() -> int:
 
 
 @pytest.fixture
+def free_port() -> int:
+    return free_tcp_port()
+
+
+@pytest.fixture
 def mds_env(tmp_path: Path) -> Iterator[dict[str, str]]:
     """Environment for MDS processes of one test: own router port, own state dir, text logs."""
     port = free_tcp_port()

@@ -46,7 +46,7 @@ def calculate(
     predict_trajectory: bool = True,
     weather: WeatherModel | None = None,
     reserve_fraction: float = 0.2,
-    acceptance_radius_m: float = 1.0,
+    acceptance_radius_m: float = 0.3,
     progress: Progress | None = None,
 ) -> CalcProducts:
     """Plan a mission, predict how its vehicle flies it, and translate it for the autopilot.
@@ -65,7 +65,9 @@ def calculate(
     acceptance_radius_m
         How close the vehicle must come to an inspection waypoint before its hold (and its captures)
         begin: param 2 of the uploaded waypoints, and the acceptance radius the prediction flies with,
-        so that both describe the same flight (PX4's NAV_ACC_RAD of 2 m applies only to the rest).
+        so that both describe the same flight (PX4's NAV_ACC_RAD of 2 m applies only to the rest). It
+        must be well below the spacing of the samples: with 1 m on 1 m spacing a vehicle counts the
+        next waypoint reached before it moves, and measures it from the previous one.
     progress
         Optional progress callback.
 

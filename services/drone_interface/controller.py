@@ -63,6 +63,7 @@ class VehicleController:
         self._link_timeout_s = link_timeout_s
         self._lock = threading.RLock()
         self._op_lock = threading.Lock()  # one upload/start at a time
+        self._status_lock = threading.Lock()  # status numbering and publishing, in order
         self._seq = {"status": 0, "position": 0, "attitude": 0}  # next number of each published stream
         self._last_sent = {"position": -1.0, "attitude": -1.0}
         self.phase: FlightPhase = "disconnected"
@@ -105,6 +106,11 @@ class VehicleController:
                 recording=self.recording, detail=self.detail,
             )
 
+    def _publish_status(self) -> None:
+        """Number and publish the status under one lock, so the stream's sequence never goes backwards."""
+        with self._status_lock:
+            self._publish("status", self.status(advance=True))
+
     def _set_phase(self, phase: FlightPhase, detail: str = "") -> None:
         with self._lock:
             changed = phase != self.phase
@@ -113,7 +119,7 @@ class VehicleController:
                 self.detail = detail
         if changed:
             _log.info("vehicle phase", extra={"vehicle": self.vehicle_id, "phase": phase, "detail": detail})
-            self._publish("status", self.status(advance=True))
+            self._publish_status()
 
     def _on_message(self, msg: Any) -> None:  # on the link's reader thread
         kind = msg.get_type()
@@ -163,7 +169,7 @@ class VehicleController:
             _log.info("vehicle says: %s", msg.text, extra={"vehicle": self.vehicle_id})
         if changed:
             self._check_flight_end()
-            self._publish("status", self.status(advance=True))
+            self._publish_status()
 
     def _due(self, kind: str, time_boot_ms: int) -> bool:
         """Throttle on the vehicle's clock (simulated time under a speed factor), not the wall clock."""
@@ -226,7 +232,7 @@ class VehicleController:
                 with self._lock:
                     self._phase_before_loss = self.phase
                 self._set_phase("lost", f"no heartbeat for {age:.1f} s; waiting for the link to come back")
-            self._publish("status", self.status(advance=True))
+            self._publish_status()
 
     # -- operations -------------------------------------------------------------------------------
     def upload(self, mission: MavMission, *, force: bool = False) -> float:

@@ -107,7 +107,7 @@ def translate(
     profile: str = "px4",
     max_items: int | None = None,
     camera_items: bool = True,
-    acceptance_radius_m: float = 1.0,
+    acceptance_radius_m: float = 0.3,
     takeoff_min_alt_m: float = 2.5,
     segments: Sequence[tuple[int, int]] | None = None,
 ) -> list[MavMission]:

@@ -1,0 +1,59 @@
+"""The whole chain as real processes: `mds demo` flies the tower mission on the simulated vehicle at 20x.
+
+Checks what an operations team would: the mission reached END through the REST lifecycle, the flight
+was recorded completely with no gap in the telemetry sequence, and the flown trajectory matches the
+prediction (no wind): duration within 5 %, position RMS under 2 m.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from services.drone_interface.recording import read_messages, summarize
+from shared.messages import VehiclePosition
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_demo_flies_records_and_matches_the_prediction(
+    mds_env: dict[str, str], tmp_path: Path, free_port: int
+) -> None:
+    env = dict(mds_env, MDS_DEFINITION__PORT=str(free_port))
+    out = tmp_path / "demo"
+    result = subprocess.run(
+        [sys.executable, "-m", "shared.cli", "demo", "--mission", str(ROOT / "examples" / "hv_tower.yaml"),
+         "--speed-factor", "20", "--timeout", "300", "-o", str(out)],
+        env=env, capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    assert "mission m-" in result.stdout and ": END" in result.stdout
+
+    recordings = list((Path(env["MDS_STATE_DIR"]) / "recordings").glob("*.mcap"))
+    assert len(recordings) == 1, recordings
+    info = summarize(recordings[0])
+    assert info.complete
+    channels = {c.topic: c for c in info.channels}
+    position = channels["/bus/mds/vehicles/1/telemetry/position"]
+    assert position.messages > 1000 and position.sequence_gaps == 0
+    assert channels["/bus/mds/vehicles/1/state"].sequence_gaps == 0
+    assert channels["/vehicles/1/location"].messages == position.messages
+    assert any(t.startswith("/mavlink/") and t.endswith("/rx") for t in channels)
+    seqs = [VehiclePosition.model_validate_json(m.data).seq for m in read_messages(recordings[0])
+            if m.topic == position.topic]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+
+    report = json.loads((out / "evaluation" / "evaluation.json").read_text())
+    print(json.dumps({k: report[k] for k in ("duration", "alignment", "measurements")}, indent=1))
+    print("position RMS", report["position"]["rms_3d_m"])
+    assert abs(report["duration"]["error_percent"]) < 5.0
+    assert report["position"]["rms_3d_m"] < 2.0
+    assert report["measurements"]["camera_captures"] == report["measurements"]["planned_captures"]
+    assert os.path.getsize(recordings[0]) > 10_000
