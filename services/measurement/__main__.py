@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from services.measurement.service import SERVICE, attach, describe
+from services.measurement.service import SERVICE, attach, build_parser, describe
 from shared.runtime import run_service
 
 __all__ = ["main"]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_service(SERVICE, argv, attach, describe)
+    return run_service(SERVICE, argv, attach, describe, parser=build_parser())
 
 
 if __name__ == "__main__":

@@ -1,22 +1,356 @@
-"""Bus adapter of the measurement service: declares its subscriptions and queryables on the bus."""
+"""Bus adapter of the onboard measurement controller (the paper's NUC) for one vehicle.
+
+Hears, for vehicle ``V``: the assignment (published on ``vehicle_measurement_plan(V)`` and served on
+``measurement_assign(V)``, which answers an :class:`AssignmentAck`), position, attitude and camera
+telemetry. Says: each :class:`Measurement` on ``vehicle_measurements(V)`` and each
+:class:`MeasurementWarning` on ``vehicle_measurement_warnings(V)``.
+
+Threads: bus callbacks only enqueue; one worker runs the controller in arrival order; one renderer
+thread renders and saves images and publishes the measurements, so slow rendering never stalls the
+navigation filter. A wall-clock watchdog (the only place wall time is used: vehicle time flows only
+with the telemetry it watches) warns once when navigation data stops and once when it resumes.
+"""
 
 from __future__ import annotations
 
+import argparse
+import logging
+import queue
+import threading
+import time
 from collections.abc import Sequence
+from pathlib import Path
 
+from services.measurement.controller import CaptureOrder, MeasurementController, Notice, check_assignment
+from services.measurement.sensors import SensorSuite
+from shared.bus import keys
 from shared.bus.api import Handle
-from shared.runtime import ServiceContext
+from shared.messages.measurement import AssignmentAck, MeasurementWarning
+from shared.messages.telemetry import VehiclePosition
+from shared.messages.vehicle import CameraCapture, MeasurementAssignment, VehicleAttitude
+from shared.runtime import ServiceContext, service_arg_parser
 
-__all__ = ["SERVICE", "attach", "describe"]
+__all__ = ["SERVICE", "MeasurementNode", "attach", "build_parser", "describe"]
 
 SERVICE = "measurement"
 
+_log = logging.getLogger(__name__)
+_described = {"text": "measurement: no assignment"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = service_arg_parser(SERVICE)
+    parser.description = "Run the onboard measurement controller of one vehicle (filter, triggers, sensors)."
+    parser.set_defaults(instance="1")
+    parser.add_argument("--vehicle", default=None, help="vehicle id (default: the instance name)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="measurement directory (default <state_dir>/measurements)"
+    )
+    parser.add_argument(
+        "--sensors",
+        default=None,
+        metavar="ID,ID",
+        help="sensors aboard (default: the mission's vehicle sensors)",
+    )
+    parser.add_argument("--width", type=int, default=640, help="image width, px (default 640)")
+    parser.add_argument("--height", type=int, default=480, help="image height, px (default 480)")
+    parser.add_argument(
+        "--nav-timeout-s",
+        type=float,
+        default=3.0,
+        help="warn when no position arrives for this long (wall seconds, default 3)",
+    )
+    return parser
+
+
+class MeasurementNode:
+    """The controller of one vehicle on a bus; :meth:`close` stops its threads."""
+
+    def __init__(
+        self,
+        bus: object,
+        vehicle_id: str,
+        out_root: Path,
+        *,
+        carried_sensor_ids: Sequence[str] | None = None,
+        width_px: int = 640,
+        height_px: int = 480,
+        nav_timeout_s: float = 3.0,
+    ) -> None:
+        self.bus = bus
+        self.vehicle_id = vehicle_id
+        self.out_root = Path(out_root)
+        self.carried = list(carried_sensor_ids) if carried_sensor_ids is not None else None
+        self.size = (width_px, height_px)
+        self.nav_timeout_s = nav_timeout_s
+        self.controller: MeasurementController | None = None
+        self.suite: SensorSuite | None = None
+        self._inbox: queue.Queue[tuple[str, object]] = queue.Queue(maxsize=20000)
+        self._orders: queue.Queue[tuple[CaptureOrder, str, SensorSuite] | None] = queue.Queue()
+        self._stop = threading.Event()
+        self._last_nav_wall: float | None = None
+        self._nav_lost = False
+        self._warned_no_assignment = False
+        self.measurements = 0
+        self.dropped = 0
+        self._threads = [
+            threading.Thread(target=self._work, name=f"measurement-{vehicle_id}", daemon=True),
+            threading.Thread(target=self._render, name=f"measurement-render-{vehicle_id}", daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
+
+    # ------------------------------------------------------------------------- bus callbacks
+
+    def offer(self, kind: str, message: object) -> None:
+        try:
+            self._inbox.put_nowait((kind, message))
+        except queue.Full:
+            self.dropped += 1
+
+    def serve_assignment(self, assignment: MeasurementAssignment) -> AssignmentAck:
+        """The ack is computed from the assignment alone (pure), the load itself happens on the worker."""
+        if assignment.vehicle_id != self.vehicle_id:
+            raise ValueError(
+                f"assignment for vehicle {assignment.vehicle_id!r} sent to the controller of "
+                f"{self.vehicle_id!r}"
+            )
+        check = check_assignment(assignment, self.carried)
+        current = self.controller
+        same = current is not None and current.assignment == assignment
+        self.offer("assignment", assignment)
+        detail = "; ".join(n.detail for n in check.notices) or "loaded"
+        return AssignmentAck(
+            mission_id=assignment.mission_id,
+            vehicle_id=self.vehicle_id,
+            ok=check.ok,
+            loaded=True,
+            already_loaded=same,
+            planned_captures=len(check.slots),
+            unsupported_sensor_ids=check.unsupported_sensor_ids,
+            detail="already loaded, progress kept" if same else detail,
+        )
+
+    # ------------------------------------------------------------------------------- worker
+
+    def _warn(self, notice: Notice, mission_id: str | None = None) -> None:
+        if mission_id is None and self.controller is not None:
+            mission_id = self.controller.assignment.mission_id
+        _log.warning("%s: %s", notice.code, notice.detail)
+        self.bus.publish(
+            keys.vehicle_measurement_warnings(self.vehicle_id),
+            MeasurementWarning(  # type: ignore[attr-defined]
+                vehicle_id=self.vehicle_id,
+                mission_id=mission_id,
+                code=notice.code,  # type: ignore[arg-type]
+                detail=notice.detail,
+                time_s=notice.time_s or None,
+            ),
+        )
+
+    def _load(self, assignment: MeasurementAssignment) -> None:
+        if assignment.vehicle_id != self.vehicle_id:
+            self._warn(
+                Notice(
+                    "invalid_assignment",
+                    f"assignment for vehicle {assignment.vehicle_id!r} ignored by "
+                    f"the controller of {self.vehicle_id!r}",
+                    0.0,
+                ),
+                assignment.mission_id,
+            )
+            return
+        if self.controller is not None and self.controller.assignment == assignment:
+            return  # the same assignment again (publish and query both delivered it): keep the progress
+        controller = MeasurementController(assignment, carried_sensor_ids=self.carried)
+        out = self.out_root / assignment.mission_id / self.vehicle_id
+        self.suite = SensorSuite(
+            assignment.mission, self.vehicle_id, out, width_px=self.size[0], height_px=self.size[1]
+        )
+        self.controller = controller
+        self._warned_no_assignment = False
+        for notice in controller.check.notices:
+            self._warn(notice, assignment.mission_id)
+        _described["text"] = (
+            f"measurement {self.vehicle_id}: mission {assignment.mission_id}, "
+            f"{controller.planned_captures} captures ({assignment.trigger} trigger)"
+        )
+        _log.info(
+            "assignment loaded",
+            extra={
+                "mission_id": assignment.mission_id,
+                "captures": controller.planned_captures,
+                "out": str(out),
+            },
+        )
+
+    def _handle(self, kind: str, message: object) -> None:
+        if kind == "assignment":
+            self._load(message)  # type: ignore[arg-type]
+            return
+        if kind == "position":
+            self._last_nav_wall = time.monotonic()
+            if self._nav_lost:
+                self._nav_lost = False
+                self._warn(Notice("navigation_resumed", "position data is arriving again", message.time_s))  # type: ignore[attr-defined]
+        ctrl = self.controller
+        if ctrl is None:
+            if not self._warned_no_assignment and kind == "camera":
+                self._warned_no_assignment = True
+                self._warn(
+                    Notice(
+                        "no_assignment",
+                        "an autopilot capture arrived before any measurement plan: ignored",
+                        message.time_s,
+                    ),
+                    None,
+                )  # type: ignore[attr-defined]
+            return
+        if kind == "position":
+            step = ctrl.on_position(message)  # type: ignore[arg-type]
+        elif kind == "attitude":
+            step = ctrl.on_attitude(message)  # type: ignore[arg-type]
+        else:
+            step = ctrl.on_camera(message)  # type: ignore[arg-type]
+        for notice in step.notices:
+            self._warn(notice)
+        assert self.suite is not None
+        for order in step.orders:
+            self._orders.put((order, ctrl.assignment.mission_id, self.suite))
+
+    def _watchdog(self) -> None:
+        last = self._last_nav_wall
+        if self.controller is None or last is None or self._nav_lost:
+            return
+        silent = time.monotonic() - last
+        if silent > self.nav_timeout_s:
+            self._nav_lost = True
+            t = self.controller.filter.time_s
+            self._warn(
+                Notice(
+                    "navigation_lost",
+                    f"no position data for {silent:.1f} s (timeout "
+                    f"{self.nav_timeout_s:g} s): captures wait for navigation",
+                    t or 0.0,
+                )
+            )
+
+    def _work(self) -> None:
+        while not self._stop.is_set():
+            try:
+                kind, message = self._inbox.get(timeout=0.2)
+            except queue.Empty:
+                kind, message = "", None
+            try:
+                if message is not None:
+                    self._handle(kind, message)
+                self._watchdog()
+            except Exception as exc:  # bad input never stops the loop
+                _log.exception("measurement controller failed on a %s message", kind or "watchdog")
+                try:
+                    self._warn(
+                        Notice(
+                            "invalid_assignment" if kind == "assignment" else "render_failed",
+                            f"{kind or 'watchdog'}: {type(exc).__name__}: {exc}",
+                            0.0,
+                        )
+                    )
+                except Exception:
+                    _log.exception("could not publish the warning")
+            finally:
+                if message is not None:
+                    self._inbox.task_done()
+
+    def _render(self) -> None:
+        while True:
+            item = self._orders.get()
+            if item is None:
+                self._orders.task_done()
+                return
+            order, mission_id, suite = item
+            try:
+                measurement = suite.capture(order, mission_id)
+                self.bus.publish(keys.vehicle_measurements(self.vehicle_id), measurement)  # type: ignore[attr-defined]
+                self.measurements += 1
+            except Exception as exc:
+                _log.exception("a simulated capture failed")
+                try:
+                    self._warn(
+                        Notice(
+                            "render_failed",
+                            f"capture {order.slot.key}: {type(exc).__name__}: {exc}",
+                            order.time_s,
+                        ),
+                        mission_id,
+                    )
+                except Exception:
+                    _log.exception("could not publish the warning")
+            finally:
+                self._orders.task_done()
+
+    def drain(self, timeout_s: float = 10.0) -> bool:
+        """Wait until every queued input and capture is processed (tests); False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._inbox.unfinished_tasks == 0 and self._orders.unfinished_tasks == 0:
+                return True
+            time.sleep(0.02)
+        return False
+
+    def close(self) -> None:
+        self._stop.set()
+        self._orders.put(None)
+        for t in self._threads:
+            t.join(10)
+
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
-    """Declare the service's own bus entities (the runtime adds presence, info and trace)."""
-    return []
+    """Declare the controller's subscriptions and its assignment queryable for one vehicle."""
+    args = ctx.args
+    vehicle = getattr(args, "vehicle", None) or ctx.instance
+    keys.validate_id(vehicle, "vehicle id")
+    out = getattr(args, "out", None) or (ctx.settings.state_dir / "measurements")
+    sensors = getattr(args, "sensors", None)
+    node = MeasurementNode(
+        ctx.bus,
+        vehicle,
+        out,
+        carried_sensor_ids=[s.strip() for s in sensors.split(",") if s.strip()] if sensors else None,
+        width_px=getattr(args, "width", 640),
+        height_px=getattr(args, "height", 480),
+        nav_timeout_s=getattr(args, "nav_timeout_s", 3.0),
+    )
+    _described["text"] = f"measurement {vehicle}: waiting for an assignment"
+    bus = ctx.bus
+
+    class _NodeHandle:
+        def close(self) -> None:
+            node.close()
+
+    return [
+        _NodeHandle(),
+        bus.subscribe(
+            keys.vehicle_measurement_plan(vehicle),
+            MeasurementAssignment,
+            lambda _k, m: node.offer("assignment", m),
+        ),
+        bus.subscribe(
+            keys.vehicle_telemetry(vehicle, "position"),
+            VehiclePosition,
+            lambda _k, m: node.offer("position", m),
+        ),
+        bus.subscribe(
+            keys.vehicle_telemetry(vehicle, "attitude"),
+            VehicleAttitude,
+            lambda _k, m: node.offer("attitude", m),
+        ),
+        bus.subscribe(
+            keys.vehicle_telemetry(vehicle, "camera"), CameraCapture, lambda _k, m: node.offer("camera", m)
+        ),
+        bus.serve(keys.measurement_assign(vehicle), MeasurementAssignment, node.serve_assignment),
+    ]
 
 
 def describe() -> str:
-    """One line for the trace: what this process offers on the bus."""
-    return "measurement: spine (presence, info, trace)"
+    """One line for the trace: the vehicle and its assignment."""
+    return _described["text"]

@@ -1,0 +1,403 @@
+"""Onboard measurement controller: decides when each planned capture is taken, each exactly once.
+
+Two trigger paths (``MeasurementAssignment.trigger``, paper 3.5):
+
+``controller`` (DJI/NUC)
+    On every filtered navigation update the controller looks for an inspection waypoint whose
+    conditions hold: within ``acceptance_radius_m`` of it, yaw within ``yaw_tolerance_deg`` of its yaw,
+    and speed below ``steady_speed_m_s``. That waypoint becomes *active* and its arrival time is noted;
+    each planned capture (sensor action ``a``, capture ``k``) is due at
+    ``arrival + a.start_offset_s + k * a.period_s`` and fires on the first update at or after that time
+    at which the conditions still hold. Leaving the waypoint suspends its remaining captures; they fire
+    late if the vehicle comes back. A capture that fired is never fired again.
+
+``autopilot`` (Bebop)
+    The autopilot's camera items fire; each ``CameraCapture`` is matched to the nearest pending
+    inspection waypoint (at or after the last matched one, within ``acceptance_radius_m`` plus three
+    GPS sigmas) and fills its next pending capture slot. Its image index is remembered, so a repeated
+    report is a ``duplicate_capture``; a capture that fits no pending slot is an ``unplanned_capture``.
+    The vehicle has one camera component, so captures are attributed to the plan's sensors in plan
+    order (by due offset, then action order).
+
+Waypoint states (per inspection waypoint with measurements)::
+
+    pending --conditions hold--> active --all captures fired--> complete
+                 ^                  |
+                 +---conditions lost (remaining captures suspended)
+
+Bad input never raises out of the ``on_*`` methods: it becomes a :class:`Notice` (warning code and
+sentence) in the returned :class:`Step`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from services.calculation.planner import mission_frame
+from services.measurement.navigation import FilterConfig, NavEvent, NavigationFilter, NavSolution
+from shared.geodesy import wrap_deg_180
+from shared.messages.measurement import sampling_point_id
+from shared.messages.plan import SamplingTarget, Waypoint
+from shared.messages.telemetry import VehiclePosition
+from shared.messages.vehicle import CameraCapture, MeasurementAssignment, VehicleAttitude
+
+__all__ = [
+    "SIMULATED_KINDS",
+    "AssignmentCheck",
+    "CaptureOrder",
+    "MeasurementController",
+    "Notice",
+    "Slot",
+    "Step",
+    "WaypointProgress",
+    "check_assignment",
+]
+
+FloatArray = NDArray[np.float64]
+Notice = NavEvent
+"""A warning for the bus: ``code`` (see :data:`shared.messages.measurement.WARNING_CODES`), ``detail``, ``time_s``."""
+
+SIMULATED_KINDS = ("optical", "thermal", "video")
+"""Sensor kinds the simulated sensors can produce."""
+
+
+@dataclass(frozen=True)
+class Slot:
+    """One planned capture: sensor action ``process_id`` of ``sensor_id`` at a waypoint, capture ``k``."""
+
+    waypoint_index: int
+    sensor_id: str
+    sensor_kind: str
+    process_id: str
+    capture_index: int
+    offset_s: float
+    action_order: int
+
+    @property
+    def key(self) -> tuple[int, str, str, int]:
+        return (self.waypoint_index, self.sensor_id, self.process_id, self.capture_index)
+
+
+@dataclass(frozen=True)
+class AssignmentCheck:
+    """What the controller will do with an assignment: its capture slots and what it drops, and why."""
+
+    slots: tuple[Slot, ...]
+    unsupported_sensor_ids: tuple[str, ...]
+    notices: tuple[Notice, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not self.notices
+
+
+def check_assignment(
+    assignment: MeasurementAssignment, carried_sensor_ids: Iterable[str] | None = None
+) -> AssignmentCheck:
+    """Expand an assignment into capture slots, dropping actions the vehicle cannot perform.
+
+    ``carried_sensor_ids``: the sensors aboard (default: the mission's vehicle sensors). An action of
+    a sensor not carried, or of a kind the simulation cannot produce (lidar, other), is dropped with an
+    ``unknown_sensor`` notice; an item whose waypoint is not an inspection waypoint of the flight plan
+    is dropped with an ``invalid_assignment`` notice.
+    """
+    specs = {s.id: s for s in assignment.mission.vehicle.sensors}
+    carried = set(carried_sensor_ids) if carried_sensor_ids is not None else set(specs)
+    waypoints = assignment.flight_plan.waypoints
+    notices: list[Notice] = []
+    unsupported: set[str] = set()
+    slots: list[Slot] = []
+    for item in assignment.measurement_plan.items:
+        wi = item.waypoint_index
+        if wi >= len(waypoints) or waypoints[wi].index != wi:
+            notices.append(
+                Notice(
+                    "invalid_assignment",
+                    f"measurement plan item for waypoint {wi}: the flight plan "
+                    f"has {len(waypoints)} waypoints; item dropped",
+                    0.0,
+                )
+            )
+            continue
+        for order, action in enumerate(item.actions):
+            spec = specs.get(action.sensor_id)
+            kind = spec.kind if spec is not None else None
+            if action.sensor_id not in carried or kind not in SIMULATED_KINDS:
+                if action.sensor_id not in unsupported:
+                    why = (
+                        "the vehicle does not carry it"
+                        if action.sensor_id not in carried or spec is None
+                        else f"its kind {kind!r} cannot be simulated"
+                    )
+                    notices.append(
+                        Notice(
+                            "unknown_sensor",
+                            f"sensor {action.sensor_id!r} is in the plan but "
+                            f"{why} (carried: {', '.join(sorted(carried)) or 'none'}); "
+                            "its captures are dropped",
+                            0.0,
+                        )
+                    )
+                unsupported.add(action.sensor_id)
+                continue
+            for k in range(action.captures):
+                slots.append(
+                    Slot(
+                        wi,
+                        action.sensor_id,
+                        str(kind),
+                        action.process_id,
+                        k,
+                        action.start_offset_s + k * action.period_s,
+                        order,
+                    )
+                )
+    slots.sort(key=lambda s: (s.waypoint_index, s.offset_s, s.action_order, s.capture_index))
+    return AssignmentCheck(tuple(slots), tuple(sorted(unsupported)), tuple(notices))
+
+
+@dataclass(frozen=True)
+class CaptureOrder:
+    """A capture to take now: which slot, when (vehicle time) and the camera pose (ENU m, deg)."""
+
+    slot: Slot
+    trigger: str
+    time_s: float
+    position_enu_m: tuple[float, float, float]
+    position_std_m: float | None
+    yaw_deg: float
+    tilt_deg: float
+    roll_deg: float | None
+    pitch_deg: float | None
+    planned_targets: tuple[SamplingTarget, ...]
+    image_index: int | None = None
+
+    @property
+    def planned_point_ids(self) -> tuple[str, ...]:
+        return tuple(sampling_point_id(t) for t in self.planned_targets)
+
+
+@dataclass
+class Step:
+    """What one input produced: captures to take and warnings to publish."""
+
+    orders: list[CaptureOrder] = field(default_factory=list)
+    notices: list[Notice] = field(default_factory=list)
+
+
+@dataclass
+class WaypointProgress:
+    """What the controller saw of one inspection waypoint (for the coverage report)."""
+
+    closest_m: float | None = None
+    within_radius: bool = False
+    yaw_coherent: bool = False
+    steady: bool = False
+    arrival_s: float | None = None
+
+
+class MeasurementController:
+    """The controller of one assignment (see the module docstring)."""
+
+    def __init__(
+        self,
+        assignment: MeasurementAssignment,
+        *,
+        carried_sensor_ids: Iterable[str] | None = None,
+        filter_config: FilterConfig | None = None,
+    ) -> None:
+        self.assignment = assignment
+        self.check = check_assignment(assignment, carried_sensor_ids)
+        self.frame = mission_frame(assignment.mission)
+        self.filter = NavigationFilter(self.frame, filter_config)
+        self._waypoints: dict[int, Waypoint] = {w.index: w for w in assignment.flight_plan.waypoints}
+        self._slots: dict[int, list[Slot]] = {}
+        for s in self.check.slots:
+            self._slots.setdefault(s.waypoint_index, []).append(s)
+        self.indices = np.array(sorted(self._slots), dtype=np.int64)
+        self._positions = np.array([self._waypoints[int(i)].position_enu_m for i in self.indices]).reshape(
+            -1, 3
+        )
+        self._yaws = np.array([self._waypoints[int(i)].yaw_deg for i in self.indices])
+        self.done: set[tuple[int, str, str, int]] = set()
+        self.progress: dict[int, WaypointProgress] = {int(i): WaypointProgress() for i in self.indices}
+        self.active: int | None = None
+        self._cursor = 0
+        self._images: set[tuple[int, int]] = set()
+
+    # ---------------------------------------------------------------------------------- queries
+
+    @property
+    def planned_captures(self) -> int:
+        return len(self.check.slots)
+
+    def pending(self, waypoint_index: int) -> list[Slot]:
+        return [s for s in self._slots.get(waypoint_index, ()) if s.key not in self.done]
+
+    @property
+    def finished(self) -> bool:
+        return len(self.done) == len(self.check.slots)
+
+    def targets(self, waypoint_index: int, process_id: str) -> tuple[SamplingTarget, ...]:
+        return tuple(t for t in self._waypoints[waypoint_index].targets if t.process_id == process_id)
+
+    # ----------------------------------------------------------------------------------- inputs
+
+    def on_attitude(self, sample: VehicleAttitude) -> Step:
+        return Step(notices=list(self.filter.update_attitude(sample)))
+
+    def on_position(self, sample: VehiclePosition) -> Step:
+        step = Step(notices=list(self.filter.update_position(sample)))
+        if any(n.code == "time_backwards" for n in step.notices):
+            return step
+        solution = self.filter.solution
+        if solution is None or len(self.indices) == 0:
+            return step
+        ok = self._conditions(solution)
+        if self.assignment.trigger == "controller":
+            step.orders += self._trigger(solution, ok)
+        return step
+
+    def _conditions(self, sol: NavSolution) -> NDArray[np.bool_]:
+        """Per inspection waypoint: do the trigger conditions hold now? Updates the progress record."""
+        a = self.assignment
+        dist = np.linalg.norm(self._positions - sol.position_enu_m, axis=1)
+        within = dist <= a.acceptance_radius_m
+        if sol.yaw_deg is None:
+            yaw_ok = np.zeros(len(dist), dtype=bool)
+        else:
+            yaw_ok = np.abs(wrap_deg_180(sol.yaw_deg - self._yaws)) <= a.yaw_tolerance_deg
+        steady = sol.speed_m_s <= a.steady_speed_m_s
+        for k in np.flatnonzero(within | (dist < 50.0)):
+            p = self.progress[int(self.indices[k])]
+            d = float(dist[k])
+            p.closest_m = d if p.closest_m is None else min(p.closest_m, d)
+            if within[k]:
+                p.within_radius = True
+                p.yaw_coherent |= bool(yaw_ok[k])
+                p.steady |= bool(yaw_ok[k] and steady)
+        return within & yaw_ok & steady
+
+    def _trigger(self, sol: NavSolution, ok: NDArray[np.bool_]) -> list[CaptureOrder]:
+        by_index = {int(i): k for k, i in enumerate(self.indices)}
+        if self.active is not None and not ok[by_index[self.active]]:
+            self.active = None  # suspended: it stays pending
+        if self.active is None:
+            candidates = [k for k in np.flatnonzero(ok) if self.pending(int(self.indices[k]))]
+            if not candidates:
+                return []
+            dist = np.linalg.norm(self._positions[candidates] - sol.position_enu_m, axis=1)
+            self.active = int(self.indices[candidates[int(np.argmin(dist))]])
+            progress = self.progress[self.active]
+            if progress.arrival_s is None:
+                progress.arrival_s = sol.time_s
+        wi = self.active
+        arrival = self.progress[wi].arrival_s
+        assert arrival is not None
+        orders = []
+        for slot in self.pending(wi):
+            if sol.time_s + 1e-9 >= arrival + slot.offset_s:
+                orders.append(
+                    self._order(
+                        slot, "controller", sol.time_s, tuple(map(float, sol.position_enu_m)), sol, None
+                    )
+                )
+        if not self.pending(wi):
+            self.active = None
+        return orders
+
+    def _order(
+        self,
+        slot: Slot,
+        trigger: str,
+        time_s: float,
+        position: tuple[float, float, float],
+        sol: NavSolution | None,
+        image_index: int | None,
+    ) -> CaptureOrder:
+        self.done.add(slot.key)
+        wp = self._waypoints[slot.waypoint_index]
+        yaw = sol.yaw_deg if sol is not None and sol.yaw_deg is not None else wp.yaw_deg
+        return CaptureOrder(
+            slot=slot,
+            trigger=trigger,
+            time_s=time_s,
+            position_enu_m=position,
+            position_std_m=sol.horizontal_std_m if sol is not None else None,
+            yaw_deg=float(yaw),
+            tilt_deg=wp.tilt_deg,
+            roll_deg=sol.roll_deg if sol is not None else None,
+            pitch_deg=sol.pitch_deg if sol is not None else None,
+            planned_targets=self.targets(slot.waypoint_index, slot.process_id),
+            image_index=image_index,
+        )
+
+    def on_camera(self, capture: CameraCapture) -> Step:
+        """An autopilot capture (Bebop path): match it to a pending slot, or say why not."""
+        step = Step()
+        t = capture.time_s
+        key = (capture.camera_component, capture.image_index)
+        if self.assignment.trigger != "autopilot":
+            step.notices.append(
+                Notice(
+                    "unplanned_capture",
+                    f"autopilot image {capture.image_index} arrived, but "
+                    "this mission's captures are triggered by the controller: ignored",
+                    t,
+                )
+            )
+            return step
+        if key in self._images:
+            step.notices.append(
+                Notice(
+                    "duplicate_capture",
+                    f"autopilot image {capture.image_index} of camera "
+                    f"{capture.camera_component} was recorded already: ignored",
+                    t,
+                )
+            )
+            return step
+        if not capture.success:
+            self._images.add(key)
+            step.notices.append(
+                Notice("capture_failed", f"the autopilot reports image {capture.image_index} failed", t)
+            )
+            return step
+        pos = self.frame.geodetic_to_enu(
+            [capture.latitude_deg, capture.longitude_deg, capture.altitude_amsl_m]
+        )
+        radius = self.assignment.acceptance_radius_m + 3.0 * self.filter.config.gps_horizontal_std_m
+        pending = np.array([bool(self.pending(int(i))) for i in self.indices], dtype=bool)
+        dist = np.linalg.norm(self._positions - pos, axis=1) if len(self.indices) else np.zeros(0)
+        near = pending & (dist <= radius)
+        ahead = near & (np.arange(len(self.indices)) >= self._cursor)
+        choice = ahead if ahead.any() else near
+        if not choice.any():
+            self._images.add(key)
+            step.notices.append(
+                Notice(
+                    "unplanned_capture",
+                    f"autopilot image {capture.image_index} at "
+                    f"{np.round(pos, 1).tolist()} m ENU is within {radius:.1f} m of no waypoint "
+                    "with a pending capture: not recorded",
+                    t,
+                )
+            )
+            return step
+        k = int(np.flatnonzero(choice)[np.argmin(dist[choice])])
+        self._cursor = k
+        wi = int(self.indices[k])
+        self._images.add(key)
+        slot = self.pending(wi)[0]
+        sol = self.filter.solution
+        step.orders.append(
+            self._order(slot, "autopilot", t, tuple(map(float, pos)), sol, capture.image_index)
+        )
+        return step
+
+    def progress_of(self, indices: Sequence[int]) -> list[WaypointProgress]:
+        return [self.progress.get(int(i), WaypointProgress()) for i in indices]

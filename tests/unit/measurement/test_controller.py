@@ -1,0 +1,176 @@
+"""Triggering: each planned capture exactly once, on both paths; bad input warns and never fires twice."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from services.measurement.controller import MeasurementController, check_assignment
+from shared.messages.plan import MeasurementPlan, SensorAction, WaypointMeasurements
+from shared.messages.vehicle import CameraCapture
+
+
+def _feed(ctrl: MeasurementController, flight) -> tuple[list, list]:
+    orders, notices = [], []
+    for p, a in zip(flight.positions, flight.attitudes, strict=True):
+        s = ctrl.on_attitude(a)
+        notices += s.notices
+        s = ctrl.on_position(p)
+        orders += s.orders
+        notices += s.notices
+    return orders, notices
+
+
+def _planned(a) -> Counter:
+    return Counter(
+        {
+            (i.waypoint_index, x.sensor_id, x.process_id): x.captures
+            for i in a.measurement_plan.items
+            for x in i.actions
+        }
+    )
+
+
+def test_each_waypoint_triggers_exactly_the_planned_captures_once(make_assignment, fly) -> None:
+    a = make_assignment()
+    assert a.measurement_plan.total_captures >= 10
+    ctrl = MeasurementController(a)
+    flight = fly(a, np.random.default_rng(3))
+    orders, _ = _feed(ctrl, flight)
+    keys = [o.slot.key for o in orders]
+    assert len(keys) == len(set(keys)), "a capture fired twice"
+    assert Counter((k[0], k[1], k[2]) for k in keys) == _planned(a)
+    assert len(orders) == a.measurement_plan.total_captures and ctrl.finished
+    for o in orders:  # fired where and how the plan says
+        wp = a.flight_plan.waypoints[o.slot.waypoint_index]
+        assert np.linalg.norm(np.subtract(o.position_enu_m, wp.position_enu_m)) <= a.acceptance_radius_m
+        assert abs((o.yaw_deg - wp.yaw_deg + 180) % 360 - 180) <= a.yaw_tolerance_deg
+        assert o.tilt_deg == wp.tilt_deg
+        assert o.planned_targets and all(t.process_id == o.slot.process_id for t in o.planned_targets)
+    by_action: dict[tuple, list[float]] = {}
+    for o in orders:
+        by_action.setdefault(o.slot.key[:3], []).append(o.time_s)
+    for (wi, sensor, process), times in by_action.items():
+        period = next(
+            x.period_s
+            for i in a.measurement_plan.items
+            if i.waypoint_index == wi
+            for x in i.actions
+            if x.process_id == process
+        )
+        assert np.all(np.diff(times) >= period - 1e-6), (wi, sensor, times)
+    # the same telemetry again (a replay, a duplicated stream) fires nothing more
+    again, notices = _feed(ctrl, flight)
+    assert again == [] and {n.code for n in notices} == {"time_backwards"}
+
+
+def test_passing_through_a_waypoint_without_stopping_does_not_fire(make_assignment, fly) -> None:
+    a = make_assignment(steady_speed_m_s=0.3)
+    ctrl = MeasurementController(a)
+    flight = fly(a, np.random.default_rng(4), extra_hold_s=-100.0)  # holds shorter than zero: no hover at all
+    orders, _ = _feed(ctrl, flight)
+    assert orders == []
+    assert any(p.within_radius and not p.steady for p in ctrl.progress.values())
+
+
+def test_unreachable_waypoint_and_wrong_yaw_miss_only_their_captures(make_assignment, fly) -> None:
+    a = make_assignment()
+    measured = [i.waypoint_index for i in a.measurement_plan.items]
+    far, askew = measured[1], measured[3]
+    ctrl = MeasurementController(a)
+    orders, _ = _feed(ctrl, fly(a, np.random.default_rng(5), unreachable={far}, yaw_offset_deg={askew: 40.0}))
+    fired = {o.slot.waypoint_index for o in orders}
+    assert fired == set(measured) - {far, askew}
+    assert len(orders) == a.measurement_plan.total_captures - sum(
+        x.captures for i in a.measurement_plan.items if i.waypoint_index in (far, askew) for x in i.actions
+    )
+    assert not ctrl.progress[far].within_radius and ctrl.progress[far].closest_m > a.acceptance_radius_m
+    assert ctrl.progress[askew].within_radius and not ctrl.progress[askew].yaw_coherent
+
+
+def _capture(frame, index: int, t: float, enu, component: int = 100) -> CameraCapture:
+    lat, lon, alt = frame.enu_to_geodetic(np.asarray(enu, dtype=float))
+    return CameraCapture(
+        vehicle_id="1",
+        camera_component=component,
+        image_index=index,
+        time_s=t,
+        latitude_deg=float(lat),
+        longitude_deg=float(lon),
+        altitude_amsl_m=float(alt),
+        altitude_above_home_m=float(enu[2]),
+        success=True,
+    )
+
+
+def test_autopilot_path_records_each_capture_once(make_assignment, fly) -> None:
+    a = make_assignment(trigger="autopilot")
+    ctrl = MeasurementController(a)
+    flight = fly(a, np.random.default_rng(6))
+    orders, _ = _feed(ctrl, flight)
+    assert orders == [], "on the autopilot path the controller never fires by itself"
+    frame = ctrl.frame
+    index, t = 0, flight.t_s[-1]
+    rng = np.random.default_rng(0)
+    notices = []
+    for item in a.measurement_plan.items:
+        wp = np.array(a.flight_plan.waypoints[item.waypoint_index].position_enu_m)
+        for _ in range(sum(x.captures for x in item.actions)):
+            t += 0.5
+            step = ctrl.on_camera(_capture(frame, index, t, wp + rng.normal(0, 0.3, 3)))
+            orders += step.orders
+            notices += step.notices
+            dup = ctrl.on_camera(_capture(frame, index, t, wp))  # the same report again
+            assert dup.orders == [] and [n.code for n in dup.notices] == ["duplicate_capture"]
+            index += 1
+    assert notices == []
+    assert len(orders) == a.measurement_plan.total_captures
+    assert len({o.slot.key for o in orders}) == len(orders) and ctrl.finished
+    assert all(o.trigger == "autopilot" and o.image_index is not None for o in orders)
+    assert Counter(o.slot.key[:3] for o in orders) == _planned(a)
+    extra = ctrl.on_camera(_capture(frame, index, t + 1, (0.0, 0.0, 10.0)))
+    assert extra.orders == [] and [n.code for n in extra.notices] == ["unplanned_capture"]
+
+
+def test_sensor_the_vehicle_does_not_carry_is_dropped_with_a_warning(make_assignment, fly) -> None:
+    a = make_assignment()
+    check = check_assignment(a, carried_sensor_ids=["rgb"])
+    assert check.unsupported_sensor_ids == ("ir",)
+    assert [n.code for n in check.notices] == ["unknown_sensor"] and "'ir'" in check.notices[0].detail
+    ctrl = MeasurementController(a, carried_sensor_ids=["rgb"])
+    orders, _ = _feed(ctrl, fly(a, np.random.default_rng(8)))
+    assert orders and {o.slot.sensor_id for o in orders} == {"rgb"}
+    assert len(orders) == sum(
+        x.captures for i in a.measurement_plan.items for x in i.actions if x.sensor_id == "rgb"
+    )
+
+
+def test_plan_item_beyond_the_flight_plan_is_dropped(make_assignment) -> None:
+    a = make_assignment()
+    bogus = WaypointMeasurements(
+        waypoint_index=999,
+        hover_s=1.0,
+        actions=(
+            SensorAction(
+                sensor_id="rgb",
+                process_id="pole-rgb",
+                inspection_id="pole",
+                subfigure="wall",
+                duration_s=0.0,
+                period_s=1.0,
+                captures=1,
+            ),
+        ),
+    )
+    mp = a.measurement_plan
+    plan = MeasurementPlan(
+        mission_id=mp.mission_id,
+        vehicle_id=mp.vehicle_id,
+        sensor_ids=mp.sensor_ids,
+        items=(*mp.items, bogus),
+        total_captures=mp.total_captures + 1,
+    )
+    check = check_assignment(a.model_copy(update={"measurement_plan": plan}))
+    assert [n.code for n in check.notices] == ["invalid_assignment"]
+    assert len(check.slots) == mp.total_captures
