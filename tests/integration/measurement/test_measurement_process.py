@@ -89,7 +89,7 @@ def test_measurement_process_captures_each_planned_shot_once(
         for p, att in zip(flight.positions, flight.attitudes, strict=True):
             bus.publish(keys.vehicle_telemetry("1", "attitude"), att)
             bus.publish(keys.vehicle_telemetry("1", "position"), p)
-            time.sleep(0.001)  # telemetry may drop under back-pressure: pace it like a 1 kHz stream
+            time.sleep(0.004)  # paced like a vehicle at 25x speed (10 Hz of vehicle time): telemetry may drop
         received: list[Measurement] = []
         deadline = time.monotonic() + 40.0
         while len(received) < a.measurement_plan.total_captures and time.monotonic() < deadline:
