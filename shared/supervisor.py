@@ -66,6 +66,7 @@ class ProcessSpec(BaseModel):
     serves: list[str] = Field(default_factory=list)
     publishes: list[str] = Field(default_factory=list)
     subscribes: list[str] = Field(default_factory=list)
+    requests: list[str] = Field(default_factory=list)
 
     @property
     def token(self) -> str:

@@ -24,6 +24,7 @@ from shared.bus import keys
 from shared.bus.api import Bus, Handle
 from shared.errors import InputError, MdsError
 from shared.messages.base import MdsMessage
+from shared.messages.measurement import AssignmentAck
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import VehicleCommand, VehicleCommandReply
 from shared.runtime import ServiceContext, service_arg_parser
@@ -90,7 +91,8 @@ class FlightSession:
             self._recorder, self.path = recorder, path
         v = self._vehicle_id
         patterns = [keys.vehicle_state(v), keys.vehicle_telemetry(v), keys.vehicle_measurements(v),
-                    keys.vehicle_measurement_plan(v), keys.sim_truth(v), keys.mission_state(mission_id)]
+                    keys.vehicle_measurement_warnings(v), keys.vehicle_measurement_plan(v), keys.sim_truth(v),
+                    keys.mission_state(mission_id)]
         self._handles = [self._bus.subscribe_any(p, self._on_message) for p in patterns]
         self._link.add_tap(self._on_frame)
         _log.info("recording", extra={"vehicle": v, "mission": mission_id, "path": str(path)})
@@ -128,9 +130,24 @@ class FlightSession:
 
 
 def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSession) -> Handle:
-    def publish_assignment(command: VehicleCommand) -> None:
-        if command.assignment is not None:
-            bus.publish(keys.vehicle_measurement_plan(controller.vehicle_id), command.assignment)
+    def publish_assignment(command: VehicleCommand) -> str:
+        """Hand the assignment to the onboard controller (published for the recording, then confirmed)."""
+        if command.assignment is None:
+            return ""
+        vehicle = controller.vehicle_id
+        bus.publish(keys.vehicle_measurement_plan(vehicle), command.assignment)
+        try:
+            ack = bus.request(keys.measurement_assign(vehicle), command.assignment, AssignmentAck, timeout_s=5.0)
+        except MdsError as exc:
+            if command.assignment.trigger == "controller":
+                raise LinkError(f"the onboard measurement controller of vehicle {vehicle} did not take the "
+                                f"assignment: {exc}") from exc
+            return f"; onboard controller not reached ({exc})"
+        if not ack.loaded:
+            raise LinkError(f"the onboard measurement controller refused the assignment: {ack.detail}")
+        if not ack.ok:
+            return f"; onboard controller: {ack.detail}"
+        return f"; onboard controller has {ack.planned_captures} planned captures"
 
     def handle(command: VehicleCommand) -> VehicleCommandReply:
         upload_s = None
@@ -150,8 +167,8 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
                 except MdsError:
                     session.stop()
                     raise
-                publish_assignment(command)
-                detail = f"{len(command.mission.items)} items uploaded and verified in {upload_s:.2f} s"
+                detail = (f"{len(command.mission.items)} items uploaded and verified in {upload_s:.2f} s"
+                          + publish_assignment(command))
             elif command.kind == "start":
                 if command.mission_id is None:
                     raise InputError("start: the command needs mission_id")

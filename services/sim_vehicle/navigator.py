@@ -699,7 +699,21 @@ class Navigator:
             self._enter_hold()
             self._hold_ned_m = target
             self._say(6, "Takeoff completed")
-        return Setpoint(target, speed_up_m_s=self.params["MPC_TKO_SPEED"])
+        return Setpoint(target, speed_up_m_s=self._takeoff_speed_up())
+
+    def _takeoff_speed_up(self) -> float:
+        """PX4's takeoff climb limit (FlightTaskAuto): MPC_TKO_SPEED up to MPC_LAND_ALT2 above home, then
+        gradually the climb speed (MPC_Z_VEL_MAX_UP here), reached at MPC_LAND_ALT1."""
+        p = self.params
+        _, _, home_d = self.home_ned_m()
+        height = home_d - float(self.dyn.position_ned_m[2])
+        low, high = p["MPC_LAND_ALT2"], p["MPC_LAND_ALT1"]
+        if height <= low or high <= low:
+            return p["MPC_TKO_SPEED"]
+        if height >= high:
+            return p["MPC_Z_VEL_MAX_UP"]
+        f = (height - low) / (high - low)
+        return p["MPC_TKO_SPEED"] + f * (p["MPC_Z_VEL_MAX_UP"] - p["MPC_TKO_SPEED"])
 
     def _land_setpoint(self, north_m: float, east_m: float) -> Setpoint:
         """Descend at MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
@@ -766,7 +780,7 @@ class Navigator:
             if abs(float(self.dyn.position_ned_m[2]) - target[2]) < self.params["NAV_MC_ALT_RAD"]:
                 self._mission_takeoff_pending = False
                 self._takeoff_target_m = None
-            return Setpoint(target, speed_up_m_s=self.params["MPC_TKO_SPEED"])
+            return Setpoint(target, speed_up_m_s=self._takeoff_speed_up())
         # execute items that complete at once (DO items) within this tick, bounded
         for _ in range(len(self.mission) + 1):
             if self.mission_finished or self.current_seq >= len(self.mission):
@@ -895,7 +909,7 @@ class Navigator:
                 radius = item.param2
             horizontal = math.hypot(tn - p[0], te - p[1])
             vertical = abs(td - p[2])
-            speed_up = self.params["MPC_TKO_SPEED"] if item.command == CMD.NAV_TAKEOFF else None
+            speed_up = self._takeoff_speed_up() if item.command == CMD.NAV_TAKEOFF else None
             yaw_sp = self._yaw_to(tn, te) if st.yaw_rad is None else st.yaw_rad
             if self._yaw_override is not None and st.yaw_rad is None:
                 yaw_sp = self._yaw_override

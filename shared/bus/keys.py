@@ -42,6 +42,7 @@ __all__ = [
     "ANY",
     "ROOT",
     "SERVICES",
+    "TELEMETRY_EVENTS",
     "Key",
     "Qos",
     "bench",
@@ -172,13 +173,15 @@ def vehicle_state(vehicle_id: str = ANY) -> Key:
     return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "state")
 
 
+TELEMETRY_EVENTS: frozenset[str] = frozenset({"camera"})
+"""Telemetry kinds that are events, not samples: each matters (a capture), so they go CONTROL class."""
+
+
 def vehicle_telemetry(vehicle_id: str = ANY, kind: str = ANY) -> Key:
+    """Telemetry of one kind; samples may drop under back-pressure, :data:`TELEMETRY_EVENTS` never do."""
     return _key(
-        "vehicles",
-        validate_id(vehicle_id, "vehicle id"),
-        "telemetry",
-        validate_id(kind, "telemetry kind"),
-        qos=Qos.TELEMETRY,
+        "vehicles", validate_id(vehicle_id, "vehicle id"), "telemetry", validate_id(kind, "telemetry kind"),
+        qos=Qos.CONTROL if kind in TELEMETRY_EVENTS else Qos.TELEMETRY,
     )
 
 

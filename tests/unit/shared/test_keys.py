@@ -51,6 +51,7 @@ def test_default_arguments_give_patterns() -> None:
 
 def test_delivery_classes() -> None:
     assert keys.vehicle_telemetry("1", "position").qos is keys.Qos.TELEMETRY
+    assert keys.vehicle_telemetry("1", "camera").qos is keys.Qos.CONTROL, "a capture event must not drop"
     for control in (keys.vehicle_cmd("1"), keys.mission_state("m1"), keys.calc_run(), keys.pilot_inbox("p")):
         assert control.qos is keys.Qos.CONTROL
 
@@ -77,5 +78,5 @@ def test_process_layout_names_real_key_builders() -> None:
     layout = load_layout()
     assert {p.service for p in layout.service} == set(keys.SERVICES)
     for process in layout.service:
-        for name in (*process.serves, *process.publishes, *process.subscribes):
+        for name in (*process.serves, *process.publishes, *process.subscribes, *process.requests):
             assert name in BUILDERS, f"{process.name} names unknown key builder {name!r}"
