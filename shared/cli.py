@@ -315,6 +315,19 @@ def cmd_export(args: argparse.Namespace, settings: MdsSettings) -> int:
     return 0
 
 
+def cmd_evaluate(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.drone_interface.evaluation import describe, evaluate
+
+    recording = Path(args.recording)
+    out = Path(args.out) if args.out else recording.with_name(f"{recording.stem}_evaluation")
+    report = evaluate(recording, Path(args.prediction), out, vehicle_id=args.vehicle,
+                      liftoff_threshold_m=args.liftoff_threshold_m, max_offset_s=args.max_offset_s)
+    for line in describe(report):
+        print(line)
+    print(f"wrote {len(report.plots) + 1} files to {out}: evaluation.json, {', '.join(Path(p).name for p in report.plots)}")
+    return 0
+
+
 def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.drone_interface.recording import RecordingError, summarize
 
@@ -432,6 +445,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mission", required=True, help="the mission file the plan was calculated from")
     p.add_argument("-o", "--out", help="output folder (default: DIR)")
     _mavlink_options(p)
+    p = add("evaluate", cmd_evaluate, "compare a flight recording with its prediction: errors, plots, report")
+    p.add_argument("recording", help="the flight's .mcap recording")
+    p.add_argument("--prediction", required=True, help="the `mds calc` folder of the mission (trajectory.csv...)")
+    p.add_argument("-o", "--out", help="output folder (default: <recording>_evaluation beside it)")
+    p.add_argument("--vehicle", help="vehicle id, when the recording holds several")
+    p.add_argument("--max-offset-s", type=float, default=10.0, help="time-offset search bound (default 10 s)")
+    p.add_argument("--liftoff-threshold-m", type=float, default=0.3, help="lift-off detection height (m)")
     p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
     record = p.add_subparsers(dest="record_command", required=True, metavar="SUBCOMMAND")
     q = record.add_parser("info", help="summarise a recording: channels, counts, duration, gaps")

@@ -177,12 +177,13 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
 
         _step("flown versus predicted")
         try:
-            from services.drone_interface.evaluation import evaluate
+            from services.drone_interface.evaluation import describe, evaluate
         except ImportError:
             print("evaluation not available in this build")
         else:
             report = evaluate(recording, out / "prediction", out / "evaluation")
-            print(_report_lines(report))
+            for line in describe(report):
+                print(f"  {line}")
             print(f"report and plots in {out / 'evaluation'}")
         print(f"\ndemo complete: recording {recording}\n               outputs   {out}")
         return 0
@@ -192,13 +193,3 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
         if not options.keep:
             _step("bringing MDS down")
             stop()
-
-
-def _report_lines(report: Any) -> str:
-    data = json.loads(report.model_dump_json()) if hasattr(report, "model_dump_json") else dict(report)
-    keep = ("duration_flown_s", "duration_predicted_s", "duration_error_percent", "position_rms_m",
-            "takeoff_offset_s", "captures_planned", "captures_taken")
-    lines = [f"  {k}: {data[k]}" for k in keep if k in data]
-    return "\n".join(lines) if lines else json.dumps(data, indent=2)[:2000]
-
-

@@ -1,4 +1,4 @@
-"""Flown versus predicted (paper section 4.2): align a recorded flight with its prediction, measure, plot.
+r"""Flown versus predicted (paper section 4.2): align a recorded flight with its prediction, measure, plot.
 
 How the flown track is put on the prediction's clock
 ----------------------------------------------------
@@ -19,8 +19,11 @@ How the flown track is put on the prediction's clock
    the slower take off"), which delays everything after it. A search over ``[-max_offset_s, max_offset_s]``
    (0.05 s grid, parabolic refinement) finds the shift that minimises the 3D position RMS; errors are
    reported at that shift, and the RMS without it is kept beside it.
-4. Both tracks are interpolated on a common base (``sample_interval_s``) of prediction time; yaw through
-   its unwrapped angle, errors wrapped to [-180, 180).
+4. The common time base is the flown samples themselves: each recorded position (attitude for yaw) is
+   compared with the prediction interpolated at that sample's prediction time. The prediction is smooth
+   and dense (0.01 s), so interpolating it costs nothing, while interpolating the noisy telemetry would
+   average its noise away and report too small an error. Yaw goes through its unwrapped angle; its
+   errors are wrapped to [-180, 180).
 
 Positions: the recorded latitude, longitude and altitude AMSL are projected into the mission's ENU frame
 (:class:`shared.geodesy.LocalFrame` at the flight plan's origin), as the prediction is.
@@ -30,21 +33,24 @@ from __future__ import annotations
 
 import io
 import re
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.ticker
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from services.drone_interface.recording import RecordingError, read_messages, summarize
+from services.drone_interface.recording import RecordedMessage, RecordingError, read_messages, summarize
 from shared.bus import keys
 from shared.errors import InputError
 from shared.files import write_files_atomically
@@ -88,11 +94,22 @@ PLOT_FILES = ("trajectory_views.png", "position_yaw_time.png", "groundspeed.png"
 PREDICTED_COLOR = "magenta"  # the paper's colours: predicted magenta, flown blue
 FLOWN_COLOR = "tab:blue"
 
-_REQUIRED_COLUMNS = ("t_s", "east_m", "north_m", "up_m", "v_east_m_s", "v_north_m_s", "v_up_m_s", "yaw_deg",
-                     "leg", "law")
+_REQUIRED_COLUMNS = (
+    "t_s",
+    "east_m",
+    "north_m",
+    "up_m",
+    "v_east_m_s",
+    "v_north_m_s",
+    "v_up_m_s",
+    "yaw_deg",
+    "leg",
+    "law",
+)
 _POSITION_TOPIC = re.compile(r"^/bus/mds/vehicles/([^/]+)/telemetry/position$")
 _MIN_AIRBORNE_S = 1.0
 _OFFSET_GRID_S = 0.05
+_Model = TypeVar("_Model", FlightPlan, MeasurementPlan, PredictionSummary)
 
 
 # --------------------------------------------------------------------------------------------- inputs
@@ -117,7 +134,7 @@ class PredictedFlight:
         return float(self.summary.duration_s) if self.summary is not None else float(self.t_s[-1])
 
 
-def _read_model(path: Path, model: type[FlightPlan] | type[MeasurementPlan] | type[PredictionSummary]):  # type: ignore[no-untyped-def]
+def _read_model(path: Path, model: type[_Model]) -> _Model:
     try:
         return model.model_validate_json(path.read_bytes())
     except OSError as exc:
@@ -142,7 +159,9 @@ def load_prediction(directory: Path | str) -> PredictedFlight:
         raise InputError(f"prediction {directory}: no such directory (give the output folder of `mds calc`)")
     csv_path = directory / "trajectory.csv"
     if not csv_path.is_file():
-        raise InputError(f"prediction {directory}: no trajectory.csv (was `mds calc` run with prediction on?)")
+        raise InputError(
+            f"prediction {directory}: no trajectory.csv (was `mds calc` run with prediction on?)"
+        )
     plan_path = directory / "flight_plan.json"
     if not plan_path.is_file():
         raise InputError(f"prediction {directory}: no flight_plan.json (its origin defines the ENU frame)")
@@ -161,18 +180,29 @@ def load_prediction(directory: Path | str) -> PredictedFlight:
     numeric = [header.index(c) for c in _REQUIRED_COLUMNS[:-1]]
     try:
         values = np.loadtxt(csv_path, delimiter=",", skiprows=1, usecols=numeric, ndmin=2)
-        laws = np.loadtxt(csv_path, delimiter=",", skiprows=1, usecols=header.index("law"), dtype=str, ndmin=1)
+        laws = np.loadtxt(
+            csv_path, delimiter=",", skiprows=1, usecols=header.index("law"), dtype=str, ndmin=1
+        )
     except ValueError as exc:
         raise InputError(f"{csv_path}: not a numeric trajectory: {exc}") from exc
     if values.shape[0] < 2 or not np.all(np.isfinite(values)) or np.any(np.diff(values[:, 0]) <= 0):
         raise InputError(f"{csv_path}: needs at least 2 finite samples with increasing t_s")
     if summary is not None and summary.mission_id != plan.mission_id:
-        raise InputError(f"prediction {directory}: summary.json is of mission {summary.mission_id}, "
-                         f"flight_plan.json of {plan.mission_id}")
+        raise InputError(
+            f"prediction {directory}: summary.json is of mission {summary.mission_id}, "
+            f"flight_plan.json of {plan.mission_id}"
+        )
     return PredictedFlight(
-        directory=directory, plan=plan, measurement_plan=mplan, summary=summary,
-        t_s=values[:, 0], position_enu_m=values[:, 1:4], velocity_enu_m_s=values[:, 4:7], yaw_deg=values[:, 7],
-        leg=values[:, 8].astype(np.int64), hover=np.char.startswith(laws, "hover"),
+        directory=directory,
+        plan=plan,
+        measurement_plan=mplan,
+        summary=summary,
+        t_s=values[:, 0],
+        position_enu_m=values[:, 1:4],
+        velocity_enu_m_s=values[:, 4:7],
+        yaw_deg=values[:, 7],
+        leg=values[:, 8].astype(np.int64),
+        hover=np.char.startswith(laws, "hover"),
     )
 
 
@@ -183,6 +213,7 @@ class FlownTrack:
     vehicle_id: str
     metadata: dict[str, str]
     complete: bool
+    notes: tuple[str, ...]
     time_s: FloatArray
     position_enu_m: FloatArray
     altitude_above_home_m: FloatArray
@@ -198,21 +229,29 @@ class FlownTrack:
     controller_measurements: int
 
 
-def _choose_vehicle(recording: Path, topics: Iterable[str], metadata: dict[str, str], vehicle_id: str | None) -> str:
+def _choose_vehicle(
+    recording: Path, topics: Iterable[str], metadata: dict[str, str], vehicle_id: str | None
+) -> str:
     with_positions = sorted(m.group(1) for t in topics if (m := _POSITION_TOPIC.match(t)))
     wanted = vehicle_id or metadata.get("vehicle_id")
     if wanted is not None:
         if wanted not in with_positions:
             found = ", ".join(with_positions) or "none"
-            raise InputError(f"recording {recording}: no position telemetry for vehicle {wanted} "
-                             f"(/bus/{keys.vehicle_telemetry(wanted, 'position')}; vehicles with positions: {found})")
+            raise InputError(
+                f"recording {recording}: no position telemetry for vehicle {wanted} "
+                f"(/bus/{keys.vehicle_telemetry(wanted, 'position')}; vehicles with positions: {found})"
+            )
         return wanted
     if not with_positions:
-        raise InputError(f"recording {recording}: no position telemetry "
-                         f"(no /bus/mds/vehicles/<id>/telemetry/position channel)")
+        raise InputError(
+            f"recording {recording}: no position telemetry "
+            f"(no /bus/mds/vehicles/<id>/telemetry/position channel)"
+        )
     if len(with_positions) > 1:
-        raise InputError(f"recording {recording}: positions of vehicles {', '.join(with_positions)}; "
-                         f"say which one to evaluate (vehicle_id)")
+        raise InputError(
+            f"recording {recording}: positions of vehicles {', '.join(with_positions)}; "
+            f"say which one to evaluate (vehicle_id)"
+        )
     return with_positions[0]
 
 
@@ -225,52 +264,75 @@ def load_flown(recording: Path | str, frame: LocalFrame, *, vehicle_id: str | No
         No such recording, not MCAP, no position telemetry for the vehicle, or fewer than 2 positions.
     """
     recording = Path(recording)
+    notes: list[str] = []
     try:
         info = summarize(recording)
+        metadata, complete = dict(info.metadata), info.complete
     except RecordingError as exc:
         raise InputError(f"recording {exc}") from exc
-    vid = _choose_vehicle(recording, (c.topic for c in info.channels), info.metadata, vehicle_id)
+    except struct.error:  # cut inside an index record, which the reader does not survive yet
+        metadata, complete = {}, False
+        notes.append("the recording is cut inside an index record: its metadata could not be read")
+    by_topic: dict[str, list[RecordedMessage]] = {}
+    try:
+        for msg in read_messages(recording):
+            if msg.topic.startswith("/bus/mds/"):
+                by_topic.setdefault(msg.topic, []).append(msg)
+    except struct.error:
+        complete = False  # the same cut: everything before it is kept
+    vid = _choose_vehicle(recording, by_topic, metadata, vehicle_id)
     topic_position = f"/bus/{keys.vehicle_telemetry(vid, 'position')}"
     topic_attitude = f"/bus/{keys.vehicle_telemetry(vid, 'attitude')}"
     topic_camera = f"/bus/{keys.vehicle_telemetry(vid, 'camera')}"
     topic_status = f"/bus/{keys.vehicle_state(vid)}"
     topic_measurements = f"/bus/{keys.vehicle_measurements(vid)}"
-    positions: list[tuple[float, float, float, float, float, float, float, float, float, float]] = []
+    positions: list[tuple[float, float, float, float, float, float, float, float, float]] = []
     pos_log_ns: list[int] = []
     attitude: list[tuple[float, float]] = []
     status_log_ns: list[int] = []
     armed_log_ns: int | None = None
     mission_ids: set[str] = set()
-    cam_ok = cam_bad = measured = 0
+    cam_ok = cam_bad = 0
     try:
-        for msg in read_messages(recording):
-            if msg.topic == topic_position:
-                p = VehiclePosition.model_validate_json(msg.data)
-                heading = np.nan if p.heading_deg is None else p.heading_deg
-                positions.append((p.time_s, p.latitude_deg, p.longitude_deg, p.altitude_amsl_m,
-                                  p.altitude_above_home_m, *p.velocity_ned_m_s, heading))
-                pos_log_ns.append(msg.log_time_ns)
-            elif msg.topic == topic_attitude:
-                a = VehicleAttitude.model_validate_json(msg.data)
-                attitude.append((a.time_s, a.yaw_deg))
-            elif msg.topic == topic_status:
-                s = VehicleStatus.model_validate_json(msg.data)
-                status_log_ns.append(msg.log_time_ns)
-                if s.mission_id is not None:
-                    mission_ids.add(s.mission_id)
-                if s.armed and armed_log_ns is None:
-                    armed_log_ns = msg.log_time_ns
-            elif msg.topic == topic_camera:
-                c = CameraCapture.model_validate_json(msg.data)
-                cam_ok += c.success
-                cam_bad += not c.success
-            elif msg.topic == topic_measurements:
-                measured += 1  # the controller's model is its own; only the count matters here
+        for msg in by_topic.get(topic_position, ()):
+            p = VehiclePosition.model_validate_json(msg.data)
+            heading = np.nan if p.heading_deg is None else p.heading_deg
+            positions.append(
+                (
+                    p.time_s,
+                    p.latitude_deg,
+                    p.longitude_deg,
+                    p.altitude_amsl_m,
+                    p.altitude_above_home_m,
+                    *p.velocity_ned_m_s,
+                    heading,
+                )
+            )
+            pos_log_ns.append(msg.log_time_ns)
+        for msg in by_topic.get(topic_attitude, ()):
+            a = VehicleAttitude.model_validate_json(msg.data)
+            attitude.append((a.time_s, a.yaw_deg))
+        for msg in sorted(by_topic.get(topic_status, ()), key=lambda m: m.log_time_ns):
+            s = VehicleStatus.model_validate_json(msg.data)
+            status_log_ns.append(msg.log_time_ns)
+            if s.mission_id is not None:
+                mission_ids.add(s.mission_id)
+            if s.armed and armed_log_ns is None:
+                armed_log_ns = msg.log_time_ns
+        for msg in by_topic.get(topic_camera, ()):
+            c = CameraCapture.model_validate_json(msg.data)
+            cam_ok += c.success
+            cam_bad += not c.success
+        measured = len(by_topic.get(topic_measurements, ()))  # the controller's model is its own: count only
     except ValidationError as exc:
-        raise InputError(f"recording {recording}: a message does not decode: {exc.errors()[0]['msg']}") from exc
+        raise InputError(
+            f"recording {recording}: a message does not decode: {exc.errors()[0]['msg']}"
+        ) from exc
     if len(positions) < 2:
-        raise InputError(f"recording {recording}: {len(positions)} position message(s) for vehicle {vid} "
-                         f"on {topic_position}; at least 2 are needed")
+        raise InputError(
+            f"recording {recording}: {len(positions)} position message(s) for vehicle {vid} "
+            f"on {topic_position}; at least 2 are needed"
+        )
     raw = np.asarray(positions, dtype=float)
     log_ns = np.asarray(pos_log_ns, dtype=np.int64)
     _, keep = np.unique(raw[:, 0], return_index=True)  # sorted by vehicle time, repeats dropped
@@ -286,15 +348,27 @@ def load_flown(recording: Path | str, frame: LocalFrame, *, vehicle_id: str | No
         att = np.asarray(attitude, dtype=float)
         _, k = np.unique(att[:, 0], return_index=True)
         yaw_time, yaw, source = att[k, 0], att[k, 1], topic_attitude
-    elif np.count_nonzero(np.isfinite(raw[:, 9])) >= 2:
-        ok = np.isfinite(raw[:, 9])
-        yaw_time, yaw, source = raw[ok, 0], raw[ok, 9], f"{topic_position} heading_deg"
+    elif np.count_nonzero(np.isfinite(raw[:, 8])) >= 2:
+        ok = np.isfinite(raw[:, 8])
+        yaw_time, yaw, source = raw[ok, 0], raw[ok, 8], f"{topic_position} heading_deg"
     return FlownTrack(
-        vehicle_id=vid, metadata=dict(info.metadata), complete=info.complete,
-        time_s=raw[:, 0], position_enu_m=enu, altitude_above_home_m=raw[:, 4], velocity_ned_m_s=raw[:, 5:8],
-        yaw_time_s=yaw_time, yaw_deg=yaw, yaw_source=source, armed_time_s=armed_time_s,
-        status_count=len(status_log_ns), status_mission_ids=frozenset(mission_ids),
-        camera_captures=cam_ok, camera_failures=cam_bad, controller_measurements=measured,
+        vehicle_id=vid,
+        metadata=metadata,
+        complete=complete,
+        notes=tuple(notes),
+        time_s=raw[:, 0],
+        position_enu_m=enu,
+        altitude_above_home_m=raw[:, 4],
+        velocity_ned_m_s=raw[:, 5:8],
+        yaw_time_s=yaw_time,
+        yaw_deg=yaw,
+        yaw_source=source,
+        armed_time_s=armed_time_s,
+        status_count=len(status_log_ns),
+        status_mission_ids=frozenset(mission_ids),
+        camera_captures=cam_ok,
+        camera_failures=cam_bad,
+        controller_measurements=measured,
     )
 
 
@@ -305,8 +379,14 @@ def _rising_crossing(t: FloatArray, h: FloatArray, i: int, threshold: float) -> 
     return float(t[i - 1] + (threshold - h0) / (h1 - h0) * (t[i] - t[i - 1]))
 
 
-def detect_liftoff(time_s: FloatArray, height_m: FloatArray, threshold_m: float, *, after_s: float | None = None,
-                   min_airborne_s: float = _MIN_AIRBORNE_S) -> float | None:
+def detect_liftoff(
+    time_s: FloatArray,
+    height_m: FloatArray,
+    threshold_m: float,
+    *,
+    after_s: float | None = None,
+    min_airborne_s: float = _MIN_AIRBORNE_S,
+) -> float | None:
     """First upward crossing of ``threshold_m`` (after ``after_s``) followed by ``min_airborne_s`` above it.
 
     Parameters
@@ -320,12 +400,10 @@ def detect_liftoff(time_s: FloatArray, height_m: FloatArray, threshold_m: float,
         The interpolated crossing time (s), or None if the track never lifts off.
     """
     above = height_m > threshold_m
+    starts = np.flatnonzero(above & ~np.r_[True, above[:-1]])  # a sample below, then one above
     if after_s is not None:
-        above &= time_s >= after_s
-    starts = np.flatnonzero(above & ~np.r_[False, above[:-1]])
+        starts = starts[time_s[starts] >= after_s]
     for i in starts:
-        if i == 0:
-            continue  # no sample below the threshold before it: not a crossing we can see
         below_after = np.flatnonzero(~above[i:])
         end = i + below_after[0] - 1 if below_after.size else len(time_s) - 1
         if time_s[end] - time_s[i] >= min_airborne_s or end == len(time_s) - 1:
@@ -333,7 +411,9 @@ def detect_liftoff(time_s: FloatArray, height_m: FloatArray, threshold_m: float,
     return None
 
 
-def detect_touchdown(time_s: FloatArray, height_m: FloatArray, threshold_m: float, *, after_s: float) -> float | None:
+def detect_touchdown(
+    time_s: FloatArray, height_m: FloatArray, threshold_m: float, *, after_s: float
+) -> float | None:
     """Last downward crossing of ``threshold_m`` after ``after_s`` (heights above the landing level, m).
 
     Returns None when the last sample is still above the threshold (the track ends airborne).
@@ -351,30 +431,40 @@ def _interp_rows(t: FloatArray, times: FloatArray, values: FloatArray) -> FloatA
     return np.stack([np.interp(t, times, values[:, j]) for j in range(values.shape[1])], axis=-1)
 
 
-def search_time_offset(t_s: FloatArray, predicted_enu_m: FloatArray, flown_time_s: FloatArray,
-                       flown_enu_m: FloatArray, *, max_offset_s: float) -> tuple[float, FloatArray, FloatArray]:
+def search_time_offset(
+    t_s: FloatArray,
+    flown_enu_m: FloatArray,
+    predicted_t_s: FloatArray,
+    predicted_enu_m: FloatArray,
+    *,
+    max_offset_s: float,
+) -> tuple[float, FloatArray, FloatArray]:
     """The shift ``d`` in ``[-max_offset_s, max_offset_s]`` minimising the 3D RMS of
-    ``flown(t + d) - predicted(t)``.
+    ``flown[k] - predicted(t_s[k] - d)``: a positive ``d`` means the flight runs late.
 
     Parameters
     ----------
     t_s : ndarray, shape (K,)
-        Compared times on the flown clock before the shift (s).
-    predicted_enu_m : ndarray, shape (K, 3)
-        Predicted positions at ``t_s``.
-    flown_time_s, flown_enu_m : ndarray, shapes (N,), (N, 3)
-        The flown track.
+        The flown samples' times on the prediction's clock before the shift (s). Every shift compares
+        these same samples; beyond its ends the prediction holds its first and last sample (the vehicle
+        on the ground at take-off and at landing).
+    flown_enu_m : ndarray, shape (K, 3)
+        The flown positions at those times.
+    predicted_t_s, predicted_enu_m : ndarray, shapes (M,), (M, 3)
+        The predicted trajectory.
 
     Returns
     -------
     offset_s, grid_s, rms_m
-        The best shift (grid minimum refined by a parabola through its neighbours), the grid and the
-        RMS at every grid shift.
+        The best shift (grid minimum refined by a parabola through its neighbours), the grid (G,) and the
+        RMS (G,) at every grid shift.
     """
     steps = max(1, round(max_offset_s / _OFFSET_GRID_S))
     grid = np.linspace(-max_offset_s, max_offset_s, 2 * steps + 1) if max_offset_s > 0 else np.zeros(1)
-    flown = _interp_rows(t_s[None, :] + grid[:, None], flown_time_s, flown_enu_m)  # (G, K, 3)
-    rms = np.sqrt(np.mean(np.sum((flown - predicted_enu_m[None]) ** 2, axis=-1), axis=-1))
+    rms = np.empty(len(grid))
+    for g, shift in enumerate(grid):  # one shift at a time: (G, K, 3) at once would be large at 50 Hz
+        predicted = _interp_rows(t_s - shift, predicted_t_s, predicted_enu_m)
+        rms[g] = np.sqrt(np.mean(np.sum((flown_enu_m - predicted) ** 2, axis=-1)))
     best = int(np.argmin(rms))
     offset = float(grid[best])
     if 0 < best < len(grid) - 1:
@@ -390,21 +480,27 @@ def _unwrapped_deg(yaw_deg: FloatArray) -> FloatArray:
 
 
 # ------------------------------------------------------------------------------------------- numbers
-def _r(value: float, digits: int = 4) -> float:
+def _r(value: float | np.floating | FloatArray, digits: int = 4) -> float:
     return round(float(value), digits)
 
 
 def _axis(err: FloatArray) -> AxisErrors:
-    return AxisErrors(rms_m=_r(np.sqrt(np.mean(err**2))), max_abs_m=_r(np.max(np.abs(err))), mean_m=_r(np.mean(err)))
+    return AxisErrors(
+        rms_m=_r(np.sqrt(np.mean(err**2))), max_abs_m=_r(np.max(np.abs(err))), mean_m=_r(np.mean(err))
+    )
 
 
 def _position_errors(err: FloatArray) -> PositionErrors:
     horizontal = np.hypot(err[:, 0], err[:, 1])
     full = np.linalg.norm(err, axis=1)
     return PositionErrors(
-        east=_axis(err[:, 0]), north=_axis(err[:, 1]), up=_axis(err[:, 2]),
-        horizontal_rms_m=_r(np.sqrt(np.mean(horizontal**2))), horizontal_max_m=_r(np.max(horizontal)),
-        rms_3d_m=_r(np.sqrt(np.mean(full**2))), max_3d_m=_r(np.max(full)),
+        east=_axis(err[:, 0]),
+        north=_axis(err[:, 1]),
+        up=_axis(err[:, 2]),
+        horizontal_rms_m=_r(np.sqrt(np.mean(horizontal**2))),
+        horizontal_max_m=_r(np.max(horizontal)),
+        rms_3d_m=_r(np.sqrt(np.mean(full**2))),
+        max_3d_m=_r(np.max(full)),
     )
 
 
@@ -416,7 +512,7 @@ def _waypoint_time(pred: PredictedFlight, index: int) -> float | None:
     hover = np.flatnonzero(arriving & pred.hover)
     if hover.size:
         breaks = np.flatnonzero(np.diff(hover) > 1)
-        block = hover[breaks[-1] + 1:] if breaks.size else hover  # the last hover of the leg
+        block = hover[breaks[-1] + 1 :] if breaks.size else hover  # the last hover of the leg
         return float(0.5 * (pred.t_s[block[0]] + pred.t_s[block[-1]]))
     near = np.flatnonzero(arriving | (pred.leg == index))
     if near.size == 0:
@@ -433,22 +529,24 @@ def _png(fig: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def _break_wraps(yaw_deg: FloatArray) -> FloatArray:
-    """Yaw in [0, 360) with NaN where it wraps, so a line plot does not draw a vertical jump."""
-    y = np.mod(yaw_deg, 360.0)
-    jumps = np.flatnonzero(np.abs(np.diff(y)) > 180.0)
-    return np.insert(y, jumps + 1, np.nan)
-
-
-def _break_times(t: FloatArray, yaw_deg: FloatArray) -> FloatArray:
-    y = np.mod(yaw_deg, 360.0)
-    jumps = np.flatnonzero(np.abs(np.diff(y)) > 180.0)
-    return np.insert(t, jumps + 1, np.nan)
+def _continuous_yaw(
+    pred_t: FloatArray, pred_yaw_deg: FloatArray, yaw_t: FloatArray, yaw_deg: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Both yaws unwrapped for plotting, the flown one moved by whole turns onto the predicted one, so
+    a heading near north does not flicker between 0 and 360 and the gap between the curves is the error."""
+    pred_unwrapped = _unwrapped_deg(pred_yaw_deg)
+    flown_unwrapped = _unwrapped_deg(yaw_deg)
+    inside = (yaw_t >= pred_t[0]) & (yaw_t <= pred_t[-1])
+    if inside.any():
+        gap = np.median(flown_unwrapped[inside] - np.interp(yaw_t[inside], pred_t, pred_unwrapped))
+        flown_unwrapped = flown_unwrapped - 360.0 * np.round(gap / 360.0)
+    return pred_unwrapped, flown_unwrapped
 
 
 @dataclass(frozen=True)
 class _PlotData:
     title: str
+    alignment: str
     pred_t: FloatArray
     pred_enu: FloatArray
     pred_yaw: FloatArray
@@ -459,30 +557,32 @@ class _PlotData:
     yaw_t: FloatArray | None
     yaw: FloatArray | None
     waypoints_enu: FloatArray
-    grid_t: FloatArray
+    error_t: FloatArray
     error_enu: FloatArray
 
 
 def _plots(d: _PlotData) -> dict[str, bytes]:
     files: dict[str, bytes] = {}
-    legend = {"predicted": PREDICTED_COLOR, "flown": FLOWN_COLOR}
 
     fig = Figure(figsize=(13, 10))
     fig.suptitle(f"{d.title}: trajectory, predicted vs flown (ENU at take-off)")
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
-    ax3.plot(*d.pred_enu.T, color=PREDICTED_COLOR, label="predicted", lw=1.2)
     ax3.plot(*d.flown_enu.T, color=FLOWN_COLOR, label="flown", lw=1.0)
+    ax3.plot(*d.pred_enu.T, color=PREDICTED_COLOR, label="predicted", lw=1.4)
     ax3.scatter(*d.waypoints_enu.T, color="k", s=6, label="waypoints")
     ax3.set_xlabel("east (m)")
     ax3.set_ylabel("north (m)")
     ax3.set_zlabel("up (m)")
     ax3.set_title("3D view")
     ax3.legend(loc="upper left", fontsize=8)
-    for n, (i, j, name) in enumerate(((0, 1, "top view"), (0, 2, "side view, looking north"),
-                                      (1, 2, "side view, looking west"))):
+    for n, (i, j, name) in enumerate(
+        ((0, 1, "top view"), (0, 2, "side view, looking north"), (1, 2, "side view, looking west"))
+    ):
         ax = fig.add_subplot(2, 2, n + 2)
-        ax.plot(d.pred_enu[:, i], d.pred_enu[:, j], color=PREDICTED_COLOR, label="predicted", lw=1.2)
         ax.plot(d.flown_enu[:, i], d.flown_enu[:, j], color=FLOWN_COLOR, label="flown", lw=1.0)
+        ax.plot(
+            d.pred_enu[:, i], d.pred_enu[:, j], color=PREDICTED_COLOR, label="predicted", lw=1.4, zorder=3
+        )
         ax.scatter(d.waypoints_enu[:, i], d.waypoints_enu[:, j], color="k", s=6, label="waypoints", zorder=3)
         ax.set_xlabel(("east", "north", "up")[i] + " (m)")
         ax.set_ylabel(("east", "north", "up")[j] + " (m)")
@@ -494,26 +594,28 @@ def _plots(d: _PlotData) -> dict[str, bytes]:
     files[PLOT_FILES[0]] = _png(fig)
 
     fig = Figure(figsize=(13, 8))
-    fig.suptitle(f"{d.title}: x, y, altitude and yaw over time (flown aligned at lift-off)")
-    for n, (label, j) in enumerate((("x: east (m)", 0), ("y: north (m)", 1), ("altitude above take-off (m)", 2))):
+    fig.suptitle(f"{d.title}: x, y, altitude and yaw over time ({d.alignment})")
+    for n, (label, j) in enumerate(
+        (("x: east (m)", 0), ("y: north (m)", 1), ("altitude above take-off (m)", 2))
+    ):
         ax = fig.add_subplot(2, 2, n + 1)
-        ax.plot(d.pred_t, d.pred_enu[:, j], color=PREDICTED_COLOR, label="predicted", lw=1.2)
         ax.plot(d.flown_t, d.flown_enu[:, j], color=FLOWN_COLOR, label="flown", lw=1.0)
+        ax.plot(d.pred_t, d.pred_enu[:, j], color=PREDICTED_COLOR, label="predicted", lw=1.4, zorder=3)
         ax.set_xlabel("time since lift-off (s)")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     ax = fig.add_subplot(2, 2, 4)
-    ax.plot(_break_times(d.pred_t, d.pred_yaw), _break_wraps(d.pred_yaw), color=PREDICTED_COLOR,
-            label="predicted", lw=1.2)
     if d.yaw_t is not None and d.yaw is not None:
-        ax.plot(_break_times(d.yaw_t, d.yaw), _break_wraps(d.yaw), color=FLOWN_COLOR, label="flown", lw=1.0)
+        pred_yaw, flown_yaw = _continuous_yaw(d.pred_t, d.pred_yaw, d.yaw_t, d.yaw)
+        ax.plot(d.yaw_t, flown_yaw, color=FLOWN_COLOR, label="flown", lw=1.0)
     else:
+        pred_yaw = _unwrapped_deg(d.pred_yaw)
         ax.text(0.5, 0.5, "no flown yaw recorded", transform=ax.transAxes, ha="center")
+    ax.plot(d.pred_t, pred_yaw, color=PREDICTED_COLOR, label="predicted", lw=1.4, zorder=3)
     ax.set_xlabel("time since lift-off (s)")
-    ax.set_ylabel("yaw, compass (deg)")
-    ax.set_ylim(0, 360)
-    ax.set_yticks(range(0, 361, 90))
+    ax.set_ylabel("yaw, compass (deg, unwrapped)")
+    ax.yaxis.set_major_locator(matplotlib.ticker.MultipleLocator(90))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -521,9 +623,9 @@ def _plots(d: _PlotData) -> dict[str, bytes]:
 
     fig = Figure(figsize=(11, 4.5))
     ax = fig.add_subplot(1, 1, 1)
-    ax.plot(d.pred_t, d.pred_speed, color=legend["predicted"], label="predicted", lw=1.2)
-    ax.plot(d.flown_t, d.flown_speed, color=legend["flown"], label="flown", lw=1.0)
-    ax.set_title(f"{d.title}: groundspeed over time")
+    ax.plot(d.flown_t, d.flown_speed, color=FLOWN_COLOR, label="flown", lw=1.0)
+    ax.plot(d.pred_t, d.pred_speed, color=PREDICTED_COLOR, label="predicted", lw=1.4, zorder=3)
+    ax.set_title(f"{d.title}: groundspeed over time ({d.alignment})")
     ax.set_xlabel("time since lift-off (s)")
     ax.set_ylabel("groundspeed (m/s)")
     ax.grid(True, alpha=0.3)
@@ -534,8 +636,8 @@ def _plots(d: _PlotData) -> dict[str, bytes]:
     fig = Figure(figsize=(11, 4.5))
     ax = fig.add_subplot(1, 1, 1)
     for j, (name, color) in enumerate((("east", "tab:red"), ("north", "tab:green"), ("up", "tab:purple"))):
-        ax.plot(d.grid_t, d.error_enu[:, j], color=color, label=f"{name} error", lw=1.0)
-    ax.plot(d.grid_t, np.linalg.norm(d.error_enu, axis=1), color="k", label="3D distance", lw=1.0)
+        ax.plot(d.error_t, d.error_enu[:, j], color=color, label=f"{name} error", lw=1.0)
+    ax.plot(d.error_t, np.linalg.norm(d.error_enu, axis=1), color="k", label="3D distance", lw=1.0)
     ax.set_title(f"{d.title}: position error over time (flown - predicted, after alignment)")
     ax.set_xlabel("time since lift-off (s)")
     ax.set_ylabel("error (m)")
@@ -551,34 +653,47 @@ def _check_mission(pred: PredictedFlight, flown: FlownTrack, recording: Path, wa
     wanted = pred.plan.mission_id
     recorded = flown.metadata.get("mission_id")
     if recorded is not None and recorded != wanted:
-        raise InputError(f"recording {recording} is of mission {recorded}, the prediction "
-                         f"{pred.directory} of mission {wanted}")
+        raise InputError(
+            f"recording {recording} is of mission {recorded}, the prediction "
+            f"{pred.directory} of mission {wanted}"
+        )
     if recorded is None:
         if flown.status_mission_ids and wanted not in flown.status_mission_ids:
-            raise InputError(f"recording {recording}: vehicle {flown.vehicle_id} flew mission(s) "
-                             f"{', '.join(sorted(flown.status_mission_ids))}, the prediction {pred.directory} "
-                             f"is of mission {wanted}")
+            raise InputError(
+                f"recording {recording}: vehicle {flown.vehicle_id} flew mission(s) "
+                f"{', '.join(sorted(flown.status_mission_ids))}, the prediction {pred.directory} "
+                f"is of mission {wanted}"
+            )
         if not flown.status_mission_ids:
             warnings.append(f"the recording does not name its mission; assumed to be {wanted}")
 
 
 def _predicted_crossings(pred: PredictedFlight, threshold_m: float) -> tuple[float, float]:
-    """(time the prediction rises through ``threshold_m``, time from its last descent through it to the end)."""
+    """(when the prediction rises through ``threshold_m``,
+    the time from its last descent through it to the end)."""
     up = pred.position_enu_m[:, 2]
     rise = detect_liftoff(pred.t_s, up, threshold_m, min_airborne_s=0.0)
     if rise is None:
         first = np.flatnonzero(up > threshold_m)
         if first.size == 0:
-            raise InputError(f"prediction {pred.directory}: trajectory.csv never climbs above {threshold_m} m")
+            raise InputError(
+                f"prediction {pred.directory}: trajectory.csv never climbs above {threshold_m} m"
+            )
         rise = float(pred.t_s[first[0]])  # the CSV starts above it: no measurable lag
     down = detect_touchdown(pred.t_s, up - up[-1], threshold_m, after_s=rise)
     tail = pred.duration_s - down if down is not None else 0.0
     return rise, max(tail, 0.0)
 
 
-def evaluate(recording: Path, prediction_dir: Path, out_dir: Path, *, vehicle_id: str | None = None,
-             liftoff_threshold_m: float = 0.3, max_offset_s: float = 5.0,
-             sample_interval_s: float = 0.1) -> EvaluationReport:
+def evaluate(
+    recording: Path,
+    prediction_dir: Path,
+    out_dir: Path,
+    *,
+    vehicle_id: str | None = None,
+    liftoff_threshold_m: float = 0.3,
+    max_offset_s: float = 10.0,
+) -> EvaluationReport:
     """Compare a recorded flight with its prediction; write ``evaluation.json`` and the PNGs into ``out_dir``.
 
     Parameters
@@ -596,8 +711,6 @@ def evaluate(recording: Path, prediction_dir: Path, out_dir: Path, *, vehicle_id
         Height above the ground level (m) that marks lift-off and touch-down.
     max_offset_s
         Bound of the time-offset refinement after lift-off alignment (s); 0 disables it.
-    sample_interval_s
-        Interval of the common time base the errors are computed on (s).
 
     Raises
     ------
@@ -606,17 +719,22 @@ def evaluate(recording: Path, prediction_dir: Path, out_dir: Path, *, vehicle_id
         prediction split into several battery flights. Nothing is written then.
     """
     recording, prediction_dir, out_dir = Path(recording), Path(prediction_dir), Path(out_dir)
-    if liftoff_threshold_m <= 0 or max_offset_s < 0 or sample_interval_s <= 0:
-        raise InputError("liftoff_threshold_m and sample_interval_s must be > 0, max_offset_s >= 0")
+    if liftoff_threshold_m <= 0 or max_offset_s < 0:
+        raise InputError(
+            f"liftoff_threshold_m must be > 0 (got {liftoff_threshold_m}) and max_offset_s >= 0 "
+            f"(got {max_offset_s})"
+        )
     pred = load_prediction(prediction_dir)
     if pred.summary is not None and len(pred.summary.flights) > 1:
-        raise InputError(f"prediction {prediction_dir}: the mission is split into {len(pred.summary.flights)} "
-                         "battery flights; trajectory.csv is the plan flown in one go and cannot be compared "
-                         "with one of them")
+        raise InputError(
+            f"prediction {prediction_dir}: the mission is split into {len(pred.summary.flights)} "
+            "battery flights; trajectory.csv is the plan flown in one go and cannot be compared "
+            "with one of them"
+        )
     origin = pred.plan.origin
     frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
     flown = load_flown(recording, frame, vehicle_id=vehicle_id)
-    warnings: list[str] = []
+    warnings: list[str] = list(flown.notes)
     _check_mission(pred, flown, recording, warnings)
     if not flown.complete:
         warnings.append("the recording was not finished (no footer): evaluated up to its last complete chunk")
@@ -629,64 +747,87 @@ def evaluate(recording: Path, prediction_dir: Path, out_dir: Path, *, vehicle_id
     ground_window = before & (t >= (t[before][-1] if before.any() else t[0]) - 5.0)
     ground = float(np.median(h_home[ground_window])) if ground_window.any() else float(h_home[0])
     if ground > 1.0:  # on the ground the altitude above home is about 0 by definition of home
-        raise InputError(f"recording {recording}: vehicle {flown.vehicle_id} is already {ground:.1f} m above "
-                         "home before arming (or at its first positions); the lift-off is not recorded")
+        raise InputError(
+            f"recording {recording}: vehicle {flown.vehicle_id} is already {ground:.1f} m above "
+            "home before arming (or at its first positions); the lift-off is not recorded"
+        )
     rise_s, tail_s = _predicted_crossings(pred, liftoff_threshold_m)
     crossing = detect_liftoff(t, h_home - ground, liftoff_threshold_m, after_s=flown.armed_time_s)
     if crossing is None:
-        raise InputError(f"recording {recording}: vehicle {flown.vehicle_id} never rose {liftoff_threshold_m} m "
-                         f"above its ground level (highest {np.max(h_home) - ground:.2f} m); no lift-off to align")
+        raise InputError(
+            f"recording {recording}: vehicle {flown.vehicle_id} never rose {liftoff_threshold_m} m "
+            f"above its ground level (highest {np.max(h_home) - ground:.2f} m); no lift-off to align"
+        )
     liftoff = crossing - rise_s
     landing_level = ground + float(pred.position_enu_m[-1, 2])
     down = detect_touchdown(t, h_home - landing_level, liftoff_threshold_m, after_s=crossing)
     touchdown = down + tail_s if down is not None else None
     if touchdown is None:
-        warnings.append(f"the recording ends airborne {t[-1] - liftoff:.1f} s after lift-off "
-                        f"({h_home[-1] - ground:.1f} m above ground): no touch-down, no flown duration")
+        warnings.append(
+            f"the recording ends airborne {t[-1] - liftoff:.1f} s after lift-off "
+            f"({h_home[-1] - ground:.1f} m above ground): no touch-down, no flown duration"
+        )
 
-    # --- common time base (prediction clock) and offset refinement
-    end_flown = t[-1] - liftoff  # flown data on the prediction clock
-    start_flown = t[0] - liftoff
-    margin = max_offset_s if touchdown is None else 0.0  # after touch-down the vehicle sits: clamping is right
-    t_to = min(pred.duration_s, end_flown - margin)
-    t_from = max(0.0, start_flown + max_offset_s)
-    if t_to - t_from < 10 * sample_interval_s:
-        raise InputError(f"recording {recording}: only {max(t_to - t_from, 0.0):.1f} s of flight overlap the "
-                         "prediction; too short to compare")
-    grid = np.arange(t_from, t_to + 1e-9, sample_interval_s)
-    pred_at = _interp_rows(grid, pred.t_s, pred.position_enu_m)
-    liftoff_only = _interp_rows(grid + liftoff, t, flown.position_enu_m) - pred_at
-    rms_liftoff = float(np.sqrt(np.mean(np.sum(liftoff_only**2, axis=1))))
+    # --- offset refinement and errors, at the flown samples (prediction clock: t - shift)
+    duration_s = pred.duration_s
+    since = t - liftoff
+    searched = (since >= 0) & (since <= duration_s)  # the same samples for every shift
+    if np.count_nonzero(searched) < 10:
+        raise InputError(
+            f"recording {recording}: only {np.count_nonzero(searched)} position(s) of vehicle "
+            f"{flown.vehicle_id} fall within the predicted flight; too few to compare"
+        )
     offset = 0.0
     if max_offset_s > 0:
-        offset, _, _ = search_time_offset(grid + liftoff, pred_at, t, flown.position_enu_m, max_offset_s=max_offset_s)
+        offset, _, _ = search_time_offset(
+            since[searched],
+            flown.position_enu_m[searched],
+            pred.t_s,
+            pred.position_enu_m,
+            max_offset_s=max_offset_s,
+        )
     at_bound = max_offset_s > 0 and abs(offset) >= max_offset_s - _OFFSET_GRID_S / 2
     if at_bound:
-        warnings.append(f"the best time offset lies on the search bound ({offset:+.2f} s): the flown timing "
-                        f"differs from the prediction by more than {max_offset_s:g} s")
+        warnings.append(
+            f"the best time offset lies on the search bound ({offset:+.2f} s): the flown timing "
+            f"differs from the prediction by more than {max_offset_s:g} s"
+        )
+    plain = (since >= 0) & (since <= duration_s)
+    liftoff_only = flown.position_enu_m[plain] - _interp_rows(since[plain], pred.t_s, pred.position_enu_m)
+    rms_liftoff = float(np.sqrt(np.mean(np.sum(liftoff_only**2, axis=1))))
     shift = liftoff + offset
-    err = _interp_rows(grid + shift, t, flown.position_enu_m) - pred_at
+    t_pred = t - shift
+    compared = (t_pred >= 0) & (t_pred <= duration_s)
+    compared_t = t_pred[compared]
+    err = flown.position_enu_m[compared] - _interp_rows(compared_t, pred.t_s, pred.position_enu_m)
+    t_from, t_to = float(compared_t[0]), float(compared_t[-1])
 
     # --- yaw and groundspeed
     yaw_errors = None
-    flown_yaw_grid = None
+    pred_yaw_unwrapped = _unwrapped_deg(pred.yaw_deg)
     if flown.yaw_time_s is not None and flown.yaw_deg is not None:
-        flown_yaw_unwrapped = _unwrapped_deg(flown.yaw_deg)
-        flown_yaw_grid = np.interp(grid + shift, flown.yaw_time_s, flown_yaw_unwrapped)
-        pred_yaw_grid = np.interp(grid, pred.t_s, _unwrapped_deg(pred.yaw_deg))
-        dyaw = wrap_deg_180(flown_yaw_grid - pred_yaw_grid)
-        yaw_errors = YawErrors(rms_deg=_r(np.sqrt(np.mean(dyaw**2)), 3), max_abs_deg=_r(np.max(np.abs(dyaw)), 3),
-                               mean_deg=_r(np.mean(dyaw), 3), source=flown.yaw_source or "")
-    else:
-        warnings.append("no attitude nor heading recorded: no yaw comparison")
+        yt = flown.yaw_time_s - shift
+        keep = (yt >= 0) & (yt <= duration_s)
+        dyaw = wrap_deg_180(flown.yaw_deg[keep] - np.interp(yt[keep], pred.t_s, pred_yaw_unwrapped))
+        if dyaw.size:
+            yaw_errors = YawErrors(
+                rms_deg=_r(np.sqrt(np.mean(dyaw**2)), 3),
+                max_abs_deg=_r(np.max(np.abs(dyaw)), 3),
+                mean_deg=_r(np.mean(dyaw), 3),
+                source=flown.yaw_source or "",
+            )
+    if yaw_errors is None:
+        warnings.append("no attitude nor heading recorded during the flight: no yaw comparison")
     flown_speed = np.hypot(flown.velocity_ned_m_s[:, 0], flown.velocity_ned_m_s[:, 1])
     pred_speed = np.hypot(pred.velocity_enu_m_s[:, 0], pred.velocity_enu_m_s[:, 1])
-    dspeed = np.interp(grid + shift, t, flown_speed) - np.interp(grid, pred.t_s, pred_speed)
-    in_flight = (t >= liftoff) & (t <= (touchdown if touchdown is not None else t[-1]))
-    speed = SpeedErrors(rms_m_s=_r(np.sqrt(np.mean(dspeed**2))), max_abs_m_s=_r(np.max(np.abs(dspeed))),
-                        mean_m_s=_r(np.mean(dspeed)),
-                        flown_max_m_s=_r(np.max(flown_speed[in_flight]) if in_flight.any() else 0.0),
-                        predicted_max_m_s=_r(np.max(pred_speed)))
+    dspeed = flown_speed[compared] - np.interp(compared_t, pred.t_s, pred_speed)
+    speed = SpeedErrors(
+        rms_m_s=_r(np.sqrt(np.mean(dspeed**2))),
+        max_abs_m_s=_r(np.max(np.abs(dspeed))),
+        mean_m_s=_r(np.mean(dspeed)),
+        flown_max_m_s=_r(np.max(flown_speed[compared])),
+        predicted_max_m_s=_r(np.max(pred_speed)),
+    )
 
     # --- per inspection waypoint
     waypoint_errors: list[WaypointError] = []
@@ -699,43 +840,68 @@ def evaluate(recording: Path, prediction_dir: Path, out_dir: Path, *, vehicle_id
             skipped += 1
             continue
         target = np.asarray(wp.position_enu_m)
-        flown_time = t_wp + shift
-        e = _interp_rows(np.asarray([flown_time]), t, flown.position_enu_m)[0] - \
-            _interp_rows(np.asarray([t_wp]), pred.t_s, pred.position_enu_m)[0]
+        k = int(np.argmin(np.abs(t - (t_wp + shift))))  # the flown sample closest in time
+        flown_time = float(t[k])
+        e = (
+            flown.position_enu_m[k]
+            - _interp_rows(np.asarray([flown_time - shift]), pred.t_s, pred.position_enu_m)[0]
+        )
         near = (t >= flown_time - wp.hover_s / 2 - 5.0) & (t <= flown_time + wp.hover_s / 2 + 5.0)
-        closest = float(np.min(np.linalg.norm(flown.position_enu_m[near] - target, axis=1))) if near.any() \
+        closest = (
+            float(np.min(np.linalg.norm(flown.position_enu_m[near] - target, axis=1)))
+            if near.any()
             else float(np.linalg.norm(e))
+        )
         yaw_err = None
         if flown.yaw_time_s is not None and flown.yaw_deg is not None:
-            flown_yaw = float(np.interp(flown_time, flown.yaw_time_s, _unwrapped_deg(flown.yaw_deg)))
-            yaw_err = _r(wrap_deg_180(flown_yaw - wp.yaw_deg), 3)
-        waypoint_errors.append(WaypointError(
-            index=wp.index, inspection_id=wp.inspection_id, predicted_from_liftoff_s=_r(t_wp, 3),
-            flown_vehicle_time_s=_r(flown_time, 3), error_enu_m=(_r(e[0]), _r(e[1]), _r(e[2])),
-            error_m=_r(np.linalg.norm(e)), closest_approach_m=_r(closest), yaw_error_deg=yaw_err,
-        ))
+            j = int(np.argmin(np.abs(flown.yaw_time_s - flown_time)))
+            yaw_err = _r(wrap_deg_180(flown.yaw_deg[j] - wp.yaw_deg), 3)
+        waypoint_errors.append(
+            WaypointError(
+                index=wp.index,
+                inspection_id=wp.inspection_id,
+                predicted_from_liftoff_s=_r(t_wp, 3),
+                flown_vehicle_time_s=_r(flown_time, 3),
+                error_enu_m=(_r(e[0]), _r(e[1]), _r(e[2])),
+                error_m=_r(np.linalg.norm(e)),
+                closest_approach_m=_r(closest),
+                yaw_error_deg=yaw_err,
+            )
+        )
     if skipped:
-        warnings.append(f"{skipped} inspection waypoint(s) outside the compared time window were not evaluated")
+        warnings.append(
+            f"{skipped} inspection waypoint(s) outside the compared time window were not evaluated"
+        )
 
     # --- take-off point, duration, measurements
     on_ground = (t <= liftoff) & (t >= liftoff - 2.0)
-    takeoff_enu = (np.median(flown.position_enu_m[on_ground], axis=0) if on_ground.any()
-                   else _interp_rows(np.asarray([liftoff]), t, flown.position_enu_m)[0])
+    takeoff_enu = (
+        np.median(flown.position_enu_m[on_ground], axis=0)
+        if on_ground.any()
+        else _interp_rows(np.asarray([liftoff]), t, flown.position_enu_m)[0]
+    )
     takeoff_offset = takeoff_enu - np.asarray(pred.plan.waypoints[0].position_enu_m)
     if np.hypot(takeoff_offset[0], takeoff_offset[1]) > 3.0:
-        warnings.append(f"the vehicle took off {np.hypot(takeoff_offset[0], takeoff_offset[1]):.1f} m from the "
-                        "planned take-off point: the position errors include that offset")
-    predicted_s = pred.duration_s
+        warnings.append(
+            f"the vehicle took off {np.hypot(takeoff_offset[0], takeoff_offset[1]):.1f} m from the "
+            "planned take-off point: the position errors include that offset"
+        )
+    predicted_s = duration_s
     flown_s = touchdown - liftoff if touchdown is not None else None
     duration = DurationComparison(
-        predicted_s=_r(predicted_s, 3), flown_s=None if flown_s is None else _r(flown_s, 3),
+        predicted_s=_r(predicted_s, 3),
+        flown_s=None if flown_s is None else _r(flown_s, 3),
         error_s=None if flown_s is None else _r(flown_s - predicted_s, 3),
-        error_percent=None if flown_s is None or predicted_s <= 0 else _r(100 * (flown_s - predicted_s) / predicted_s, 3),
+        error_percent=None
+        if flown_s is None or predicted_s <= 0
+        else _r(100 * (flown_s - predicted_s) / predicted_s, 3),
     )
     planned = pred.measurement_plan.total_captures if pred.measurement_plan is not None else None
     taken = max(flown.camera_captures, flown.controller_measurements)
     measurements = MeasurementComparison(
-        planned_captures=planned, camera_captures=flown.camera_captures, camera_captures_failed=flown.camera_failures,
+        planned_captures=planned,
+        camera_captures=flown.camera_captures,
+        camera_captures_failed=flown.camera_failures,
         controller_measurements=flown.controller_measurements,
         captured_fraction=_r(taken / planned) if planned else None,
     )
@@ -743,29 +909,60 @@ def evaluate(recording: Path, prediction_dir: Path, out_dir: Path, *, vehicle_id
         warnings.append("no measurement_plan.json in the prediction: planned captures unknown")
 
     alignment = TimeAlignment(
-        liftoff_vehicle_time_s=_r(liftoff, 3), touchdown_vehicle_time_s=None if touchdown is None else _r(touchdown, 3),
+        liftoff_vehicle_time_s=_r(liftoff, 3),
+        touchdown_vehicle_time_s=None if touchdown is None else _r(touchdown, 3),
         armed_vehicle_time_s=None if flown.armed_time_s is None else _r(flown.armed_time_s, 3),
-        liftoff_threshold_m=liftoff_threshold_m, ground_altitude_above_home_m=_r(ground),
-        time_offset_s=_r(offset, 3), offset_search_s=max_offset_s, offset_at_bound=at_bound,
-        position_rms_at_liftoff_alignment_m=_r(rms_liftoff), compared_from_s=_r(grid[0], 3),
-        compared_to_s=_r(grid[-1], 3), compared_samples=len(grid), sample_interval_s=sample_interval_s,
+        liftoff_threshold_m=liftoff_threshold_m,
+        ground_altitude_above_home_m=_r(ground),
+        time_offset_s=_r(offset, 3),
+        offset_search_s=max_offset_s,
+        offset_at_bound=at_bound,
+        position_rms_at_liftoff_alignment_m=_r(rms_liftoff),
+        compared_from_s=_r(t_from, 3),
+        compared_to_s=_r(t_to, 3),
+        compared_samples=len(compared_t),
     )
     flight_index = flown.metadata.get("flight_index")
     title = f"mission {pred.plan.mission_id}, vehicle {flown.vehicle_id}"
     plot_t = t - shift
     plot_yaw_t = None if flown.yaw_time_s is None else flown.yaw_time_s - shift
-    files: dict[str, bytes | str] = dict(_plots(_PlotData(
-        title=title, pred_t=pred.t_s, pred_enu=pred.position_enu_m, pred_yaw=pred.yaw_deg, pred_speed=pred_speed,
-        flown_t=plot_t, flown_enu=flown.position_enu_m, flown_speed=flown_speed, yaw_t=plot_yaw_t, yaw=flown.yaw_deg,
-        waypoints_enu=np.asarray([w.position_enu_m for w in pred.plan.waypoints]), grid_t=grid, error_enu=err,
-    )))
+    files: dict[str, bytes | str] = dict(
+        _plots(
+            _PlotData(
+                title=title,
+                alignment=f"flown aligned at lift-off, then shifted {offset:+.2f} s",
+                pred_t=pred.t_s,
+                pred_enu=pred.position_enu_m,
+                pred_yaw=pred.yaw_deg,
+                pred_speed=pred_speed,
+                flown_t=plot_t,
+                flown_enu=flown.position_enu_m,
+                flown_speed=flown_speed,
+                yaw_t=plot_yaw_t,
+                yaw=flown.yaw_deg,
+                waypoints_enu=np.asarray([w.position_enu_m for w in pred.plan.waypoints]),
+                error_t=compared_t,
+                error_enu=err,
+            )
+        )
+    )
     report = EvaluationReport(
-        mission_id=pred.plan.mission_id, vehicle_id=flown.vehicle_id, recording=str(recording),
-        prediction_dir=str(prediction_dir), recording_complete=flown.complete,
+        mission_id=pred.plan.mission_id,
+        vehicle_id=flown.vehicle_id,
+        recording=str(recording),
+        prediction_dir=str(prediction_dir),
+        recording_complete=flown.complete,
         flight_index=int(flight_index) if flight_index is not None and flight_index.isdigit() else None,
-        alignment=alignment, duration=duration, position=_position_errors(err), yaw=yaw_errors, groundspeed=speed,
+        alignment=alignment,
+        duration=duration,
+        position=_position_errors(err),
+        yaw=yaw_errors,
+        groundspeed=speed,
         takeoff_offset_enu_m=(_r(takeoff_offset[0]), _r(takeoff_offset[1]), _r(takeoff_offset[2])),
-        waypoints=tuple(waypoint_errors), measurements=measurements, plots=tuple(files), warnings=tuple(warnings),
+        waypoints=tuple(waypoint_errors),
+        measurements=measurements,
+        plots=tuple(files),
+        warnings=tuple(warnings),
     )
     files[REPORT_FILE] = report.model_dump_json(indent=2) + "\n"
     write_files_atomically(out_dir, files)
@@ -776,11 +973,15 @@ def describe(report: EvaluationReport) -> list[str]:
     """The report in a few lines for a terminal (what ``mds evaluate`` prints)."""
     a, d, p = report.alignment, report.duration, report.position
     lines = [
-        f"mission {report.mission_id}, vehicle {report.vehicle_id}: lift-off at {a.liftoff_vehicle_time_s:.2f} s "
-        f"vehicle time, time offset {a.time_offset_s:+.2f} s (searched ±{a.offset_search_s:g} s)",
+        f"mission {report.mission_id}, vehicle {report.vehicle_id}: "
+        f"lift-off at {a.liftoff_vehicle_time_s:.2f} s vehicle time, "
+        f"time offset {a.time_offset_s:+.2f} s (searched ±{a.offset_search_s:g} s)",
         "duration: predicted {:.1f} s, flown {}".format(
-            d.predicted_s, "unknown (no touch-down)" if d.flown_s is None
-            else f"{d.flown_s:.1f} s ({d.error_s:+.1f} s, {d.error_percent:+.1f} %)"),
+            d.predicted_s,
+            "unknown (no touch-down)"
+            if d.flown_s is None
+            else f"{d.flown_s:.1f} s ({d.error_s:+.1f} s, {d.error_percent:+.1f} %)",
+        ),
         f"position RMS: east {p.east.rms_m:.2f} m, north {p.north.rms_m:.2f} m, up {p.up.rms_m:.2f} m, "
         f"3D {p.rms_3d_m:.2f} m (max {p.max_3d_m:.2f} m; {a.position_rms_at_liftoff_alignment_m:.2f} m "
         "without the offset)",
@@ -790,12 +991,16 @@ def describe(report: EvaluationReport) -> list[str]:
     lines.append(f"groundspeed: RMS error {report.groundspeed.rms_m_s:.2f} m/s")
     if report.waypoints:
         worst = max(report.waypoints, key=lambda w: w.error_m)
-        lines.append(f"{len(report.waypoints)} inspection waypoints: mean error "
-                     f"{np.mean([w.error_m for w in report.waypoints]):.2f} m, worst {worst.error_m:.2f} m "
-                     f"at waypoint {worst.index}")
+        lines.append(
+            f"{len(report.waypoints)} inspection waypoints: mean error "
+            f"{np.mean([w.error_m for w in report.waypoints]):.2f} m, worst {worst.error_m:.2f} m "
+            f"at waypoint {worst.index}"
+        )
     m = report.measurements
-    lines.append(f"measurements: {m.camera_captures} camera captures ({m.camera_captures_failed} failed), "
-                 f"{m.controller_measurements} controller measurements, planned "
-                 f"{'unknown' if m.planned_captures is None else m.planned_captures}")
+    lines.append(
+        f"measurements: {m.camera_captures} camera captures ({m.camera_captures_failed} failed), "
+        f"{m.controller_measurements} controller measurements, planned "
+        f"{'unknown' if m.planned_captures is None else m.planned_captures}"
+    )
     lines.extend(f"warning: {w}" for w in report.warnings)
     return lines

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import json
 import statistics
-from collections.abc import Iterator
+import struct
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -101,7 +102,10 @@ class FlightRecorder:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _channel(self, topic: str, schema_name: str, schema: dict[str, Any] | None, encoding: str) -> _ChannelState:
+    def _channel(
+        self, topic: str, schema_name: str, schema: Callable[[], dict[str, Any]] | None, encoding: str
+    ) -> _ChannelState:
+        """The channel of ``topic``; its schema (built only for a new one) is registered once per name."""
         state = self._channels.get(topic)
         if state is not None:
             if state.schema_name != schema_name:
@@ -112,7 +116,7 @@ class FlightRecorder:
             schema_id = self._schemas.get(schema_name, 0)
             if not schema_id:
                 schema_id = self._writer.register_schema(
-                    name=schema_name, encoding="jsonschema", data=json.dumps(schema).encode()
+                    name=schema_name, encoding="jsonschema", data=json.dumps(schema()).encode()
                 )
                 self._schemas[schema_name] = schema_id
         channel_id = self._writer.register_channel(topic=topic, message_encoding=encoding, schema_id=schema_id)
@@ -140,7 +144,7 @@ class FlightRecorder:
         model = type(message)
         if not model.SCHEMA:
             raise RecordingError(f"{model.__qualname__} has no schema id and cannot be recorded")
-        state = self._channel(f"/bus/{key_expr}", model.SCHEMA, model.json_schema(), "json")
+        state = self._channel(f"/bus/{key_expr}", model.SCHEMA, model.json_schema, "json")
         self._add(state, log_time_ns, message.model_dump_json().encode(), publish_time_ns)
 
     def write_mavlink(self, frame: bytes, log_time_ns: int, *, link: str, direction: str) -> None:
@@ -153,7 +157,7 @@ class FlightRecorder:
     def write_location(self, position: VehiclePosition, log_time_ns: int) -> None:
         """Record a position as ``foxglove.LocationFix`` (altitude above mean sea level)."""
         state = self._channel(f"/vehicles/{position.vehicle_id}/location", "foxglove.LocationFix",
-                              LOCATION_FIX_SCHEMA, "json")
+                              lambda: LOCATION_FIX_SCHEMA, "json")
         fix = {
             "timestamp": {"sec": log_time_ns // 1_000_000_000, "nsec": log_time_ns % 1_000_000_000},
             "frame_id": f"vehicle_{position.vehicle_id}",
@@ -221,7 +225,7 @@ def _stream(path: Path, reading: _Reading) -> Iterator[RecordedMessage]:
                                           channel.message_encoding, record.log_time, record.sequence, record.data)
                 elif isinstance(record, Footer):
                     reading.complete = True
-        except (McapError, EndOfFile, EOFError, ValueError, KeyError, OSError):
+        except (McapError, EndOfFile, EOFError, ValueError, KeyError, OSError, struct.error):
             return  # a cut recording: keep everything up to the last complete chunk
         except Exception as exc:  # zstd/lz4 raise their own errors on a truncated chunk
             if type(exc).__module__.split(".")[0] in ("zstandard", "lz4", "_zstd"):

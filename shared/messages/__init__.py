@@ -15,7 +15,25 @@ from shared.messages.definition import (
     PilotRegistration,
     PilotsQuery,
 )
+from shared.messages.evaluation import (
+    AxisErrors,
+    DurationComparison,
+    EvaluationReport,
+    MeasurementComparison,
+    PositionErrors,
+    SpeedErrors,
+    TimeAlignment,
+    WaypointError,
+    YawErrors,
+)
 from shared.messages.mavlink import MavItem, MavMission
+from shared.messages.measurement import (
+    AssignmentAck,
+    CoverageReport,
+    Measurement,
+    MeasurementWarning,
+    PointCoverage,
+)
 from shared.messages.recording import ChannelSummary, RecordingSummary
 from shared.messages.system import (
     BusCounters,
@@ -37,6 +55,20 @@ from shared.messages.vehicle import (
 )
 
 __all__ = [
+    "AxisErrors",
+    "DurationComparison",
+    "EvaluationReport",
+    "MeasurementComparison",
+    "PositionErrors",
+    "SpeedErrors",
+    "TimeAlignment",
+    "WaypointError",
+    "YawErrors",
+    "AssignmentAck",
+    "CoverageReport",
+    "Measurement",
+    "MeasurementWarning",
+    "PointCoverage",
     "BusCounters",
     "CalcOptions",
     "CalcReply",
