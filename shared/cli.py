@@ -328,6 +328,24 @@ def cmd_evaluate(args: argparse.Namespace, settings: MdsSettings) -> int:
     return 0
 
 
+def cmd_preview(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.measurement.preview import preview
+
+    written = preview(Path(args.mission), Path(args.out), frames=args.frames, width=args.width, height=args.height,
+                      progress=_progress_printer(not args.quiet))
+    players = [p for p in written if p.suffix in (".html", ".gif")]
+    print(f"wrote {len(written)} files to {args.out}; open {', '.join(p.name for p in players)}")
+    return 0
+
+
+def cmd_user(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.definition.accounts import main as accounts_main
+
+    if args.user_command == "add":
+        return accounts_main(["add", "--role", args.role, "--id", args.id, "--name", args.name])
+    return accounts_main(["list"])
+
+
 def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.drone_interface.recording import RecordingError, summarize
 
@@ -452,6 +470,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vehicle", help="vehicle id, when the recording holds several")
     p.add_argument("--max-offset-s", type=float, default=10.0, help="time-offset search bound (default 10 s)")
     p.add_argument("--liftoff-threshold-m", type=float, default=0.3, help="lift-off detection height (m)")
+    p = add("preview", cmd_preview, "render the simulated camera view along the predicted trajectory")
+    p.add_argument("mission", help="mission file (.yaml, .yml or .json)")
+    p.add_argument("-o", "--out", required=True, help="output folder (PNG frames, GIFs, index.html player)")
+    p.add_argument("--frames", type=int, default=None, help="number of frames (default: one per 2 s, at most 300)")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    p = add("user", cmd_user, "mission authors and pilots of the definition service")
+    users = p.add_subparsers(dest="user_command", required=True, metavar="SUBCOMMAND")
+    q = users.add_parser("add", help="add a user or pilot and print their token (shown once)")
+    q.add_argument("--role", choices=["user", "pilot"], required=True)
+    q.add_argument("--id", required=True)
+    q.add_argument("--name", default="")
+    users.add_parser("list", help="list users and pilots")
     p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
     record = p.add_subparsers(dest="record_command", required=True, metavar="SUBCOMMAND")
     q = record.add_parser("info", help="summarise a recording: channels, counts, duration, gaps")
