@@ -21,6 +21,8 @@ from shared.messages.mavlink import MavItem
 __all__ = ["TransferError", "download", "items_differ", "upload", "upload_verified"]
 
 _GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
+_RETRYABLE = {"OPERATION_CANCELLED"}
+"""Vehicle answers that mean the transfer broke in transit (it gave up waiting), not a refusal."""
 _MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
 
 
@@ -105,7 +107,7 @@ def upload(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0, *
             highest = max(highest, seq)
             last = _encode(link, items[seq])
             link.send(last)
-            timeout = item_timeout_s * 4  # the vehicle's turn: allow for its own retries
+            timeout = item_timeout_s * 2  # the vehicle re-requests after its own item timeout
     finally:
         link.release(waiter)
 
@@ -176,7 +178,8 @@ def upload_verified(link: VehicleLink, items: Sequence[MavItem], mission_type: i
                     *, attempts: int = 2) -> float:
     """Upload, download and compare; retry a transfer that failed in transit. Returns the seconds taken.
 
-    A refusal by the vehicle (a MISSION_ACK error) is not retried: it would be refused again.
+    A refusal by the vehicle (a MISSION_ACK error) is not retried: it would be refused again; a
+    transfer the vehicle cancelled after its own retries ran out (lossy link) is.
     """
     started = time.monotonic()
     last_error: TransferError | None = None
@@ -185,7 +188,7 @@ def upload_verified(link: VehicleLink, items: Sequence[MavItem], mission_type: i
             upload(link, items, mission_type)
             problems = items_differ(items, download(link, mission_type))
         except TransferError as exc:
-            if exc.code is not None:
+            if exc.code is not None and exc.code not in _RETRYABLE:
                 raise
             last_error = exc
             continue
