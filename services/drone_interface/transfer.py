@@ -137,7 +137,7 @@ def download(link: VehicleLink, mission_type: int = 0, *, timeout_s: float = 1.5
                                  lambda m, s=seq: m.seq == s and getattr(m, "mission_type", 0) == mission_type)
             try:
                 link.send(link.mav.mission_request_int_encode(sys_id, comp_id, seq, mission_type))
-                got = link.wait(waiter, item_timeout_s * 4)
+                got = link.wait(waiter, item_timeout_s)
             finally:
                 link.release(waiter)
             if got is not None:
