@@ -346,6 +346,20 @@ def cmd_user(args: argparse.Namespace, settings: MdsSettings) -> int:
     return accounts_main(["list"])
 
 
+def cmd_coverage(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from services.measurement.from_recording import coverage_from_recording
+
+    recording = Path(args.recording)
+    out = Path(args.out) if args.out else recording.with_name(f"{recording.stem}_coverage")
+    report = coverage_from_recording(recording, out)
+    print(f"mission {report.mission_id}, vehicle {report.vehicle_id}: {report.captured_points} of "
+          f"{report.planned_points} sampling points captured, {report.missed_points} missed "
+          f"({', '.join(f'{k} {v}' for k, v in sorted(report.missed_by_reason.items())) or 'none'}); "
+          f"{report.measurements} measurements")
+    print(f"wrote coverage.json and coverage.png to {out}")
+    return 0
+
+
 def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.drone_interface.recording import RecordingError, summarize
 
@@ -484,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--id", required=True)
     q.add_argument("--name", default="")
     users.add_parser("list", help="list users and pilots")
+    p = add("coverage", cmd_coverage, "mark every sampling point of a recorded flight captured or missed, with the reason")
+    p.add_argument("recording", help="the flight's .mcap recording")
+    p.add_argument("-o", "--out", help="output folder (default: <recording>_coverage beside it)")
     p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
     record = p.add_subparsers(dest="record_command", required=True, metavar="SUBCOMMAND")
     q = record.add_parser("info", help="summarise a recording: channels, counts, duration, gaps")

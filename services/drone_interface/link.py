@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import socket
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -47,6 +48,7 @@ class VehicleLink:
         except Exception as exc:
             raise LinkError(f"cannot open MAVLink connection {url}: {exc}") from None
         self._conn.mav.set_send_callback(self._on_send)
+        self._enlarge_receive_buffer()
         self._lock = threading.Lock()
         self._waiters: list[_Waiter] = []
         self._listeners: list[Callable[[Any], None]] = []
@@ -61,6 +63,21 @@ class VehicleLink:
         self._heartbeat = threading.Thread(target=self._heartbeat_loop, name=f"mavlink-hb {url}", daemon=True)
         self._reader.start()
         self._heartbeat.start()
+
+    def _enlarge_receive_buffer(self, size: int = 8 * 1024 * 1024) -> None:
+        """A vehicle streams hundreds of datagrams per second (thousands under a speed factor): give the
+        socket room for bursts while this process is busy, so the kernel does not drop them."""
+        sock = getattr(self._conn, "port", None)
+        if not isinstance(sock, socket.socket):
+            return
+        for option in (getattr(socket, "SO_RCVBUFFORCE", None), socket.SO_RCVBUF):
+            if option is None:
+                continue
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, option, size)
+                return
+            except OSError:
+                continue
 
     def __enter__(self) -> VehicleLink:
         return self
