@@ -78,6 +78,7 @@ class FlightSession:
         self._recorder: FlightRecorder | None = None
         self._handles: list[Handle] = []
         self.path: Path | None = None
+        self.last_measurement_monotonic = 0.0
 
     def start(self, mission_id: str, flight_index: int) -> Path:
         self.stop()
@@ -100,6 +101,8 @@ class FlightSession:
 
     def _on_message(self, key_expr: str, message: MdsMessage) -> None:
         now = time.time_ns()
+        if key_expr.endswith("/measurements"):
+            self.last_measurement_monotonic = time.monotonic()
         with self._lock:
             if self._recorder is None:
                 return
@@ -221,7 +224,12 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz)
 
         def flight_ended(c: VehicleController, s: FlightSession = session) -> None:
-            time.sleep(2.0)  # the last state changes and telemetry of the landing go into the file too
+            # the last state changes of the landing go into the file too, and the onboard controller's
+            # measurements, which may trail the flight (rendering) until none came for 3 s (at most 60 s)
+            ended = time.monotonic()
+            time.sleep(2.0)
+            while time.monotonic() - ended < 60.0 and time.monotonic() - s.last_measurement_monotonic < 3.0:
+                time.sleep(0.5)
             path = s.stop()
             _log.info("flight ended", extra={"vehicle": c.vehicle_id, "recording": str(path)})
 

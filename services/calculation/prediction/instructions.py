@@ -394,8 +394,9 @@ class _Builder:
 
     # -- the phases of a mission
     def takeoff(self, leg: int, target_height_m: float) -> None:
-        """Vertical climb (PX4 NAV_TAKEOFF): MPC_TKO_SPEED with the ramp acceleration below MPC_LAND_ALT1,
-        then the auto climb limits above it."""
+        """Vertical climb (PX4 NAV_TAKEOFF). PX4's FlightTaskAuto limits the climb to MPC_TKO_SPEED up to
+        MPC_LAND_ALT2 above ground and blends it linearly to the auto climb speed at MPC_LAND_ALT1
+        (``math::gradual``); the blend is flown here as one segment at its mean speed."""
         lim, g = self.lim, self.g
         start = self.pos.copy()
         height = target_height_m - start[2]
@@ -405,16 +406,30 @@ class _Builder:
         v_tko, a_tko = self._dynamic_limits(leg, up, lim.tko_speed, lim.tko_acc, start[2], target_height_m)
         v_up, a_up, j = self._line_limits(up)
         v_up, a_up = self._dynamic_limits(leg, up, v_up, a_up, start[2], target_height_m)
-        low = min(height, g.mpc_land_alt1_m)
-        v_mid = 0.0
-        if height > low + 1e-6:
-            v_mid = min(v_tko, v_up, _max_entry_speed(height - low, 0.0, a_up, j, v_up))
-            if _change_distance(0.0, v_mid, a_tko, j) > low:
-                v_mid = _max_entry_speed(low, 0.0, a_tko, j, v_mid)
-        top = start + up * low
-        self._line(leg, start, top, 0.0, v_mid, v_tko, a_tko, j, law="vertical_speed")
-        if height > low + 1e-6:
-            self._line(leg, top, start + up * height, v_mid, 0.0, max(v_up, v_mid), a_up, j, law="vertical_speed")
+        alt2, alt1 = sorted((g.mpc_land_alt2_m, g.mpc_land_alt1_m))
+        bounds = [(min(height, alt2), v_tko, a_tko)]
+        if height > alt2 + 1e-6:
+            bounds.append((min(height, alt1), max(v_tko, 0.5 * (v_tko + v_up)), a_up))
+        if height > alt1 + 1e-6:
+            bounds.append((height, max(v_tko, v_up), a_up))
+        # speed at each boundary: the lower of the two segments' limits, brakeable before the top and
+        # reachable from the previous boundary
+        speeds = [0.0]
+        for k, (h_end, vmax, acc) in enumerate(bounds):
+            if k == len(bounds) - 1:
+                speeds.append(0.0)
+                break
+            v = min(vmax, bounds[k + 1][1], _max_entry_speed(height - h_end, 0.0, a_up, j, bounds[k + 1][1]))
+            h_start = bounds[k - 1][0] if k else 0.0
+            if _change_distance(speeds[-1], v, acc, j) > h_end - h_start:
+                v = min(v, _max_entry_speed(h_end - h_start, speeds[-1], acc, j, v))
+            speeds.append(v)
+        h_prev = 0.0
+        for k, (h_end, vmax, acc) in enumerate(bounds):
+            if h_end - h_prev > 1e-6:
+                self._line(leg, start + up * h_prev, start + up * h_end, speeds[k], speeds[k + 1],
+                           max(vmax, speeds[k], speeds[k + 1]), acc, j, law="vertical_speed")
+            h_prev = h_end
 
     def fly_leg(self, leg: int, target: FloatArray, v_end: float = 0.0) -> tuple[float, float]:
         """A straight leg to ``target`` with PX4 limits projected on its direction (returns end, reach)."""
@@ -508,6 +523,18 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         yaw_target = float(route.yaw_deg[i + 1])
         leg_start = b.t
         if i == 0 and route.roles[0] == "takeoff" and target[2] > p[0][2] + 1e-6:
+            rad = guidance.nav_mc_alt_rad_m
+            vertical_via = (n > 2 and route.roles[1] == "via" and float(route.hold_s[1]) <= 0.0
+                            and math.hypot(*(target[:2] - p[0][:2])) < 1e-3 and target[2] - p[0][2] > 2 * rad)
+            if vertical_via:
+                # PX4 counts NAV_TAKEOFF done within NAV_MC_ALT_RAD of its altitude, and the waypoint right
+                # above reached there too: it heads for the next waypoint at once, climbing the rest on
+                # the way (stopping at the top would start the first transit about 2 s late)
+                b.takeoff(i, float(target[2]) - rad)
+                b.out.arrival_s.append(b.t)
+                b.out.departure_s.append(b.t)
+                b._v_carry = 0.0
+                continue
             b.takeoff(i, float(target[2]))
             leg_start = b.t  # PX4 keeps the take-off heading during the climb
         if i == n - 2 and route.roles[-1] == "landing":
