@@ -280,7 +280,6 @@ def test_a_slower_take_off_is_found_as_a_time_offset(predicted: Predicted, tmp_p
     record_flight(tmp_path / "slow.mcap", predicted, slow_s=2.0, climb_s=8.0, rate_hz=5.0)
     report = evaluate(tmp_path / "slow.mcap", predicted.directory, tmp_path / "out")
     a = report.alignment
-    print("DBG", a)
     assert a.liftoff_vehicle_time_s == pytest.approx(7.3, abs=0.05)
     assert a.time_offset_s == pytest.approx(2.0, abs=0.05)
     assert report.duration.error_s == pytest.approx(2.0, abs=0.1)
