@@ -281,6 +281,9 @@ class VehicleController:
                     raise LinkError(f"vehicle {self.vehicle_id}: cannot start {mission_id}: phase {self.phase}, "
                                     f"mission aboard {self.mission_id or 'none'}")
             self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
+            with self._lock:  # the ack says armed now; the next heartbeat may come a second later
+                self.armed = True
+            self._publish_status()
             self.command_long(_CMD_MISSION_START, [0.0, 0.0])
             self._set_phase("flying", f"mission {mission_id} started")
 

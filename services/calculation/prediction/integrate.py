@@ -148,7 +148,10 @@ def integrate(ins: InstructionSet, apm: ApmModel, weather: WeatherModel, tilt_ma
     n = int(math.floor(ins.end_s / dt_s + 1e-9)) + 1
     t = np.arange(n) * dt_s
     if t[-1] < ins.end_s - 1e-9:
-        t = np.append(t, ins.end_s)
+        if ins.end_s - t[-1] < 0.5 * dt_s:
+            t[-1] = ins.end_s  # a last sample a hair after the grid would print with the same t_s (1 ms)
+        else:
+            t = np.append(t, ins.end_s)
     parts: list[tuple[FloatArray, ...]] = []
     for lo in range(0, len(t), chunk):
         parts.append(evaluate_kinematics(ins, t[lo:lo + chunk]))
