@@ -1,0 +1,63 @@
+"""The README's offline commands as a user runs them: `mds calc`, `mds export`, `mds schema`, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def mds(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "shared.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_calc_then_export_write_every_file(tmp_path: Path) -> None:
+    out = tmp_path / "tower"
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(out), "-q")
+    assert result.returncode == 0, result.stderr
+    assert "predicted (dji_s1000)" in result.stdout and "MAVLink (px4): 1 upload(s)" in result.stdout
+    names = {p.name for p in out.iterdir()}
+    assert names == {"flight_plan.json", "measurement_plan.json", "trajectory.csv", "summary.json",
+                     "mission.waypoints", "mission.plan", "mission.geojson", "mission.kml"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["duration_s"] > 0 and len(summary["flights"]) == 1
+    assert (out / "trajectory.csv").read_text().splitlines()[0].startswith("t_s,east_m,north_m,up_m")
+    again = tmp_path / "again"
+    result = mds("export", str(out), "--mission", "examples/hv_tower.yaml", "--max-items", "100", "-o", str(again))
+    assert result.returncode == 0, result.stderr
+    flights = sorted(p.name for p in again.glob("mission.flight*.waypoints"))
+    assert len(flights) > 1, "a capacity of 100 items splits the tower into several flights"
+
+
+def test_a_bad_mission_names_the_field_and_writes_nothing(tmp_path: Path) -> None:
+    mission = yaml.safe_load((ROOT / "examples" / "complex.yaml").read_text())
+    mission["inspections"][1]["shape"]["radius_m"] = -2.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(mission))
+    out = tmp_path / "out"
+    result = mds("calc", str(bad), "-o", str(out), "-q")
+    assert result.returncode == 2
+    assert "inspections[1].shape.radius_m" in result.stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_export_refuses_a_plan_of_another_mission(tmp_path: Path) -> None:
+    out = tmp_path / "tower"
+    assert mds("calc", "examples/hv_tower.yaml", "-o", str(out), "-q", "--no-prediction").returncode == 0
+    result = mds("export", str(out), "--mission", "examples/complex.yaml")
+    assert result.returncode == 2 and "the plan is of 'hv-tower-0001'" in result.stderr
+
+
+def test_schema_export_writes_one_inlined_json_schema_per_message(tmp_path: Path) -> None:
+    result = mds("schema", "-o", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    files = list(tmp_path.glob("*.json"))
+    assert len(files) >= 30
+    for path in files:
+        assert "$ref" not in path.read_text(), path.name
