@@ -75,6 +75,10 @@ class Bus(Protocol):
         """
         ...
 
+    def subscribe_any(self, key: Key, handler: Handler[MdsMessage]) -> Handle:
+        """Deliver every valid MDS message on ``key``, whatever its type (decoded by its schema id)."""
+        ...
+
     def request(
         self, key: Key, message: MdsMessage, reply_model: type[R], *, timeout_s: float | None = None
     ) -> R:

@@ -247,3 +247,14 @@ def test_subscribe_any_decodes_each_message_by_its_schema(buses: tuple[Any, Any]
     received = {k: m for k, m in (got.get(timeout=2) for _ in range(2))}
     assert received["mds/vehicles/7/telemetry/position"] == position
     assert received["mds/vehicles/7/telemetry/trace"] == make_request(5)
+
+
+def test_both_buses_offer_the_whole_protocol() -> None:
+    from shared.bus.api import Bus
+    from shared.bus.zenoh_bus import ZenohBus
+
+    members = [n for n in vars(Bus) if not n.startswith("_") and callable(getattr(Bus, n))]
+    assert "subscribe_any" in members and "request" in members
+    for implementation in (ZenohBus, InMemoryBus):
+        missing = [n for n in members if not callable(getattr(implementation, n, None))]
+        assert not missing, f"{implementation.__name__} lacks {missing}"
