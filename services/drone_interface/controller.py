@@ -82,6 +82,7 @@ class VehicleController:
         self.detail = ""
         self.home_altitude_amsl_m: float | None = None
         self._was_airborne = False
+        self._last_text: tuple[float, str] | None = None
         self.on_flight_end: Callable[[VehicleController], None] | None = None
         self._stop = threading.Event()
         link.add_listener(self._on_message)
@@ -167,6 +168,7 @@ class VehicleController:
             self._camera(msg)
         elif kind == "STATUSTEXT":
             _log.info("vehicle says: %s", msg.text, extra={"vehicle": self.vehicle_id})
+            self._last_text = (time.monotonic(), str(msg.text))
         if changed:
             self._check_flight_end()
             self._publish_status()
@@ -318,8 +320,10 @@ class VehicleController:
                     break
             if ack.result == 0:
                 return
+            said = self._last_text
+            reason = f" ({said[1]})" if said is not None and time.monotonic() - said[0] < 3.0 else ""
             raise LinkError(f"vehicle {self.vehicle_id} refused command {command}: "
-                            f"{MAV_RESULT.get(ack.result, ack.result)}")
+                            f"{MAV_RESULT.get(ack.result, ack.result)}{reason}")
         raise LinkError(f"vehicle {self.vehicle_id} did not acknowledge command {command} "
                         f"within {retries + 1} tries of {timeout_s:g} s")
 

@@ -52,6 +52,10 @@ def vehicle(instance: int, loss: float = 0.0) -> Iterator[tuple[VehicleControlle
     controller = VehicleController(str(instance), link, lambda _kind, m: published.append(m), link_timeout_s=1.5)
     try:
         wait_for(lambda: controller.phase == "idle", 20, "the vehicle's heartbeat", lambda: controller.phase)
+        # a ground station arms only a vehicle with a home position (that is, a GPS fix)
+        link.send(link.mav.command_long_encode(link.target_system, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0))
+        wait_for(lambda: controller.home_altitude_amsl_m is not None, 20, "a home position",
+                 lambda: controller.status())
         yield controller, relay
     finally:
         controller.close()
