@@ -28,18 +28,15 @@ Command = Callable[[argparse.Namespace, MdsSettings], int]
 
 # -- system --------------------------------------------------------------------------------------
 def cmd_up(args: argparse.Namespace, settings: MdsSettings) -> int:
-    from shared.supervisor import _alive, state_paths
+    from shared.supervisor import read_state, running_pid, state_paths
 
     if args.foreground:
         from shared.supervisor import main as supervisor_main
 
         return supervisor_main()
     paths = state_paths(settings)
-    try:
-        running = int(paths.pid.read_text().strip())
-    except (OSError, ValueError):
-        running = 0
-    if running and _alive(running):
+    running = running_pid(paths)
+    if running is not None:
         raise ProcessError(f"MDS is already running (supervisor pid {running}); `mds down` stops it")
     paths.logs.mkdir(parents=True, exist_ok=True)
     log_path = paths.logs / "supervisor.log"
@@ -61,7 +58,7 @@ def cmd_up(args: argparse.Namespace, settings: MdsSettings) -> int:
             raise ProcessError(
                 f"the supervisor exited with code {code} during start-up; full log: {log_path}"
             )
-        state = _read_json(paths.state)
+        state = read_state(settings)
         if state and state.get("ready") and state.get("supervisor_pid") == proc.pid:
             break
         if time.monotonic() > deadline:
@@ -181,13 +178,10 @@ def cmd_trace(args: argparse.Namespace, settings: MdsSettings) -> int:
 def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
     """The end-to-end demo (see :mod:`shared.demo`); it starts its own MDS and stops it afterwards."""
     from shared.demo import DemoOptions, run_demo
-    from shared.supervisor import _alive, state_paths
+    from shared.supervisor import running_pid, state_paths
 
-    try:
-        running = int(state_paths(settings).pid.read_text().strip())
-    except (OSError, ValueError):
-        running = 0
-    if running and _alive(running):
+    running = running_pid(state_paths(settings))
+    if running is not None:
         raise ProcessError(f"MDS is already running (supervisor pid {running}): the demo starts its own "
                            "(simulated vehicle at a speed factor); run `mds down` first")
     options = DemoOptions(mission=Path(args.mission) if args.mission else None, speed_factor=args.speed_factor,
@@ -404,13 +398,6 @@ def cmd_schema(args: argparse.Namespace, settings: MdsSettings) -> int:
     if out is not None:
         print(f"wrote {len(message_types())} schemas to {out}")
     return 0
-
-
-def _read_json(path: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads(path.read_text())  # type: ignore[no-any-return]
-    except (OSError, ValueError):
-        return None
 
 
 # -- parser --------------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from shared.bus import keys
 from shared.config import MdsSettings, load_settings
 from shared.errors import ConfigError, DeadlineError, MdsError, ProcessError
+from shared.files import write_files_atomically
 from shared.logs import setup_logging
 from shared.paths import deploy_dir
 
@@ -46,6 +47,7 @@ __all__ = [
     "load_layout",
     "main",
     "read_state",
+    "running_pid",
     "state_paths",
     "stop_supervisor",
 ]
@@ -148,6 +150,15 @@ def _alive(pid: int) -> bool:
         return True
 
 
+def running_pid(paths: StatePaths) -> int | None:
+    """The pid of the supervisor recorded in ``paths``, if that process is alive; else None."""
+    try:
+        pid = int(paths.pid.read_text().strip() or 0)
+    except (OSError, ValueError):
+        return None
+    return pid if pid and _alive(pid) else None
+
+
 def _router_tcp(endpoint: str) -> tuple[str, int] | None:
     proto, _, address = endpoint.partition("/")
     if proto != "tcp":
@@ -226,11 +237,8 @@ class Supervisor:
         try:
             fd = os.open(self.paths.pid, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except FileExistsError:
-            try:
-                other = int(self.paths.pid.read_text().strip() or 0)
-            except (OSError, ValueError):
-                other = 0
-            if other and _alive(other):
+            other = running_pid(self.paths)
+            if other is not None:
                 raise ProcessError(
                     f"MDS is already running (supervisor pid {other}); `mds down` stops it"
                 ) from None
@@ -367,23 +375,18 @@ class Supervisor:
                 for c in self.children
             },
         }
-        tmp = self.paths.state.with_suffix(".tmp")
-        tmp.write_text(json.dumps(state, indent=2))
-        os.replace(tmp, self.paths.state)
+        write_files_atomically(self.paths.root, {self.paths.state.name: json.dumps(state, indent=2)})
 
 
 def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) -> bool:
     """Stop a running supervisor and make sure none of its processes survive. False if none ran."""
     paths = state_paths(settings)
     state = read_state(settings) or {}
-    try:
-        pid = int(paths.pid.read_text().strip())
-    except (OSError, ValueError):
-        pid = 0
+    pid = running_pid(paths)
     children = [p["pid"] for p in state.get("processes", {}).values() if p.get("pid")]
     if state.get("router", {}).get("pid"):
         children.append(state["router"]["pid"])
-    if not pid or not _alive(pid):
+    if pid is None:
         for path in (paths.state, paths.pid):
             path.unlink(missing_ok=True)
         survivors = [c for c in children if _alive(c)]
