@@ -12,14 +12,43 @@ import logging
 import queue
 import threading
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
-__all__ = ["Dispatcher"]
+from shared.errors import MessageError
+
+__all__ = ["Dispatcher", "Sample", "delivery"]
 
 T = TypeVar("T")
 
 _log = logging.getLogger(__name__)
 _STOP = object()
+
+Sample = tuple[str, bytes, str]
+"""A received sample as the callbacks hand it over: (key expression, payload, encoding)."""
+
+
+def delivery(
+    stats: Any, decoder: Callable[[bytes, str, str], Any], handler: Callable[[str, Any], None], schema: str
+) -> Callable[[Sample], None]:
+    """What a subscription's worker does with each sample, on every bus: decode it; an invalid payload
+    is logged with its key, counted and dropped; a handler that raises is logged and counted."""
+
+    def process(item: Sample) -> None:
+        key_expr, payload, encoding = item
+        try:
+            message = decoder(payload, encoding, key_expr)
+        except MessageError as exc:
+            stats.count("invalid", key_expr)
+            _log.warning("dropped invalid payload", extra={"key": key_expr, "error": str(exc)})
+            return
+        stats.count("received")
+        try:
+            handler(key_expr, message)
+        except Exception:
+            stats.count("handler_errors")
+            _log.exception("handler failed", extra={"key": key_expr, "schema": schema})
+
+    return process
 
 
 class Dispatcher(Generic[T]):

@@ -9,11 +9,11 @@ from __future__ import annotations
 import concurrent.futures
 import logging
 import threading
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from shared.bus.api import BusStats, Handler, Server
 from shared.bus.codec import decode, decode_any, encode
-from shared.bus.dispatch import Dispatcher
+from shared.bus.dispatch import Dispatcher, Sample, delivery
 from shared.bus.keys import Key
 from shared.errors import BusError, MessageError, NoResponderError, RemoteError, RequestTimeout
 from shared.messages.base import MdsMessage
@@ -57,7 +57,7 @@ class InMemoryBus:
         self._depth = queue_depth
         self._timeout_s = request_timeout_s
         self._lock = threading.Lock()
-        self._subscribers: list[tuple[str, Dispatcher[tuple[str, bytes, str]]]] = []
+        self._subscribers: list[tuple[str, Dispatcher[Sample]]] = []
         self._servers: dict[
             str, Dispatcher[tuple[bytes, str, concurrent.futures.Future[tuple[bytes, str]]]]
         ] = {}
@@ -91,31 +91,18 @@ class InMemoryBus:
             pump.offer((key_expr, payload, encoding))
 
     def subscribe(self, key: Key, model: type[M], handler: Handler[M]) -> _Handle:
-        return self._subscribe(key, lambda p, e, k: decode(model, p, e, k), handler)
+        return self._subscribe(key, lambda p, e, k: decode(model, p, e, k), handler, model.SCHEMA)
 
     def subscribe_any(self, key: Key, handler: Handler[MdsMessage]) -> _Handle:
         """Like :meth:`subscribe`, for every registered message type (decoded by its schema id)."""
-        return self._subscribe(key, decode_any, handler)
+        return self._subscribe(key, decode_any, handler, "any")
 
-    def _subscribe(self, key: Key, decoder: object, handler: object) -> _Handle:
+    def _subscribe(self, key: Key, decoder: Any, handler: Any, schema: str) -> _Handle:
         self._check_open()
 
-        def process(item: tuple[str, bytes, str]) -> None:
-            key_expr, payload, encoding = item
-            try:
-                message = decoder(payload, encoding, key_expr)  # type: ignore[operator]
-            except MessageError as exc:
-                self.stats.count("invalid", key_expr)
-                _log.warning("dropped invalid payload", extra={"key": key_expr, "error": str(exc)})
-                return
-            self.stats.count("received")
-            try:
-                handler(key_expr, message)  # type: ignore[operator]
-            except Exception:
-                self.stats.count("handler_errors")
-                _log.exception("handler failed", extra={"key": key_expr})
-
-        pump: Dispatcher[tuple[str, bytes, str]] = Dispatcher(f"sub {key.expr}", self._depth, process)
+        pump: Dispatcher[Sample] = Dispatcher(
+            f"sub {key.expr}", self._depth, delivery(self.stats, decoder, handler, schema)
+        )
         entry = (key.expr, pump)
         with self._lock:
             self._subscribers.append(entry)

@@ -18,7 +18,7 @@ import zenoh
 
 from shared.bus.api import BusStats, Handler, Server
 from shared.bus.codec import decode, decode_any, encode
-from shared.bus.dispatch import Dispatcher
+from shared.bus.dispatch import Dispatcher, Sample, delivery
 from shared.bus.keys import Key, Qos
 from shared.config import BusSettings
 from shared.errors import BusError, MessageError, NoResponderError, RemoteError, RequestTimeout
@@ -155,23 +155,8 @@ class ZenohBus:
     def _subscribe(self, key: Key, decoder: Any, handler: Any, schema: str) -> _Declared:
         self._check_open()
 
-        def process(item: tuple[str, bytes, str]) -> None:
-            key_expr, payload, encoding = item
-            try:
-                message = decoder(payload, encoding, key_expr)
-            except MessageError as exc:
-                self.stats.count("invalid", key_expr)
-                _log.warning("dropped invalid payload", extra={"key": key_expr, "error": str(exc)})
-                return
-            self.stats.count("received")
-            try:
-                handler(key_expr, message)
-            except Exception:
-                self.stats.count("handler_errors")
-                _log.exception("handler failed", extra={"key": key_expr, "schema": schema})
-
-        pump: Dispatcher[tuple[str, bytes, str]] = Dispatcher(
-            f"sub {key.expr}", self._settings.queue_depth, process
+        pump: Dispatcher[Sample] = Dispatcher(
+            f"sub {key.expr}", self._settings.queue_depth, delivery(self.stats, decoder, handler, schema)
         )
 
         def on_sample(sample: zenoh.Sample) -> None:
