@@ -85,9 +85,9 @@ def calculate(
     prediction = None
     segments = None
     if predict_trajectory:
-        guidance = GuidanceParams(nav_acc_rad_m=acceptance_radius_m)
         prediction = predict(plan.flight_plan, plan.measurement_plan, vehicle=mission.vehicle.model,
-                             weather=weather, guidance=guidance, reserve_fraction=reserve_fraction,
+                             weather=weather, guidance=GuidanceParams(), reserve_fraction=reserve_fraction,
+                             acceptance_radius_m=acceptance_radius_m,
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
         segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
     report("mavlink", 0.85)

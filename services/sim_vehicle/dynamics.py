@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from services.sim_vehicle.trajectory import PositionSmoothing, TrajectoryConstraints
+
 __all__ = [
     "GRAVITY_M_S2",
     "Airframe",
@@ -64,17 +66,32 @@ class Airframe:
 
 @dataclass(frozen=True, slots=True)
 class GuidanceLimits:
-    """Limits of the auto-mode trajectory generator, read from PX4 parameters (m/s, m/s^2, m/s^3, rad/s)."""
+    """Limits of the auto-mode trajectory generator, read from PX4 parameters (m, m/s, m/s^2, m/s^3, rad/s)."""
 
-    speed_xy_m_s: float = 5.0
-    speed_up_m_s: float = 3.0
-    speed_down_m_s: float = 1.5
-    accel_xy_m_s2: float = 3.0
-    accel_up_m_s2: float = 4.0
-    accel_down_m_s2: float = 3.0
-    jerk_m_s3: float = 4.0
-    yaw_rate_rad_s: float = math.radians(45.0)
-    tilt_max_rad: float = math.radians(45.0)
+    speed_xy_m_s: float = 5.0  # MPC_XY_CRUISE (or a mission speed change)
+    speed_up_m_s: float = 3.0  # MPC_Z_V_AUTO_UP
+    speed_down_m_s: float = 1.5  # MPC_Z_V_AUTO_DN
+    accel_xy_m_s2: float = 3.0  # MPC_ACC_HOR
+    accel_up_m_s2: float = 4.0  # MPC_ACC_UP_MAX
+    accel_down_m_s2: float = 3.0  # MPC_ACC_DOWN_MAX
+    jerk_m_s3: float = 4.0  # MPC_JERK_AUTO
+    yaw_rate_rad_s: float = math.radians(60.0)  # MPC_YAWRAUTO_MAX
+    yaw_accel_rad_s2: float = math.radians(20.0)  # MPC_YAWRAUTO_ACC
+    tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
+    speed_xy_max_m_s: float = 12.0  # MPC_XY_VEL_MAX
+    accept_xy_m: float = 2.0  # NAV_ACC_RAD
+    accept_z_m: float = 0.8  # NAV_MC_ALT_RAD
+    traj_p: float = 0.5  # MPC_XY_TRAJ_P
+    xy_err_max_m: float = 2.0  # MPC_XY_ERR_MAX
+
+    def constraints(self) -> TrajectoryConstraints:
+        """The trajectory generator's view of these limits."""
+        return TrajectoryConstraints(
+            cruise_m_s=self.speed_xy_m_s, vel_max_xy_m_s=self.speed_xy_max_m_s, acc_xy_m_s2=self.accel_xy_m_s2,
+            jerk_m_s3=self.jerk_m_s3, vel_up_m_s=self.speed_up_m_s, vel_down_m_s=self.speed_down_m_s,
+            acc_up_m_s2=self.accel_up_m_s2, acc_down_m_s2=self.accel_down_m_s2, xy_accept_m=self.accept_xy_m,
+            z_accept_m=self.accept_z_m, traj_p=self.traj_p, xy_err_max_m=self.xy_err_max_m,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,8 +112,10 @@ class ControlGains:
 class Setpoint:
     """What the navigator asks of the position controller.
 
-    ``position_ned_m`` is the target the guidance moves the reference to; ``yaw_rad`` ``None`` keeps the
-    current heading. Speeds are the limits for this leg (cruise, climb, descent) in m/s.
+    ``position_ned_m`` is the target the guidance moves the reference to; ``previous_ned_m`` and
+    ``next_ned_m`` are the waypoints before and after it (PX4's position-setpoint triplet; ``None``: none,
+    so the reference stops at the target). ``yaw_rad`` ``None`` keeps the current heading. Speeds are the
+    limits for this leg (cruise, climb, descent) in m/s.
     """
 
     position_ned_m: tuple[float, float, float]
@@ -104,6 +123,8 @@ class Setpoint:
     speed_xy_m_s: float | None = None
     speed_up_m_s: float | None = None
     speed_down_m_s: float | None = None
+    previous_ned_m: tuple[float, float, float] | None = None
+    next_ned_m: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,55 +219,45 @@ def _wrap_pi(angle_rad: float) -> float:
 
 
 class Guidance:
-    """Jerk-, acceleration- and speed-limited reference that moves towards the setpoint (PX4-like smoothing).
-
-    Horizontal and vertical are shaped separately, each slowing down so that it can stop at the target.
+    """The auto-mode reference the position controller tracks: PX4's trajectory generator
+    (:class:`~services.sim_vehicle.trajectory.PositionSmoothing`) driven by the navigator's setpoints.
     """
 
     def __init__(self, limits: GuidanceLimits) -> None:
         self.limits = limits
+        self._gen = PositionSmoothing(limits.constraints())
         self.position_ned_m = np.zeros(3)
         self.velocity_ned_m_s = np.zeros(3)
         self.accel_ned_m_s2 = np.zeros(3)
 
+    def set_limits(self, limits: GuidanceLimits) -> None:
+        if limits != self.limits:
+            self.limits = limits
+            self._gen.set_constraints(limits.constraints())
+
     def reset(self, position_ned_m: np.ndarray, velocity_ned_m_s: np.ndarray) -> None:
         """Restart the reference at the vehicle's state (on arming and on mode changes)."""
+        self._gen.reset(tuple(float(x) for x in position_ned_m), tuple(float(x) for x in velocity_ned_m_s))
         self.position_ned_m = np.array(position_ned_m, dtype=float)
         self.velocity_ned_m_s = np.array(velocity_ned_m_s, dtype=float)
         self.accel_ned_m_s2 = np.zeros(3)
 
-    def step(self, setpoint: Setpoint, dt_s: float) -> None:
+    def step(self, setpoint: Setpoint, dt_s: float, vehicle_position_ned_m: np.ndarray | None = None) -> None:
         """Advance the reference by *dt_s* towards *setpoint*."""
-        lim = self.limits
-        vxy_max = lim.speed_xy_m_s if setpoint.speed_xy_m_s is None else setpoint.speed_xy_m_s
-        vup_max = lim.speed_up_m_s if setpoint.speed_up_m_s is None else setpoint.speed_up_m_s
-        vdn_max = lim.speed_down_m_s if setpoint.speed_down_m_s is None else setpoint.speed_down_m_s
-        err = np.asarray(setpoint.position_ned_m, dtype=float) - self.position_ned_m
-        # horizontal: speed that can still stop at the target under the acceleration limit
-        dist_xy = math.hypot(err[0], err[1])
-        v_des = np.zeros(3)
-        if dist_xy > 1e-6:
-            speed = min(vxy_max, math.sqrt(2.0 * 0.7 * lim.accel_xy_m_s2 * dist_xy), 1.2 * dist_xy)
-            v_des[0:2] = err[0:2] / dist_xy * speed
-        dz = err[2]
-        if dz < 0.0:  # up
-            v_des[2] = -min(vup_max, math.sqrt(2.0 * 0.7 * lim.accel_down_m_s2 * -dz), 1.2 * -dz)
-        elif dz > 0.0:
-            v_des[2] = min(vdn_max, math.sqrt(2.0 * 0.7 * lim.accel_up_m_s2 * dz), 1.2 * dz)
-        # acceleration towards the desired velocity, limited, then slewed by the jerk limit
-        a_des = (v_des - self.velocity_ned_m_s) / 0.3
-        a_xy = math.hypot(a_des[0], a_des[1])
-        if a_xy > lim.accel_xy_m_s2:
-            a_des[0:2] *= lim.accel_xy_m_s2 / a_xy
-        a_des[2] = min(max(a_des[2], -lim.accel_up_m_s2), lim.accel_down_m_s2)
-        da = a_des - self.accel_ned_m_s2
-        max_da = lim.jerk_m_s3 * dt_s * 4.0  # PX4 auto jerk shapes the xy path; z uses a looser limit
-        n = float(np.linalg.norm(da))
-        if n > max_da:
-            da *= max_da / n
-        self.accel_ned_m_s2 = self.accel_ned_m_s2 + da
-        self.velocity_ned_m_s = self.velocity_ned_m_s + self.accel_ned_m_s2 * dt_s
-        self.position_ned_m = self.position_ned_m + self.velocity_ned_m_s * dt_s
+        vehicle = self.position_ned_m if vehicle_position_ned_m is None else vehicle_position_ned_m
+        self._gen.step(
+            (float(vehicle[0]), float(vehicle[1]), float(vehicle[2])),
+            setpoint.previous_ned_m,
+            setpoint.position_ned_m,
+            setpoint.next_ned_m,
+            dt_s,
+            cruise_m_s=setpoint.speed_xy_m_s,
+            vel_up_m_s=setpoint.speed_up_m_s,
+            vel_down_m_s=setpoint.speed_down_m_s,
+        )
+        self.position_ned_m = np.array(self._gen.position)
+        self.velocity_ned_m_s = np.array(self._gen.velocity)
+        self.accel_ned_m_s2 = np.array(self._gen.acceleration)
 
 
 @dataclass(slots=True)
@@ -306,7 +317,7 @@ class Dynamics:
 
     def set_limits(self, limits: GuidanceLimits) -> None:
         """Replace the guidance limits (after a parameter change)."""
-        self.guidance.limits = limits
+        self.guidance.set_limits(limits)
 
     def reset_reference(self) -> None:
         """Restart the guidance reference and the integrators at the current state."""
@@ -319,7 +330,7 @@ class Dynamics:
         g = self.gains
         lim = self.limits
         ref = self.guidance
-        ref.step(setpoint, dt_s)
+        ref.step(setpoint, dt_s, self.position_ned_m)
         # position P with velocity feed-forward
         pos_err = ref.position_ned_m - self.position_ned_m
         v_sp = ref.velocity_ned_m_s + np.array(
@@ -376,11 +387,7 @@ class Dynamics:
                 1.0, dt_s / af.attitude_time_constant_s
             )
             self.body_z_ned = bz / float(np.linalg.norm(bz))
-            dyaw = _wrap_pi(yaw_sp - self.yaw_rad)
-            max_step = self.limits.yaw_rate_rad_s * dt_s
-            step = min(max(dyaw, -max_step), max_step)
-            self.yaw_rate_rad_s = step / dt_s
-            self.yaw_rad = _wrap_pi(self.yaw_rad + step)
+            self._step_yaw(yaw_sp, dt_s)
         else:
             self.yaw_rate_rad_s = 0.0
         # translational dynamics: thrust + gravity + drag on the air-relative velocity
@@ -416,6 +423,25 @@ class Dynamics:
             self.power_w = af.idle_power_w
         self.energy_used_wh += self.power_w * dt_s / 3600.0
         self.battery_remaining = max(0.0, 1.0 - self.energy_used_wh / af.battery_capacity_wh)
+
+    def _step_yaw(self, yaw_sp: float, dt_s: float) -> None:
+        """Turn towards ``yaw_sp`` within MPC_YAWRAUTO_MAX and MPC_YAWRAUTO_ACC, braking to stop on it."""
+        lim = self.limits
+        err = _wrap_pi(yaw_sp - self.yaw_rad)
+        acc = max(lim.yaw_accel_rad_s2, 1e-6)
+        rate = self.yaw_rate_rad_s
+        # brake so as to stop on the setpoint: the remaining error after this step must still hold the
+        # braking distance from the new rate (v^2 / 2a)
+        direction = 1.0 if err >= 0.0 else -1.0
+        remaining = abs(err) - direction * rate * dt_s
+        limit = math.sqrt(2.0 * acc * remaining) if remaining > 0.0 else 0.0
+        wanted = direction * min(lim.yaw_rate_rad_s, max(limit - acc * dt_s, 0.0))
+        new_rate = rate + min(max(wanted - rate, -acc * dt_s), acc * dt_s)
+        step = new_rate * dt_s
+        if abs(err) < 1e-6 or (step * err > 0.0 and abs(step) >= abs(err)):
+            step, new_rate = err, 0.0
+        self.yaw_rate_rad_s = new_rate
+        self.yaw_rad = _wrap_pi(self.yaw_rad + step)
 
     # ------------------------------------------------------------------ outputs
     def rotation(self) -> np.ndarray:

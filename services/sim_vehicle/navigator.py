@@ -243,6 +243,8 @@ class Navigator:
         self._land_xy: tuple[float, float] | None = None
         self._rtl_climb_down = 0.0
         self.gps_fix_type = 3
+        self._takeoff_started_s: float | None = None
+        self._previous_target_ned_m: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -259,14 +261,20 @@ class Navigator:
         cruise = self.cruise_speed_m_s if self.cruise_speed_m_s is not None else p["MPC_XY_CRUISE"]
         return GuidanceLimits(
             speed_xy_m_s=min(cruise, p["MPC_XY_VEL_MAX"]),
-            speed_up_m_s=p["MPC_Z_VEL_MAX_UP"],
-            speed_down_m_s=p["MPC_Z_VEL_MAX_DN"],
+            speed_up_m_s=min(p["MPC_Z_V_AUTO_UP"], p["MPC_Z_VEL_MAX_UP"]),
+            speed_down_m_s=min(p["MPC_Z_V_AUTO_DN"], p["MPC_Z_VEL_MAX_DN"]),
             accel_xy_m_s2=p["MPC_ACC_HOR"],
             accel_up_m_s2=p["MPC_ACC_UP_MAX"],
             accel_down_m_s2=p["MPC_ACC_DOWN_MAX"],
             jerk_m_s3=p["MPC_JERK_AUTO"],
             yaw_rate_rad_s=math.radians(p["MPC_YAWRAUTO_MAX"]),
+            yaw_accel_rad_s2=math.radians(p["MPC_YAWRAUTO_ACC"]),
             tilt_max_rad=math.radians(p["MPC_TILTMAX_AIR"]),
+            speed_xy_max_m_s=p["MPC_XY_VEL_MAX"],
+            accept_xy_m=p["NAV_ACC_RAD"],
+            accept_z_m=p["NAV_MC_ALT_RAD"],
+            traj_p=p["MPC_XY_TRAJ_P"],
+            xy_err_max_m=p["MPC_XY_ERR_MAX"],
         )
 
     def home_ned_m(self) -> tuple[float, float, float]:
@@ -440,6 +448,8 @@ class Navigator:
             return ACK.DENIED
         self.dyn.armed = True
         self._armed_since_s = self.now_s
+        self._takeoff_started_s = None
+        self._previous_target_ned_m = None
         self._landed_since_s = None
         # PX4 sets home at arming
         lat, lon, alt = self.position_geodetic()
@@ -592,6 +602,7 @@ class Navigator:
             altitude_amsl_m = home_alt + self.params["MIS_TAKEOFF_ALT"]
         down = self.origin.altitude_amsl_m - altitude_amsl_m
         self._takeoff_target_m = (float(p[0]), float(p[1]), min(down, float(p[2]) - 0.5))
+        self._takeoff_started_s = None if self.landed else self.now_s - self.params["MPC_TKO_RAMP_T"]
         self._say(6, f"Takeoff to {altitude_amsl_m - home_alt:.1f} m above home")
 
     def _start_mission_flight(self) -> None:
@@ -702,25 +713,33 @@ class Navigator:
         return Setpoint(target, speed_up_m_s=self._takeoff_speed_up())
 
     def _takeoff_speed_up(self) -> float:
-        """PX4's takeoff climb limit (FlightTaskAuto): MPC_TKO_SPEED up to MPC_LAND_ALT2 above home, then
-        gradually the climb speed (MPC_Z_VEL_MAX_UP here), reached at MPC_LAND_ALT1."""
+        """PX4's takeoff climb limit: MPC_TKO_SPEED up to MPC_LAND_ALT2 above home, then gradually the auto
+        climb speed, reached at MPC_LAND_ALT1 (FlightTaskAuto, ``math::gradual``); and while the vehicle
+        leaves the ground the limit ramps up from zero over MPC_TKO_RAMP_T (TakeoffHandling)."""
         p = self.params
         _, _, home_d = self.home_ned_m()
         height = home_d - float(self.dyn.position_ned_m[2])
         low, high = p["MPC_LAND_ALT2"], p["MPC_LAND_ALT1"]
+        climb = self.limits().speed_up_m_s
         if height <= low or high <= low:
-            return p["MPC_TKO_SPEED"]
-        if height >= high:
-            return p["MPC_Z_VEL_MAX_UP"]
-        f = (height - low) / (high - low)
-        return p["MPC_TKO_SPEED"] + f * (p["MPC_Z_VEL_MAX_UP"] - p["MPC_TKO_SPEED"])
+            speed = p["MPC_TKO_SPEED"]
+        elif height >= high:
+            speed = climb
+        else:
+            speed = p["MPC_TKO_SPEED"] + (height - low) / (high - low) * (climb - p["MPC_TKO_SPEED"])
+        if self._takeoff_started_s is None:
+            self._takeoff_started_s = self.now_s
+        ramp = p["MPC_TKO_RAMP_T"]
+        if ramp > 0.0:
+            speed = min(speed, p["MPC_TKO_SPEED"] * max(self.now_s - self._takeoff_started_s, 0.0) / ramp + 0.05)
+        return speed
 
     def _land_setpoint(self, north_m: float, east_m: float) -> Setpoint:
-        """Descend at MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
+        """Descend at MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
         _, _, home_d = self.home_ned_m()
         height = home_d - float(self.dyn.position_ned_m[2])
         p = self.params
-        fast, slow = p["MPC_Z_VEL_MAX_DN"], p["MPC_LAND_SPEED"]
+        fast, slow = self.limits().speed_down_m_s, p["MPC_LAND_SPEED"]
         alt1, alt2 = p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"]
         if height <= alt2:
             speed = slow
@@ -847,7 +866,10 @@ class Navigator:
             if st.phase == "fly":
                 st.phase = "hold"
                 st.hold_until_s = self.now_s + max(item.param1, 0.0)
-                self._enter_hold_keep_mode()
+                if self._previous_target_ned_m is None:
+                    self._enter_hold_keep_mode()
+                # else: keep holding the waypoint just reached, with its heading (PX4 leaves the
+                # position setpoint where it was during a delay)
             if self.now_s >= st.hold_until_s:
                 self._advance(item)
                 return None
@@ -914,16 +936,23 @@ class Navigator:
             if self._yaw_override is not None and st.yaw_rad is None:
                 yaw_sp = self._yaw_override
             if horizontal <= radius and vertical <= self.params["NAV_MC_ALT_RAD"]:
-                st.phase = "yaw" if st.yaw_rad is not None else "hold"
+                st.phase = "yaw" if st.yaw_rad is not None and not self._yaw_accepted(st.yaw_rad) else "hold"
                 st.hold_until_s = self.now_s + (item.param1 if item.command != CMD.NAV_TAKEOFF else 0.0)
                 self._hold_ned_m = (tn, te, td)
                 self._hold_yaw = st.yaw_rad
+                self._previous_target_ned_m = (tn, te, td)
+                if st.phase == "hold" and self._passes_through(item) and self.now_s >= st.hold_until_s:
+                    self._advance(item)  # PX4 switches to the next waypoint on entering the radius
+                    return Setpoint((tn, te, td), yaw_rad=yaw_sp, previous_ned_m=self._previous_target_ned_m,
+                                    next_ned_m=self._next_target_ned_m())
             else:
-                return Setpoint((tn, te, td), yaw_rad=yaw_sp, speed_up_m_s=speed_up)
+                previous = None if item.command == CMD.NAV_TAKEOFF else self._previous_target_ned_m
+                nxt = self._next_target_ned_m() if self._passes_through(item) else None
+                return Setpoint((tn, te, td), yaw_rad=yaw_sp, speed_up_m_s=speed_up,
+                                previous_ned_m=previous, next_ned_m=nxt)
         if st.phase == "yaw":
             assert st.yaw_rad is not None
-            err = abs((st.yaw_rad - self.dyn.yaw_rad + math.pi) % (2 * math.pi) - math.pi)
-            if err <= math.radians(self.params["MIS_YAW_ERR"]):
+            if self._yaw_accepted(st.yaw_rad):
                 st.phase = "hold"
                 st.hold_until_s = self.now_s + (item.param1 if item.command != CMD.NAV_TAKEOFF else 0.0)
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
@@ -935,6 +964,30 @@ class Navigator:
                 # continue with the next item's target from here on the next tick
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
         return Setpoint((tn, te, td))
+
+    def _yaw_accepted(self, yaw_rad: float) -> bool:
+        err = abs((yaw_rad - self.dyn.yaw_rad + math.pi) % (2 * math.pi) - math.pi)
+        return err <= math.radians(self.params["MIS_YAW_ERR"])
+
+    def _passes_through(self, item: MissionItem) -> bool:
+        """Whether PX4 gives the navigator's next waypoint to the trajectory while flying *item*: a plain
+        waypoint without hold time whose next position item is a waypoint too (otherwise it stops)."""
+        if item.command != CMD.NAV_WAYPOINT or item.param1 > 0.0:
+            return False
+        nxt = self._next_position_item()
+        return nxt is not None and nxt.command == CMD.NAV_WAYPOINT
+
+    def _next_position_item(self) -> MissionItem | None:
+        for it in self.mission[self.current_seq + 1 :]:
+            if it.command in (CMD.DO_JUMP, CMD.NAV_DELAY):
+                return None  # a delay stops the vehicle at the waypoint before it
+            if it.is_position_item:
+                return it
+        return None
+
+    def _next_target_ned_m(self) -> tuple[float, float, float] | None:
+        nxt = self._next_position_item()
+        return None if nxt is None else self.item_ned_m(nxt)
 
     # ------------------------------------------------------------------ failsafes
     def _check_failsafes(self) -> None:

@@ -6,8 +6,7 @@ State layout of a sampled trajectory (all arrays ``(N,)`` or ``(N, 3)``, ENU, SI
     roll_deg, pitch_deg (aerospace FRD: roll right-wing-down, pitch nose-up positive),
     thrust_n (U1), rotor_speed_rad_s, power_w, energy_wh, wind_enu_m_s, instruction, flags
 
-The instructions fix ``(v_x, v_y, v_z, psi)`` as piecewise polynomials (exponential on the landing
-blend), so position is their exact integral and acceleration their exact derivative. Equations 10-12
+The instructions fix ``(v_x, v_y, v_z, psi)`` as piecewise polynomials, so position is their exact integral and acceleration their exact derivative. Equations 10-12
 then give the thrust vector ``F = m a + K (v - w) + m g e_z`` with ``K = diag(k_s, k_s, k_u)``;
 ``U1 = |F|`` and the body z axis is ``F / U1``. Roll and pitch follow from that axis and the yaw.
 
@@ -65,32 +64,18 @@ class Samples:
 
 def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> tuple[FloatArray, ...]:
     """Position, velocity, acceleration (N, 3), yaw (deg, unwrapped), yaw rate, piece instruction ids."""
-    t0 = np.asarray(ins.t0)
-    i = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, len(t0) - 1)
-    tau = t - t0[i]
-    s0, v0, a0 = np.asarray(ins.s0)[i], np.asarray(ins.v0)[i], np.asarray(ins.a0)[i]
-    j, k = np.asarray(ins.jerk)[i], np.asarray(ins.k)[i]
-    s = s0 + v0 * tau + a0 * tau**2 / 2 + j * tau**3 / 6
-    v = v0 + a0 * tau + j * tau**2 / 2
-    a = a0 + j * tau
-    ex = k > 0
-    if ex.any():
-        kk = k[ex]
-        e = np.exp(-kk * tau[ex])
-        s[ex] = s0[ex] + v0[ex] / kk * (1 - e)
-        v[ex] = v0[ex] * e
-        a[ex] = -kk * v0[ex] * e
-    u = np.asarray(ins.u)[i]
-    pos = np.asarray(ins.base)[i] + s[:, None] * u
-    vel = v[:, None] * u
-    acc = a[:, None] * u
-    yt0 = np.asarray(ins.yt0)
-    m = np.clip(np.searchsorted(yt0, t, side="right") - 1, 0, len(yt0) - 1)
-    ty = t - yt0[m]
-    r0, ya = np.asarray(ins.r0)[m], np.asarray(ins.yacc)[m]
-    yaw = np.asarray(ins.y0)[m] + r0 * ty + ya * ty**2 / 2
-    rate = r0 + ya * ty
-    return pos, vel, acc, yaw, rate, np.asarray(ins.instr)[i], np.asarray(ins.yinstr)[m]
+    i = np.clip(np.searchsorted(ins.t0, t, side="right") - 1, 0, len(ins.t0) - 1)
+    tau = (t - ins.t0[i])[:, None]
+    v0, a0, j = ins.v0[i], ins.a0[i], ins.jerk[i]
+    pos = ins.p0[i] + tau * (v0 + tau * (a0 / 2 + j * tau / 6))
+    vel = v0 + tau * (a0 + j * tau / 2)
+    acc = a0 + j * tau
+    m = np.clip(np.searchsorted(ins.yt0, t, side="right") - 1, 0, len(ins.yt0) - 1)
+    ty = t - ins.yt0[m]
+    r0, ya, yj = ins.r0[m], ins.yacc[m], ins.yjerk[m]
+    yaw = ins.y0[m] + ty * (r0 + ty * (ya / 2 + yj * ty / 6))
+    rate = r0 + ty * (ya + yj * ty / 2)
+    return pos, vel, acc, yaw, rate, ins.instr[i], ins.yinstr[m]
 
 
 def solve_point_mass(apm: ApmModel, velocity: FloatArray, acceleration: FloatArray, wind: FloatArray,

@@ -15,7 +15,8 @@ from numpy.testing import assert_allclose
 import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
 from services.calculation.prediction.guidance import GuidanceParams
-from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route, double_s
+from services.calculation.prediction.autopilot import CYCLE_S, brake_speed
+from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
 from services.calculation.prediction.weather import WeatherModel
 from shared.errors import InputError
 from shared.messages import plan as p
@@ -36,22 +37,33 @@ def run(r: Route, apm=QUAD, weather=None, guidance=None, dt=0.01):
     return pred.predict_route(r, vehicle=apm, weather=weather, guidance=guidance, dt_s=dt)
 
 
-def test_straight_leg_accelerate_cruise_decelerate_time() -> None:
+def test_straight_leg_accelerate_cruise_decelerate_follows_px4s_laws() -> None:
+    """Along a leg PX4 accelerates with a jerk-limited velocity change (double-S: ``v/a + a/j`` to
+    cruise when ``v >= a^2/j``), cruises, and brakes from where ``computeMaxSpeedFromDistance`` drops
+    below the cruise speed: ``d = (v^2 + b v) / (2 a)``, ``b = 4 a^2 / j``; it ends at rest on the target."""
     length, v, a, j = 100.0, G.mpc_xy_cruise_m_s, G.mpc_acc_hor_m_s2, G.mpc_jerk_auto_m_s3
     ins, s, warnings = run(route([[0, 0, 10], [length, 0, 10]]))
     assert warnings == []
-    assert_allclose(ins.end_s, length / v + v / a + a / j, rtol=1e-9)  # double-S, v >= a^2/j
-    assert_allclose(s.position_enu_m[-1], [length, 0, 10], atol=1e-9)
-    assert_allclose(np.abs(s.velocity_enu_m_s).max(), v, rtol=1e-9)
-    assert np.abs(s.acceleration_enu_m_s2).max() <= a + 1e-9
+    speed = s.velocity_enu_m_s[:, 0]
+    t_cruise = s.t_s[np.argmax(speed >= v - 1e-9)]
+    assert abs(t_cruise - (v / a + a / j)) <= 2 * CYCLE_S
+    assert_allclose(speed.max(), v, rtol=1e-9)
+    brake_at = s.position_enu_m[np.argmax((s.t_s > t_cruise) & (speed < v - 1e-6)), 0]
+    b = 4 * a * a / j
+    assert abs((length - brake_at) - (v * v + b * v) / (2 * a)) <= 2 * v * CYCLE_S
+    assert_allclose(brake_speed(j, a, (v * v + b * v) / (2 * a), 0.0), v, rtol=1e-12)
+    assert_allclose(s.position_enu_m[-1], [length, 0, 10], atol=1e-6)
+    assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-6)
+    assert np.abs(s.acceleration_enu_m_s2).max() <= a * 1.01
+    phases = [i.phase for i in ins.instructions if i.law == "horizontal_speed"]
+    assert phases[0] == "accelerate" and "cruise" in phases and phases[-1] == "decelerate"
 
 
 def test_short_leg_never_reaches_cruise_and_still_ends_at_rest() -> None:
-    phases, vp = double_s(3.0, 0.0, 0.0, 5.0, 3.0, 4.0)
-    assert vp < 5.0
     ins, s, _ = run(route([[0, 0, 10], [3, 0, 10]]))
-    assert_allclose(s.position_enu_m[-1], [3, 0, 10], atol=1e-9)
-    assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-9)
+    assert np.abs(s.velocity_enu_m_s).max() < G.mpc_xy_cruise_m_s - 1.0
+    assert_allclose(s.position_enu_m[-1], [3, 0, 10], atol=1e-6)
+    assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-6)
 
 
 def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
@@ -99,7 +111,7 @@ def test_continuity_across_instruction_boundaries() -> None:
     ins, s, _ = run(mission_route(), dt=0.01)
     from services.calculation.prediction.integrate import evaluate_kinematics
 
-    bounds = np.array(ins.t0[1:] + ins.yt0[1:])
+    bounds = np.concatenate([ins.t0[1:], ins.yt0[1:]])
     eps = 1e-7
     before = evaluate_kinematics(ins, bounds - eps)
     after = evaluate_kinematics(ins, bounds + eps)
@@ -113,12 +125,18 @@ def test_continuity_across_instruction_boundaries() -> None:
 def test_every_waypoint_reached_and_limits_respected() -> None:
     r = mission_route()
     ins, s, warnings = run(r)
-    for wp in r.positions_enu_m:
-        assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < 1e-6
+    for wp, role in zip(r.positions_enu_m, r.roles, strict=True):
+        if role in ("takeoff", "landing"):
+            assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < 1e-6
+        else:  # inside the acceptance radius, where PX4 counts it reached (and starts its hold)
+            horiz = np.linalg.norm(s.position_enu_m[:, :2] - wp[:2], axis=1)
+            near = (horiz <= G.nav_acc_rad_m + 1e-6) & (np.abs(s.position_enu_m[:, 2] - wp[2]) <= G.nav_mc_alt_rad_m)
+            assert near.any()
     speed_h = np.linalg.norm(s.velocity_enu_m_s[:, :2], axis=1)
-    assert speed_h.max() <= G.mpc_xy_cruise_m_s + 1e-9
-    assert s.velocity_enu_m_s[:, 2].max() <= G.mpc_z_v_auto_up_m_s + 1e-9
-    assert -s.velocity_enu_m_s[:, 2].max() <= G.mpc_z_v_auto_dn_m_s + 1e-9
+    tol = 1 + 1e-5  # samples between two cycles come from the cubic through them
+    assert speed_h.max() <= G.mpc_xy_cruise_m_s * tol
+    assert s.velocity_enu_m_s[:, 2].max() <= G.mpc_z_v_auto_up_m_s * tol
+    assert -s.velocity_enu_m_s[:, 2].min() <= G.mpc_z_v_auto_dn_m_s * tol
     assert np.abs(s.yaw_rate_deg_s).max() <= G.mpc_yawrauto_max_deg_s + 1e-9
     assert np.abs(s.velocity_enu_m_s[s.position_enu_m[:, 2] < 1.0, 2]).max() <= G.mpc_land_speed_m_s + 1.6
     assert not s.flags.any() and warnings == []
@@ -131,7 +149,7 @@ def test_landing_touches_down_at_land_speed() -> None:
     assert_allclose(s.position_enu_m[-1], [0, 0, 0], atol=1e-9)
     assert_allclose(s.velocity_enu_m_s[-1, 2], -G.mpc_land_speed_m_s, rtol=1e-9)
     high = s.position_enu_m[:, 2] > G.mpc_land_alt1_m + 1
-    assert_allclose(s.velocity_enu_m_s[high, 2].min(), -G.mpc_z_v_auto_dn_m_s, rtol=1e-9)
+    assert_allclose(s.velocity_enu_m_s[high, 2].min(), -G.mpc_z_v_auto_dn_m_s, rtol=1e-4)
 
 
 @settings(max_examples=15, deadline=None)
@@ -142,8 +160,8 @@ def test_random_plans_end_exactly_and_never_nan(points, yaws, hold) -> None:
     ins, s, _ = run(route(pts, yaws=yaws[: len(pts)], holds=[hold] * len(pts)), dt=0.05)
     assert np.all(np.isfinite(s.position_enu_m)) and np.all(np.isfinite(s.power_w))
     assert_allclose(s.position_enu_m[-1], pts[-1], atol=1e-6)
-    for wp in pts:
-        assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < 0.3  # sampled at 0.05 s
+    for wp in pts:  # within the acceptance radius (sampled every 0.05 s: up to 0.3 m between samples)
+        assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < G.nav_acc_rad_m + G.nav_mc_alt_rad_m + 0.3
 
 
 def plan_for(r: Route) -> tuple[p.FlightPlan, p.MeasurementPlan]:

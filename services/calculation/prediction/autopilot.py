@@ -1,0 +1,502 @@
+"""How a PX4 v1.16 multicopter flies the translated mission, cycle by cycle: the predictor's autopilot model.
+
+The instructions of :mod:`.instructions` are not a guess at the vehicle's speed profile: they are what
+this model of PX4's mission execution produces. Per 20 ms position-control cycle (PX4 runs its
+``FlightTaskAuto`` at the estimator rate; 50 Hz here):
+
+* **Navigator** (``Mission`` / ``MissionBlock``), over the items :mod:`shared.mavlink.translation` writes:
+  NAV_TAKEOFF to the first waypoint's height, NAV_WAYPOINT per flight-plan waypoint (acceptance radius in
+  param 2: ``acceptance_radius_m`` for inspection waypoints, ``NAV_ACC_RAD`` otherwise; yaw in param 4),
+  NAV_DELAY for the hover, NAV_LAND. A waypoint is reached inside its acceptance radius horizontally and
+  ``NAV_MC_ALT_RAD`` vertically; then the yaw must be within ``MIS_YAW_ERR``; then the delay runs while
+  the vehicle keeps holding the waypoint. The next waypoint is handed to the trajectory (so the vehicle
+  keeps some speed through a corner) only when the current one has no delay.
+* **Trajectory generator** (``PositionSmoothing``): the velocity asked for is towards the target at the
+  highest speed from which the vehicle still brakes to the speed allowed there, ``(-b + sqrt(b^2 + 8 a d
+  + 4 v_f^2)) / 2`` with ``b = 4 a^2 / j`` (``computeMaxSpeedFromDistance``), ``v_f`` zero at a stop and
+  the tangent-circle corner speed ``sqrt(MPC_XY_TRAJ_P a R tan(alpha / 2))`` otherwise; each axis then
+  follows its request with a jerk- and acceleration-limited velocity profile, the axes synchronised
+  (``VelocitySmoothing``). The aim point while still turning onto a new leg is the L1 point 5 m ahead.
+* **Take-off and landing** (``FlightTaskAuto``, ``TakeoffHandling``): climb limit MPC_TKO_SPEED up to
+  MPC_LAND_ALT2, blended to the auto climb speed at MPC_LAND_ALT1, ramped up from zero over
+  MPC_TKO_RAMP_T after lift-off; descent at MPC_Z_V_AUTO_DN blended down to MPC_LAND_SPEED between
+  MPC_LAND_ALT1 and MPC_LAND_ALT2.
+* **Heading**: towards the waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
+  acceleration ``MPC_YAWRAUTO_ACC``, braking to stop on it.
+
+Known departures: the model's vehicle follows the trajectory exactly (a real one lags it a little, and PX4
+slows the trajectory down while it lags by a share of MPC_XY_ERR_MAX), so the reached events come a
+little early; PX4's vertical corner speed is computed on the vertical profile of the two legs.
+The simulated vehicle (``services/sim_vehicle``) carries its own, separate model of the same autopilot:
+the prediction benchmark compares two independent implementations, not one with itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "fly"]
+
+CYCLE_S = 0.02
+"""Position-control cycle of the model (s)."""
+
+
+def brake_speed(jerk: float, accel: float, distance: float, final_speed: float) -> float:
+    """PX4's ``computeMaxSpeedFromDistance``: the highest speed that still brakes to ``final_speed``."""
+    b = 4.0 * accel * accel / jerk
+    return 0.5 * (-b + math.sqrt(b * b + 8.0 * accel * max(distance, 0.0) + 4.0 * final_speed * final_speed))
+
+
+def corner_speed(alpha_rad: float, accel: float, radius_m: float) -> float:
+    """Speed on the circle tangent to both legs inside ``radius_m`` (interior angle ``alpha``)."""
+    return math.sqrt(max(accel * radius_m * math.tan(0.5 * alpha_rad), 0.0))
+
+
+class _Profile:
+    """One axis: a jerk-limited change of velocity (jerk +J, 0, -J phases), replanned every cycle."""
+
+    __slots__ = ("a", "a0", "durations", "jerk", "max_a", "max_j", "max_v", "t", "target", "v", "v0", "x",
+                 "x0")
+
+    def __init__(self, max_j: float, max_a: float, max_v: float) -> None:
+        self.max_j, self.max_a, self.max_v = max_j, max_a, max_v
+        self.x = self.v = self.a = self.x0 = self.v0 = self.a0 = self.t = self.target = 0.0
+        self.jerk = 0.0
+        self.durations = (0.0, 0.0, 0.0)
+
+    def total(self) -> float:
+        return self.durations[0] + self.durations[1] + self.durations[2]
+
+    def replan(self, v_request: float) -> None:
+        """The shortest profile from the current state to ``v_request`` (acceleration zero at its end)."""
+        self.target = v = max(-self.max_v, min(self.max_v, v_request))
+        self.x0, self.v0, self.a0, self.t = self.x, self.v, self.a, 0.0
+        a0 = self.a
+        coast = self.v + a0 * abs(a0) / (2.0 * self.max_j)  # where zeroing the acceleration now ends up
+        sign = 1.0 if v > coast else -1.0 if v < coast else (1.0 if a0 > 0 else -1.0 if a0 < 0 else 0.0)
+        self.jerk = sign * self.max_j
+        if sign == 0.0:
+            self.durations = (0.0, 0.0, 0.0)
+            return
+        j, dv = self.jerk, v - self.v
+        peak_sq = j * dv + 0.5 * a0 * a0  # peak acceleration^2 of a profile without a constant phase
+        peak = sign * min(math.sqrt(peak_sq) if peak_sq > 0 else 0.0, self.max_a)
+        rise = max((peak - a0) / j, 0.0)
+        peak = a0 + j * rise
+        fall = max(peak / j, 0.0)
+        hold = max((dv - (peak * peak - a0 * a0) / (2 * j) - peak * peak / (2 * j)) / peak, 0.0) if abs(peak) > 1e-9 else 0.0
+        self.durations = (rise, hold, fall)
+
+    def stretch(self, total_s: float) -> None:
+        """Lengthen the current profile to ``total_s`` with a lower peak acceleration (axis synchronisation)."""
+        j = self.jerk
+        if j == 0.0:
+            return
+        a0, dv = self.a0, self.target - self.v0
+        p = j * total_s + a0
+        disc = p * p - 2.0 * a0 * a0 - 4.0 * j * dv
+        if disc < 0.0:
+            return
+        r = math.sqrt(disc)
+        for peak in ((p - r) / 2.0, (p + r) / 2.0):
+            rise, fall = (peak - a0) / j, peak / j
+            if rise >= -1e-9 and fall >= -1e-9 and rise + fall <= total_s + 1e-9:
+                peak = max(-self.max_a, min(self.max_a, peak))
+                rise = max((peak - a0) / j, 0.0)
+                fall = max((a0 + j * rise) / j, 0.0)
+                self.durations = (rise, max(total_s - rise - fall, 0.0), fall)
+                return
+
+    def run(self, dt: float) -> None:
+        """Advance the state by ``dt`` along the current profile."""
+        self.t += dt
+        left = self.t
+        x, v, a = self.x0, self.v0, self.a0
+        for dur, j in zip(self.durations, (self.jerk, 0.0, -self.jerk), strict=True):
+            if left <= 0.0:
+                break
+            h = dur if dur < left else left
+            x += (v + (0.5 * a + j * h / 6.0) * h) * h
+            v += (a + 0.5 * j * h) * h
+            a += j * h
+            left -= h
+        if left > 0.0:
+            x += v * left
+            a = 0.0
+        self.x, self.v, self.a = x, v, a
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotLimits:
+    """What the model flies with (SI units, ENU): PX4's guidance parameters after the vehicle's limits."""
+
+    cruise_m_s: float
+    vel_max_xy_m_s: float
+    acc_xy_m_s2: float
+    jerk_m_s3: float
+    up_m_s: float
+    down_m_s: float
+    acc_up_m_s2: float
+    acc_down_m_s2: float
+    yaw_rate_deg_s: float
+    yaw_acc_deg_s2: float
+    tko_speed_m_s: float
+    tko_ramp_s: float
+    land_speed_m_s: float
+    land_alt1_m: float
+    land_alt2_m: float
+    nav_acc_rad_m: float
+    nav_mc_alt_rad_m: float
+    mis_yaw_err_deg: float
+    traj_p: float
+
+
+@dataclass(slots=True)
+class Flown:
+    """The cycles of the model: state at the end of every cycle, and what the navigator did."""
+
+    t: list[float] = field(default_factory=list)
+    p: list[tuple[float, float, float]] = field(default_factory=list)
+    v: list[tuple[float, float, float]] = field(default_factory=list)
+    a: list[tuple[float, float, float]] = field(default_factory=list)
+    yaw: list[float] = field(default_factory=list)  # unwrapped compass degrees
+    yaw_rate: list[float] = field(default_factory=list)
+    leg: list[int] = field(default_factory=list)
+    activity: list[str] = field(default_factory=list)  # fly / takeoff / land / hold
+    arrival_s: list[float] = field(default_factory=list)
+    departure_s: list[float] = field(default_factory=list)
+
+
+class _Model:
+    def __init__(self, lim: AutopilotLimits, start: np.ndarray, yaw_deg: float) -> None:
+        self.lim = lim
+        self.axes = (_Profile(lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s),
+                     _Profile(lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s),
+                     _Profile(lim.jerk_m_s3, lim.acc_up_m_s2, lim.up_m_s))
+        for ax, x in zip(self.axes, start, strict=True):
+            ax.x = ax.x0 = float(x)
+        self.yaw, self.yaw_rate = yaw_deg, 0.0
+        self.t = 0.0
+        self.kept_speed = 0.0
+        self.out = Flown()
+        self.scale_v = self.scale_a = 1.0
+        self._record(-1, "hold")
+
+    # -- state
+    def pos(self) -> tuple[float, float, float]:
+        return self.axes[0].x, self.axes[1].x, self.axes[2].x
+
+    def at_rest(self) -> bool:
+        """Within a few cm/s: the brake law only approaches the target asymptotically (speed ~ 2 a d / b)."""
+        return all(abs(ax.v) < 0.05 and abs(ax.a) < 0.05 for ax in self.axes) and abs(self.yaw_rate) < 1e-9
+
+    def _record(self, leg: int, activity: str) -> None:
+        o = self.out
+        o.t.append(self.t)
+        o.p.append((self.axes[0].x, self.axes[1].x, self.axes[2].x))
+        o.v.append((self.axes[0].v, self.axes[1].v, self.axes[2].v))
+        o.a.append((self.axes[0].a, self.axes[1].a, self.axes[2].a))
+        o.yaw.append(self.yaw)
+        o.yaw_rate.append(self.yaw_rate)
+        o.leg.append(leg)
+        o.activity.append(activity)
+
+    # -- one cycle
+    def cycle(self, target: tuple[float, float, float], previous: tuple[float, float, float] | None,
+              nxt: tuple[float, float, float] | None, yaw_sp: float | None, leg: int, activity: str, *,
+              up: float | None = None, down: float | None = None, radius: float | None = None) -> None:
+        lim = self.lim
+        cruise = min(lim.cruise_m_s, lim.vel_max_xy_m_s) * self.scale_v
+        px, py, pz = self.pos()
+        climbing = target[2] > pz
+        vz_max = (lim.up_m_s if up is None else up) if climbing else (lim.down_m_s if down is None else down)
+        vz_max *= self.scale_v
+        az = (lim.acc_up_m_s2 if climbing else lim.acc_down_m_s2) * self.scale_a
+        axy = lim.acc_xy_m_s2 * self.scale_a
+        r = lim.nav_acc_rad_m if radius is None else radius
+        # turning towards the target?
+        vx, vy = self.axes[0].v, self.axes[1].v
+        dx, dy = target[0] - px, target[1] - py
+        dist = math.hypot(dx, dy)
+        speed = math.hypot(vx, vy)
+        turning = (previous is not None and speed > 0.2 and dist > r
+                   and (vx * dx + vy * dy) / (speed * dist) < 0.98)
+        aim = target
+        if turning:
+            aim = self._l1(previous, target, r)
+        # horizontal speed allowed now
+        exit_v = 0.0
+        if nxt is not None:
+            tn = math.hypot(nxt[0] - target[0], nxt[1] - target[1])
+            if tn > 1e-3 and tn >= r and dist > 1e-9:
+                cos_alpha = (dx * (target[0] - nxt[0]) + dy * (target[1] - nxt[1])) / (dist * tn)
+                alpha = min(math.acos(max(-1.0, min(1.0, cos_alpha))), math.pi - 1e-6)
+                exit_v = min(corner_speed(alpha, lim.traj_p * axy, r), cruise)
+        xy_speed = min(cruise, brake_speed(lim.jerk_m_s3, axy, dist, exit_v))
+        if turning:
+            xy_speed = min(self.kept_speed, xy_speed)
+        else:
+            self.kept_speed = xy_speed
+        # vertical speed allowed now
+        dz_t = target[2] - pz
+        arrival = 0.0
+        if nxt is not None and abs(target[2] - nxt[2]) > 1e-3 and dz_t * (nxt[2] - target[2]) > 0.0:
+            prev = previous if previous is not None else (px, py, pz)
+            e1 = math.atan2(abs(dz_t), math.hypot(target[0] - prev[0], target[1] - prev[1]))
+            e2 = math.atan2(abs(nxt[2] - target[2]), math.hypot(nxt[0] - target[0], nxt[1] - target[1]))
+            alpha = min(max(math.pi - abs(e1 - e2), 0.0), math.pi - 1e-6)
+            arrival = min(corner_speed(alpha, az, lim.nav_mc_alt_rad_m), vz_max)
+        z_speed = min(vz_max, brake_speed(lim.jerk_m_s3, az, abs(dz_t), arrival))
+        ax_, ay_ = aim[0] - px, aim[1] - py
+        n = math.hypot(ax_, ay_)
+        req = ((ax_ / n * xy_speed, ay_ / n * xy_speed) if n > 1e-6 else (0.0, 0.0))
+        dz = aim[2] - pz
+        req_z = math.copysign(z_speed, dz) if abs(dz) > 1e-6 else 0.0
+        # follow the previous plans for one cycle, then replan and synchronise the axes
+        for ax in self.axes:
+            ax.run(CYCLE_S)
+        self.axes[0].max_a = self.axes[1].max_a = axy
+        self.axes[2].max_a, self.axes[2].max_v = az, max(vz_max, 0.0)
+        for ax, v_req in zip(self.axes, (req[0], req[1], req_z), strict=True):
+            ax.replan(v_req)
+        longest = max(ax.total() for ax in self.axes)
+        if longest > 1e-6:
+            for ax in self.axes:
+                if ax.total() < longest:
+                    ax.stretch(longest)
+        self._turn(yaw_sp)
+        self.t += CYCLE_S
+        self._record(leg, activity)
+
+    def coast(self, target: tuple[float, float, float], nxt: tuple[float, float, float] | None,
+              yaw_sp: float | None, leg: int, radius: float) -> bool:
+        """Skip the cycles of a steady straight cruise at once (nothing changes in them but the position):
+        every axis at its requested velocity with no acceleration, heading settled, and the braking point
+        of each axis, ``d = (v^2 + b v - v_f^2) / (2 a)`` from PX4's brake law, still more than a cycle
+        away. Returns whether it advanced."""
+        lim = self.lim
+        if abs(self.yaw_rate) > 0.0 or (yaw_sp is not None and abs(yaw_sp - self.yaw) > 0.0
+                                        and _yaw_error(yaw_sp, self.yaw) > 1e-9):
+            return False
+        if any(ax.a != 0.0 or ax.v != ax.target or ax.total() > 0.0 for ax in self.axes):
+            return False
+        px, py, pz = self.pos()
+        vx, vy, vz = self.axes[0].v, self.axes[1].v, self.axes[2].v
+        dx, dy, dz = target[0] - px, target[1] - py, target[2] - pz
+        dist = math.hypot(dx, dy)
+        speed = math.hypot(vx, vy)
+        j = lim.jerk_m_s3
+        room = math.inf
+        if speed > 1e-9:
+            if dist <= 1e-9 or abs(vx * dy - vy * dx) > 1e-9 * speed * dist or vx * dx + vy * dy <= 0.0:
+                return False  # not heading straight at the target
+            axy = lim.acc_xy_m_s2 * self.scale_a
+            b = 4.0 * axy * axy / j
+            exit_v = 0.0 if nxt is None else speed  # conservative: a corner ahead may brake later only
+            brake = (speed * speed + b * speed - exit_v * exit_v) / (2.0 * axy) if nxt is None else math.inf
+            if nxt is not None:
+                return False
+            room = min(room, (dist - max(brake, radius)) / speed)
+        elif dist > 1e-9:
+            return False
+        if abs(vz) > 1e-9:
+            if dz * vz <= 0.0:
+                return False
+            az = (lim.acc_up_m_s2 if vz > 0 else lim.acc_down_m_s2) * self.scale_a
+            b = 4.0 * az * az / j
+            brake = (vz * vz + b * abs(vz)) / (2.0 * az)
+            room = min(room, (abs(dz) - max(brake, lim.nav_mc_alt_rad_m)) / abs(vz))
+        elif abs(dz) > 1e-9:
+            return False
+        cycles = int(room / CYCLE_S) - 2
+        if not math.isfinite(room) or cycles < 3:
+            return False
+        h = cycles * CYCLE_S
+        for ax in self.axes:
+            ax.x += ax.v * h
+            ax.x0, ax.v0, ax.a0, ax.t = ax.x, ax.v, 0.0, 0.0
+        self.t += h
+        self._record(leg, "fly")
+        return True
+
+    def _l1(self, prev: tuple[float, float, float], target: tuple[float, float, float], r: float
+            ) -> tuple[float, float, float]:
+        p = self.pos()
+        u = (target[0] - prev[0], target[1] - prev[1], target[2] - prev[2])
+        n = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+        if n < 1e-9:
+            return target
+        u = (u[0] / n, u[1] / n, u[2] / n)
+        s = (p[0] - prev[0]) * u[0] + (p[1] - prev[1]) * u[1] + (p[2] - prev[2]) * u[2]
+        c = (prev[0] + s * u[0], prev[1] + s * u[1], prev[2] + s * u[2])
+        cross = math.dist(c, p)
+        l1 = max(r, 5.0)
+        ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
+        return (c[0] + ahead * u[0], c[1] + ahead * u[1], c[2] + ahead * u[2])
+
+    def _turn(self, yaw_sp: float | None) -> None:
+        lim = self.lim
+        if yaw_sp is None:
+            yaw_sp = self.yaw
+        err = (yaw_sp - self.yaw + 180.0) % 360.0 - 180.0
+        acc, h = lim.yaw_acc_deg_s2, CYCLE_S
+        sign = 1.0 if err >= 0.0 else -1.0
+        e, r0 = abs(err), sign * self.yaw_rate
+        # the fastest rate after this cycle from which a constant deceleration still stops on the
+        # setpoint: e - (r0 + r) h / 2 >= r^2 / (2 acc)  (trapezoidal steps are exact for it)
+        room = h * h / 4.0 + 2.0 * (e - r0 * h / 2.0) / acc
+        wanted = min(lim.yaw_rate_deg_s, acc * (-h / 2.0 + math.sqrt(room))) if room > 0.0 else 0.0
+        r = r0 + max(-acc * h, min(acc * h, wanted - r0))
+        step = 0.5 * (r0 + r) * h
+        if e <= 0.5 * acc * h * h or step >= e:  # the last few thousandths of a degree
+            step, r = e, 0.0
+        self.yaw += sign * step
+        self.yaw_rate = sign * r
+
+    def settle(self, target: tuple[float, float, float], until_s: float, leg: int) -> None:
+        """Creeping within 5 cm of ``target``: the rest of the asymptotic approach as one piece that ends on
+        it at rest, at the mean speed of a constant deceleration (``T = 2 d / v``, bounded by the hold);
+        the hold then runs to ``until_s`` in one step (``inf``: no hold)."""
+        d = math.dist(self.pos(), target)
+        v = math.sqrt(sum(ax.v * ax.v for ax in self.axes))
+        if d < 1e-9 and v < 1e-9:
+            duration = 0.0
+        else:
+            duration = min(max(2.0 * d / v if v > 1e-9 else CYCLE_S, CYCLE_S), 5.0)
+            if math.isfinite(until_s):
+                duration = max(min(duration, until_s - self.t), CYCLE_S)
+        for ax, x in zip(self.axes, target, strict=True):
+            ax.x = ax.x0 = x
+            ax.v = ax.a = ax.v0 = ax.a0 = ax.t = 0.0
+            ax.durations = (0.0, 0.0, 0.0)
+        if duration > 0.0:
+            self.t += duration
+            self._record(leg, "hold")
+        if math.isfinite(until_s) and until_s > self.t + 1e-9:
+            self.t = until_s
+            self._record(leg, "hold")
+
+
+def _yaw_error(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: tuple[str, ...],
+        lim: AutopilotLimits, acceptance_radius_m: float, leg_scale: Callable[[int], tuple[float, float]],
+        progress: Callable[[float, str], None] | None = None, max_flight_s: float = 6 * 3600.0) -> Flown:
+    """Fly the mission the translation makes of these waypoints (ENU metres, compass degrees, seconds).
+
+    ``leg_scale(i)`` gives the (speed, acceleration) factors the vehicle's dynamic limits allow on leg
+    ``i`` (1.0: PX4's own limits). Returns the model's cycles and the waypoint arrival/departure times.
+    """
+    p = [tuple(float(c) for c in row) for row in positions]
+    n = len(p)
+    m = _Model(lim, positions[0], float(yaw_deg[1] if n > 1 else yaw_deg[0]))
+    out = m.out
+    out.arrival_s.append(0.0)
+    out.departure_s.append(0.0)
+    deadline = max_flight_s
+    ground = p[0][2]
+
+    def reached(target: tuple[float, float, float], radius: float) -> bool:
+        x, y, z = m.pos()
+        return math.hypot(target[0] - x, target[1] - y) <= radius and abs(target[2] - z) <= lim.nav_mc_alt_rad_m
+
+    def settle_yaw(target: tuple[float, float, float], yaw: float, leg: int, previous, radius: float) -> None:
+        while _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t < deadline:
+            m.cycle(target, None, None, yaw, leg, "hold", radius=radius)
+
+    def hold(target: tuple[float, float, float], yaw: float | None, until_s: float, leg: int) -> None:
+        """Hold ``target`` until ``until_s`` (``inf``: until at rest on it)."""
+        while m.t < until_s - 1e-9 and m.t < deadline:
+            if m.at_rest() and math.dist(m.pos(), target) < 0.05 and (yaw is None or _yaw_error(m.yaw, yaw) < 1e-6):
+                m.settle(target, until_s, leg)
+                return
+            m.cycle(target, None, None, yaw, leg, "hold")
+
+    previous: tuple[float, float, float] = p[0]
+    if roles[0] == "takeoff":
+        # NAV_TAKEOFF to the first waypoint's height (at least 2.5 m), at the first waypoint's heading
+        yaw0 = float(yaw_deg[1]) if n > 2 else float(yaw_deg[0])
+        first_h = max(p[1][2] - ground, 2.5) if n > 2 else 2.5
+        tko = (p[0][0], p[0][1], ground + first_h)
+        m.scale_v, m.scale_a = leg_scale(0)
+        while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:
+            height = m.pos()[2] - ground
+            up = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.tko_speed_m_s, lim.up_m_s)
+            if lim.tko_ramp_s > 0:  # TakeoffHandling ramps the climb limit up from the ground
+                up = min(up, lim.tko_speed_m_s * m.t / lim.tko_ramp_s + 0.05)
+            m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up)
+        settle_yaw(tko, yaw0, 0, None, lim.nav_acc_rad_m)
+        previous = tko
+    elif hold_s[0] > 0.0:
+        hold(p[0], float(yaw_deg[0]), float(hold_s[0]), 0)
+        out.departure_s[0] = m.t
+    last = n - 1 if roles[-1] == "landing" else n
+    for i in range(1, last):
+        target = p[i]
+        radius = acceptance_radius_m if roles[i] == "inspection" else lim.nav_acc_rad_m
+        passes = hold_s[i] <= 0.0 and i + 1 < last
+        nxt = p[i + 1] if passes else None
+        yaw = float(yaw_deg[i])
+        m.scale_v, m.scale_a = leg_scale(i - 1)
+        while not reached(target, radius) and m.t < deadline:
+            if not m.coast(target, nxt, yaw, i - 1, radius):
+                m.cycle(target, previous, nxt, yaw, i - 1, "fly", radius=radius)
+        out.arrival_s.append(m.t)
+        previous = target
+        if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg:
+            settle_yaw(target, yaw, i - 1, previous, radius)
+            passes = False
+        if not passes and hold_s[i] > 0.0:
+            hold(target, yaw, m.t + float(hold_s[i]), i - 1)
+        out.departure_s.append(m.t)
+        if progress is not None and i % 20 == 0:
+            progress(0.3 * i / max(n - 1, 1), f"autopilot model: waypoint {i}/{n - 1}")
+    if roles[-1] != "landing" and n > 1:
+        # the mission ends at its last waypoint: PX4 loiters there, so the flight ends at rest on it
+        hold(p[-1], float(yaw_deg[-1]), math.inf, n - 2)
+    if roles[-1] == "landing":
+        land = p[-1]
+        above = (land[0], land[1], m.pos()[2])
+        m.scale_v, m.scale_a = leg_scale(n - 2)
+        while not reached(above, lim.nav_acc_rad_m) and m.t < deadline:
+            m.cycle(above, previous, None, None, n - 2, "fly")
+        while m.pos()[2] > land[2] + 1e-6 and m.t < deadline:
+            height = m.pos()[2] - land[2]
+            down = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.land_speed_m_s, lim.down_m_s)
+            m.cycle((land[0], land[1], land[2] - 50.0), None, None, None, n - 2, "land", down=down)
+        _touch_down(m, land[2])
+        out.arrival_s.append(m.t)
+        out.departure_s.append(m.t)
+    if m.t >= deadline:
+        raise RuntimeError(f"the autopilot model did not finish the mission within {max_flight_s:.0f} s")
+    return out
+
+
+def _gradual(x: float, x_low: float, x_high: float, y_low: float, y_high: float) -> float:
+    """PX4 ``math::gradual``: ``y_low`` below ``x_low``, ``y_high`` above ``x_high``, linear between."""
+    if x <= x_low or x_high <= x_low:
+        return y_low
+    if x >= x_high:
+        return y_high
+    return y_low + (x - x_low) / (x_high - x_low) * (y_high - y_low)
+
+
+def _touch_down(m: _Model, ground_z: float) -> None:
+    """End the last cycle exactly on the ground: cut it where the descent crosses ``ground_z``."""
+    o = m.out
+    if len(o.t) < 2:
+        return
+    z1, z0 = o.p[-1][2], o.p[-2][2]
+    if z1 < ground_z and z0 > ground_z:
+        f = (z0 - ground_z) / (z0 - z1)
+        t = o.t[-2] + f * (o.t[-1] - o.t[-2])
+        v = tuple(a + f * (b - a) for a, b in zip(o.v[-2], o.v[-1], strict=True))
+        pos = (o.p[-1][0], o.p[-1][1], ground_z)
+        o.t[-1], o.p[-1], o.v[-1] = t, pos, v
+        m.t = t
