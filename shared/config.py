@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError, ValidationInfo, field_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -24,6 +24,7 @@ from shared.errors import ConfigError
 from shared.paths import deploy_dir
 
 __all__ = [
+    "TOOLS_CREDENTIALS",
     "BusSettings",
     "DroneInterfaceSettings",
     "LogSettings",
@@ -33,6 +34,9 @@ __all__ = [
     "config_file",
     "load_settings",
 ]
+
+TOOLS_CREDENTIALS = Path("run") / "tools.credentials"
+"""Where, under the state dir, ``mds up`` writes the tools' bus identity (``user:password``, mode 0600)."""
 
 
 class _Section(BaseModel):
@@ -58,6 +62,19 @@ class BusSettings(_Section):
     """Default deadline of a request/reply."""
     queue_depth: int = Field(default=4096, ge=16)
     """Samples buffered per subscription between the zenoh callback and the handler thread."""
+    acl: bool = True
+    """``mds up`` starts its router with user/password authentication and the access-control rules of
+    ``acl_file``, and gives every process it starts an identity of its own (random passwords per run)."""
+    acl_file: Path | None = None
+    """The router's access-control rules; default: the packaged ``deploy/zenoh-acl.json5``."""
+    user: str | None = Field(default=None, min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.\-]+$")
+    """The username this process authenticates with (``mds up`` sets ``MDS_BUS__USER`` for each child)."""
+    password: SecretStr | None = None
+    """The password of ``user`` (``mds up`` sets ``MDS_BUS__PASSWORD``); never logged, never in a file."""
+    credentials_file: Path | None = None
+    """``user:password`` a process without ``user`` connects with, if the file exists: the tools' identity
+    (``mds status``, ``mds trace``, ``mds demo``) that ``mds up`` writes; default
+    ``<state_dir>/run/tools.credentials``."""
 
 
 class SupervisorSettings(_Section):
@@ -115,7 +132,7 @@ class MdsSettings(BaseSettings):
 
     state_dir: Path = Path("~/.local/state/mds")
     """Pid files, process logs and other run-time state of ``mds up``."""
-    bus: BusSettings = Field(default_factory=BusSettings)
+    bus: BusSettings = Field(default_factory=BusSettings, validate_default=True)
     supervisor: SupervisorSettings = Field(default_factory=SupervisorSettings)
     log: LogSettings = Field(default_factory=LogSettings)
     sim_vehicle: SimVehicleSettings = Field(default_factory=SimVehicleSettings)
@@ -125,6 +142,15 @@ class MdsSettings(BaseSettings):
     @classmethod
     def _expand(cls, value: Path) -> Path:
         return value.expanduser()
+
+    @field_validator("bus")
+    @classmethod
+    def _tools_credentials(cls, bus: BusSettings, info: ValidationInfo) -> BusSettings:
+        """The tools' credentials live in the state dir unless a file is named (state_dir comes first)."""
+        state_dir = info.data.get("state_dir")
+        if bus.credentials_file is None and state_dir is not None:
+            return bus.model_copy(update={"credentials_file": state_dir / TOOLS_CREDENTIALS})
+        return bus
 
     @classmethod
     def settings_customise_sources(

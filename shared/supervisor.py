@@ -12,6 +12,12 @@ States of one supervised process::
 
 Run-time state lives in ``<state_dir>``: ``supervisor.pid``, ``state.json`` (pids, restarts, ready
 flag, written atomically) and ``logs/<process>.log`` (each process's stdout and stderr).
+
+With ``bus.acl`` (the default) every run draws fresh passwords (:mod:`shared.bus.auth`): the router gets
+the dictionary ``run/zenoh-users.txt`` and enforces ``deploy/zenoh-acl.json5``; each service process gets
+its own ``mds-<service>`` identity in its environment (``MDS_BUS__USER``/``MDS_BUS__PASSWORD``); the tools
+(``mds status``, ``mds trace``, the supervisor itself) read theirs from ``run/tools.credentials``. Both
+files are mode 0600 and removed when the supervisor stops.
 """
 
 from __future__ import annotations
@@ -31,10 +37,10 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError
 
-from shared.bus import keys
-from shared.config import MdsSettings, load_settings
+from shared.bus import auth, keys
+from shared.config import TOOLS_CREDENTIALS, MdsSettings, load_settings
 from shared.errors import ConfigError, DeadlineError, MdsError, ProcessError
 from shared.files import write_files_atomically
 from shared.logs import setup_logging
@@ -44,6 +50,7 @@ __all__ = [
     "Layout",
     "ProcessSpec",
     "Supervisor",
+    "ToolsSpec",
     "load_layout",
     "main",
     "read_state",
@@ -80,12 +87,22 @@ class RouterSpec(BaseModel):
     module: str = "shared.bus.router"
 
 
+class ToolsSpec(BaseModel):
+    """What the tools' identity (``mds-tools``) asks and watches; they also query liveliness."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    requests: list[str] = Field(default_factory=list)
+    subscribes: list[str] = Field(default_factory=list)
+
+
 class Layout(BaseModel):
-    """The process layout: a router and the services."""
+    """The process layout: a router, the services and what the tools may do."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     router: RouterSpec = Field(default_factory=RouterSpec)
+    tools: ToolsSpec = Field(default_factory=ToolsSpec)
     service: list[ProcessSpec] = Field(min_length=1)
 
 
@@ -121,6 +138,16 @@ class StatePaths:
     @property
     def logs(self) -> Path:
         return self.root / "logs"
+
+    @property
+    def users(self) -> Path:
+        """The router's user dictionary of this run (mode 0600)."""
+        return self.root / "run" / "zenoh-users.txt"
+
+    @property
+    def tools_credentials(self) -> Path:
+        """The tools' identity of this run (mode 0600), unless ``bus.credentials_file`` names another file."""
+        return self.root / TOOLS_CREDENTIALS
 
 
 def state_paths(settings: MdsSettings) -> StatePaths:
@@ -173,6 +200,7 @@ class _Child:
     argv: list[str]
     token: str | None
     log_path: Path
+    env: dict[str, str] | None = None
     popen: subprocess.Popen[bytes] | None = None
     started_at: float = 0.0
     restarts: int = 0
@@ -207,6 +235,9 @@ class Supervisor:
             )
             for spec in layout.service
         ]
+        self._specs = {child.name: spec for child, spec in zip(self.children, layout.service, strict=True)}
+        self._bus_settings = settings.bus
+        self._secrets: list[Path] = []
         self._bus: Any = None
 
     # -- lifecycle ---------------------------------------------------------------------------------
@@ -217,6 +248,10 @@ class Supervisor:
         """Bring everything up, supervise until asked to stop, bring everything down. Return exit code."""
         self._claim_pid_file()
         try:
+            for stale in _secret_paths(self.settings):  # a run killed hard leaves its credentials behind
+                stale.unlink(missing_ok=True)
+            if self.settings.bus.acl:
+                self._issue_identities()
             self._start_all()
             self._ready = True
             self._write_state()
@@ -228,7 +263,7 @@ class Supervisor:
             return 1
         finally:
             self._stop_all()
-            for path in (self.paths.state, self.paths.pid):
+            for path in (*self._secrets, self.paths.state, self.paths.pid):
                 path.unlink(missing_ok=True)
             _log.info("supervisor stopped")
 
@@ -247,13 +282,33 @@ class Supervisor:
         with os.fdopen(fd, "w") as out:
             out.write(f"{os.getpid()}\n")
 
+    def _issue_identities(self) -> None:
+        """New passwords for this run: the router's dictionary, each child's environment, the tools' file."""
+        services = [spec.service for spec in self.layout.service]
+        passwords = auth.generate_passwords([*services, auth.TOOLS])
+        tools_user = auth.username(auth.TOOLS)
+        self._secrets = _secret_paths(self.settings)
+        tools_file = self._secrets[1]
+        auth.write_private(self.paths.users, auth.dictionary_text(passwords))
+        auth.write_private(tools_file, f"{tools_user}:{passwords[tools_user]}\n")
+        self.router.argv = [*self.router.argv, "--users", str(self.paths.users)]
+        inherited = {k: v for k, v in os.environ.items() if k not in ("MDS_BUS__USER", "MDS_BUS__PASSWORD")}
+        self.router.env = inherited
+        for child in self.children:
+            user = auth.username(self._specs[child.name].service)
+            child.env = {**inherited, "MDS_BUS__USER": user, "MDS_BUS__PASSWORD": passwords[user]}
+        self._bus_settings = self.settings.bus.model_copy(
+            update={"user": tools_user, "password": SecretStr(passwords[tools_user])}
+        )
+        _log.info("bus access control on", extra={"users": sorted(passwords)})
+
     def _start_all(self) -> None:
         deadline = time.monotonic() + self.settings.supervisor.start_timeout_s
         self._spawn(self.router)
         self._wait_router(deadline)
         from shared.bus.zenoh_bus import open_bus  # after the router is up; this process never forks after
 
-        self._bus = open_bus(self.settings.bus, wait_s=max(1.0, deadline - time.monotonic()))
+        self._bus = open_bus(self._bus_settings, wait_s=max(1.0, deadline - time.monotonic()))
         for child in self.children:
             self._spawn(child)
         missing: list[str] = []
@@ -297,7 +352,12 @@ class Supervisor:
         child.log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(child.log_path, "ab") as log:
             child.popen = subprocess.Popen(
-                child.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, close_fds=True
+                child.argv,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                close_fds=True,
+                env=child.env,
             )
         child.started_at = time.monotonic()
         child.restart_at = None
@@ -369,6 +429,7 @@ class Supervisor:
         state = {
             "supervisor_pid": os.getpid(),
             "ready": self._ready,
+            "bus_acl": bool(self._secrets),
             "router": {"pid": self.router.pid, "restarts": self.router.restarts},
             "processes": {
                 c.name: {"pid": c.pid, "token": c.token, "restarts": c.restarts, "log": str(c.log_path)}
@@ -376,6 +437,12 @@ class Supervisor:
             },
         }
         write_files_atomically(self.paths.root, {self.paths.state.name: json.dumps(state, indent=2)})
+
+
+def _secret_paths(settings: MdsSettings) -> list[Path]:
+    """The credential files of a run: the router's dictionary, then the tools' identity."""
+    paths = state_paths(settings)
+    return [paths.users, settings.bus.credentials_file or paths.tools_credentials]
 
 
 def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) -> bool:
@@ -386,8 +453,9 @@ def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) ->
     children = [p["pid"] for p in state.get("processes", {}).values() if p.get("pid")]
     if state.get("router", {}).get("pid"):
         children.append(state["router"]["pid"])
+    secrets = _secret_paths(settings)
     if pid is None:
-        for path in (paths.state, paths.pid):
+        for path in (paths.state, paths.pid, *secrets):
             path.unlink(missing_ok=True)
         survivors = [c for c in children if _alive(c)]
         for c in survivors:
@@ -403,6 +471,8 @@ def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) ->
     for c in children:  # belt and braces: a supervisor killed hard leaves orphans
         if _alive(c):
             os.kill(c, signal.SIGKILL)
+    for path in secrets:  # and its credentials of the run
+        path.unlink(missing_ok=True)
     return True
 
 

@@ -3,6 +3,10 @@
 Run it with ``mds router`` (or ``python -m shared.bus.router``). For several machines, run one router
 per machine (this one, or the standalone ``zenohd`` with ``deploy/zenoh-router.json5``) and connect the
 routers to each other; services stay in client mode towards their local router.
+
+With ``--users FILE`` (``user:password`` lines; ``mds up`` writes one per run) the router refuses every
+session that does not authenticate with one of them, and enforces the access-control rules of ``--acl``
+(default ``bus.acl_file``, else the packaged ``deploy/zenoh-acl.json5``) by username.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import logging
 import signal
 import threading
 from collections.abc import Sequence
+from pathlib import Path
 from types import FrameType
 
 import zenoh
@@ -21,8 +26,9 @@ from shared import __version__
 from shared.bus import keys
 from shared.bus.zenoh_bus import zenoh_config
 from shared.config import load_settings
-from shared.errors import MdsError
+from shared.errors import ConfigError, MdsError
 from shared.logs import setup_logging
+from shared.paths import deploy_dir
 
 __all__ = ["main"]
 
@@ -37,16 +43,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--connect", action="append", default=[], help="another router to connect to (repeatable)"
     )
+    parser.add_argument(
+        "--users", type=Path, help="user:password file: authenticate every session and enforce the rules"
+    )
+    parser.add_argument(
+        "--acl", type=Path, help="access-control rules (JSON5) enforced with --users; default from config"
+    )
     args = parser.parse_args(argv)
     try:
         settings = load_settings()
+        if args.acl is not None and args.users is None:
+            raise ConfigError("--acl needs --users: the rules name users, who must authenticate")
+        rules = None
+        if args.users is not None:
+            rules = args.acl or settings.bus.acl_file or deploy_dir() / "zenoh-acl.json5"
+        listen = args.listen or settings.bus.router_listen or settings.bus.router_endpoints
+        config = zenoh_config(
+            settings.bus, mode="router", listen=listen, dictionary_file=args.users, access_control=rules
+        )
     except MdsError as exc:
         logging.basicConfig()
         _log.error("%s", exc)
         return 2
     setup_logging("router", settings.log)
-    listen = args.listen or settings.bus.router_listen or settings.bus.router_endpoints
-    config = zenoh_config(settings.bus, mode="router", listen=listen)
     if args.connect:
         config.insert_json5("connect/endpoints", json.dumps(args.connect))
 
@@ -64,7 +83,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     try:
         token = session.liveliness().declare_token(keys.service_token("router", "main").expr)
-        _log.info("router live", extra={"listen": listen, "connect": args.connect, "version": __version__})
+        _log.info(
+            "router live",
+            extra={
+                "listen": listen,
+                "connect": args.connect,
+                "access_control": str(rules) if rules else None,
+                "version": __version__,
+            },
+        )
         while not stop.wait(0.5):
             pass
         token.undeclare()

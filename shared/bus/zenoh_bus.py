@@ -12,19 +12,21 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import zenoh
 
 from shared.bus.api import BusStats, Handler, Server
+from shared.bus.auth import read_credentials
 from shared.bus.codec import decode, decode_any, encode
 from shared.bus.dispatch import Dispatcher, Sample, delivery
 from shared.bus.keys import Key, Qos
 from shared.config import BusSettings
-from shared.errors import BusError, MessageError, NoResponderError, RemoteError, RequestTimeout
+from shared.errors import BusError, ConfigError, MessageError, NoResponderError, RemoteError, RequestTimeout
 from shared.messages.base import MdsMessage
 
-__all__ = ["ZenohBus", "open_bus", "zenoh_config"]
+__all__ = ["ZenohBus", "credentials", "open_bus", "zenoh_config"]
 
 M = TypeVar("M", bound=MdsMessage)
 R = TypeVar("R", bound=MdsMessage)
@@ -49,14 +51,25 @@ _QOS: dict[Qos, dict[str, Any]] = {
 
 
 def zenoh_config(
-    settings: BusSettings, *, mode: str | None = None, listen: list[str] | None = None
+    settings: BusSettings,
+    *,
+    mode: str | None = None,
+    listen: list[str] | None = None,
+    dictionary_file: Path | None = None,
+    access_control: Path | None = None,
 ) -> zenoh.Config:
     """Zenoh configuration from MDS settings: explicit endpoints, multicast scouting off by default.
 
-    ``mode="router"`` with ``listen`` builds the configuration of the local router process.
+    ``mode="router"`` with ``listen`` builds the configuration of the local router process; with
+    ``dictionary_file`` (``user:password`` lines) it authenticates every session, and with
+    ``access_control`` (a JSON5 file holding an ``access_control`` block) it enforces those rules. A client or
+    peer authenticates with ``settings.user``/``password``, else with ``settings.credentials_file`` if that
+    file exists (see :func:`credentials`).
     """
     mode = mode or settings.mode
-    config = zenoh.Config()
+    if mode != "router" and (dictionary_file is not None or access_control is not None):
+        raise ValueError("a dictionary file and access-control rules configure a router only")
+    config = _access_control(access_control) if access_control is not None else zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
     config.insert_json5("transport/link/tx/lease", json.dumps(settings.lease_ms))
@@ -64,11 +77,51 @@ def zenoh_config(
         config.insert_json5(
             "listen/endpoints", json.dumps(listen if listen is not None else settings.router_endpoints)
         )
-    elif mode == "client":
+        if dictionary_file is not None:
+            if not dictionary_file.is_file():
+                raise ConfigError(f"the router's user dictionary {dictionary_file} does not exist")
+            config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(dictionary_file)))
+        return config
+    if mode == "client":
         config.insert_json5("connect/endpoints", json.dumps(settings.router_endpoints))
     else:  # peer: listen where told, connect to the router endpoints too if any
         config.insert_json5("listen/endpoints", json.dumps(listen if listen is not None else settings.listen))
         config.insert_json5("connect/endpoints", json.dumps(settings.router_endpoints))
+    identity = credentials(settings)
+    if identity is not None:
+        config.insert_json5("transport/auth/usrpwd/user", json.dumps(identity[0]))
+        config.insert_json5("transport/auth/usrpwd/password", json.dumps(identity[1]))
+    return config
+
+
+def credentials(settings: BusSettings) -> tuple[str, str] | None:
+    """The ``(user, password)`` a client session authenticates with, or None to connect unauthenticated.
+
+    ``settings.user`` and ``settings.password`` (set by ``mds up`` for its children) win; otherwise the
+    tools' identity in ``settings.credentials_file``, which exists while an ``mds up`` with ``acl`` runs.
+    """
+    if settings.user is not None:
+        if settings.password is None:
+            raise ConfigError(f"bus.user {settings.user!r} has no bus.password (MDS_BUS__PASSWORD)")
+        return settings.user, settings.password.get_secret_value()
+    if settings.password is not None:
+        raise ConfigError("bus.password is set without bus.user (MDS_BUS__USER)")
+    if settings.credentials_file is not None and settings.credentials_file.is_file():
+        return read_credentials(settings.credentials_file)
+    return None
+
+
+def _access_control(path: Path) -> zenoh.Config:
+    """A configuration holding only the access-control block of ``path``, checked to be enabled."""
+    try:
+        config = zenoh.Config.from_json5(path.read_text())
+        block = json.loads(config.get_json("access_control"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read the access-control rules {path}: {exc.strerror}") from None
+    except (zenoh.ZError, ValueError) as exc:
+        raise ConfigError(f"invalid access-control rules {path}: {exc}") from None
+    if not block.get("enabled") or block.get("default_permission") != "deny":
+        raise ConfigError(f"{path}: access_control must be enabled with default_permission \"deny\"")
     return config
 
 
@@ -83,9 +136,19 @@ def open_bus(settings: BusSettings, *, wait_s: float = 10.0) -> ZenohBus:
             if time.monotonic() >= deadline:
                 raise BusError(
                     f"cannot reach the MDS bus at {', '.join(settings.router_endpoints)} within {wait_s:g} s "
-                    f"(is `mds up` running?): {exc}"
+                    f"{_as_whom(settings)}(is `mds up` running?): {exc}"
                 ) from None
             time.sleep(0.1)
+
+
+def _as_whom(settings: BusSettings) -> str:
+    """How the session tried to authenticate: a router refuses a wrong password like an absent router."""
+    if settings.user is not None:
+        return f"as {settings.user} "
+    identity = credentials(settings)
+    if identity is not None:
+        return f"as {identity[0]} (from {settings.credentials_file}; stale if no `mds up` runs) "
+    return "unauthenticated "
 
 
 class _Declared:

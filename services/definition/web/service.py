@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import uvicorn
-from fastapi import Body, Depends, FastAPI, Header, Request, Response
+from fastapi import Body, Depends, FastAPI, Header, Query, Request, Response
 from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse
@@ -34,6 +34,7 @@ from services.definition.errors import (
 from services.definition.samples import template_mission
 from services.definition.settings import DefinitionSettings
 from services.definition.usecases import Missions, MissionView
+from services.definition.web.preview import PreviewRenderer
 from shared.errors import DeadlineError, InputError, MdsError
 from shared.messages.mission import MissionSpec
 
@@ -59,7 +60,7 @@ _HEADERS = {
     "Referrer-Policy": "no-referrer",
     "X-Frame-Options": "DENY",
     "Content-Security-Policy": (
-        "default-src 'self'; img-src 'self' data:; object-src 'none'; frame-ancestors 'none'"
+        "default-src 'self'; img-src 'self' data: blob:; object-src 'none'; frame-ancestors 'none'"
     ),
 }
 
@@ -342,6 +343,49 @@ def create_app(missions: Missions, settings: DefinitionSettings, *, live: Live |
     def measurement_plan(who: Who, mission_id: MissionId) -> Response:
         body = missions.calc_reply(who, mission_id).measurement_plan.model_dump_json(indent=1)
         return _download(body, "application/json", f"{mission_id}.measurement_plan.json")
+
+    previews = PreviewRenderer()
+
+    @app.get(
+        "/api/missions/{mission_id}/waypoints/{waypoint_index}/preview.png",
+        tags=["visualise"],
+        response_class=Response,
+        responses={200: {"content": {"image/png": {}}, "description": "the simulated sensor image"}},
+    )
+    def preview(
+        who: Who,
+        mission_id: MissionId,
+        waypoint_index: Annotated[int, PathParam(ge=0, le=1_000_000)],
+        sensor: Annotated[str | None, Query(min_length=1, max_length=128)] = None,
+        width: Annotated[int, Query(ge=64, le=1280)] = 640,
+        height: Annotated[int, Query(ge=48, le=960)] = 480,
+    ) -> Response:
+        """The simulated camera preview: what ``sensor`` (default: the one measuring there, else the first
+        carried) sees from a waypoint of the flight plan, as the onboard controller renders it.
+
+        404 when the mission has no flight plan yet or no such waypoint; 422 for a sensor its vehicle does
+        not carry. ``X-MDS-Sensor`` and ``X-MDS-Tilt-Deg`` tell which sensor and gimbal tilt were used.
+        """
+        record = missions.get(who, mission_id)
+        reply = missions.calc_reply(who, mission_id)
+        shot = previews.render(
+            mission_id,
+            record.version,
+            MissionSpec.model_validate(record.spec),
+            reply.flight_plan,
+            reply.measurement_plan,
+            waypoint_index,
+            sensor,
+            width_px=width,
+            height_px=height,
+        )
+        sensor_label = f"{shot.sensor.id} ({shot.sensor.kind})"
+        headers = {
+            # a header is ASCII: a sensor id in another script shows as "?" there, not as an error
+            "X-MDS-Sensor": "".join(c if " " <= c <= "~" else "?" for c in sensor_label),
+            "X-MDS-Tilt-Deg": f"{shot.tilt_deg:g}",
+        }
+        return Response(shot.png, media_type="image/png", headers=headers)
 
     @app.get("/api/missions/{mission_id}/live", tags=["visualise"])
     def live_position(who: Who, mission_id: MissionId) -> dict[str, Any]:

@@ -4,7 +4,7 @@ const App = { schema: null, mission: null, spec: null, etag: null, calc: null, c
 
 function redraw() {
   if (!App.spec) return;
-  const items = Views.scene(App.spec, App.calc, null);
+  const items = Views.scene(App.spec, App.calc, null, Preview.index);
   Views.threeD(document.getElementById("view3d"), items, App.cam);
   Views.top(document.getElementById("view2d"), items);
 }
@@ -50,6 +50,7 @@ async function loadCalc() {
   if (App.mission && App.mission.calculated) {
     App.calc = (await MDS.api("GET", "/api/missions/" + App.mission.id + "/calc")).data;
   }
+  Preview.show(App.mission.id, App.mission.spec, App.calc);
   redraw();
 }
 
@@ -130,4 +131,6 @@ document.getElementById("remove-inspection").addEventListener("click", () => {
   App.spec.inspections.splice(App.sel, 1); App.sel = 0; renderInspection(); redraw();
 });
 Views.orbit(document.getElementById("view3d"), App.cam, redraw);
+Preview.attach(document.getElementById("view2d"));
+Preview.onChange = redraw;
 MDS.signin((me) => run("load", () => start(me)));

@@ -69,7 +69,17 @@ Form.render = function (schema, holder, key, label, onChange, anchor) {
   }
   if (s.type === "array" && s.prefixItems) {
     const row = MDS.el("div", { class: "row" }, MDS.el("label", { text: label, title }));
+    const redo = () => { row.replaceWith(Form.render(schema, holder, key, label, onChange, anchor)); onChange(); };
+    if (holder[key] == null) {
+      // a nullable vector (an oblique solid's base normal) stays null, the model's default, until set;
+      // a zero normal is invalid, so a normal starts as "up"
+      row.append(MDS.el("button", { type: "button", class: "small", text: "set", onclick: () => {
+        holder[key] = String(key).endsWith("normal_enu") ? [0, 0, 1] : Form.defaultFor(s, anchor); redo(); } }));
+      return row;
+    }
     s.prefixItems.forEach((p, i) => row.append(Form.render(p, holder[key], i, "", onChange, anchor)));
+    if (nullable) row.append(MDS.el("button", { type: "button", class: "small", text: "clear",
+      onclick: () => { holder[key] = null; redo(); } }));
     return row;
   }
   if (s.type === "array") {

@@ -4,7 +4,7 @@ const Pilot = { mission: null, etag: null, calc: null, vehicle: null, cam: { az:
 
 function redraw() {
   if (!Pilot.mission) return;
-  const items = Views.scene(Pilot.mission.spec, Pilot.calc, Pilot.vehicle);
+  const items = Views.scene(Pilot.mission.spec, Pilot.calc, Pilot.vehicle, Preview.index);
   Views.threeD(document.getElementById("view3d"), items, Pilot.cam);
   Views.top(document.getElementById("view2d"), items);
 }
@@ -38,6 +38,7 @@ async function open(id) {
   document.getElementById("duration").textContent = MDS.duration(r.data.estimated_duration_s);
   Pilot.calc = r.data.calculated ? (await MDS.api("GET", "/api/missions/" + id + "/calc")).data : null;
   document.getElementById("text-view").textContent = (await MDS.api("GET", "/api/missions/" + id + "/text")).data;
+  Preview.show(id, r.data.spec, Pilot.calc);
   redraw();
   clearInterval(Pilot.timer);
   if (r.data.state === "FLYING") Pilot.timer = setInterval(live, 1000);
@@ -59,7 +60,7 @@ async function step(name) {
     const r = await MDS.api("POST", "/api/missions/" + Pilot.mission.id + "/" + name, undefined, { "If-Match": Pilot.etag });
     MDS.status(name + ": mission is now " + r.data.state);
     document.getElementById("state").textContent = r.data.state;
-    if (r.data.state === "DECLINED") { Pilot.mission = null; }
+    if (r.data.state === "DECLINED") { Pilot.mission = null; Preview.show(null, null, null); }
     else await open(r.data.id);
     await refresh();
   } catch (e) { MDS.status(name + " failed: " + e.message, true); }
@@ -71,6 +72,8 @@ document.getElementById("dl-wpl").addEventListener("click", () =>
 document.getElementById("dl-plan").addEventListener("click", () =>
   MDS.download("/api/missions/" + Pilot.mission.id + "/mission.plan", Pilot.mission.id + ".plan"));
 Views.orbit(document.getElementById("view3d"), Pilot.cam, redraw);
+Preview.attach(document.getElementById("view2d"));
+Preview.onChange = redraw;
 MDS.signin(async (me) => {
   if (me.role !== "pilot") { MDS.status("this page is for pilots", true); return; }
   await refresh();

@@ -1,5 +1,6 @@
 // 2D top view and 3D view of a mission: shapes (green), waypoints (red) with sensor bearings (yellow),
-// trajectory (orange), take-off/landing (blue), vehicle (magenta). Local ENU metres around take-off.
+// trajectory (orange), take-off/landing (blue), vehicle (magenta), the previewed waypoint (black ring).
+// Local ENU metres around take-off.
 "use strict";
 const Views = {};
 Views.enu = function (origin, p) {
@@ -58,7 +59,7 @@ Views.shapeLines = function (origin, s) {
     default: return [];
   }
 };
-Views.scene = function (spec, calc, vehicle) {
+Views.scene = function (spec, calc, vehicle, selected) {
   // everything to draw, as {color, width, lines: [[[e,n,u]...]...], dots: [[e,n,u]...]}
   const o = spec.takeoff, items = [];
   const shapes = [];
@@ -78,6 +79,8 @@ Views.scene = function (spec, calc, vehicle) {
     items.push({ color: "#f08c00", width: 2, lines: [samples], dots: [] });
     items.push({ color: "#e0c000", width: 1.5, lines: bearings, dots: [] });
     items.push({ color: "#d11f1f", width: 1, lines: [], dots: wps, size: 3.5 });
+    const chosen = calc.flight_plan.waypoints.find((w) => w.index === selected);
+    if (chosen) items.push({ color: "#111", width: 2, lines: [], dots: [], rings: [chosen.position_enu_m], size: 7 });
   }
   if (vehicle) items.push({ color: "#c000c0", width: 1, lines: [], dots: [Views.enu(o, vehicle)], size: 7 });
   return items;
@@ -98,6 +101,7 @@ function paint(canvas, items, project, caption) {
   const span = Math.max(hi[0] - lo[0], hi[1] - lo[1], 10) * 1.15;
   const cx = (lo[0] + hi[0]) / 2, cy = (lo[1] + hi[1]) / 2, k = Math.min(W, H) / span;
   const xy = (p) => { const q = project(p); return [W / 2 + (q[0] - cx) * k, H / 2 - (q[1] - cy) * k]; };
+  canvas.toPixel = xy;  // for picking what was drawn (Views.nearest)
   for (const it of items) {
     ctx.strokeStyle = it.color; ctx.fillStyle = it.color; ctx.lineWidth = it.width;
     for (const line of it.lines) {
@@ -105,9 +109,19 @@ function paint(canvas, items, project, caption) {
       ctx.beginPath(); line.forEach((p, i) => { const [x, y] = xy(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); }); ctx.stroke();
     }
     for (const p of it.dots) { const [x, y] = xy(p); ctx.beginPath(); ctx.arc(x, y, it.size || 3, 0, 2 * Math.PI); ctx.fill(); }
+    for (const p of it.rings || []) { const [x, y] = xy(p); ctx.beginPath(); ctx.arc(x, y, it.size || 6, 0, 2 * Math.PI); ctx.stroke(); }
   }
   ctx.fillStyle = "#333"; ctx.font = "12px sans-serif"; ctx.fillText(caption + " — scale " + (span / 1.15).toFixed(0) + " m", 8, 16);
 }
+// The index of the point drawn nearest a mouse event on a painted canvas, or -1 if none within max_px.
+Views.nearest = function (canvas, event, points, maxPx) {
+  if (!canvas.toPixel) return -1;
+  const r = canvas.getBoundingClientRect();
+  const x = (event.clientX - r.left) * canvas.width / r.width, y = (event.clientY - r.top) * canvas.height / r.height;
+  let best = -1, bestD = maxPx;
+  points.forEach((p, i) => { const [u, v] = canvas.toPixel(p), d = Math.hypot(u - x, v - y); if (d <= bestD) { best = i; bestD = d; } });
+  return best;
+};
 Views.top = function (canvas, items) { paint(canvas, items, (p) => [p[0], p[1]], "2D top view (E right, N up)"); };
 Views.threeD = function (canvas, items, cam) {
   const az = cam.az, el = cam.el;
