@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.sim_vehicle.dynamics import Dynamics, GuidanceLimits, Setpoint
+from services.sim_vehicle.dynamics import GRAVITY_M_S2, Dynamics, GuidanceLimits, Setpoint
 from services.sim_vehicle.geo import geodetic_to_ned, ned_to_geodetic
 from services.sim_vehicle.mission_items import CMD, FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
@@ -731,7 +731,11 @@ class Navigator:
             self._takeoff_started_s = self.now_s
         ramp = p["MPC_TKO_RAMP_T"]
         if ramp > 0.0:
-            speed = min(speed, p["MPC_TKO_SPEED"] * max(self.now_s - self._takeoff_started_s, 0.0) / ramp + 0.05)
+            # TakeoffHandling ramps the climb limit from the speed that asks for zero thrust (-g / MPC_Z_VEL_P_ACC)
+            # up to MPC_TKO_SPEED: the vehicle leaves the ground about where the limit crosses zero
+            start = -GRAVITY_M_S2 / max(p["MPC_Z_VEL_P_ACC"], 0.01)
+            progress = max(self.now_s - self._takeoff_started_s, 0.0) / ramp
+            speed = min(speed, max(start + (p["MPC_TKO_SPEED"] - start) * progress, 0.0))
         return speed
 
     def _land_setpoint(self, north_m: float, east_m: float) -> Setpoint:

@@ -18,8 +18,9 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
   follows its request with a jerk- and acceleration-limited velocity profile, the axes synchronised
   (``VelocitySmoothing``). The aim point while still turning onto a new leg is the L1 point 5 m ahead.
 * **Take-off and landing** (``FlightTaskAuto``, ``TakeoffHandling``): climb limit MPC_TKO_SPEED up to
-  MPC_LAND_ALT2, blended to the auto climb speed at MPC_LAND_ALT1, ramped up from zero over
-  MPC_TKO_RAMP_T after lift-off; descent at MPC_Z_V_AUTO_DN blended down to MPC_LAND_SPEED between
+  MPC_LAND_ALT2, blended to the auto climb speed at MPC_LAND_ALT1, and ramped over MPC_TKO_RAMP_T from
+  ``-g / MPC_Z_VEL_P_ACC`` (zero thrust) to MPC_TKO_SPEED: the vehicle lifts off where the ramp crosses
+  zero, which is the model's time zero; descent at MPC_Z_V_AUTO_DN blended down to MPC_LAND_SPEED between
   MPC_LAND_ALT1 and MPC_LAND_ALT2.
 * **Heading**: towards the waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
   acceleration ``MPC_YAWRAUTO_ACC``, braking to stop on it.
@@ -146,6 +147,8 @@ class AutopilotLimits:
     yaw_acc_deg_s2: float
     tko_speed_m_s: float
     tko_ramp_s: float
+    tko_ramp_start_m_s: float
+    """The climb limit at the start of the ramp, ``-g / MPC_Z_VEL_P_ACC`` (negative: zero thrust)."""
     land_speed_m_s: float
     land_alt1_m: float
     land_alt2_m: float
@@ -428,8 +431,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:
             height = m.pos()[2] - ground
             up = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.tko_speed_m_s, lim.up_m_s)
-            if lim.tko_ramp_s > 0:  # TakeoffHandling ramps the climb limit up from the ground
-                up = min(up, lim.tko_speed_m_s * m.t / lim.tko_ramp_s + 0.05)
+            if lim.tko_ramp_s > 0:  # TakeoffHandling's ramp, from where it crosses zero (lift-off)
+                up = min(up, (lim.tko_speed_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
             m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up)
         settle_yaw(tko, yaw0, 0, None, lim.nav_acc_rad_m)
         previous = tko

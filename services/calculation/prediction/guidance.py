@@ -16,8 +16,10 @@ What they drive (PX4 ``FlightTaskAuto`` and the navigator's ``MissionBlock``), a
   error is below ``MIS_YAW_ERR`` (``MissionBlock::is_mission_item_reached_or_completed``).
 * Yaw moves to the target waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
   acceleration ``MPC_YAWRAUTO_ACC``.
-* Take-off climbs vertically at ``MPC_TKO_SPEED`` with acceleration ``MPC_TKO_SPEED / MPC_TKO_RAMP_T``
-  below ``MPC_LAND_ALT1``; landing descends at ``MPC_Z_V_AUTO_DN`` above ``MPC_LAND_ALT1``, blends
+* Take-off climbs vertically at ``MPC_TKO_SPEED`` below ``MPC_LAND_ALT1``; the climb limit ramps over
+  ``MPC_TKO_RAMP_T`` from ``-g / MPC_Z_VEL_P_ACC`` (the speed asking for zero thrust) to ``MPC_TKO_SPEED``,
+  so the vehicle leaves the ground where it crosses zero and the limit then grows at
+  ``(MPC_TKO_SPEED + g / MPC_Z_VEL_P_ACC) / MPC_TKO_RAMP_T``; landing descends at ``MPC_Z_V_AUTO_DN`` above ``MPC_LAND_ALT1``, blends
   linearly down to ``MPC_LAND_SPEED`` at ``MPC_LAND_ALT2`` and keeps it to touch-down
   (``FlightTaskAuto``: ``math::gradual(dist_to_ground, ALT2, ALT1, LAND_SPEED, speed_down)``).
 
@@ -57,6 +59,7 @@ class GuidanceParams:
     mpc_acc_down_max_m_s2: float = 3.0
     mpc_tko_speed_m_s: float = 1.5
     mpc_tko_ramp_t_s: float = 3.0
+    mpc_z_vel_p_acc: float = 4.0
     mpc_land_speed_m_s: float = 0.7
     mpc_land_alt1_m: float = 10.0
     mpc_land_alt2_m: float = 5.0
@@ -99,3 +102,4 @@ PX4_NAMES: dict[str, str] = {
     for f in fields(GuidanceParams)
 }
 PX4_NAMES["mpc_xy_traj_p"] = "MPC_XY_TRAJ_P"
+PX4_NAMES["mpc_z_vel_p_acc"] = "MPC_Z_VEL_P_ACC"
