@@ -8,18 +8,26 @@ discs) are unsigned. Each collider carries a bounding sphere for a cheap pre-fil
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from services.calculation.geometry import plane_basis, point_segment_distance, polygon_sdf_2d
+from services.calculation.geometry import (
+    ConicalQuadric,
+    PlaneEllipse,
+    plane_basis,
+    point_segment_distance,
+    polygon_sdf_2d,
+)
 
 __all__ = [
     "Collider",
     "ConicalCollider",
     "ConvexPolyhedronCollider",
     "DiscCollider",
+    "ObliqueConicalCollider",
     "PlateCollider",
     "PointCollider",
     "PolylineCollider",
@@ -194,6 +202,81 @@ class ConicalCollider(Collider):
         if len(self.cut_offsets):
             d = np.maximum(d, (points_enu_m @ self.cut_normals.T - self.cut_offsets).max(axis=1))
         return d
+
+
+@dataclass(frozen=True, eq=False)
+class ObliqueConicalCollider(Collider):
+    """A solid oblique circular cylinder or cone (base planes of normal ``n`` not perpendicular to the
+    axis, every section parallel to them a circle centred on the axis line), whole or truncated.
+
+    The solid is the intersection of the infinite lateral solid ``L`` (:class:`ConicalQuadric`) with the
+    half-spaces ``H_k`` beyond which it is cut: the two base planes (one for a cone, whose apex closes
+    it) or the two truncation planes. Inside, the distance to the boundary is ``max(sd_L, sd_H)``.
+    Outside, the nearest point of a convex intersection is the nearest point of ``L`` if that lies in
+    every ``H_k``, else the foot on a violated plane if that lies on its end face, else a point where
+    faces meet: a rim, the ellipse (a circle for a base) in which the plane cuts ``L``; the planes never
+    meet inside the solid. So the field is exact everywhere, cut or not (:class:`ConicalCollider`'s cut
+    field is a lower bound).
+    """
+
+    quadric: ConicalQuadric
+    plane_normals: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """(K, 3) outward unit normals of the end planes."""
+    plane_offsets: FloatArray = field(default_factory=lambda: np.zeros(0))
+    rims: tuple[PlaneEllipse, ...] = ()
+
+    @classmethod
+    def build(
+        cls,
+        id: str,
+        base: FloatArray,
+        axis_vector: FloatArray,
+        base_normal: FloatArray,
+        radius_m: float,
+        *,
+        cone: bool,
+        cuts: Sequence[tuple[FloatArray, FloatArray]] = (),
+    ) -> ObliqueConicalCollider:
+        """Parameters: base centre, axis vector to the top centre / apex (m), base-plane normal (any
+        length or sense), base radius, cone or cylinder, and for a truncated solid its two cut planes
+        ``(point, outward unit normal)`` (each cutting every generator between the ends)."""
+        n = base_normal / np.linalg.norm(base_normal)
+        n = n if float(n @ axis_vector) > 0.0 else -n
+        lean = axis_vector - float(n @ axis_vector) * n
+        # farthest point from the axis midpoint: a base rim point, |-A/2 + R c|, largest along the lean
+        bound = float(
+            np.sqrt(0.25 * axis_vector @ axis_vector + radius_m**2 + radius_m * np.linalg.norm(lean))
+        )
+        quadric = ConicalQuadric.build(base, axis_vector, n, radius_m, cone=cone)
+        ends = [(base, -n)] + ([] if cone else [(base + axis_vector, n)])
+        planes = list(cuts) if cuts else ends
+        return cls(
+            id=id,
+            center_enu_m=base + 0.5 * axis_vector,
+            radius_m=bound * (1.0 + 1e-12),
+            solid=True,
+            quadric=quadric,
+            plane_normals=np.array([nk for _, nk in planes], float),
+            plane_offsets=np.array([float(nk @ pk) for pk, nk in planes]),
+            rims=tuple(quadric.plane_section(pk, nk) for pk, nk in planes),
+        )
+
+    def distance(self, points_enu_m: FloatArray) -> FloatArray:
+        sd_l, near = self.quadric.nearest(points_enu_m)
+        sd_h = points_enu_m @ self.plane_normals.T - self.plane_offsets  # (N, K)
+        scale = max(1.0, float(np.abs(self.plane_offsets).max()))
+        beyond = near @ self.plane_normals.T - self.plane_offsets  # of the lateral nearest points
+        lateral = (sd_l > 0.0) & np.all(beyond <= 1e-9 * scale, axis=1)
+        face = np.full(len(points_enu_m), np.inf)
+        rim = np.full(len(points_enu_m), np.inf)
+        for k, ellipse in enumerate(self.rims):
+            _, in_plane = ellipse.coordinates(points_enu_m)
+            foot_on_face = (sd_h[:, k] > 0.0) & ellipse.contains(in_plane)
+            face = np.where(foot_on_face, np.minimum(face, sd_h[:, k]), face)
+            rim = np.minimum(rim, ellipse.distance(points_enu_m))
+        outside = np.where(lateral, sd_l, np.where(np.isfinite(face), face, rim))
+        inside = (sd_l <= 0.0) & np.all(sd_h <= 0.0, axis=1)
+        return np.where(inside, np.maximum(sd_l, sd_h.max(axis=1)), outside)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,6 +1,8 @@
-"""Vector and polygon geometry in the local ENU frame (metres): rotations, planes, 2-D polygons."""
+"""Vector and polygon geometry in the local ENU frame (metres): rotations, planes, 2-D polygons, quadrics."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -8,6 +10,8 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "EAST",
     "UP",
+    "ConicalQuadric",
+    "PlaneEllipse",
     "axis_rotation",
     "newell_normal",
     "plane_basis",
@@ -154,3 +158,252 @@ def polygon_is_simple(polygon: ArrayLike, tolerance: float = 1e-9) -> bool:
         | (point_segment_distance(p2, q1, q2) <= tolerance * scale)
     )
     return not bool(np.any(proper | touch))
+
+
+# ------------------------------------------------------------------ oblique cylinders and cones
+
+_SECULAR_MAX_ITERATIONS = 4 * 70
+"""Every fourth step halves the bracket at least, so this bounds it to ``2^-70`` of its start."""
+_POLE_GAP = 1e-6
+"""Below this ``1 + mu q_j`` the coordinate ``z_j = p_j / (1 + mu q_j)`` is taken from the constraint."""
+
+
+@dataclass(frozen=True, eq=False)
+class ConicalQuadric:
+    """The infinite lateral surface of a circular cylinder or cone, right or oblique, as a central quadric,
+    with exact signed distances and nearest points.
+
+    The solid is given by its base centre ``c``, axis vector ``A`` (from ``c`` to the top centre or the
+    apex), the unit normal ``n`` of its base plane (oriented so that ``h = n . A > 0``) and the base radius
+    ``R``. Every section parallel to the base is a circle centred on the axis line: the section through
+    ``x`` is centred at ``c + (n . (x - c) / h) A``, and the lean-removing shear ``M = I - A n^T / h``
+    gives the offset of ``x`` from that centre within the section. With ``y = x - o``:
+
+    * cylinder (``o = c``): ``|M y| = R``, i.e. ``y^T Q y = R^2`` with ``Q = M^T M`` (an elliptic cylinder
+      whose generators run along ``A``);
+    * cone (``o = c + A``, the apex): ``|M y| = R (-n . y) / h``, i.e. ``y^T Q y = 0`` with
+      ``Q = M^T M - (R / h)^2 n n^T`` (an elliptic cone); the solid is the nappe holding the base.
+
+    For a right solid (``n`` along ``A``) ``Q`` has the circular eigenvalues and the distances reduce to
+    ``rho - R`` and the distance to the generator in the meridian half-plane.
+
+    Nearest points. In the eigenframe of ``Q`` (eigenvalues ``q_i``) a nearest point ``z`` on
+    ``sum q_i z_i^2 = level`` to ``p`` has each coordinate of the sign of ``p``'s (reflecting a coordinate
+    keeps a point on the quadric), and the Lagrange condition gives ``z_i = p_i / (1 + mu q_i)`` with
+    ``1 + mu q_i > 0``. On that interval ``G(mu) = sum q_i p_i^2 / (1 + mu q_i)^2 - level`` decreases
+    strictly, so the root is unique; it is found by Newton's method kept inside a shrinking bracket
+    (after D. Eberly's treatment of the point-ellipse distance). A coordinate whose pole the root sits at
+    (``p_j`` zero or nearly so) is recovered from the constraint instead. For a cone, a point behind the
+    apex (on the negative side of the nappe's principal axis) is handled through the polar cone
+    ``y^T Q^-1 y <= 0`` of the other side (Moreau's decomposition ``p = P_K(p) + P_polar(p)``): its
+    distance to the solid cone is ``|P_polar(p)|``, and the apex is nearest when ``p`` lies in the polar
+    cone.
+
+    Attributes
+    ----------
+    origin_enu_m : (3,) base centre (cylinder) or apex (cone).
+    frame : (3, 3) orthonormal eigenvectors of ``Q`` as columns; for a cone column 0 is the nappe's
+        principal axis, pointing from the apex into the solid.
+    eigenvalues : (3,) ``q_i`` in ascending order (a cylinder's first is exactly 0, a cone's negative).
+    level : ``R^2`` (m^2) for a cylinder, 0 for a cone.
+    cone : whether the surface is a cone.
+    """
+
+    origin_enu_m: FloatArray
+    frame: FloatArray
+    eigenvalues: FloatArray
+    level: float
+    cone: bool
+
+    @classmethod
+    def build(
+        cls,
+        base_enu_m: ArrayLike,
+        axis_vector_enu_m: ArrayLike,
+        base_normal_enu: ArrayLike,
+        radius_m: float,
+        *,
+        cone: bool,
+    ) -> ConicalQuadric:
+        """The surface of the solid described in the class docstring.
+
+        Parameters
+        ----------
+        base_enu_m : (3,) base centre ``c`` (m).
+        axis_vector_enu_m : (3,) ``A`` (m); for a cylinder only its direction matters.
+        base_normal_enu : (3,) normal of the base plane (any length and sense).
+        radius_m : base radius ``R``.
+        cone : a cone (apex at ``c + A``) rather than a cylinder.
+
+        Raises
+        ------
+        ValueError
+            The base normal is perpendicular to the axis (the bases would contain it).
+        """
+        a = np.asarray(axis_vector_enu_m, dtype=float)
+        n = unit(base_normal_enu)
+        h = float(n @ a)
+        if h < 0.0:
+            n, h = -n, -h
+        if h <= 1e-9 * float(np.linalg.norm(a)):
+            raise ValueError("the base normal must not be perpendicular to the axis")
+        m = np.eye(3) - np.outer(a, n) / h
+        q = m.T @ m
+        if cone:
+            q = q - (radius_m / h) ** 2 * np.outer(n, n)
+        q = 0.5 * (q + q.T)
+        values, vectors = np.linalg.eigh(q)
+        values = np.where(np.abs(values) <= 1e-12 * float(np.abs(values).max()), 0.0, values)
+        base = np.asarray(base_enu_m, dtype=float)
+        if cone:
+            if not values[0] < 0.0 < values[1]:
+                raise ValueError(f"not a cone: quadric eigenvalues {values}")  # pragma: no cover
+            if float(vectors[:, 0] @ a) > 0.0:  # the nappe holding the base lies towards -A from the apex
+                vectors[:, 0] = -vectors[:, 0]
+            return cls(base + a, vectors, values, 0.0, True)
+        return cls(base, vectors, values, float(radius_m) ** 2, False)
+
+    def nearest(self, points_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Signed distance (m, negative inside the solid) from ``(N, 3)`` points to the surface, and the
+        ``(N, 3)`` nearest points on it (the apex for points whose nearest point is the apex)."""
+        p = (np.asarray(points_enu_m, dtype=float) - self.origin_enu_m) @ self.frame
+        q = self.eigenvalues
+        if not self.cone:
+            z = _secular_nearest(q, p, self.level)
+            outside = (p * p) @ q > self.level
+        else:
+            z = np.empty_like(p)
+            front = p[:, 0] >= 0.0
+            z[front] = _secular_nearest(q, p[front], 0.0)
+            back = p[~front]
+            polar = 1.0 / q
+            in_polar = (back * back) @ polar <= 0.0
+            to_polar = np.where(in_polar[:, None], back, _secular_nearest(polar, back, 0.0))
+            z[~front] = back - to_polar  # Moreau: P_K(p) = p - P_polar(p)
+            outside = ~front | ((p * p) @ q > 0.0)
+        d = np.linalg.norm(p - z, axis=1)
+        return np.where(outside, d, -d), self.origin_enu_m + z @ self.frame.T
+
+    def signed_distance(self, points_enu_m: FloatArray) -> FloatArray:
+        """Signed distance (m, negative inside) from ``(N, 3)`` points to the infinite lateral surface."""
+        return self.nearest(points_enu_m)[0]
+
+    def plane_section(self, point_enu_m: FloatArray, normal_enu: FloatArray) -> PlaneEllipse:
+        """The ellipse in which a plane cuts the surface (it must cut one nappe's every generator).
+
+        Raises
+        ------
+        ValueError
+            The section is not an ellipse (the plane is parallel to a generator or misses the solid).
+        """
+        basis = plane_basis(normal_enu)  # rows u, v
+        q = (self.frame * self.eigenvalues) @ self.frame.T
+        o = np.asarray(point_enu_m, dtype=float) - self.origin_enu_m
+        q2 = basis @ q @ basis.T
+        g = basis @ q @ o
+        centre_2d = -np.linalg.solve(q2, g)
+        at_centre = float(o @ q @ o) - self.level - float(g @ np.linalg.solve(q2, g))
+        if at_centre >= 0.0:
+            raise ValueError("the plane does not cut the solid in an ellipse")
+        values, vectors = np.linalg.eigh(q2 / -at_centre)
+        if values[0] <= 0.0:
+            raise ValueError("the plane does not cut the solid in an ellipse")
+        centre = np.asarray(point_enu_m, dtype=float) + centre_2d @ basis
+        return PlaneEllipse(centre, unit(normal_enu), vectors.T @ basis, values)
+
+
+@dataclass(frozen=True, eq=False)
+class PlaneEllipse:
+    """An ellipse ``sum_i q_i (axes_i . (x - c))^2 = 1`` in the plane through ``c`` of normal ``n``.
+
+    Attributes
+    ----------
+    center_enu_m : (3,) centre ``c``.
+    normal_enu : (3,) unit normal of its plane.
+    axes_enu : (2, 3) unit principal directions in the plane.
+    eigenvalues : (2,) ``q_i = 1 / semi_axis_i^2`` (1/m^2).
+    """
+
+    center_enu_m: FloatArray
+    normal_enu: FloatArray
+    axes_enu: FloatArray
+    eigenvalues: FloatArray
+
+    def coordinates(self, points_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Heights ``(N,)`` above the plane and principal in-plane coordinates ``(N, 2)`` (m)."""
+        rel = np.asarray(points_enu_m, dtype=float) - self.center_enu_m
+        return rel @ self.normal_enu, rel @ self.axes_enu.T
+
+    def contains(self, in_plane_m: FloatArray) -> NDArray[np.bool_]:
+        """Whether in-plane coordinates ``(N, 2)`` lie on the elliptic disc."""
+        return (in_plane_m * in_plane_m) @ self.eigenvalues <= 1.0
+
+    def distance(self, points_enu_m: FloatArray) -> FloatArray:
+        """Distance (m) from ``(N, 3)`` points to the ellipse (the curve): the height above its plane and
+        the in-plane distance of the point's projection, which has the same nearest point."""
+        h, w = self.coordinates(points_enu_m)
+        z = _secular_nearest(self.eigenvalues, w, 1.0)
+        return np.hypot(h, np.linalg.norm(w - z, axis=1))
+
+
+def _secular_nearest(q: FloatArray, p: FloatArray, level: float) -> FloatArray:
+    """Nearest points ``(N, k)`` of the central quadric ``sum q_i z_i^2 = level`` to the rows of ``p``
+    (principal coordinates, ``k = 3`` for a surface, 2 for an ellipse), each in the same octant as its
+    point (see :class:`ConicalQuadric`)."""
+    if len(p) == 0:
+        return p.copy()
+    q_max, q_min = float(q.max()), float(q.min())
+    p2 = p * p
+    outside = p2 @ q - level > 0.0
+    if q_min < 0.0:
+        top = np.full(len(p), -1.0 / q_min)
+    else:  # beyond mu = sqrt(sum_{q_i > 0} p_i^2 / q_i / level), G < 0
+        pos = q > 0.0
+        top = np.sqrt((p2[:, pos] / q[pos]).sum(axis=1) / level) * (1.0 + 1e-12) + 1e-300
+    lo = np.where(outside, 0.0, -1.0 / q_max)
+    hi = np.where(outside, top, 0.0)
+    mu = np.zeros(len(p))
+    scale = 1.0 / q_max
+    width = hi - lo
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for k in range(_SECULAR_MAX_ITERATIONS):
+            den = 1.0 + mu[:, None] * q
+            z = np.where(p == 0.0, 0.0, p / den)
+            g = (z * z) @ q - level
+            slope = -2.0 * ((z * z / den) @ (q * q))
+            right = g > 0.0
+            lo = np.where(right, mu, lo)
+            hi = np.where(right, hi, mu)
+            newton = mu - g / slope
+            step_ok = (newton > lo) & (newton < hi)
+            if k % 4 == 3:  # the bracket has not halved in four steps: bisect (guaranteed progress)
+                step_ok &= hi - lo <= 0.5 * width
+                width = hi - lo
+            nxt = np.where(g == 0.0, mu, np.where(step_ok, newton, 0.5 * (lo + hi)))
+            converged = np.abs(nxt - mu) <= 4e-16 * (np.abs(mu) + scale)
+            mu = nxt
+            if converged.all():
+                break
+    den = 1.0 + mu[:, None] * q
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(p == 0.0, 0.0, p / den)
+    # coordinates at the root's pole (p_j zero or nearly: z_j = p_j / (1 + mu q_j) is ill-conditioned)
+    # share what the constraint leaves, in the point's own direction among them (exact for equal q_j)
+    for sense in (1.0, -1.0):  # the pole of the largest q (mu -> -1/q_max), of a negative q (cones)
+        at = (den < _POLE_GAP) & (sense * q > 0.0)[None, :]
+        rows = at.any(axis=1)
+        if not rows.any():
+            continue
+        zr, pr, ar = z[rows], p[rows], at[rows]
+        others = np.where(ar, 0.0, zr)  # z at the pole may have overflowed
+        rest = (others * others) @ q
+        share = np.sqrt(np.maximum(sense * (level - rest), 0.0))
+        toward = np.where(ar, pr, 0.0)
+        largest = np.abs(toward).max(axis=1, keepdims=True)
+        toward = np.divide(toward, largest, out=np.zeros_like(toward), where=largest > 0.0)  # no underflow
+        size = np.sqrt((toward * toward) @ np.abs(q))
+        with np.errstate(divide="ignore", invalid="ignore"):  # unselected columns may divide by q = 0
+            first = np.eye(len(q))[np.argmax(ar, axis=1)] / np.sqrt(np.abs(q))
+            direction = np.where((size > 0.0)[:, None], toward / size[:, None], first)
+        z[rows] = np.where(ar, direction * share[:, None], zr)
+    return z

@@ -6,7 +6,9 @@ Sample counts (both ends always included, spacing never above the requested dist
 * a full turn at angular distance ``d_theta``: ``n = max(1, ceil(2 pi / d_theta))`` angles, spacing
   ``2 pi / n`` (the paper's ``i`` from 0 to ``2 pi / d_theta``, without repeating angle 0 at ``2 pi``);
 * a cylinder wall of height ``H``: ``n_angles x (max(1, ceil(H / d_H)) + 1)`` (the paper's equation 1
-  gives ``H / d_H`` circles, which misses the top circle whenever ``d_H`` does not divide ``H``);
+  gives ``H / d_H`` circles, which misses the top circle whenever ``d_H`` does not divide ``H``); ``H`` is
+  the length of the generators (the axis line), which for an oblique cylinder exceeds the height between
+  its base planes, so samples stay within ``d_H`` of each other along the wall;
 * a plane face: a grid of ``(ceil(W / d) + 1) x (ceil(H / d) + 1)`` over the face's bounding rectangle in
   its ``(u, v)`` axes (``u`` level), keeping the nodes on or inside the face.
 """
@@ -15,12 +17,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from services.calculation.geometry import plane_basis, polygon_sdf_2d
+from services.calculation.geometry import ConicalQuadric, plane_basis, polygon_sdf_2d
 
 __all__ = [
     "ConicalSurface",
@@ -50,25 +53,48 @@ def angle_count(step_rad: float) -> int:
 
 @dataclass(frozen=True)
 class ConicalSurface:
-    """The lateral surface of a right circular cylinder (``apex_height_m = None``) or cone, for the exact
-    constant-tilt standoff.
+    """The lateral surface of a circular cylinder (``apex_height_m = None``) or cone, right or oblique, for
+    the exact constant-tilt standoff.
 
     Attributes
     ----------
     base_enu_m : (3,) centre of the base circle.
-    axis_enu : (3,) unit axis from the base towards the top / apex.
+    axis_enu : (3,) unit axis from the base centre towards the top centre / apex.
     radius_m : base radius.
     apex_height_m : distance from the base centre to the apex along the axis; ``None`` for a cylinder.
+    base_normal_enu : (3,) unit normal of the base plane when it is not perpendicular to the axis (an
+        oblique solid, whose sections parallel to the base are circles centred on the axis); ``None`` for
+        a right solid.
     """
 
     base_enu_m: FloatArray
     axis_enu: FloatArray
     radius_m: float
     apex_height_m: float | None = None
+    base_normal_enu: FloatArray | None = None
+
+    @cached_property
+    def quadric(self) -> ConicalQuadric:
+        """The surface as a quadric with exact nearest points (any solid, right or oblique)."""
+        normal = self.axis_enu if self.base_normal_enu is None else self.base_normal_enu
+        length = 1.0 if self.apex_height_m is None else self.apex_height_m
+        return ConicalQuadric.build(
+            self.base_enu_m,
+            self.axis_enu * length,
+            normal,
+            self.radius_m,
+            cone=self.apex_height_m is not None,
+        )
 
     def signed_distance(self, points_enu_m: FloatArray) -> FloatArray:
-        """Signed distance (m, positive outside) from ``(N, 3)`` points to the infinite lateral surface
-        (for a cone: to the generator line in the point's meridian half-plane)."""
+        """Signed distance (m, positive outside) from ``(N, 3)`` points to the infinite lateral surface.
+
+        Right solids use the closed forms (for a cone: the distance to the generator line in the point's
+        meridian half-plane, which behind the apex measures to the other nappe); oblique ones the exact
+        distance of :class:`~services.calculation.geometry.ConicalQuadric`.
+        """
+        if self.base_normal_enu is not None:
+            return self.quadric.signed_distance(points_enu_m)
         p = points_enu_m - self.base_enu_m
         z = p @ self.axis_enu
         rho = np.linalg.norm(p - z[:, None] * self.axis_enu, axis=1)

@@ -16,7 +16,33 @@ The cylinder wall follows the paper's section 3.4.1 with these departures from t
 
 Cylinders, cones and their truncations share one parametrisation: ``P(theta, t) = B(theta) + t D(theta)``
 with ``B = c_b + R_b c(theta)``, ``D = (c_t - c_b) + (R_t - R_b) c(theta)`` and ``c(theta)`` the unit
-radial direction; wall samples run along each generator (constant ``theta``) at the linear step.
+radial direction in the base plane; wall samples run along each generator (constant ``theta``) at the
+linear step.
+
+Oblique cylinders and cones go beyond the paper, whose print treats the right (straight) cylinder only.
+Their base planes have a normal ``n`` (``base_normal_enu``) that is not along the axis ``A = c_t - c_b``;
+``c(theta) = cos(theta) e1 + sin(theta) e2`` then spans the base plane (``e1, e2`` the first columns of
+:func:`geometry.axis_rotation` applied to ``n``, ``e1 x e2 = n``), so the section ``t = const`` is a
+circle of radius ``R_b + t (R_t - R_b)`` in a plane parallel to the base, centred at ``c_b + t A`` on
+the axis line: the same formula, a different plane for ``c``. What changes with the lean:
+
+* the outward normal ``dP/dtheta x dP/dt = r(t) (c' x D)`` is no longer the radial direction ``c``: it is
+  ``(n . A) c + ((c' x A_lean) . n - (R_t - R_b)) n`` with ``A_lean = A - (n . A) n`` the lean (the part
+  of ``A`` in the base plane); its radial part ``(n . A) c`` keeps it outward. It is constant along a
+  generator, as on any cylinder or cone. Equation 4 (``(d x d_ij) x d``, the direction across the axis)
+  is right only on the four generators through the ends of the cross-section ellipse's axes: at a 30 deg
+  lean it is 8 deg off the surface normal half-way between them;
+* the base discs, circumferences and the untruncated wall's sample circles lie in planes of normal
+  ``n``, not perpendicular to the axis; an untruncated oblique cone's generators differ in length, so
+  its wall uses the count of the longest on all of them (sections parallel to the base, spacing at
+  most the linear distance on every generator);
+* the standoffs and the collider measure to the real (elliptic) surface, see :mod:`strategies` and
+  :class:`colliders.ObliqueConicalCollider`;
+* the apex normal of an oblique cone is the mean of the wall normals (it lies in the apex's normal cone,
+  so a waypoint along it is exactly its distance from the cone); along the axis it could be closer.
+
+A base normal making more than :data:`MAX_BASE_LEAN_DEG` with the axis is refused (the bases would be
+nearly parallel to the axis); one within 1e-9 rad of the axis is the right solid itself.
 """
 
 from __future__ import annotations
@@ -35,6 +61,7 @@ from services.calculation.colliders import (
     ConicalCollider,
     ConvexPolyhedronCollider,
     DiscCollider,
+    ObliqueConicalCollider,
     PlateCollider,
     PointCollider,
     PolylineCollider,
@@ -54,6 +81,7 @@ from shared.errors import InputError
 from shared.messages import mission as m
 
 __all__ = [
+    "MAX_BASE_LEAN_DEG",
     "CatenaryGeometry",
     "CircleGeometry",
     "ConicalGeometry",
@@ -70,6 +98,8 @@ FloatArray = NDArray[np.float64]
 ToEnu = Callable[[Sequence[m.GeoPoint]], FloatArray]
 
 _PLANAR_TOLERANCE_M = 0.01
+MAX_BASE_LEAN_DEG = 80.0
+"""Largest angle (deg) between a cylinder's or cone's base normal and its axis."""
 
 
 @dataclass(frozen=True)
@@ -347,7 +377,8 @@ def _polar_section(
 
 
 class ConicalGeometry(ShapeGeometry):
-    """Right circular cylinders and cones, optionally truncated by two planes (see module docstring).
+    """Circular cylinders and cones, right or oblique, optionally truncated by two planes (see module
+    docstring).
 
     Parameters
     ----------
@@ -357,6 +388,15 @@ class ConicalGeometry(ShapeGeometry):
     bottom_radius_m, top_radius_m : radii (top 0 for a cone).
     planes : ``((point, normal), (point, normal))`` bottom and top truncation planes, or ``None``.
     field : field path for error messages.
+    base_normal : (3,) normal of the base planes (any length and sense), ``None`` for a right solid.
+
+    Attributes
+    ----------
+    axis : (3,) unit axis.
+    base_normal : (3,) unit normal of the base planes, ``n . axis > 0`` (``axis`` itself when right).
+    oblique : whether the base normal differs from the axis.
+    rotation : (3, 3) :func:`axis_rotation` of ``base_normal``: its first two columns span the base
+        plane and measure the angle ``theta``.
     """
 
     def __init__(
@@ -368,6 +408,8 @@ class ConicalGeometry(ShapeGeometry):
         top_radius_m: float,
         planes: tuple[tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]] | None,
         field: str,
+        *,
+        base_normal: FloatArray | None = None,
     ) -> None:
         self.kind = kind
         self.is_cone = top_radius_m == 0.0
@@ -379,7 +421,8 @@ class ConicalGeometry(ShapeGeometry):
         self.axis = axis_vector / length
         self.length_m = length
         self.rb, self.rt = bottom_radius_m, top_radius_m
-        self.rotation = axis_rotation(self.axis)
+        self.base_normal, self.oblique = self._base_plane_normal(base_normal, field)
+        self.rotation = axis_rotation(self.base_normal)
         self.planes: list[tuple[FloatArray, FloatArray]] | None = None
         if planes is not None:
             self.planes = []
@@ -393,6 +436,25 @@ class ConicalGeometry(ShapeGeometry):
                 n = n if sense * float(n @ self.axis) >= 0.0 else -n  # outward: away from the kept part
                 self.planes.append((point, n))
             self._check_truncation(field)
+
+    def _base_plane_normal(self, normal: FloatArray | None, field: str) -> tuple[FloatArray, bool]:
+        if normal is None:
+            return self.axis, False
+        size = float(np.linalg.norm(normal))
+        if size < 1e-9:
+            raise InputError(f"{field}.base_normal_enu: must be a non-zero vector")
+        n = normal / size
+        n = n if float(n @ self.axis) >= 0.0 else -n
+        sine = float(np.linalg.norm(np.cross(n, self.axis)))
+        lean_deg = math.degrees(math.atan2(sine, float(n @ self.axis)))
+        if lean_deg > MAX_BASE_LEAN_DEG:
+            raise InputError(
+                f"{field}.base_normal_enu: makes {lean_deg:.1f} deg with the axis, more than"
+                f" {MAX_BASE_LEAN_DEG:g} deg (the bases would be nearly parallel to the axis)"
+            )
+        if sine < 1e-9:
+            return self.axis, False  # along the axis: the right solid
+        return n, True
 
     # P(theta, t) = B(theta) + t D(theta)
     def _radial(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -440,6 +502,14 @@ class ConicalGeometry(ShapeGeometry):
 
     @property
     def surface(self) -> ConicalSurface:
+        if self.oblique:
+            return ConicalSurface(
+                self.base,
+                self.axis,
+                self.rb,
+                self.length_m if self.is_cone else None,
+                base_normal_enu=self.base_normal,
+            )
         return ConicalSurface(self.base, self.axis, self.rb, self.length_m if self.is_cone else None)
 
     def _theta(self, steps: SamplingSteps, subfigure: str) -> FloatArray:
@@ -453,6 +523,8 @@ class ConicalGeometry(ShapeGeometry):
         tb, tt = self._t_range(theta)
         slant = np.linalg.norm(d, axis=1) * (tt - tb)
         counts = np.array([segment_count(float(s), step) for s in slant])
+        if self.oblique and self.planes is None:  # sections parallel to the base: one count for all
+            counts[:] = counts.max()
         apex_cut = self.is_cone and self.planes is None  # drop the apex: its normal is undefined
         frac = np.concatenate(
             [np.linspace(0.0, 1.0, int(c))[: int(c) - 1 if apex_cut else None] for c in counts]
@@ -475,7 +547,7 @@ class ConicalGeometry(ShapeGeometry):
         if self.planes is not None:
             face_n = self.planes[0 if which == "bottom" else 1][1]
         else:
-            face_n = -self.axis if which == "bottom" else self.axis
+            face_n = -self.base_normal if which == "bottom" else self.base_normal
         return pts, face_n
 
     def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
@@ -484,7 +556,7 @@ class ConicalGeometry(ShapeGeometry):
         if subfigure == "apex":
             return [
                 SampleSet(
-                    subfigure, (self.base + self.axis_vector)[None, :], self.axis[None, :].copy(), "point"
+                    subfigure, (self.base + self.axis_vector)[None, :], self.apex_normal()[None, :], "point"
                 )
             ]
         which = "top" if subfigure.startswith("top") else "bottom"
@@ -503,8 +575,20 @@ class ConicalGeometry(ShapeGeometry):
         pts, runs = _polar_section(center, rim, steps.linear(subfigure))
         return [SampleSet(subfigure, pts, np.broadcast_to(face_n, pts.shape).copy(), "plane", runs=runs)]
 
+    def apex_normal(self) -> FloatArray:
+        """Unit normal of a cone's apex sample: the axis of a right cone; for an oblique one the mean of
+        the wall normals, inside the apex's normal cone (see module docstring)."""
+        if not self.oblique:
+            return self.axis.copy()
+        _, _, normals = self._generators(np.linspace(0.0, 2.0 * np.pi, 360, endpoint=False))
+        return unit(normals.mean(axis=0))
+
     def collider(self, id: str) -> Collider:
         cuts = [(p, n) for p, n in self.planes] if self.planes is not None else []
+        if self.oblique:
+            return ObliqueConicalCollider.build(
+                id, self.base, self.axis_vector, self.base_normal, self.rb, cone=self.is_cone, cuts=cuts
+            )
         return ConicalCollider.build(id, self.base, self.axis_vector, self.rb, self.rt, cuts)
 
 
@@ -613,6 +697,10 @@ class PolyhedronGeometry(ShapeGeometry):
 # ------------------------------------------------------------------------------------------ factory
 
 
+def _normal(shape: m.CylinderShape | m.ConeShape) -> FloatArray | None:
+    return None if shape.base_normal_enu is None else np.asarray(shape.base_normal_enu, float)
+
+
 def build_geometry(shape: m.Shape, to_enu: ToEnu, field: str) -> ShapeGeometry:
     """Project a mission shape to ENU metres and validate it.
 
@@ -626,7 +714,8 @@ def build_geometry(shape: m.Shape, to_enu: ToEnu, field: str) -> ShapeGeometry:
     ------
     InputError
         Degenerate axis, zero-length segment, non-planar or self-intersecting polygon, truncation planes
-        that do not cut the shape, flat prism or pyramid, non-convex pyramid base.
+        that do not cut the shape, a cylinder or cone base normal too far from its axis, flat prism or
+        pyramid, non-convex pyramid base.
     """
     if isinstance(shape, m.PointShape):
         return PointGeometry(to_enu([shape.position])[0])
@@ -652,7 +741,9 @@ def build_geometry(shape: m.Shape, to_enu: ToEnu, field: str) -> ShapeGeometry:
                 (pb, np.asarray(shape.bottom_plane.normal_enu, float)),
                 (pt, np.asarray(shape.top_plane.normal_enu, float)),
             )
-        return ConicalGeometry(shape.kind, b, t - b, shape.radius_m, shape.radius_m, planes, field)
+        return ConicalGeometry(
+            shape.kind, b, t - b, shape.radius_m, shape.radius_m, planes, field, base_normal=_normal(shape)
+        )
     if isinstance(shape, m.ConeShape):  # also truncated
         b, apex = to_enu([shape.base_center, shape.apex])
         planes = None
@@ -662,7 +753,9 @@ def build_geometry(shape: m.Shape, to_enu: ToEnu, field: str) -> ShapeGeometry:
                 (pb, np.asarray(shape.bottom_plane.normal_enu, float)),
                 (pt, np.asarray(shape.top_plane.normal_enu, float)),
             )
-        return ConicalGeometry(shape.kind, b, apex - b, shape.radius_m, 0.0, planes, field)
+        return ConicalGeometry(
+            shape.kind, b, apex - b, shape.radius_m, 0.0, planes, field, base_normal=_normal(shape)
+        )
     if isinstance(shape, m.PrismShape):
         base = to_enu(shape.base_vertices)
         return PolyhedronGeometry(

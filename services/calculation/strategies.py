@@ -15,7 +15,13 @@ solved exactly so the waypoint is ``d_med`` from the sampled element:
 * cylinder wall: axis distance ``R + d_med``: the positive root of
   ``|p_perp + lambda u_perp|^2 = (R + d_med)^2``;
 * cone wall: distance ``d_med`` to the lateral surface (the generator line in the waypoint's meridian
-  half-plane), by vectorised bisection.
+  half-plane), by vectorised bisection;
+* oblique cylinder or cone wall (base planes not perpendicular to the axis, beyond the paper): distance
+  ``d_med`` to the real surface (an elliptic cylinder or cone, nearest points of
+  :class:`~services.calculation.geometry.ConicalQuadric`), by Newton's method on ``lambda``. The
+  distance to the convex solid is convex along the ray, and the surface lies beyond the sample's
+  tangent plane, so the start ``lambda_0 = d_med / (u . n)`` is at or beyond the root and the iterates
+  decrease to it monotonically; the slope is ``u`` dotted with the unit vector from the nearest point.
 
 Where the ray enters the surface (``u . n <= 0``; the paper's "negative ``R_1m - R``") or runs along the
 element, there is no waypoint and the sample is rejected with ``no_solution``.
@@ -83,6 +89,29 @@ def _cone_lambda(surface: ConicalSurface, s: FloatArray, u: FloatArray, d: float
     return np.where(found, 0.5 * (lo + hi), np.nan)
 
 
+_NEWTON_ITERATIONS = 60
+
+
+def _oblique_lambda(
+    surface: ConicalSurface, s: FloatArray, u: FloatArray, normals: FloatArray, d: float
+) -> FloatArray:
+    """``lambda > 0`` with ``s + lambda u`` at distance ``d`` from an oblique surface (NaN if Newton does not
+    settle); assumes the ray leaves the surface (``u . n > 0``)."""
+    quadric = surface.quadric
+    facing = np.maximum(np.einsum("ij,ij->i", u, normals), 1e-6)
+    lam = d / facing
+    for _ in range(_NEWTON_ITERATIONS):
+        p = s + lam[:, None] * u
+        dist, near = quadric.nearest(p)
+        slope = np.einsum("ij,ij->i", u, unit(p - near))
+        step = (dist - d) / np.maximum(slope, 1e-12)
+        lam = np.maximum(lam - step, 0.0)
+        if np.all(np.abs(step) <= 1e-12 * (lam + d)):
+            break
+    error = np.abs(quadric.signed_distance(s + lam[:, None] * u) - d)
+    return np.where(error <= 1e-9 * max(d, 1.0), lam, np.nan)
+
+
 def constant_direction_standoff(
     sample_set: SampleSet, away_enu: FloatArray, standoff_m: float
 ) -> tuple[FloatArray, NDArray[np.object_]]:
@@ -112,6 +141,15 @@ def constant_direction_standoff(
     elif element == "plane":
         assert normals is not None
         lam = d / np.maximum(np.einsum("ij,ij->i", u, normals), 1e-6)
+    elif sample_set.surface is not None and sample_set.surface.base_normal_enu is not None:
+        assert normals is not None  # an oblique cylinder or cone wall
+        go = ~away
+        lam[go] = _oblique_lambda(sample_set.surface, s[go], u[go], normals[go], d)
+        _mark(
+            failure,
+            np.isnan(lam) & ~away,
+            ("no_solution", "the standoff is not reached along the line of sight"),
+        )
     elif element == "cylinder":
         surf = sample_set.surface
         assert surf is not None

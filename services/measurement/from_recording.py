@@ -13,12 +13,7 @@ from shared.messages.vehicle import MeasurementAssignment, VehicleAttitude
 
 __all__ = ["coverage_from_recording"]
 
-_MODELS = {
-    "mds.MeasurementAssignment/1": MeasurementAssignment,
-    "mds.Measurement/1": Measurement,
-    "mds.VehiclePosition/1": VehiclePosition,
-    "mds.VehicleAttitude/1": VehicleAttitude,
-}
+_MODELS = {m.SCHEMA: m for m in (MeasurementAssignment, Measurement, VehiclePosition, VehicleAttitude)}
 
 
 def coverage_from_recording(recording: Path, out_dir: Path | None = None) -> CoverageReport:
@@ -34,15 +29,15 @@ def coverage_from_recording(recording: Path, out_dir: Path | None = None) -> Cov
         model = _MODELS.get(message.schema_name)
         if model is not None and message.topic.startswith("/bus/"):
             found[message.schema_name].append(model.model_validate_json(message.data))
-    assignments = found["mds.MeasurementAssignment/1"]
+    assignments = found[MeasurementAssignment.SCHEMA]
     if not assignments:
         raise InputError(f"{recording}: no measurement assignment recorded (was the flight started by MDS?)")
     assignment = assignments[-1]
     assert isinstance(assignment, MeasurementAssignment)
     return coverage_report(
         assignment,
-        [m for m in found["mds.Measurement/1"] if isinstance(m, Measurement)],
-        positions=[p for p in found["mds.VehiclePosition/1"] if isinstance(p, VehiclePosition)],
-        attitudes=[a for a in found["mds.VehicleAttitude/1"] if isinstance(a, VehicleAttitude)],
+        [m for m in found[Measurement.SCHEMA] if isinstance(m, Measurement)],
+        positions=[p for p in found[VehiclePosition.SCHEMA] if isinstance(p, VehiclePosition)],
+        attitudes=[a for a in found[VehicleAttitude.SCHEMA] if isinstance(a, VehicleAttitude)],
         out_dir=out_dir,
     )

@@ -18,6 +18,7 @@ sample (``SUBFIGURES``, the first is the default). Range checks live here; check
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Annotated, ClassVar, Literal
 
@@ -154,9 +155,30 @@ class CircleShape(_Shape):
     normal_enu: Vec3 = (0.0, 0.0, 1.0)
 
 
+def _normalised_base_normal(normal: Vec3 | None) -> Vec3 | None:
+    if normal is None:
+        return None
+    size = math.sqrt(sum(c * c for c in normal))
+    if size < 1e-9:
+        raise ValueError("must be a non-zero vector (the normal of the base planes)")
+    return (normal[0] / size, normal[1] / size, normal[2] / size)
+
+
+_BASE_NORMAL = Field(
+    default=None,
+    description="normal of the base plane(s) when it is not along the axis: an oblique solid, whose "
+    "sections parallel to the base are circles centred on the axis; unit-normalised, its sense does not "
+    "matter; at most 80 deg from the axis (checked by the calculation). None: the right solid",
+)
+
+
 class CylinderShape(_Shape):
-    """A right circular cylinder between two base centres (any orientation: an oblique cylinder is one
-    whose axis is not vertical)."""
+    """A circular cylinder between two base centres, in any orientation.
+
+    Right by default: the bases are perpendicular to the axis (the line joining their centres). With
+    ``base_normal_enu`` the two bases lie in parallel planes of that normal and the cylinder is oblique,
+    a leaning stack: every section parallel to the bases is a circle of ``radius_m`` centred on the axis.
+    """
 
     SUBFIGURES: ClassVar[tuple[str, ...]] = (
         "wall",
@@ -169,6 +191,12 @@ class CylinderShape(_Shape):
     bottom_center: GeoPoint
     top_center: GeoPoint
     radius_m: float = Field(gt=0.0)
+    base_normal_enu: Vec3 | None = _BASE_NORMAL
+
+    @field_validator("base_normal_enu")
+    @classmethod
+    def _unit_base_normal(cls, normal: Vec3 | None) -> Vec3 | None:
+        return _normalised_base_normal(normal)
 
 
 class TruncatedCylinderShape(CylinderShape):
@@ -183,13 +211,24 @@ class TruncatedCylinderShape(CylinderShape):
 
 
 class ConeShape(_Shape):
-    """A right circular cone from a base circle to an apex (any orientation)."""
+    """A circular cone from a base circle to an apex, in any orientation.
+
+    Right by default: the apex lies on the base's normal through its centre. With ``base_normal_enu`` the
+    base lies in a plane of that normal and the cone is oblique: every section parallel to the base is a
+    circle centred on the line from the base centre to the apex, its radius shrinking linearly to zero.
+    """
 
     SUBFIGURES: ClassVar[tuple[str, ...]] = ("wall", "base_circumference", "base", "apex")
     kind: Literal["cone"] = "cone"
     base_center: GeoPoint
     apex: GeoPoint
     radius_m: float = Field(gt=0.0)
+    base_normal_enu: Vec3 | None = _BASE_NORMAL
+
+    @field_validator("base_normal_enu")
+    @classmethod
+    def _unit_base_normal(cls, normal: Vec3 | None) -> Vec3 | None:
+        return _normalised_base_normal(normal)
 
 
 class TruncatedConeShape(ConeShape):
@@ -443,7 +482,7 @@ class NoFlyVolume(MdsMessage):
 class MissionSpec(MdsMessage):
     """A mission: where to take off and land, what flies, what to avoid and what to inspect."""
 
-    SCHEMA = "mds.MissionSpec/1"
+    SCHEMA = "mds.MissionSpec/2"
 
     id: str = Field(min_length=1)
     description: str = ""

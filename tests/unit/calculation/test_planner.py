@@ -14,6 +14,7 @@ import yaml
 from services.calculation import outputs
 from services.calculation.outputs import load_mission, write_plan_outputs
 from services.calculation.planner import mission_frame, plan_mission
+from services.calculation.shapes import SamplingSteps, build_geometry
 from shared.errors import InputError
 from shared.messages.mission import MissionSpec
 from shared.messages.plan import FlightPlan, MeasurementPlan
@@ -164,6 +165,7 @@ def _edit(path: str, value) -> dict:
         ("inspections.1.processes.0.linear_sampling_distance_m", 0.0, r"linear_sampling_distance_m"),
         ("inspections.1.processes.0.angular_sampling_distance_deg", 0.0, r"angular_sampling_distance_deg"),
         ("takeoff.latitude_deg", 91.0, r"takeoff\.latitude_deg"),
+        ("inspections.1.shape.base_normal_enu", [0.0, 0.0, 0.0], r"inspections\[1\]\.shape\.base_normal_enu"),
         (
             "inspections.0.shape.vertices.0.latitude_deg",
             -95.0,
@@ -201,6 +203,49 @@ def test_truncation_plane_that_misses_is_refused(tmp_path: Path) -> None:
     data["inspections"][2]["shape"]["top_plane"]["point"]["height_above_takeoff_m"] = 40.0
     with pytest.raises(InputError, match=r"inspections\[2\]\.shape\.top_plane: does not cut"):
         _plan_and_write(data, tmp_path)
+
+
+def test_a_base_normal_far_from_the_axis_is_refused(tmp_path: Path) -> None:
+    data = _mission_dict()  # inspection 1: a vertical cylinder
+    data["inspections"][1]["shape"]["base_normal_enu"] = [1.0, 0.0, 0.1]
+    with pytest.raises(
+        InputError, match=r"inspections\[1\]\.shape\.base_normal_enu: makes 84\.3 deg with the axis"
+    ):
+        _plan_and_write(data, tmp_path)
+
+
+def test_the_oblique_example_is_planned_on_its_oblique_surfaces(plans) -> None:
+    """The leaning stack (normal) and the oblique hopper (constant tilt, normal yaw) are attained in
+    full, d_med from the real surfaces; only the far side of the pipe, seen at a constant yaw, is not."""
+    mission, flight, _ = plans["oblique_stack"]
+    frame = mission_frame(mission)
+
+    def to_enu(points):
+        rows = [
+            [q.latitude_deg, q.longitude_deg, frame.altitude_m + q.height_above_takeoff_m] for q in points
+        ]
+        return frame.geodetic_to_enu(np.array(rows))
+
+    rejected = {(r.target.inspection_id, reason.code) for r in flight.rejected for reason in r.reasons}
+    assert rejected == {("pipe", "no_solution")}
+    for k, insp in enumerate(mission.inspections):
+        g = build_geometry(insp.shape, to_enu, f"inspections[{k}].shape")
+        assert g.oblique  # type: ignore[attr-defined]
+        if insp.id == "pipe":
+            continue
+        process = insp.processes[0]
+        steps = SamplingSteps(
+            process.linear_sampling_distance_m, np.radians(process.angular_sampling_distance_deg), "p"
+        )
+        n_samples = sum(len(ss) for sub in process.subfigures or () for ss in g.samples(sub, steps))
+        wps = [w for w in flight.waypoints if w.inspection_id == insp.id and w.role == "inspection"]
+        assert sum(len(w.targets) for w in wps) == n_samples
+        positions = np.array([w.position_enu_m for w in wps])
+        if insp.strategy.kind == "normal":  # the sample is the nearest point of the whole solid
+            field = g.collider(insp.id).distance(positions)
+        else:  # constant tilt: d_med from the lateral surface, wherever its nearest point is
+            field = g.surface.signed_distance(positions)  # type: ignore[attr-defined]
+        np.testing.assert_allclose(field, insp.standoff.med_m, atol=1e-6, err_msg=insp.id)
 
 
 def test_non_planar_and_self_intersecting_polygons_are_refused(tmp_path: Path) -> None:
@@ -252,7 +297,7 @@ def test_shortest_order_is_not_longer_than_the_pattern() -> None:
 
 
 def test_schema_ids() -> None:
-    assert MissionSpec.SCHEMA == "mds.MissionSpec/1"
+    assert MissionSpec.SCHEMA == "mds.MissionSpec/2"
     assert FlightPlan.SCHEMA == "mds.FlightPlan/1"
     assert MeasurementPlan.SCHEMA == "mds.MeasurementPlan/1"
 

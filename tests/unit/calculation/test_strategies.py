@@ -28,7 +28,7 @@ def axis_distance(p: np.ndarray, base: np.ndarray, axis: np.ndarray) -> np.ndarr
     return np.linalg.norm(rel - np.outer(rel @ w, w), axis=1)
 
 
-def angle_error_deg(a: np.ndarray, b: float) -> np.ndarray:
+def angle_error_deg(a: np.ndarray, b: float | np.ndarray) -> np.ndarray:
     return np.abs(wrap_deg_180(a - b))
 
 
@@ -146,3 +146,172 @@ def test_point_with_constant_direction() -> None:
     res = apply_strategy(ss, m.ConstantTiltYawStrategy(tilt_deg=-90.0, yaw_deg=0.0), 4.0)
     assert_allclose(res.positions_enu_m, [[1.0, 2.0, 7.0]], atol=1e-12)
     assert pytest.approx(float(res.tilt_deg[0])) == -90.0
+
+
+# ---------------------------------------------------------------------- oblique cylinders and cones
+
+
+def leaning(axis: np.ndarray, lean: float, azimuth: float) -> np.ndarray:
+    """A unit vector at ``lean`` deg from ``axis``, turned ``azimuth`` deg about it."""
+    w = axis / np.linalg.norm(axis)
+    u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    a, b = math.radians(lean), math.radians(azimuth)
+    return math.cos(a) * w + math.sin(a) * (math.cos(b) * u + math.sin(b) * np.cross(w, u))
+
+
+def surface_distance(points, g: ConicalGeometry, n_theta: int = 6000) -> tuple[np.ndarray, float]:
+    """Brute force: distance to the infinite lateral surface as the nearest of ``n_theta`` generator
+    lines (rays from the apex for a cone), and the bound on its excess over the exact distance."""
+    theta = np.linspace(0.0, 2.0 * np.pi, n_theta, endpoint=False)
+    c = np.cos(theta)[:, None] * g.rotation[:, 0] + np.sin(theta)[:, None] * g.rotation[:, 1]
+    foot = g.base + g.rb * c
+    if g.is_cone:
+        origin, direction = (
+            np.broadcast_to(g.base + g.axis_vector, foot.shape),
+            foot - (g.base + g.axis_vector),
+        )
+    else:
+        origin, direction = foot, np.broadcast_to(g.axis_vector, foot.shape)
+    rel = points[:, None, :] - origin[None]
+    s = np.einsum("ijk,jk->ij", rel, direction) / np.einsum("jk,jk->j", direction, direction)
+    s = np.maximum(s, 0.0) if g.is_cone else s
+    d = np.linalg.norm(rel - s[..., None] * direction[None], axis=2).min(axis=1)
+    lean = math.acos(min(1.0, float(g.base_normal @ g.axis)))
+    return d, 2.0 * math.pi * g.rb / n_theta / math.cos(lean) * (1.0 + g.length_m)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    base=point,
+    axis=vec,
+    radius=st.floats(0.3, 8.0),
+    lean=st.floats(0.5, 78.0),
+    azimuth=st.floats(0.0, 360.0),
+    d=standoff,
+    cone=st.booleans(),
+)
+def test_oblique_normal_waypoints_sit_at_d_med_from_the_solid(
+    base, axis, radius, lean, azimuth, d, cone
+) -> None:
+    """Along the outward normal: the waypoint is d_med from the sample, and the sample is the nearest
+    point of the whole solid (convex), so the exact collider field reads d_med too."""
+    g = ConicalGeometry(
+        "cone" if cone else "cylinder",
+        base,
+        axis,
+        radius,
+        0.0 if cone else radius,
+        None,
+        "s",
+        base_normal=leaning(axis, lean, azimuth),
+    )
+    solid = g.collider("s")
+    subs = ("wall", "base", "base_circumference", "apex") if cone else m.CylinderShape.SUBFIGURES
+    for sub in subs:
+        ss = g.samples(sub, STEPS)[0]
+        res = apply_strategy(ss, m.NormalStrategy(), d)
+        offset = res.positions_enu_m - ss.points_enu_m
+        assert_allclose(offset, d * ss.normals_enu, atol=1e-9 * (1 + d))
+        assert_allclose(solid.distance(res.positions_enu_m), d, atol=1e-7 * (1 + d + radius), err_msg=sub)
+    wall = g.samples("wall", STEPS)[0]
+    res = apply_strategy(wall, m.NormalStrategy(), d)
+    assert_allclose(g.surface.signed_distance(res.positions_enu_m), d, atol=1e-7 * (1 + d))
+
+
+def test_constant_tilt_known_answer_on_a_leaning_cylinder() -> None:
+    """Level bases, axis A = (a, 0, h) = (6, 0, 8): on the east generator the wall is perpendicular to
+    the xz-plane's generator line, so looking west level the distance grows by h / |A| per metre:
+    lambda = d_med |A| / h = 5 * 10 / 8. The printed equation 7 would scale the horizontal axis distance."""
+    g = ConicalGeometry(
+        "cylinder",
+        np.zeros(3),
+        np.array([6.0, 0.0, 8.0]),
+        2.0,
+        2.0,
+        None,
+        "s",
+        base_normal=np.array([0, 0, 1.0]),
+    )
+    wall = g.samples("wall", SamplingSteps(5.0, math.radians(90.0), "p"))[0]
+    res = apply_strategy(wall, m.ConstantTiltYawStrategy(tilt_deg=0.0, yaw_deg=270.0), 5.0)
+    east = wall.runs[0]  # theta = 0: east
+    assert_allclose(
+        res.positions_enu_m[east], wall.points_enu_m[east] + [5.0 * 10.0 / 8.0, 0.0, 0.0], atol=1e-9
+    )
+    west = wall.runs[2]
+    assert np.all(np.isnan(res.positions_enu_m[west]))  # facing away: no waypoint
+    assert all(f[0] == "no_solution" for f in res.failure[west])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    axis=vec,
+    radius=st.floats(0.3, 6.0),
+    lean=st.floats(0.5, 75.0),
+    azimuth=st.floats(0.0, 360.0),
+    d=st.floats(0.5, 15.0),
+    yaw=st.floats(0.0, 359.0),
+    tilt=st.floats(-80.0, 60.0),
+    cone=st.booleans(),
+)
+def test_constant_tilt_yaw_on_an_oblique_solid_is_exact(
+    axis, radius, lean, azimuth, d, yaw, tilt, cone
+) -> None:
+    """The waypoint is d_med from the real surface (brute force over 6000 generators), looking with the
+    requested angles; exactly the samples whose surface faces away are rejected."""
+    base = np.array([2.0, -3.0, 1.0])
+    g = ConicalGeometry(
+        "cone" if cone else "cylinder",
+        base,
+        axis,
+        radius,
+        0.0 if cone else radius,
+        None,
+        "s",
+        base_normal=leaning(axis, lean, azimuth),
+    )
+    wall = g.samples("wall", STEPS)[0]
+    res = apply_strategy(wall, m.ConstantTiltYawStrategy(tilt_deg=tilt, yaw_deg=yaw), d)
+    ok = np.isfinite(res.positions_enu_m[:, 0])
+    brute, spacing = surface_distance(res.positions_enu_m[ok], g)
+    assert np.all(brute >= d - 1e-7) and np.all(brute <= d + spacing)
+    los_yaw, los_tilt = direction_enu_to_yaw_tilt_deg(wall.points_enu_m[ok] - res.positions_enu_m[ok])
+    assert np.all(angle_error_deg(los_yaw, yaw) < 1e-6) or abs(tilt) > 89.9
+    assert_allclose(los_tilt, tilt, atol=1e-6)
+    u = -np.array(
+        [
+            math.cos(math.radians(tilt)) * math.sin(math.radians(yaw)),
+            math.cos(math.radians(tilt)) * math.cos(math.radians(yaw)),
+            math.sin(math.radians(tilt)),
+        ]
+    )
+    facing = wall.normals_enu @ u
+    assert np.all(facing[~ok] <= 1e-6) and np.all(facing[ok] > 1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    axis=vec,
+    radius=st.floats(0.5, 6.0),
+    lean=st.floats(0.5, 75.0),
+    azimuth=st.floats(0.0, 360.0),
+    d=st.floats(0.5, 15.0),
+    tilt=st.floats(-60.0, 20.0),
+)
+def test_constant_tilt_normal_yaw_on_an_oblique_cone(axis, radius, lean, azimuth, d, tilt) -> None:
+    g = ConicalGeometry(
+        "cone", np.zeros(3), axis, radius, 0.0, None, "s", base_normal=leaning(axis, lean, azimuth)
+    )
+    wall = g.samples("wall", STEPS)[0]
+    res = apply_strategy(wall, m.ConstantTiltNormalYawStrategy(tilt_deg=tilt), d)
+    ok = np.isfinite(res.positions_enu_m[:, 0])
+    assert wall.normals_enu is not None
+    horizontal = -wall.normals_enu[ok].copy()
+    horizontal[:, 2] = 0.0
+    normal_yaw, _ = direction_enu_to_yaw_tilt_deg(horizontal)
+    los_yaw, los_tilt = direction_enu_to_yaw_tilt_deg(wall.points_enu_m[ok] - res.positions_enu_m[ok])
+    assert np.all(angle_error_deg(los_yaw, normal_yaw) < 1e-6)
+    assert_allclose(los_tilt, tilt, atol=1e-6)
+    brute, spacing = surface_distance(res.positions_enu_m[ok], g)
+    assert np.all(brute >= d - 1e-7) and np.all(brute <= d + spacing)

@@ -8,8 +8,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from services.calculation.colliders import ConicalCollider, PlateCollider, PrismCollider
+from services.calculation.colliders import (
+    ConicalCollider,
+    ObliqueConicalCollider,
+    PlateCollider,
+    PrismCollider,
+)
+from services.calculation.shapes import ConicalGeometry, SamplingSteps
 from services.calculation.visibility import WaypointChecks, check_waypoints, trace_segments
+from shared.errors import InputError
 
 BOX = PrismCollider.build(
     "box",
@@ -121,3 +128,92 @@ def test_tilt_limits_on_both_sides(tilt: float, codes: list[str]) -> None:
         max_upward_tilt_deg=30.0,
     )
     assert sorted(c for c, _, _ in reasons[0]) == codes
+
+
+# ---------------------------------------------------------------------- oblique cylinders and cones
+
+LEVEL = np.array([0.0, 0.0, 1.0])
+STACK = ObliqueConicalCollider.build("stack", np.zeros(3), np.array([6.0, 0.0, 8.0]), LEVEL, 2.0, cone=False)
+"""Leaning 36.87 deg east, level bases: each section z = const is a 2 m circle centred at (0.75 z, 0, z)."""
+
+
+def test_oblique_cylinder_distances_known_answers() -> None:
+    bisector = np.array([0.8, 0.0, -0.6]) + LEVEL  # east generator's normal + top face normal
+    pts = np.array(
+        [
+            [3.0, 0.0, 4.0],  # on the axis: the wall is R cos(lean) = 1.6 m away across the generators
+            [6.0, 0.0, 9.5],  # 1.5 m above the top centre
+            [3.0, 3.2, 4.0],  # 1.2 m beside the north generator, whose normal is level
+            [8.0, 0.0, 8.0] + 2.0 * bisector / np.linalg.norm(bisector),  # 2 m off the top rim's east point
+            [-1.0, 0.0, 0.5],  # inside, 0.5 m above the level bottom
+        ]
+    )
+    assert_allclose(STACK.distance(pts), [-1.6, 1.5, 1.2, 2.0, -0.5], atol=1e-12)
+
+
+def test_inside_depends_on_the_base_planes_not_just_the_centres() -> None:
+    """Near the bottom the leaning stack with level bases and the right cylinder with the same base
+    centres differ: (-1, 0, 0.5) is inside the first and below the second's tilted bottom."""
+    right = ConicalCollider.build("r", np.zeros(3), np.array([6.0, 0.0, 8.0]), 2.0, 2.0)
+    p = np.array([[-1.0, 0.0, 0.5]])
+    assert STACK.distance(p)[0] < 0.0 < right.distance(p)[0]
+
+
+def test_leg_clearance_to_a_leaning_wall_on_both_sides_of_the_margin() -> None:
+    """A level leg 1.2 m north of the stack's north generators (normal level, pointing north)."""
+    start, end = np.array([[-20.0, 3.2, 4.0]]), np.array([[20.0, 3.2, 4.0]])
+    assert trace_segments(start, end, [STACK], 1.5).tolist() == [0]
+    assert trace_segments(start, end, [STACK], 1.0).tolist() == [-1]
+
+
+def _solid(kind: str, lean: float, azimuth: float, cut: bool) -> ConicalGeometry:
+    base, axis = np.array([1.0, 2.0, 0.0]), np.array([2.0, -1.0, 7.0])
+    w = axis / np.linalg.norm(axis)
+    u = np.cross(w, [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    a, b = np.radians(lean), np.radians(azimuth)
+    normal = np.cos(a) * w + np.sin(a) * (np.cos(b) * u + np.sin(b) * np.cross(w, u))
+    cone = kind == "cone"
+    planes = None
+    if cut:
+        tilt_b, tilt_t = np.array([0.2, 0.1, 0.0]), np.array([0.0, -0.25, 0.0])
+        planes = ((base + 0.2 * axis, w + tilt_b), (base + 0.6 * axis, w + tilt_t))
+    name = f"truncated_{kind}" if cut else kind
+    return ConicalGeometry(name, base, axis, 1.5, 0.0 if cone else 1.5, planes, "s", base_normal=normal)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    kind=st.sampled_from(["cylinder", "cone"]),
+    lean=st.floats(0.5, 70.0),
+    azimuth=st.floats(0.0, 360.0),
+    cut=st.booleans(),
+    seed=st.integers(0, 2**16),
+)
+def test_oblique_field_is_exact_and_its_sign_is_the_inside_test(kind, lean, azimuth, cut, seed) -> None:
+    """Whole or cut: never above the distance to a dense sampling of the boundary, within its spacing
+    of it, negative exactly inside (sections within their circle, between the end planes)."""
+    try:
+        g = _solid(kind, lean, azimuth, cut)
+    except InputError:  # a strong lean can tilt the generators past a cutting plane
+        return
+    col = g.collider("s")
+    fine = SamplingSteps(0.05, np.radians(1.0), "p")
+    ends = ("base",) if kind == "cone" and not cut else ("bottom_base", "top_base")
+    cloud = np.vstack([g.samples(name, fine)[0].points_enu_m for name in ("wall", *ends)])
+    rng = np.random.default_rng(seed)
+    pts = g.base + 0.5 * g.axis_vector + rng.uniform(-6.0, 6.0, (80, 3))
+    d = col.distance(pts)
+    brute = np.sqrt(((pts[:, None, :] - cloud[None]) ** 2).sum(axis=2)).min(axis=1)
+    spacing = max(0.05, 1.5 * np.radians(1.0) / float(g.base_normal @ g.axis)) * 1.5
+    assert np.all(np.abs(d) <= brute + 1e-9)
+    assert np.all(brute - np.abs(d) <= spacing)
+    n, h = g.base_normal, float(g.base_normal @ g.axis_vector)
+    t = ((pts - g.base) @ n) / h
+    radial = np.linalg.norm(pts - g.base - t[:, None] * g.axis_vector, axis=1)
+    inside = radial < (1.5 * (1.0 - t) if kind == "cone" else 1.5)
+    if g.planes is not None:
+        inside &= np.all([(pts - p0) @ nn < 0.0 for p0, nn in g.planes], axis=0)
+    else:
+        inside &= (t > 0.0) & (t < 1.0)
+    assert np.array_equal(d < 0.0, inside)
