@@ -74,7 +74,12 @@ class _Profile:
 
     def replan(self, v_request: float) -> None:
         """The shortest profile from the current state to ``v_request`` (acceleration zero at its end)."""
-        self.target = v = max(-self.max_v, min(self.max_v, v_request))
+        v = max(-self.max_v, min(self.max_v, v_request))
+        if v == self.v and self.a == 0.0:  # already there: nothing to plan
+            self.target, self.x0, self.v0, self.a0, self.t = v, self.x, v, 0.0, 0.0
+            self.jerk, self.durations = 0.0, (0.0, 0.0, 0.0)
+            return
+        self.target = v
         self.x0, self.v0, self.a0, self.t = self.x, self.v, self.a, 0.0
         a0 = self.a
         coast = self.v + a0 * abs(a0) / (2.0 * self.max_j)  # where zeroing the acceleration now ends up
@@ -114,6 +119,11 @@ class _Profile:
 
     def run(self, dt: float) -> None:
         """Advance the state by ``dt`` along the current profile."""
+        if self.jerk == 0.0 and self.a0 == 0.0:  # steady: constant velocity
+            self.t += dt
+            self.x = self.x0 + self.v0 * self.t
+            self.v, self.a = self.v0, 0.0
+            return
         self.t += dt
         left = self.t
         x, v, a = self.x0, self.v0, self.a0
