@@ -3,7 +3,9 @@
 The pilot's "start flight" is the explicit start the drone interface waits for: :class:`BusFlightLauncher`
 asks it (``mds/vehicles/<vehicle>/cmd``) to upload the mission — read back and compared item by item —
 then to arm and start it. Only when both succeed does the mission become FLYING; otherwise the
-pilot gets the drone interface's reason and the mission stays ACCEPTED.
+pilot gets the drone interface's reason and the mission stays ACCEPTED: a failed upload leaves no
+verified mission aboard (the drone interface starts nothing unverified), a failed start leaves the
+vehicle disarmed with the verified mission, and a later start flight uploads again.
 """
 
 from __future__ import annotations
@@ -31,7 +33,10 @@ class FlightLauncher(Protocol):
 class BusFlightLauncher:
     """Asks the drone interface over the bus."""
 
-    def __init__(self, bus: Bus, *, upload_timeout_s: float = 60.0, start_timeout_s: float = 20.0) -> None:
+    def __init__(self, bus: Bus, *, upload_timeout_s: float = 60.0, start_timeout_s: float = 30.0) -> None:
+        # a start waits up to 10 s for the vehicle to be ready to arm, then arms and starts (retried
+        # commands): the reply must come before this deadline, or a vehicle could fly a mission whose
+        # state still says ACCEPTED
         self._bus = bus
         self._upload_timeout_s = upload_timeout_s
         self._start_timeout_s = start_timeout_s
@@ -42,7 +47,9 @@ class BusFlightLauncher:
         except BusError as exc:
             raise UnavailableError(f"vehicle {vehicle_id}: {command.kind} failed: {exc}") from exc
         if not reply.ok:
-            raise UnavailableError(f"vehicle {vehicle_id}: {command.kind} refused: {reply.detail}")
+            detail = reply.detail  # the drone interface's errors name the vehicle already
+            named = detail if detail.startswith(f"vehicle {vehicle_id}") else f"vehicle {vehicle_id}: {detail}"
+            raise UnavailableError(f"{command.kind} failed: {named}")
         return reply
 
     def launch(self, spec: MissionSpec, reply: CalcReply, *, requested_by: str, flight_index: int = 0) -> str:

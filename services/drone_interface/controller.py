@@ -3,11 +3,19 @@
 Phases (:data:`shared.messages.vehicle.FlightPhase`)::
 
     disconnected --heartbeat--> idle --upload--> uploading --verified--> ready --start--> flying
+        uploading --failed--> idle (the mission aboard is unknown: nothing can be started)
         flying --mission finished, landed, disarmed--> landed --upload--> uploading ...
         any --no heartbeat for link_timeout_s--> lost --heartbeat--> (the phase it had)
 
 The controller never decides a mission's state on its own: it uploads and starts only when asked,
-and it refuses to overwrite a mission the vehicle is flying unless the request says ``force``.
+and it refuses to overwrite a mission the vehicle is flying unless the request says ``force``. A link
+that comes back is only listened to again: the flight goes on, nothing is uploaded; the controller
+checks that the vehicle still holds as many items as it uploaded and says so if not.
+
+Start waits, bounded, for what a ground station waits for before arming
+(:mod:`services.drone_interface.readiness`). Camera captures whose CAMERA_IMAGE_CAPTURED was lost are
+asked for again (:mod:`services.drone_interface.captures`): at a gap in the image indices, after a
+link loss, and against the camera's image count when the flight ends.
 """
 
 from __future__ import annotations
@@ -19,16 +27,18 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from services.drone_interface.captures import CaptureLedger
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.px4 import MAV_RESULT, mode_name
-from services.drone_interface.transfer import upload_verified
+from services.drone_interface.readiness import MAV_SYS_STATUS_PREARM_CHECK, VehicleReadiness, not_ready
+from services.drone_interface.transfer import TransferError, upload_verified
 from shared.geodesy import wrap_deg_360
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavMission
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import CameraCapture, FlightPhase, VehicleAttitude, VehicleStatus
 
-__all__ = ["Publish", "VehicleController"]
+__all__ = ["CommandRefused", "Publish", "VehicleController"]
 
 _log = logging.getLogger(__name__)
 
@@ -40,12 +50,42 @@ _CMD_MISSION_START = 300
 _CMD_DO_SET_MODE = 176
 _CMD_NAV_RETURN_TO_LAUNCH = 20
 _CMD_NAV_LAND = 21
+_CMD_REQUEST_MESSAGE = 512
+_MSG_HOME_POSITION = 242
+_MSG_CAMERA_CAPTURE_STATUS = 262
+_MSG_CAMERA_IMAGE_CAPTURED = 263
 _MAV_MODE_FLAG_SAFETY_ARMED = 128
 _MAV_LANDED_STATE_ON_GROUND = 1
+_MAV_TYPE_CAMERA = 30
+_AUTOPILOT = 1
+
+
+class CommandRefused(LinkError):
+    """The vehicle acknowledged a command with a result other than ACCEPTED (``result``: MAV_RESULT)."""
+
+    def __init__(self, message: str, result: int) -> None:
+        self.result = result
+        super().__init__(message)
 
 
 class VehicleController:
-    """State and operations of one vehicle on one :class:`VehicleLink`. Thread-safe."""
+    """State and operations of one vehicle on one :class:`VehicleLink`. Thread-safe.
+
+    Parameters
+    ----------
+    vehicle_id
+        The MDS vehicle id (bus keys, messages).
+    link
+        The open MAVLink link to it.
+    publish
+        Where status, telemetry and camera events go.
+    position_rate_hz
+        Position and attitude samples published per second of vehicle time.
+    link_timeout_s
+        Wall seconds without autopilot heartbeat after which the link counts as lost.
+    ready_timeout_s
+        Wall seconds :meth:`start` waits for the vehicle to be ready to arm.
+    """
 
     def __init__(
         self,
@@ -55,12 +95,14 @@ class VehicleController:
         *,
         position_rate_hz: float = 10.0,
         link_timeout_s: float = 3.0,
+        ready_timeout_s: float = 10.0,
     ) -> None:
         self.vehicle_id = vehicle_id
         self.link = link
         self._publish = publish
         self._position_period_s = 1.0 / position_rate_hz
         self._link_timeout_s = link_timeout_s
+        self._ready_timeout_s = ready_timeout_s
         self._lock = threading.RLock()
         self._op_lock = threading.Lock()  # one upload/start at a time
         self._status_lock = threading.Lock()  # status numbering and publishing, in order
@@ -81,17 +123,38 @@ class VehicleController:
         self.recording: str | None = None
         self.detail = ""
         self.home_altitude_amsl_m: float | None = None
+        self.gps_fix_type: int | None = None
+        self.satellites: int | None = None
+        self.prearm_ok: bool | None = None
+        self.link_losses = 0
+        self.last_outage_s: float | None = None
+        self._lost_since: float | None = None
+        self._check_mission_total = False
+        self.cameras: set[int] = set()
+        self.captures = CaptureLedger()
+        self._want_capture_status = False
         self._was_airborne = False
         self._last_text: tuple[float, str] | None = None
         self.on_flight_end: Callable[[VehicleController], None] | None = None
         self._stop = threading.Event()
+        self._recover = threading.Event()
         link.add_listener(self._on_message)
         self._monitor = threading.Thread(target=self._monitor_loop, name=f"vehicle-{vehicle_id}", daemon=True)
+        self._recovery = threading.Thread(target=self._recovery_loop, name=f"camera-{vehicle_id}",
+                                          daemon=True)
         self._monitor.start()
+        self._recovery.start()
 
     # -- state ------------------------------------------------------------------------------------
+    def readiness(self) -> VehicleReadiness:
+        with self._lock:
+            return VehicleReadiness(home_position=self.home_altitude_amsl_m is not None,
+                                    gps_fix_type=self.gps_fix_type, satellites=self.satellites,
+                                    prearm_ok=self.prearm_ok)
+
     def status(self, *, advance: bool = False) -> VehicleStatus:
         """The current status; ``advance`` numbers it as the next one of the published stream."""
+        problems = not_ready(self.readiness())
         with self._lock:
             if advance:
                 self._seq["status"] += 1
@@ -104,7 +167,10 @@ class VehicleController:
                 current_seq=self.current_seq, reached_seq=self.reached_seq,
                 mission_finished=self.mission_finished, battery_remaining=self.battery_remaining,
                 battery_voltage_v=self.battery_voltage_v, heartbeat_age_s=self.link.heartbeat_age_s(),
-                recording=self.recording, detail=self.detail,
+                recording=self.recording, ready_to_arm=not problems,
+                not_ready="; ".join(p.text for p in problems) or None, link_losses=self.link_losses,
+                last_outage_s=self.last_outage_s, camera_images=self.captures.seen(),
+                camera_images_missing=self.captures.missing_count(), detail=self.detail,
             )
 
     def _publish_status(self) -> None:
@@ -118,7 +184,7 @@ class VehicleController:
             self.phase = phase
             if detail:
                 self.detail = detail
-        if changed:
+        if changed or detail:
             _log.info("vehicle phase", extra={"vehicle": self.vehicle_id, "phase": phase, "detail": detail})
             self._publish_status()
 
@@ -127,8 +193,9 @@ class VehicleController:
         if msg.get_srcSystem() != self.link.target_system:
             return
         changed = False
+        component = msg.get_srcComponent()
         with self._lock:
-            if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            if kind == "HEARTBEAT" and component == _AUTOPILOT:
                 armed = bool(msg.base_mode & _MAV_MODE_FLAG_SAFETY_ARMED)
                 mode = mode_name(msg.custom_mode)
                 changed = (armed, mode) != (self.armed, self.mode)
@@ -137,12 +204,17 @@ class VehicleController:
                     self.phase = "idle"
                     changed = True
                 elif self.phase == "lost":
-                    self.phase = self._phase_before_loss
-                    self.detail = "link restored; monitoring resumed"
+                    self._link_restored()
                     changed = True
+            elif kind == "HEARTBEAT" and msg.type == _MAV_TYPE_CAMERA:
+                self.cameras.add(component)
             elif kind == "MISSION_CURRENT":
                 changed = msg.seq != self.current_seq
                 self.current_seq = msg.seq
+                if self._check_mission_total:
+                    self._check_mission_total = False
+                    self._compare_mission_total(int(getattr(msg, "total", 0)))
+                    changed = True
             elif kind == "MISSION_ITEM_REACHED":
                 changed = msg.seq != self.reached_seq
                 self.reached_seq = msg.seq
@@ -159,7 +231,22 @@ class VehicleController:
                 cells = [v for v in msg.voltages if v not in (0, 65535)]
                 self.battery_voltage_v = sum(cells) / 1000.0 if cells else None
             elif kind == "HOME_POSITION":
+                changed = self.home_altitude_amsl_m is None
                 self.home_altitude_amsl_m = msg.altitude / 1000.0
+            elif kind == "GPS_RAW_INT":
+                changed = (msg.fix_type >= 3) != ((self.gps_fix_type or 0) >= 3)
+                self.gps_fix_type, self.satellites = int(msg.fix_type), int(msg.satellites_visible)
+            elif kind == "SYS_STATUS" and component == _AUTOPILOT:
+                prearm = None
+                if msg.onboard_control_sensors_present & MAV_SYS_STATUS_PREARM_CHECK:
+                    prearm = bool(msg.onboard_control_sensors_health & MAV_SYS_STATUS_PREARM_CHECK)
+                changed = prearm != self.prearm_ok
+                self.prearm_ok = prearm
+            elif kind == "CAMERA_CAPTURE_STATUS":
+                self.cameras.add(component)
+                self.captures.note_count(component, int(msg.image_count))
+                if self.captures.missing_count():
+                    self._recover.set()
         if kind == "GLOBAL_POSITION_INT":
             self._position(msg)
         elif kind == "ATTITUDE":
@@ -172,6 +259,30 @@ class VehicleController:
         if changed:
             self._check_flight_end()
             self._publish_status()
+
+    def _link_restored(self) -> None:
+        """The heartbeat is back (under ``_lock``): listen again, change nothing aboard."""
+        outage = None if self._lost_since is None else time.monotonic() - self._lost_since
+        self.last_outage_s = outage
+        self._lost_since = None
+        self.phase = self._phase_before_loss
+        silent = "" if outage is None else f" after {outage:.1f} s without heartbeat"
+        where = (f"; mission {self.mission_id} at item {self.current_seq}" if self.mission_id
+                 else "; no verified mission aboard")
+        self.detail = f"link restored{silent}; monitoring resumed{where}"
+        self._check_mission_total = self.mission_items > 0
+        self._want_capture_status = True  # captures taken while the link was silent
+        self._recover.set()
+        _log.warning("link restored",
+                     extra={"vehicle": self.vehicle_id, "outage_s": outage, "phase": self.phase})
+
+    def _compare_mission_total(self, total: int) -> None:
+        """After a link loss: does the vehicle still hold the mission uploaded (MISSION_CURRENT.total)?"""
+        if total and total != self.mission_items:
+            self.detail = (f"the vehicle now holds {total} mission items, not the {self.mission_items} of "
+                           f"{self.mission_id}: its mission was changed while the link was lost")
+            _log.warning("mission aboard changed", extra={"vehicle": self.vehicle_id, "total": total,
+                                                          "uploaded": self.mission_items})
 
     def _due(self, kind: str, time_boot_ms: int) -> bool:
         """Throttle on the vehicle's clock (simulated time under a speed factor), not the wall clock."""
@@ -209,8 +320,17 @@ class VehicleController:
         ))
 
     def _camera(self, msg: Any) -> None:
+        component = msg.get_srcComponent()
+        with self._lock:
+            self.cameras.add(component)
+            new = self.captures.add(component, int(msg.image_index))
+            gap = new and self.captures.missing_count() > 0
+        if not new:
+            return  # a repeat (answer to a request that crossed the original) or an earlier flight's image
+        if gap:
+            self._recover.set()
         self._publish("camera", CameraCapture(
-            vehicle_id=self.vehicle_id, camera_component=msg.get_srcComponent(), image_index=msg.image_index,
+            vehicle_id=self.vehicle_id, camera_component=component, image_index=msg.image_index,
             time_s=msg.time_boot_ms / 1000.0, latitude_deg=msg.lat / 1e7, longitude_deg=msg.lon / 1e7,
             altitude_amsl_m=msg.alt / 1000.0,
             altitude_above_home_m=msg.relative_alt / 1000.0,
@@ -223,34 +343,142 @@ class VehicleController:
                      and not self.armed and self._was_airborne)
         if ended:
             self._set_phase("landed", "mission finished and the vehicle landed and disarmed")
-            callback = self.on_flight_end
-            if callback is not None:
-                threading.Thread(target=callback, args=(self,), name="flight-end", daemon=True).start()
+            threading.Thread(target=self._flight_ended, name="flight-end", daemon=True).start()
+
+    def _flight_ended(self) -> None:
+        missing = self.reconcile_captures()
+        if missing:
+            _log.warning("captures never reported", extra={"vehicle": self.vehicle_id, "missing": missing})
+        callback = self.on_flight_end
+        if callback is not None:
+            callback(self)
 
     def _monitor_loop(self) -> None:
-        while not self._stop.wait(1.0):
+        last_published = 0.0
+        while not self._stop.wait(0.25):
             age = self.link.heartbeat_age_s()
-            if age is not None and age > self._link_timeout_s and self.phase not in ("lost", "disconnected"):
-                with self._lock:
+            lost = False
+            with self._lock:
+                silent = age is not None and age > self._link_timeout_s
+                if silent and age is not None and self.phase not in ("lost", "disconnected"):
                     self._phase_before_loss = self.phase
-                self._set_phase("lost", f"no heartbeat for {age:.1f} s; waiting for the link to come back")
-            self._publish_status()
+                    self._lost_since = time.monotonic() - age
+                    self.link_losses += 1
+                    self.phase = "lost"
+                    self.detail = f"no heartbeat for {age:.1f} s; waiting for the link to come back"
+                    lost = True
+            if lost:
+                _log.warning("link lost", extra={"vehicle": self.vehicle_id, "heartbeat_age_s": age,
+                                                 "phase_before": self._phase_before_loss})
+            now = time.monotonic()
+            if lost or now - last_published >= 1.0:
+                last_published = now
+                self._publish_status()
+
+    # -- camera captures --------------------------------------------------------------------------
+    def _capture_status(self, component: int, timeout_s: float = 0.5) -> int | None:
+        """The image count of camera ``component`` (CAMERA_CAPTURE_STATUS on request), or None."""
+        waiter = self.link.expect({"CAMERA_CAPTURE_STATUS"}, lambda m: m.get_srcComponent() == component)
+        try:
+            for _ in range(3):
+                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_CAMERA_CAPTURE_STATUS)], component)
+                status = self.link.wait(waiter, timeout_s)
+                if status is not None:
+                    return int(status.image_count)
+            return None
+        finally:
+            self.link.release(waiter)
+
+    def _recovery_loop(self) -> None:
+        """Ask the cameras again for the captures whose CAMERA_IMAGE_CAPTURED did not arrive."""
+        while not self._stop.is_set():
+            self._recover.wait(0.5)
+            self._recover.clear()
+            if self._stop.is_set() or self.phase in ("lost", "disconnected"):
+                continue
+            if self._want_capture_status:
+                self._want_capture_status = False
+                for component in sorted(self.cameras):
+                    count = self._capture_status(component)
+                    if count is not None:
+                        with self._lock:
+                            self.captures.note_count(component, count)
+            with self._lock:
+                before = self.captures.missing_count()
+                requests = self.captures.due(time.monotonic())
+            for component, first, last in requests:
+                params = [float(_MSG_CAMERA_IMAGE_CAPTURED), float(first), float(last if last > first else 0)]
+                try:
+                    self.command_long(_CMD_REQUEST_MESSAGE, params, target_component=component, timeout_s=0.5,
+                                      retries=1)
+                except LinkError as exc:
+                    if isinstance(exc, CommandRefused):
+                        with self._lock:
+                            self.captures.refused(component, first, last)
+                    _log.info("capture re-request failed",
+                              extra={"vehicle": self.vehicle_id, "camera": component,
+                                     "images": f"{first}-{last}", "error": str(exc)})
+            if requests:
+                _log.info("captures asked for again", extra={"vehicle": self.vehicle_id, "missing": before,
+                                                             "requests": len(requests)})
+                self._publish_status()
+
+    def reconcile_captures(self, timeout_s: float = 8.0) -> dict[int, list[int]]:
+        """After a flight: learn each camera's image count, ask for every missing capture, wait for them.
+
+        Returns camera component -> image indices still missing after ``timeout_s`` (empty: complete).
+        """
+        deadline = time.monotonic() + timeout_s
+        for component in sorted(self.cameras):
+            count = self._capture_status(component)
+            if count is not None:
+                with self._lock:
+                    self.captures.note_count(component, count)
+        with self._lock:
+            self.captures.ask_again()
+        self._recover.set()
+        while time.monotonic() < deadline:
+            with self._lock:
+                missing = self.captures.missing()
+                given_up = self.captures.given_up()
+            if not missing or missing == given_up:
+                break
+            time.sleep(0.05)
+        self._publish_status()
+        with self._lock:
+            return self.captures.missing()
+
+    def _begin_flight_captures(self) -> None:
+        """Start this flight's capture ledger at each camera's current image count."""
+        baselines = {component: self._capture_status(component) for component in sorted(self.cameras)}
+        with self._lock:
+            self.captures.start_flight(baselines)
 
     # -- operations -------------------------------------------------------------------------------
+    def check_upload(self, *, force: bool = False) -> None:
+        """:class:`LinkError` if an upload must not start now: link down, or a mission being flown."""
+        with self._lock:
+            if self.armed and not force:  # also while the link is lost: it was flying when last heard
+                raise LinkError(
+                    f"vehicle {self.vehicle_id} is armed ({self.mode}, mission "
+                    f"{self.mission_id or 'unknown'}): refusing to overwrite an active mission (use force)"
+                )
+            if self.phase in ("disconnected", "lost"):
+                raise LinkError(f"vehicle {self.vehicle_id} is not connected ({self.phase})")
+
     def upload(self, mission: MavMission, *, force: bool = False) -> float:
-        """Upload mission, fence and rally, read each back and compare. Returns the seconds taken."""
+        """Upload mission, fence and rally, read each back and compare. Returns the seconds taken.
+
+        On failure the mission aboard counts as unknown (``mission_id`` None, nothing can be started)
+        and the error names the vehicle and where the transfer stopped.
+        """
         if not self._op_lock.acquire(timeout=1.0):
             raise LinkError(f"vehicle {self.vehicle_id}: another upload or start is in progress")
         try:
             with self._lock:
-                if self.phase in ("disconnected", "lost"):
-                    raise LinkError(f"vehicle {self.vehicle_id} is not connected ({self.phase})")
-                if self.armed and not force:
-                    raise LinkError(
-                        f"vehicle {self.vehicle_id} is armed ({self.mode}, mission {self.mission_id or 'unknown'}):"
-                        " refusing to overwrite an active mission (use force)"
-                    )
-                previous = self.phase
+                self.check_upload(force=force)
+                self.mission_id = None  # from the first item sent the list aboard is not known any more
+                self.mission_items = 0
             self._set_phase("uploading", f"uploading {len(mission.items)} items of {mission.mission_id}")
             try:
                 took = upload_verified(self.link, mission.items, 0)
@@ -259,41 +487,109 @@ class VehicleController:
                 if mission.rally:
                     took += upload_verified(self.link, mission.rally, 2)
             except LinkError as exc:
+                error = TransferError(f"vehicle {self.vehicle_id}: {exc}", getattr(exc, "code", None),
+                                      getattr(exc, "seq", None))
+                detail = f"upload of {mission.mission_id} failed: {exc}; no verified mission aboard"
                 with self._lock:
-                    self.mission_id = None
-                    self.mission_items = 0
-                self._set_phase("idle" if previous != "lost" else "lost", f"upload failed: {exc}")
-                raise
+                    if self.phase == "lost":  # the link went down under the transfer: idle once it is back
+                        self._phase_before_loss = "idle"
+                        self.detail = detail
+                        lost = True
+                    else:
+                        lost = False
+                if lost:
+                    self._publish_status()
+                else:
+                    self._set_phase("idle", detail)
+                raise error from exc
             with self._lock:
                 self.mission_id = mission.mission_id
                 self.mission_items = len(mission.items)
                 self.mission_finished = False
                 self.reached_seq = None
                 self._was_airborne = False
-            self._set_phase("ready", f"{len(mission.items)} items verified in {took:.2f} s")
+                lost = self.phase == "lost"
+                if lost:
+                    self._phase_before_loss = "ready"
+            if not lost:
+                self._set_phase("ready", f"{len(mission.items)} items verified in {took:.2f} s")
             return took
         finally:
             self._op_lock.release()
 
-    def start(self, mission_id: str) -> None:
-        """Arm and start the uploaded mission ``mission_id``."""
+    def wait_ready(self, timeout_s: float | None = None) -> None:
+        """Wait until the vehicle reported a home position and a 3D fix, asking for its home position
+        meanwhile; :class:`LinkError` saying what is missing after ``timeout_s``. Failing pre-arm checks
+        are not waited for: the arming attempt lets the vehicle say why."""
+        timeout_s = self._ready_timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + timeout_s
+        next_request = 0.0
+        while True:
+            problems = [p for p in not_ready(self.readiness()) if p.wait]
+            if not problems:
+                return
+            now = time.monotonic()
+            if self.phase in ("lost", "disconnected"):
+                raise LinkError(f"vehicle {self.vehicle_id} is not connected ({self.phase}): not armed")
+            if now >= deadline:
+                said = self._last_text
+                quote = f"; it last said: {said[1]!r}" if said is not None and now - said[0] < 10.0 else ""
+                raise LinkError(f"vehicle {self.vehicle_id} not ready to arm within {timeout_s:g} s: "
+                                + "; ".join(p.text for p in problems) + quote)
+            if now >= next_request and any(p.code == "no_home_position" for p in problems):
+                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_HOME_POSITION)], _AUTOPILOT)
+                next_request = now + 1.0
+            time.sleep(0.05)
+
+    def start(self, mission_id: str, *, ready_timeout_s: float | None = None) -> None:
+        """Wait for readiness (at most ``ready_timeout_s``, default the controller's), arm and start the
+        uploaded mission ``mission_id``.
+
+        A mission start the vehicle refuses disarms it again, so a failed start leaves it as it was.
+        """
         with self._op_lock:
             with self._lock:
                 if self.phase != "ready" or self.mission_id != mission_id:
-                    raise LinkError(f"vehicle {self.vehicle_id}: cannot start {mission_id}: phase {self.phase}, "
-                                    f"mission aboard {self.mission_id or 'none'}")
-            self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
+                    raise LinkError(f"vehicle {self.vehicle_id}: cannot start {mission_id}: phase "
+                                    f"{self.phase}, mission aboard {self.mission_id or 'none'}")
+            self.wait_ready(ready_timeout_s)
+            self._begin_flight_captures()
+            try:
+                self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
+            except CommandRefused:
+                raise  # the vehicle said no: it is not armed
+            except LinkError:
+                self._disarm_after_failed_start()  # the ack may be what got lost
+                raise
             with self._lock:  # the ack says armed now; the next heartbeat may come a second later
                 self.armed = True
             self._publish_status()
-            self.command_long(_CMD_MISSION_START, [0.0, 0.0])
+            try:
+                self.command_long(_CMD_MISSION_START, [0.0, 0.0])
+            except LinkError:
+                self._disarm_after_failed_start()
+                raise
             self._set_phase("flying", f"mission {mission_id} started")
+
+    def _disarm_after_failed_start(self) -> None:
+        """Best effort: leave a vehicle still on the ground disarmed, as it was before the start."""
+        if self.landed is not True:
+            return  # never disarm what may be in the air (autopilots refuse it without force anyway)
+        try:
+            self.command_long(_CMD_COMPONENT_ARM_DISARM, [0.0], retries=1)
+            with self._lock:
+                self.armed = False
+        except LinkError as exc:
+            _log.error("disarm after a failed start failed",
+                       extra={"vehicle": self.vehicle_id, "error": str(exc)})
+        self._publish_status()
 
     def rtl(self) -> None:
         self.command_long(_CMD_NAV_RETURN_TO_LAUNCH, [])
 
     def land(self) -> None:
-        self.command_long(_CMD_NAV_LAND, [0.0, 0.0, 0.0, float("nan"), float("nan"), float("nan"), float("nan")])
+        nan = float("nan")
+        self.command_long(_CMD_NAV_LAND, [0.0, 0.0, 0.0, nan, nan, nan, nan])
 
     def pause(self) -> None:
         self.command_long(_CMD_DO_SET_MODE, [1.0, 4.0, 3.0])  # custom mode: AUTO.LOITER (hold)
@@ -301,32 +597,47 @@ class VehicleController:
     def resume(self) -> None:
         self.command_long(_CMD_DO_SET_MODE, [1.0, 4.0, 4.0])  # custom mode: AUTO.MISSION
 
-    def command_long(self, command: int, params: list[float], *, timeout_s: float = 1.0, retries: int = 3) -> None:
-        """Send COMMAND_LONG until acknowledged; :class:`LinkError` naming the result otherwise."""
+    def _send_command(self, command: int, params: list[float], target_component: int,
+                      confirmation: int = 0) -> None:
         values = (list(params) + [0.0] * 7)[:7]
+        self.link.send(self.link.mav.command_long_encode(
+            self.link.target_system, target_component, command, confirmation, *values))
+
+    def command_long(self, command: int, params: list[float], *, target_component: int | None = None,
+                     timeout_s: float = 1.0, retries: int = 3) -> None:
+        """Send COMMAND_LONG until acknowledged; :class:`LinkError` naming the result otherwise.
+
+        ``target_component`` defaults to the autopilot; the ack must come from the component addressed.
+        """
+        target = self.link.target_component if target_component is None else target_component
+
+        def ours(m: Any) -> bool:
+            return bool(m.command == command and m.get_srcComponent() == target)
+
         for attempt in range(retries + 1):
-            waiter = self.link.expect({"COMMAND_ACK"}, lambda m: m.command == command)
+            waiter = self.link.expect({"COMMAND_ACK"}, ours)
             try:
-                self.link.send(self.link.mav.command_long_encode(
-                    self.link.target_system, self.link.target_component, command, attempt, *values))
+                self._send_command(command, params, target, attempt)
                 ack = self.link.wait(waiter, timeout_s)
             finally:
                 self.link.release(waiter)
             if ack is None:
                 continue
             if ack.result == 5:  # IN_PROGRESS: the final ack follows
-                ack = self.link.wait_for({"COMMAND_ACK"}, 5.0, lambda m: m.command == command)
+                ack = self.link.wait_for({"COMMAND_ACK"}, 5.0, ours)
                 if ack is None:
                     break
             if ack.result == 0:
                 return
             said = self._last_text
             reason = f" ({said[1]})" if said is not None and time.monotonic() - said[0] < 3.0 else ""
-            raise LinkError(f"vehicle {self.vehicle_id} refused command {command}: "
-                            f"{MAV_RESULT.get(ack.result, ack.result)}{reason}")
+            raise CommandRefused(f"vehicle {self.vehicle_id} refused command {command}: "
+                                 f"{MAV_RESULT.get(ack.result, ack.result)}{reason}", int(ack.result))
         raise LinkError(f"vehicle {self.vehicle_id} did not acknowledge command {command} "
                         f"within {retries + 1} tries of {timeout_s:g} s")
 
     def close(self) -> None:
         self._stop.set()
+        self._recover.set()
         self._monitor.join(2)
+        self._recovery.join(2)

@@ -155,7 +155,8 @@ class VehicleLink:
         while self.target_system == 0 and time.monotonic() < deadline:
             time.sleep(0.02)
         if self.target_system == 0:
-            raise LinkError(f"no autopilot heartbeat on {self.url} within {timeout_s:g} s (is the vehicle up?)")
+            raise LinkError(f"no autopilot heartbeat on {self.url} within {timeout_s:g} s "
+                            "(is the vehicle up?)")
 
     def _read_loop(self) -> None:
         while not self._closed.is_set():

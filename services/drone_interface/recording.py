@@ -14,6 +14,7 @@ Files are chunked (128 KiB by default) and zstd-compressed. A recording cut by S
 
 from __future__ import annotations
 
+import itertools
 import json
 import statistics
 import struct
@@ -51,7 +52,9 @@ LOCATION_FIX_SCHEMA: dict[str, Any] = {
     "description": "A navigation satellite fix for any Global Navigation Satellite System",
     "type": "object",
     "properties": {
-        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "timestamp": {
+            "type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}
+        },
         "frame_id": {"type": "string"},
         "latitude": {"type": "number", "description": "Latitude in degrees"},
         "longitude": {"type": "number", "description": "Longitude in degrees"},
@@ -82,7 +85,8 @@ class FlightRecorder:
     ) -> None:
         self.path = Path(path)
         try:
-            kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
+            kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+            kind = kinds[compression]
         except KeyError:
             raise RecordingError(f"compression: unknown {compression!r}; use zstd, lz4 or none") from None
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -109,7 +113,8 @@ class FlightRecorder:
         state = self._channels.get(topic)
         if state is not None:
             if state.schema_name != schema_name:
-                raise RecordingError(f"topic {topic} records {state.schema_name}; refusing {schema_name} on it")
+                raise RecordingError(f"topic {topic} records {state.schema_name}; "
+                                     f"refusing {schema_name} on it")
             return state
         schema_id = 0
         if schema is not None:
@@ -119,7 +124,8 @@ class FlightRecorder:
                     name=schema_name, encoding="jsonschema", data=json.dumps(schema()).encode()
                 )
                 self._schemas[schema_name] = schema_id
-        channel_id = self._writer.register_channel(topic=topic, message_encoding=encoding, schema_id=schema_id)
+        channel_id = self._writer.register_channel(topic=topic, message_encoding=encoding,
+                                                   schema_id=schema_id)
         state = _ChannelState(channel_id, schema_name)
         self._channels[topic] = state
         return state
@@ -222,7 +228,8 @@ def _stream(path: Path, reading: _Reading) -> Iterator[RecordedMessage]:
                     channel = channels[record.channel_id]
                     schema = schemas.get(channel.schema_id)
                     yield RecordedMessage(channel.topic, schema.name if schema else channel.message_encoding,
-                                          channel.message_encoding, record.log_time, record.sequence, record.data)
+                                          channel.message_encoding, record.log_time, record.sequence,
+                                          record.data)
                 elif isinstance(record, Footer):
                     reading.complete = True
         except (McapError, EndOfFile, EOFError, ValueError, KeyError, OSError, struct.error):
@@ -286,7 +293,7 @@ def summarize(path: Path | str) -> RecordingSummary:
     channels = []
     for topic in sorted(times):
         stamps = times[topic]
-        intervals = [(b - a) / 1e9 for a, b in zip(stamps, stamps[1:], strict=False)]
+        intervals = [(b - a) / 1e9 for a, b in itertools.pairwise(stamps)]
         median = statistics.median(intervals) if intervals else 0.0
         threshold = max(5 * median, 1.0)
         channels.append(ChannelSummary(

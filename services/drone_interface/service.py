@@ -1,10 +1,13 @@
-"""Bus adapter of the drone interface: one MAVLink link per vehicle, commands in, state out, every flight recorded.
+"""Bus adapter of the drone interface: a MAVLink link per vehicle, commands in, state out, flights recorded.
 
 Per vehicle V it serves ``mds/vehicles/V/cmd`` (VehicleCommand -> VehicleCommandReply), publishes
 VehicleStatus on ``mds/vehicles/V/state`` and VehiclePosition / VehicleAttitude / CameraCapture on
 ``mds/vehicles/V/telemetry/<kind>``, hands the measurement assignment to the onboard controller on
 ``mds/vehicles/V/measurement_plan``, and records each flight — from its upload to its landing — to one
 MCAP file: every bus message of that vehicle and mission, the raw MAVLink stream and Foxglove positions.
+
+A link that goes silent shows on the bus as the vehicle's ``lost`` state and its return as the phase it
+had; the flight goes on being recorded (the silence is a gap in the file), nothing is uploaded again.
 """
 
 from __future__ import annotations
@@ -39,18 +42,27 @@ _vehicles: dict[str, VehicleController] = {}
 
 def build_parser() -> argparse.ArgumentParser:
     parser = service_arg_parser(SERVICE)
-    parser.description = "Run the drone interface: MAVLink links to vehicles, commands, telemetry, recordings."
+    parser.description = "Run the drone interface: MAVLink links to vehicles, commands, telemetry, recordings"
     parser.add_argument("--vehicle", action="append", default=[], metavar="ID=URL",
-                        help="a vehicle and its MAVLink connection (repeatable), e.g. 1=udpin:127.0.0.1:14541 "
-                             "(default: [drone_interface.vehicles] of the settings)")
-    parser.add_argument("--recordings", default=None, help="folder of flight recordings (default <state_dir>/recordings)")
+                        help="a vehicle and its MAVLink connection (repeatable), e.g. "
+                             "1=udpin:127.0.0.1:14541 (default: [drone_interface.vehicles] of the settings)")
+    parser.add_argument("--recordings", default=None,
+                        help="folder of flight recordings (default <state_dir>/recordings)")
     parser.add_argument("--position-rate-hz", type=float, default=None,
-                        help="position and attitude samples per second of vehicle time (default from settings)")
+                        help="position and attitude samples per second of vehicle time "
+                             "(default from settings)")
+    parser.add_argument("--link-timeout-s", type=float, default=3.0,
+                        help="seconds without heartbeat after which a vehicle's link counts as lost "
+                             "(default 3)")
+    parser.add_argument("--ready-timeout-s", type=float, default=10.0,
+                        help="seconds a start waits for the vehicle's home position and GPS fix before "
+                             "arming (default 10)")
     return parser
 
 
 def parse_vehicles(specs: Sequence[str], defaults: dict[str, str] | None = None) -> dict[str, str]:
-    """``["1=udpin:127.0.0.1:14541", ...]`` -> ``{"1": "udpin:127.0.0.1:14541"}``; InputError names a bad one."""
+    """``["1=udpin:127.0.0.1:14541", ...]`` -> ``{"1": "udpin:127.0.0.1:14541"}``; InputError names a bad
+    one."""
     vehicles: dict[str, str] = {}
     for spec in specs or [f"{k}={v}" for k, v in (defaults or {"1": "udpin:127.0.0.1:14541"}).items()]:
         vehicle_id, sep, url = spec.partition("=")
@@ -113,7 +125,8 @@ class FlightSession:
     def _on_frame(self, frame: bytes, direction: str) -> None:
         with self._lock:
             if self._recorder is not None:
-                self._recorder.write_mavlink(frame, time.time_ns(), link=self._link_name(), direction=direction)
+                self._recorder.write_mavlink(frame, time.time_ns(), link=self._link_name(),
+                                             direction=direction)
 
     def _link_name(self) -> str:
         return self._link.url.replace(":", "_").replace("/", "_")
@@ -140,7 +153,8 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
         vehicle = controller.vehicle_id
         bus.publish(keys.vehicle_measurement_plan(vehicle), command.assignment)
         try:
-            ack = bus.request(keys.measurement_assign(vehicle), command.assignment, AssignmentAck, timeout_s=5.0)
+            ack = bus.request(keys.measurement_assign(vehicle), command.assignment, AssignmentAck,
+                              timeout_s=5.0)
         except MdsError as exc:
             if command.assignment.trigger == "controller":
                 raise LinkError(f"the onboard measurement controller of vehicle {vehicle} did not take the "
@@ -159,16 +173,16 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
                 if command.mission is None or command.mission_id is None:
                     raise InputError("upload: the command needs mission_id and mission")
                 if command.mission.mission_id != command.mission_id:
-                    raise InputError(f"upload: mission_id {command.mission_id!r} does not match the mission's "
-                                     f"{command.mission.mission_id!r}")
-                if controller.armed and not command.force:
-                    raise LinkError(f"vehicle {controller.vehicle_id} is armed: refusing to overwrite its mission")
+                    raise InputError(f"upload: mission_id {command.mission_id!r} does not match the "
+                                     f"mission's {command.mission.mission_id!r}")
+                controller.check_upload(force=command.force)  # before the recording of another flight stops
                 path = session.start(command.mission_id, command.mission.flight_index)
                 controller.recording = str(path)
                 try:
                     upload_s = controller.upload(command.mission, force=command.force)
                 except MdsError:
-                    session.stop()
+                    session.stop()  # the file keeps the failed transfer, for the record
+                    controller.recording = None
                     raise
                 detail = (f"{len(command.mission.items)} items uploaded and verified in {upload_s:.2f} s"
                           + publish_assignment(command))
@@ -221,7 +235,9 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
             except MdsError as exc:  # the bus closing under a late message must not kill the reader
                 _log.debug("not published: %s", exc)
 
-        controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz)
+        controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz,
+                                       link_timeout_s=getattr(ctx.args, "link_timeout_s", 3.0),
+                                       ready_timeout_s=getattr(ctx.args, "ready_timeout_s", 10.0))
 
         def flight_ended(c: VehicleController, s: FlightSession = session) -> None:
             # the last state changes of the landing go into the file too, and the onboard controller's

@@ -4,6 +4,11 @@ Upload: MISSION_COUNT, answer each MISSION_REQUEST_INT (or legacy MISSION_REQUES
 MISSION_ITEM_INT, finish on MISSION_ACK. Silence resends the last message (PX4: 1.5 s for the count,
 0.25 s per item, 5 retries). Download: MISSION_REQUEST_LIST, MISSION_COUNT, MISSION_REQUEST_INT per
 item, MISSION_ACK. An upload counts as done only when the download equals it item by item.
+
+A vehicle keeps its previous list until a new one arrives complete (PX4 writes an upload to its spare
+dataman slot and switches on the last item), so a transfer that fails leaves the old list aboard; the
+error says where it stopped. A transfer broken in transit is tried again only while the vehicle's
+heartbeat still comes: on a link that went silent a retry would only wait longer.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ _GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
 _RETRYABLE = {"OPERATION_CANCELLED"}
 """Vehicle answers that mean the transfer broke in transit (it gave up waiting), not a refusal."""
 _MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
+_LINK_SILENT_S = 2.5
+"""No autopilot heartbeat for this long after a failed transfer: the link is down, do not retry."""
 
 
 class TransferError(LinkError):
@@ -43,7 +50,7 @@ def _encode(link: VehicleLink, item: MavItem) -> Any:
     if item.frame in _GLOBAL_FRAMES:
         x, y = int(deg_to_dege7(item.x)), int(deg_to_dege7(item.y))
     else:
-        x, y = int(round(item.x)), int(round(item.y))
+        x, y = round(item.x), round(item.y)
     return link.mav.mission_item_int_encode(
         link.target_system, link.target_component, item.seq, item.frame, item.command, item.current,
         item.autocontinue, _nan(item.param1), _nan(item.param2), _nan(item.param3), _nan(item.param4),
@@ -69,7 +76,8 @@ def _decode(msg: Any, mission_type: int) -> MavItem:
 
 def upload(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0, *,
            count_timeout_s: float = 1.5, item_timeout_s: float = 0.25, retries: int = 5) -> None:
-    """Upload ``items`` (numbered 0..n-1) as ``mission_type``; :class:`TransferError` on refusal or silence."""
+    """Upload ``items`` (numbered 0..n-1) as ``mission_type``; :class:`TransferError` on refusal or
+    silence."""
     name = _MISSION_TYPE_NAMES.get(mission_type, str(mission_type))
     sys_id, comp_id = link.target_system, link.target_component
     if sys_id == 0:
@@ -89,8 +97,11 @@ def upload(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0, *
             if msg is None:
                 silent += 1
                 if silent > retries:
-                    raise TransferError(f"{name} upload: the vehicle went silent after item {highest} "
-                                        f"of {len(items)} ({retries} retries)", seq=highest)
+                    if highest < 0:
+                        raise TransferError(f"{name} upload of {len(items)} items: no answer to "
+                                            f"MISSION_COUNT ({retries + 1} tries of {count_timeout_s:g} s)")
+                    raise TransferError(f"{name} upload stopped at item {highest} of {len(items)} (numbered "
+                                        f"from 0): the vehicle went silent ({retries} retries)", seq=highest)
                 link.send(last)
                 continue
             silent = 0
@@ -132,9 +143,12 @@ def download(link: VehicleLink, mission_type: int = 0, *, timeout_s: float = 1.5
     items: list[MavItem] = []
     for seq in range(count_msg.count):
         got = None
+
+        def wanted(m: Any, s: int = seq) -> bool:
+            return bool(m.seq == s and getattr(m, "mission_type", 0) == mission_type)
+
         for _ in range(retries + 1):
-            waiter = link.expect({"MISSION_ITEM_INT", "MISSION_ITEM"},
-                                 lambda m, s=seq: m.seq == s and getattr(m, "mission_type", 0) == mission_type)
+            waiter = link.expect({"MISSION_ITEM_INT", "MISSION_ITEM"}, wanted)
             try:
                 link.send(link.mav.mission_request_int_encode(sys_id, comp_id, seq, mission_type))
                 got = link.wait(waiter, item_timeout_s)
@@ -162,7 +176,8 @@ def items_differ(sent: Sequence[MavItem], read: Sequence[MavItem]) -> list[str]:
 
     for a, b in zip(sent, read, strict=True):
         if (a.command, a.frame, a.autocontinue) != (b.command, b.frame, b.autocontinue):
-            problems.append(f"item {a.seq}: command/frame {a.command}/{a.frame} read back as {b.command}/{b.frame}")
+            problems.append(f"item {a.seq}: command/frame {a.command}/{a.frame} read back as "
+                            f"{b.command}/{b.frame}")
             continue
         for field in ("param1", "param2", "param3", "param4", "z"):
             if not same(getattr(a, field), getattr(b, field), 1e-6):
@@ -182,18 +197,30 @@ def upload_verified(link: VehicleLink, items: Sequence[MavItem], mission_type: i
     transfer the vehicle cancelled after its own retries ran out (lossy link) is.
     """
     started = time.monotonic()
-    last_error: TransferError | None = None
+    errors: list[TransferError] = []
     for _ in range(attempts):
         try:
             upload(link, items, mission_type)
-            problems = items_differ(items, download(link, mission_type))
+            try:
+                problems = items_differ(items, download(link, mission_type))
+            except TransferError as exc:
+                raise TransferError(f"the upload went through, reading it back failed: {exc}", exc.code,
+                                    exc.seq) from None
         except TransferError as exc:
             if exc.code is not None and exc.code not in _RETRYABLE:
                 raise
-            last_error = exc
+            errors.append(exc)
+            age = link.heartbeat_age_s()
+            if exc.code is None and (age is None or age > _LINK_SILENT_S):
+                silent = "never heard" if age is None else f"silent for {age:.1f} s"
+                raise TransferError(f"{exc}; the vehicle's heartbeat is {silent} too: the link is down",
+                                    exc.code, exc.seq) from None
             continue
         if not problems:
             return time.monotonic() - started
-        last_error = TransferError("the mission read back differs from the upload: " + "; ".join(problems[:5]))
-    assert last_error is not None
-    raise last_error
+        errors.append(TransferError("the mission read back differs from the upload: "
+                                    + "; ".join(problems[:5])))
+    if not errors:
+        raise TransferError(f"upload: {attempts} attempts asked for, none made")
+    furthest = max(errors, key=lambda e: -1 if e.seq is None else e.seq)
+    raise TransferError(f"{furthest} (after {len(errors)} attempts)", furthest.code, furthest.seq)

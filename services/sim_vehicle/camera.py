@@ -1,7 +1,10 @@
 """The simulated camera component (MAV_COMP_ID_CAMERA): image capture by interval, count or distance, video.
 
 Pure: it turns camera commands into :class:`Capture` records at the vehicle's position; the MAVLink side
-sends them as geotagged ``CAMERA_IMAGE_CAPTURED``.
+sends them as geotagged ``CAMERA_IMAGE_CAPTURED``. Like a real camera's storage, it keeps every capture
+it took, so a ground station that missed a ``CAMERA_IMAGE_CAPTURED`` can ask for it again
+(``MAV_CMD_REQUEST_MESSAGE`` with param1 263, param2 the first index, param3 the range:
+:func:`requested_indices`).
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Camera", "CameraPose", "Capture"]
+__all__ = ["Camera", "CameraPose", "Capture", "requested_indices"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +42,29 @@ class CameraPose:
     quaternion_wxyz: tuple[float, float, float, float]
 
 
+def requested_indices(first: float, last: float, image_count: int) -> range | None:
+    """The image indices a re-request of CAMERA_IMAGE_CAPTURED asks for, or ``None`` if it is invalid.
+
+    MAVLink camera protocol: ``first`` (REQUEST_MESSAGE param2) is the first index, -1 for all images;
+    ``last`` (param3) is 0 for ``first`` alone, -1 for ``first`` and every later one, otherwise the
+    last index of the range. Indices the camera never took (``>= image_count``) are invalid.
+    """
+    if not (math.isfinite(first) and math.isfinite(last)) or first != int(first) or last != int(last):
+        return None
+    start, stop = int(first), int(last)
+    if start == -1:
+        return range(image_count)
+    if not 0 <= start < image_count:
+        return None
+    if stop == 0:
+        return range(start, start + 1)
+    if stop == -1:
+        return range(start, image_count)
+    if not start <= stop < image_count:
+        return None
+    return range(start, stop + 1)
+
+
 class Camera:
     """Capture state: a single shot, an interval sequence (optionally counted), distance triggering, video."""
 
@@ -50,6 +76,19 @@ class Camera:
         self._sequences: dict[int, list[float | int | None]] = {}  # camera id -> [interval, remaining, next]
         self._pending_single: list[int] = []
         self._last_trigger_ne: tuple[float, float] | None = None
+        self.captures: list[Capture] = []
+        """Every image taken, by index (the camera's storage)."""
+
+    def capture(self, image_index: int) -> Capture | None:
+        """The capture with ``image_index``, from the camera's storage, or ``None``."""
+        if 0 <= image_index < len(self.captures):
+            return self.captures[image_index]
+        return None
+
+    def recall(self, first: float, last: float) -> list[Capture] | None:
+        """The captures a CAMERA_IMAGE_CAPTURED re-request asks for (:func:`requested_indices`)."""
+        indices = requested_indices(first, last, len(self.captures))
+        return None if indices is None else [self.captures[i] for i in indices]
 
     @property
     def capturing(self) -> bool:
@@ -104,28 +143,29 @@ class Camera:
                 shots.append(camera_id)
                 sequence[2] = now_s + float(interval_s)  # type: ignore[arg-type]
                 if remaining is not None:
-                    sequence[1] = int(remaining) - 1
-                    if sequence[1] <= 0:
+                    left = int(remaining) - 1
+                    sequence[1] = left
+                    if left <= 0:
                         del self._sequences[camera_id]
-        if self.trigger_distance_m > 0:
-            if self._last_trigger_ne is None or math.hypot(p.north_m - self._last_trigger_ne[0], p.east_m - self._last_trigger_ne[1]) >= (
-                self.trigger_distance_m
-            ):
-                self._last_trigger_ne = (p.north_m, p.east_m)
-                shots.append(0)
+        last = self._last_trigger_ne
+        if self.trigger_distance_m > 0 and (
+            last is None or math.hypot(p.north_m - last[0], p.east_m - last[1]) >= self.trigger_distance_m
+        ):
+            self._last_trigger_ne = (p.north_m, p.east_m)
+            shots.append(0)
         out = []
         for camera_id in shots:
-            out.append(
-                Capture(
-                    self.image_count,
-                    now_s,
-                    p.latitude_deg,
-                    p.longitude_deg,
-                    p.altitude_amsl_m,
-                    p.relative_altitude_m,
-                    p.quaternion_wxyz,
-                    camera_id,
-                )
+            capture = Capture(
+                self.image_count,
+                now_s,
+                p.latitude_deg,
+                p.longitude_deg,
+                p.altitude_amsl_m,
+                p.relative_altitude_m,
+                p.quaternion_wxyz,
+                camera_id,
             )
+            out.append(capture)
+            self.captures.append(capture)
             self.image_count += 1
         return out

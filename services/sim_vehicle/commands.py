@@ -244,6 +244,15 @@ class CommandHandler:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.CAMERA_CAPTURE_STATUS),))
         if command in (CMD.SET_CAMERA_MODE, CMD.SET_CAMERA_ZOOM, CMD.SET_CAMERA_FOCUS):
             return CommandOutcome(ACK.ACCEPTED)
+        if command == CMD.REQUEST_MESSAGE and _finite(p[0]) and int(p[0]) == MSG_ID.CAMERA_IMAGE_CAPTURED:
+            # a ground station re-requests captures it missed: param2 first index, param3 range
+            captures = cam.recall(p[1], p[2])
+            if captures is None:
+                return CommandOutcome(ACK.DENIED)
+            return CommandOutcome(
+                ACK.ACCEPTED,
+                tuple(MessageRequest(me, MSG_ID.CAMERA_IMAGE_CAPTURED, c.image_index) for c in captures),
+            )
         if command == CMD.REQUEST_MESSAGE and _finite(p[0]) and int(p[0]) in _CAMERA_REQUESTABLE:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, int(p[0])),))
         return None

@@ -35,6 +35,7 @@ class MSG_ID:
     CAMERA_SETTINGS = 260
     STORAGE_INFORMATION = 261
     CAMERA_CAPTURE_STATUS = 262
+    CAMERA_IMAGE_CAPTURED = 263
     PROTOCOL_VERSION = 300
     FLIGHT_INFORMATION = 264
     GIMBAL_DEVICE_ATTITUDE_STATUS = 285
@@ -124,7 +125,7 @@ class StreamScheduler:
     def interval_us(self, msg_id: int) -> int:
         """The current interval (MESSAGE_INTERVAL reply): -1 if not streamed."""
         interval = self.intervals_s.get(msg_id)
-        return -1 if interval is None else int(round(interval * 1e6))
+        return -1 if interval is None else round(interval * 1e6)
 
     def request_once(self, msg_id: int) -> None:
         """Queue one emission (REQUEST_MESSAGE)."""

@@ -323,7 +323,7 @@ class SimVehicle:
         built = (
             self._build(request.msg_id)
             if request.component_id == AUTOPILOT_COMPONENT_ID
-            else (self._build_camera(request.msg_id))
+            else (self._build_camera(request.msg_id, int(request.argument)))
         )
         if built is not None:
             self._outbox.append(Outgoing(link, request.component_id, built))
@@ -649,9 +649,12 @@ class SimVehicle:
             return mavlink.MAVLink_system_time_message(0, t_ms)
         return None
 
-    def _build_camera(self, mid: int) -> Any:
+    def _build_camera(self, mid: int, index: int = 0) -> Any:
         cam = self.camera
         t_ms = self.clock.time_boot_ms
+        if mid == MSG_ID.CAMERA_IMAGE_CAPTURED:  # a re-request: the capture from the camera's storage
+            capture = cam.capture(index)
+            return None if capture is None else self._image_captured(capture)
         if mid == MSG_ID.CAMERA_INFORMATION:
             flags = mavlink.CAMERA_CAP_FLAGS_CAPTURE_IMAGE | mavlink.CAMERA_CAP_FLAGS_CAPTURE_VIDEO
             return mavlink.MAVLink_camera_information_message(

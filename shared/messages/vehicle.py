@@ -32,9 +32,14 @@ FlightPhase = Literal["disconnected", "idle", "uploading", "ready", "flying", "l
 
 
 class VehicleStatus(MdsMessage):
-    """A vehicle as the drone interface sees it; published on every change and at 1 Hz."""
+    """A vehicle as the drone interface sees it; published on every change and at 1 Hz.
 
-    SCHEMA = "mds.VehicleStatus/1"
+    A link loss shows as ``phase`` ``lost`` (``connected`` false, ``link_losses`` counted up); when the
+    heartbeat comes back the phase is the one before the loss again and ``last_outage_s`` says how long
+    the link was silent. ``ready_to_arm``/``not_ready``: what a ground station waits for before arming.
+    """
+
+    SCHEMA = "mds.VehicleStatus/2"
 
     vehicle_id: str
     seq: int = Field(ge=0)
@@ -54,6 +59,18 @@ class VehicleStatus(MdsMessage):
     battery_voltage_v: float | None = None
     heartbeat_age_s: float | None = None
     recording: str | None = Field(default=None, description="path of the flight's MCAP recording")
+    ready_to_arm: bool = Field(default=False, description="home position, 3D GPS fix, pre-arm checks passed")
+    not_ready: str | None = Field(default=None, description="why the vehicle may not arm yet (None: ready)")
+    link_losses: int = Field(default=0, ge=0, description="times the link went silent since it was opened")
+    last_outage_s: float | None = Field(
+        default=None, ge=0, description="wall seconds without heartbeat of the latest link loss that ended"
+    )
+    camera_images: int = Field(
+        default=0, ge=0, description="distinct images the cameras reported this flight"
+    )
+    camera_images_missing: int = Field(
+        default=0, ge=0, description="image indices not reported (yet): asked for again from the camera"
+    )
     detail: str = ""
 
 
@@ -95,7 +112,7 @@ class VehicleCommand(MdsMessage):
     ``status`` only answers.
     """
 
-    SCHEMA = "mds.VehicleCommand/1"
+    SCHEMA = "mds.VehicleCommand/2"
 
     kind: Literal["upload", "start", "pause", "resume", "rtl", "land", "status"]
     mission_id: str | None = None
@@ -108,7 +125,7 @@ class VehicleCommand(MdsMessage):
 
 
 class VehicleCommandReply(MdsMessage):
-    SCHEMA = "mds.VehicleCommandReply/1"
+    SCHEMA = "mds.VehicleCommandReply/2"
 
     ok: bool
     detail: str
@@ -125,7 +142,7 @@ class MeasurementAssignment(MdsMessage):
     (the Bebop path).
     """
 
-    SCHEMA = "mds.MeasurementAssignment/1"
+    SCHEMA = "mds.MeasurementAssignment/2"
 
     mission_id: str
     vehicle_id: str

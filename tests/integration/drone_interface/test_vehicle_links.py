@@ -1,32 +1,85 @@
-"""The drone interface's vehicle controller on real UDP: link loss and recovery, several vehicles at once."""
+"""The drone interface's vehicle controller on real UDP: link loss and recovery, several vehicles at once,
+a link that drops mid-upload, readiness before arming, camera captures recovered after loss.
+
+Each simulated vehicle runs on its own thread and talks through a :class:`~shared.netem.LossyRelay`
+on 127.0.0.1, which injects the faults and counts what crossed the link.
+"""
 
 from __future__ import annotations
 
+import random
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 import pytest
 
 from services.drone_interface.controller import VehicleController
 from services.drone_interface.link import LinkError, VehicleLink
-from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
+from services.drone_interface.transfer import TransferError
+from services.sim_vehicle.vehicle import SimVehicleConfig, VehicleState, run_vehicle
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavItem, MavMission
-from shared.netem import LossyRelay, free_udp_port
+from shared.messages.vehicle import CameraCapture
+from shared.netem import TO_GROUND, TO_VEHICLE, LossyRelay, free_udp_port
 
 HOME = (47.397742, 8.545594, 488.0)
+MISSION_COUNT, MISSION_ITEM_INT, COMMAND_LONG, CAMERA_IMAGE_CAPTURED = 44, 73, 76, 263
 
 
 def small_mission(mission_id: str, n: int) -> MavMission:
     lat, lon, alt = HOME
     items = [MavItem(seq=0, frame=3, command=22, x=lat, y=lon, z=10.0)]
-    items += [MavItem(seq=k, frame=3, command=16, param2=0.3, x=lat + 1e-5 * k, y=lon, z=10.0) for k in range(1, n)]
+    items += [
+        MavItem(seq=k, frame=3, command=16, param2=0.3, x=lat + 1e-5 * k, y=lon, z=10.0) for k in range(1, n)
+    ]
     items.append(MavItem(seq=n, frame=3, command=21, param4=None, x=lat, y=lon))
-    return MavMission(mission_id=mission_id, vehicle_id="v", profile="px4", flight_index=0, flight_count=1,
-                      waypoint_first=1, waypoint_last=n - 1, home_latitude_deg=lat, home_longitude_deg=lon,
-                      home_altitude_amsl_m=alt, items=tuple(items), cruise_speed_m_s=5.0)
+    return MavMission(
+        mission_id=mission_id,
+        vehicle_id="v",
+        profile="px4",
+        flight_index=0,
+        flight_count=1,
+        waypoint_first=1,
+        waypoint_last=n - 1,
+        home_latitude_deg=lat,
+        home_longitude_deg=lon,
+        home_altitude_amsl_m=alt,
+        items=tuple(items),
+        cruise_speed_m_s=5.0,
+    )
+
+
+def photo_mission(mission_id: str, side_m: float, interval_s: float) -> MavMission:
+    """Take off, photograph every ``interval_s`` along a square of ``side_m``, stop, land."""
+    lat, lon, alt = HOME
+    dlat, dlon = side_m / 111_320.0, side_m / 75_300.0
+    items = [
+        MavItem(seq=0, frame=3, command=22, x=lat, y=lon, z=10.0),
+        MavItem(seq=1, frame=2, command=2000, param1=0, param2=interval_s, param3=0, x=0, y=0, z=0),
+    ]
+    for north, east in ((dlat, 0.0), (dlat, dlon), (0.0, dlon), (0.0, 0.0)):
+        items.append(
+            MavItem(seq=len(items), frame=3, command=16, param2=1.0, x=lat + north, y=lon + east, z=10.0)
+        )
+    items.append(MavItem(seq=len(items), frame=2, command=2001, param1=0, x=0, y=0, z=0))
+    items.append(MavItem(seq=len(items), frame=3, command=21, param4=None, x=lat, y=lon))
+    return MavMission(
+        mission_id=mission_id,
+        vehicle_id="v",
+        profile="px4",
+        flight_index=0,
+        flight_count=1,
+        waypoint_first=2,
+        waypoint_last=len(items) - 3,
+        home_latitude_deg=lat,
+        home_longitude_deg=lon,
+        home_altitude_amsl_m=alt,
+        items=tuple(items),
+        cruise_speed_m_s=5.0,
+    )
 
 
 def wait_for(predicate: Callable[[], bool], timeout_s: float, what: str, last: Callable[[], object]) -> None:
@@ -38,25 +91,56 @@ def wait_for(predicate: Callable[[], bool], timeout_s: float, what: str, last: C
     raise AssertionError(f"{what} within {timeout_s} s (last seen: {last()})")
 
 
+@dataclass
+class Truth:
+    """What the simulated vehicle itself says it is doing (its on_state snapshots)."""
+
+    latest: VehicleState | None = None
+    states: list[VehicleState] = field(default_factory=list)
+
+    def __call__(self, state: VehicleState) -> None:
+        self.latest = state
+        self.states.append(state)
+
+
+@dataclass
+class Vehicle:
+    controller: VehicleController
+    relay: LossyRelay
+    truth: Truth
+    published: list[MdsMessage]
+
+
 @contextmanager
-def vehicle(instance: int, loss: float = 0.0) -> Iterator[tuple[VehicleController, LossyRelay]]:
+def vehicle(
+    instance: int, loss: float = 0.0, *, speed_factor: float = 1.0, link_timeout_s: float = 1.5
+) -> Iterator[Vehicle]:
     relay_port, ground_port = free_udp_port(), free_udp_port()
     stop = threading.Event()
-    config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=relay_port,
-                              home_latitude_deg=HOME[0], home_longitude_deg=HOME[1], home_altitude_amsl_m=HOME[2])
-    thread = threading.Thread(target=run_vehicle, args=(config, stop), daemon=True)
-    thread.start()
+    truth = Truth()
+    config = SimVehicleConfig(
+        instance=instance,
+        gcs_port=None,
+        api_port=relay_port,
+        api_local_port=0,
+        speed_factor=speed_factor,
+        home_latitude_deg=HOME[0],
+        home_longitude_deg=HOME[1],
+        home_altitude_amsl_m=HOME[2],
+    )
+    # the ground side listens before the vehicle boots, so its first heartbeat is heard (under a low
+    # speed factor the next one is seconds of wall time later)
     relay = LossyRelay(relay_port, ground_port, loss, seed=instance)
     link = VehicleLink(f"udpin:127.0.0.1:{ground_port}")
     published: list[MdsMessage] = []
-    controller = VehicleController(str(instance), link, lambda _kind, m: published.append(m), link_timeout_s=1.5)
+    controller = VehicleController(
+        str(instance), link, lambda _kind, m: published.append(m), link_timeout_s=link_timeout_s
+    )
+    thread = threading.Thread(target=run_vehicle, args=(config, stop, truth), daemon=True)
+    thread.start()
     try:
         wait_for(lambda: controller.phase == "idle", 20, "the vehicle's heartbeat", lambda: controller.phase)
-        # a ground station arms only a vehicle with a home position (that is, a GPS fix)
-        link.send(link.mav.command_long_encode(link.target_system, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0))
-        wait_for(lambda: controller.home_altitude_amsl_m is not None, 20, "a home position",
-                 lambda: controller.status())
-        yield controller, relay
+        yield Vehicle(controller, relay, truth, published)
     finally:
         controller.close()
         link.close()
@@ -66,23 +150,29 @@ def vehicle(instance: int, loss: float = 0.0) -> Iterator[tuple[VehicleControlle
 
 
 def test_link_loss_is_noticed_upload_refused_and_monitoring_resumes() -> None:
-    with vehicle(81) as (controller, relay):
+    with vehicle(81) as v:
+        controller, relay = v.controller, v.relay
         controller.upload(small_mission("m-loss", 20))
         assert controller.phase == "ready" and controller.mission_id == "m-loss"
-        relay.loss = 1.0  # the link is cut in both directions
+        relay.cut()  # the link goes silent both ways
         wait_for(lambda: controller.phase == "lost", 10, "the link loss noticed", lambda: controller.phase)
+        assert controller.status().connected is False and controller.link_losses == 1
         with pytest.raises(LinkError, match="not connected"):
             controller.upload(small_mission("m-other", 5))
-        relay.loss = 0.0
+        relay.restore()
         wait_for(lambda: controller.phase == "ready", 10, "monitoring resumed", lambda: controller.status())
+        status = controller.status()
         assert controller.mission_id == "m-loss", "the mission aboard is still known after the cut"
-        assert "link restored" in controller.status().detail
+        assert "link restored" in status.detail and status.last_outage_s is not None
+        assert status.last_outage_s > 1.5 and status.link_losses == 1
+        assert relay.frames(MISSION_COUNT, TO_VEHICLE) == 1, "nothing was uploaded again"
 
 
 def test_an_armed_vehicle_keeps_its_mission_unless_forced() -> None:
-    with vehicle(82) as (controller, _relay):
+    with vehicle(82) as v:
+        controller = v.controller
         controller.upload(small_mission("m-first", 10))
-        controller.start("m-first")
+        controller.start("m-first")  # waits for the home position like a ground station
         wait_for(lambda: controller.armed, 10, "the vehicle armed", lambda: controller.status())
         with pytest.raises(LinkError, match="refusing to overwrite an active mission"):
             controller.upload(small_mission("m-second", 10))
@@ -90,7 +180,7 @@ def test_an_armed_vehicle_keeps_its_mission_unless_forced() -> None:
 
 
 def test_two_vehicles_upload_at_once_and_keep_their_own_missions() -> None:
-    with vehicle(83) as (first, _r1), vehicle(84, loss=0.05) as (second, _r2):
+    with vehicle(83) as first, vehicle(84, loss=0.05) as second:
         errors: list[BaseException] = []
 
         def upload(controller: VehicleController, mission: MavMission) -> None:
@@ -99,13 +189,150 @@ def test_two_vehicles_upload_at_once_and_keep_their_own_missions() -> None:
             except BaseException as exc:  # reported below with the vehicle's state
                 errors.append(exc)
 
-        threads = [threading.Thread(target=upload, args=(first, small_mission("m-a", 60))),
-                   threading.Thread(target=upload, args=(second, small_mission("m-b", 40)))]
+        threads = [
+            threading.Thread(target=upload, args=(first.controller, small_mission("m-a", 60))),
+            threading.Thread(target=upload, args=(second.controller, small_mission("m-b", 40))),
+        ]
         for t in threads:
             t.start()
         for t in threads:
             t.join(60)
         assert not errors, errors
-        assert (first.mission_id, first.mission_items) == ("m-a", 61)
-        assert (second.mission_id, second.mission_items) == ("m-b", 41)
-        assert first.link.target_system != second.link.target_system
+        assert (first.controller.mission_id, first.controller.mission_items) == ("m-a", 61)
+        assert (second.controller.mission_id, second.controller.mission_items) == ("m-b", 41)
+        assert first.controller.link.target_system != second.controller.link.target_system
+
+
+def test_a_link_that_drops_mid_upload_fails_clearly_and_a_retry_succeeds() -> None:
+    with vehicle(86) as v:
+        controller, relay = v.controller, v.relay
+        relay.cut_after(MISSION_ITEM_INT, 20)  # the vehicle gets items 0-19, then silence
+        started = time.monotonic()
+        with pytest.raises(
+            TransferError, match=r"^vehicle 86: mission upload stopped at item 19 of 41"
+        ) as err:
+            controller.upload(small_mission("m-cut", 40))
+        took = time.monotonic() - started
+        assert took < 8.0, f"the failure took {took:.1f} s"
+        assert "link is down" in str(err.value) and err.value.seq == 19
+        assert controller.mission_id is None and controller.mission_items == 0, "nothing reported as aboard"
+        assert controller.phase in ("idle", "lost") and "no verified mission aboard" in controller.detail
+        with pytest.raises(LinkError, match="cannot start m-cut"):
+            controller.start("m-cut")
+        assert v.truth.latest is not None and v.truth.latest.mission_count == 0, (
+            "the vehicle keeps its previous (empty) mission, not twenty items of the new one"
+        )
+
+        relay.restore()
+        wait_for(lambda: controller.phase == "idle", 10, "the link back", lambda: controller.status())
+        controller.upload(small_mission("m-cut", 40))
+        assert (controller.phase, controller.mission_id, controller.mission_items) == ("ready", "m-cut", 41)
+        wait_for(
+            lambda: v.truth.latest is not None and v.truth.latest.mission_count == 41,
+            5,
+            "the vehicle holding the retried mission",
+            lambda: v.truth.latest,
+        )
+
+
+def test_start_waits_for_the_home_position_within_its_deadline() -> None:
+    # at a quarter of real time the vehicle sets its home 4 s after boot (1 s simulated)
+    with vehicle(87, speed_factor=0.25, link_timeout_s=10.0) as v:
+        controller = v.controller
+        controller.upload(small_mission("m-ready", 3))
+        assert v.truth.latest is None or v.truth.latest.time_s < 0.5, "the test began too late to see it wait"
+        status = controller.status()
+        print("DEBUG", status, v.truth.latest, controller.home_altitude_amsl_m)
+        assert (
+            not status.ready_to_arm and status.not_ready is not None and "home position" in status.not_ready
+        )
+        started = time.monotonic()
+        with pytest.raises(
+            LinkError, match=r"vehicle 87 not ready to arm within 0.5 s: no home position yet"
+        ):
+            controller.start("m-ready", ready_timeout_s=0.5)
+        assert time.monotonic() - started < 2.0, "the wait is bounded"
+        assert controller.phase == "ready" and not controller.armed
+        assert v.truth.latest is not None and not v.truth.latest.armed
+
+        controller.start("m-ready", ready_timeout_s=20.0)
+        waited = time.monotonic() - started
+        assert controller.phase == "flying" and controller.armed
+        assert controller.status().ready_to_arm and controller.home_altitude_amsl_m is not None
+        assert waited > 1.0, f"armed {waited:.1f} s after the first try: before the vehicle could have a home"
+
+
+def test_captures_lost_on_the_link_are_asked_for_again_until_all_are_recorded() -> None:
+    """A third of the CAMERA_IMAGE_CAPTURED reports are lost, and all of the last ones: after the flight
+    the drone interface has published every image the camera took, each once."""
+    rng = random.Random(5)
+    tail = {"drop": False}
+
+    def lose_captures(direction: str, ids: tuple[int, ...]) -> bool:
+        return (
+            direction == TO_GROUND and CAMERA_IMAGE_CAPTURED in ids and (tail["drop"] or rng.random() < 0.33)
+        )
+
+    with vehicle(88, speed_factor=10.0) as v:
+        controller, relay = v.controller, v.relay
+        mission = photo_mission("m-photo", 40.0, 0.5)
+        controller.upload(mission)
+        relay.drop = lose_captures
+        controller.start("m-photo")
+        last_leg = len(mission.items) - 4  # reaching the third corner: the last leg's images all get lost
+        wait_for(
+            lambda: (controller.reached_seq or 0) >= last_leg, 60, "the last leg", lambda: controller.status()
+        )
+        tail["drop"] = True
+        assert v.truth.latest is not None
+        before_tail = v.truth.latest.images_captured
+        wait_for(
+            lambda: v.truth.latest is not None and v.truth.latest.mission_finished,
+            60,
+            "the mission finished",
+            lambda: controller.status(),
+        )
+        tail["drop"] = False  # the re-requests after landing get through
+        wait_for(lambda: controller.phase == "landed", 30, "the landing", lambda: controller.status())
+        assert v.truth.latest is not None
+        taken = v.truth.latest.images_captured
+        wait_for(
+            lambda: controller.status().camera_images == taken,
+            15,
+            f"all {taken} images reported",
+            lambda: controller.status(),
+        )
+        indices = [m.image_index for m in v.published if isinstance(m, CameraCapture)]
+        assert sorted(indices) == list(range(taken)), "every image once, none twice"
+        assert taken > 20 and taken - before_tail >= 5, (
+            f"{taken - before_tail} images on the last leg: too few to hold the camera's count to account"
+        )
+        lost = relay.frames(CAMERA_IMAGE_CAPTURED, TO_GROUND, delivered=False) - taken
+        assert lost > 5, f"only {lost} reports were repeated: the test lost too few"
+        assert controller.status().camera_images_missing == 0
+
+
+def test_a_mission_start_that_never_arrives_leaves_the_vehicle_disarmed_and_ready() -> None:
+    with vehicle(89) as v:
+        controller = v.controller
+        controller.upload(small_mission("m-start", 5))
+        lost = {"left": 4}  # the mission start and its three retries, once the vehicle is armed
+
+        def lose_the_start(direction: str, ids: tuple[int, ...]) -> bool:
+            if direction == TO_VEHICLE and COMMAND_LONG in ids and controller.armed and lost["left"] > 0:
+                lost["left"] -= 1
+                return True
+            return False
+
+        v.relay.drop = lose_the_start
+        with pytest.raises(LinkError, match="did not acknowledge command 300"):
+            controller.start("m-start")
+        wait_for(
+            lambda: v.truth.latest is not None and not v.truth.latest.armed and not controller.armed,
+            5,
+            "the vehicle disarmed again",
+            lambda: (v.truth.latest, controller.status()),
+        )
+        assert controller.phase == "ready" and controller.mission_id == "m-start"
+        controller.start("m-start")
+        assert controller.phase == "flying"
