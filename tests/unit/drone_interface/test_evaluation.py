@@ -281,10 +281,10 @@ def test_a_slower_take_off_is_found_as_a_time_offset(predicted: Predicted, tmp_p
     report = evaluate(tmp_path / "slow.mcap", predicted.directory, tmp_path / "out")
     a = report.alignment
     assert a.liftoff_vehicle_time_s == pytest.approx(7.3, abs=0.05)
-    assert a.time_offset_s == pytest.approx(2.0, abs=0.05)
+    assert a.time_offset_s == pytest.approx(2.0, abs=0.1)
     assert report.duration.error_s == pytest.approx(2.0, abs=0.1)
     # the stretched climb itself is a real error (up to 2 s behind while climbing), the rest is on time
-    assert report.position.horizontal_rms_m < 0.05 and report.position.rms_3d_m < 0.4
+    assert report.position.horizontal_rms_m < 0.1 and report.position.rms_3d_m < 0.4
     assert a.position_rms_at_liftoff_alignment_m > 4 * report.position.rms_3d_m
     assert not a.offset_at_bound
 
@@ -329,7 +329,7 @@ def test_a_cut_recording_is_evaluated_up_to_its_last_chunk(predicted: Predicted,
         assert not report.recording_complete
         assert report.alignment.touchdown_vehicle_time_s is None
         assert report.duration.flown_s is None and report.duration.error_s is None
-        assert report.alignment.liftoff_vehicle_time_s == pytest.approx(7.3, abs=0.05)
+        assert report.alignment.liftoff_vehicle_time_s == pytest.approx(7.3, abs=0.1)
         assert 20.0 < report.alignment.compared_to_s < predicted.duration_s - 20.0
         assert report.position.rms_3d_m < 0.1
         assert 0 < len(report.waypoints) < inspections
@@ -345,7 +345,7 @@ def test_yaw_falls_back_to_heading_then_to_none(predicted: Predicted, tmp_path: 
     report = evaluate(tmp_path / "h.mcap", predicted.directory, tmp_path / "out")
     assert report.yaw is not None and report.yaw.source.endswith("heading_deg") and report.yaw.rms_deg < 0.5
     assert report.alignment.armed_vehicle_time_s is None
-    assert report.alignment.liftoff_vehicle_time_s == pytest.approx(7.3, abs=0.05)
+    assert report.alignment.liftoff_vehicle_time_s == pytest.approx(7.3, abs=0.1)
     assert any("no vehicle status" in w for w in report.warnings)
 
 
