@@ -3,7 +3,8 @@
 Usage: python bench/prediction.py [--speed-factor 20] [--missions hv_tower,complex,...]
 
 For each mission: `calculate` (plans, PX4-guided prediction, MAVLink upload) → a simulated PX4-like
-vehicle booted at the take-off point (its own thread, real UDP) → the drone interface's controller
+vehicle booted at the take-off point with the planned vehicle's mass, drag and battery (its own thread,
+real UDP) → the drone interface's controller
 uploads, verifies, arms and starts it → the flight is recorded to MCAP as the drone interface records
 it → `evaluate` aligns flown and predicted at lift-off. No wind. Prints one row per mission with the
 targets of issue 4 beside them (duration within 3 %, position RMS under 1 m); never fails on a figure.
@@ -23,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from services.calculation.outputs import load_mission  # noqa: E402
 from services.calculation.pipeline import calculate, write_outputs  # noqa: E402
+from services.calculation.prediction import resolve_vehicle  # noqa: E402
 from services.drone_interface.controller import VehicleController  # noqa: E402
 from services.drone_interface.evaluation import evaluate  # noqa: E402
 from services.drone_interface.link import VehicleLink  # noqa: E402
@@ -46,9 +48,12 @@ def fly(name: str, speed_factor: float, work: Path, instance: int) -> dict[str, 
         return {"mission": name, "note": f"{len(products.missions)} flights: not compared"}
     t = spec.takeoff
     api_port = free_udp_port()
+    apm = resolve_vehicle(spec.vehicle.model)  # the simulated airframe is the vehicle planned for
     config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=api_port, speed_factor=speed_factor,
                               home_latitude_deg=t.latitude_deg, home_longitude_deg=t.longitude_deg,
-                              home_altitude_amsl_m=t.altitude_amsl_m)
+                              home_altitude_amsl_m=t.altitude_amsl_m, mass_kg=apm.mass_kg,
+                              drag_linear_n_s_m=apm.k_s_n_s_m, drag_quadratic_n_s2_m2=0.0,
+                              battery_capacity_wh=apm.battery_energy_wh, hover_power_w=apm.hover_power_w())
     stop = threading.Event()
     vehicle = threading.Thread(target=run_vehicle, args=(config, stop), daemon=True)
     vehicle.start()

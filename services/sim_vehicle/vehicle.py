@@ -105,6 +105,10 @@ class SimVehicleConfig(BaseModel):
     params: dict[str, float] = Field(default_factory=dict, description="PX4 parameter overrides")
     state_rate_hz: float = Field(4.0, gt=0.0, description="on_state calls per simulated second")
     battery_capacity_wh: float = Field(80.0, gt=0.0)
+    mass_kg: float = Field(1.5, gt=0.0, description="airframe mass (the thrust is normalised to it)")
+    drag_linear_n_s_m: float = Field(0.10, ge=0.0, description="drag per m/s of air-relative speed")
+    drag_quadratic_n_s2_m2: float = Field(0.06, ge=0.0, description="drag per (m/s)^2")
+    hover_power_w: float = Field(180.0, gt=0.0)
 
     @model_validator(mode="after")
     def _check(self) -> SimVehicleConfig:
@@ -197,7 +201,13 @@ class SimVehicle:
             rng,
         )
         self.dynamics = Dynamics(
-            rng, airframe=Airframe(battery_capacity_wh=config.battery_capacity_wh), wind=wind
+            rng,
+            airframe=Airframe(
+                mass_kg=config.mass_kg, drag_linear_n_s_m=config.drag_linear_n_s_m,
+                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2, battery_capacity_wh=config.battery_capacity_wh,
+                hover_power_w=config.hover_power_w,
+            ),
+            wind=wind,
         )
         self.params = ParamTable({"MAV_SYS_ID": self.system_id, **config.params})
         home = Home(config.home_latitude_deg, config.home_longitude_deg, config.home_altitude_amsl_m)

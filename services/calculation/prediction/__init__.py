@@ -87,7 +87,7 @@ def _checked(vehicle: str | ApmModel, reserve_fraction: float, dt_s: float) -> A
 def predict_route(route: Route, *, vehicle: str | ApmModel, weather: WeatherModel | None = None,
                   guidance: GuidanceParams | None = None, dt_s: float = 0.01,
                   progress: Progress | None = None, acceptance_radius_m: float | None = None,
-                  ) -> tuple[InstructionSet, Samples, list[str]]:
+                  track: bool = True) -> tuple[InstructionSet, Samples, list[str]]:
     """Instructions and samples for a :class:`Route` (no geodesy, no split): the core of :func:`predict`."""
     apm = resolve_vehicle(vehicle)
     weather = weather or WeatherModel()
@@ -95,7 +95,7 @@ def predict_route(route: Route, *, vehicle: str | ApmModel, weather: WeatherMode
     p = np.asarray(route.positions_enu_m)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2 or not np.all(np.isfinite(p)):
         raise InputError(f"route positions_enu_m must be finite (N >= 2, 3) rows, got shape {p.shape}")
-    ins = build_instructions(route, guidance, apm, weather, progress, acceptance_radius_m)
+    ins = build_instructions(route, guidance, apm, weather, progress, acceptance_radius_m, track)
     tilt_max = min(guidance.mpc_tiltmax_air_deg, apm.max_tilt_deg)
     samples = integrate(ins, apm, weather, tilt_max, dt_s, progress)
     return ins, samples, list(ins.warnings)
@@ -152,9 +152,13 @@ def predict(plan: FlightPlan, measurements: MeasurementPlan | None = None, *, ve
                     np.zeros(2), ("takeoff", "inspection"))
         back = Route(np.array([pts[last], pts[-1]]), np.array([route.yaw_deg[last], route.yaw_deg[-1]]),
                      np.zeros(2), ("inspection", "landing"))
-        _, so, _ = predict_route(out, vehicle=apm, weather=weather, guidance=guidance, dt_s=0.05)
-        _, sb, _ = predict_route(back, vehicle=apm, weather=weather, guidance=guidance, dt_s=0.05)
-        return float(so.t_s[-1]), float(so.energy_wh[-1]), float(sb.t_s[-1]), float(sb.energy_wh[-1])
+        io, so, _ = predict_route(out, vehicle=apm, weather=weather, guidance=guidance, dt_s=0.05,
+                                  acceptance_radius_m=acceptance_radius_m)
+        _, sb, _ = predict_route(back, vehicle=apm, weather=weather, guidance=guidance, dt_s=0.05,
+                                 acceptance_radius_m=acceptance_radius_m)
+        reach = io.arrival_s[1]  # the flight goes on with the mission from there
+        return (float(reach), float(np.interp(reach, so.t_s, so.energy_wh)), float(sb.t_s[-1]),
+                float(sb.energy_wh[-1]))
 
     flights = split_flights(s, ins.arrival_s, ins.departure_s, usable, ferry, warnings)
     cruise = min(guidance.mpc_xy_cruise_m_s, apm.max_speed_h_m_s)

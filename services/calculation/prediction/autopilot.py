@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "fly"]
+__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
@@ -168,11 +168,78 @@ class AutopilotLimits:
     traj_p: float
 
 
+@dataclass(frozen=True, slots=True)
+class VehicleTracking:
+    """How the vehicle follows the trajectory: PX4's position and velocity controllers (gains by PX4
+    name) on the point mass, against its own drag (the APM's ``k / m``, 1/s) in the wind (m/s, ENU)."""
+
+    xy_p: float = 0.95  # MPC_XY_P
+    z_p: float = 1.0  # MPC_Z_P
+    xy_vel_p: float = 1.8  # MPC_XY_VEL_P_ACC
+    xy_vel_i: float = 0.4  # MPC_XY_VEL_I_ACC
+    xy_vel_d: float = 0.2  # MPC_XY_VEL_D_ACC
+    z_vel_p: float = 4.0  # MPC_Z_VEL_P_ACC
+    z_vel_i: float = 2.0  # MPC_Z_VEL_I_ACC
+    z_vel_d: float = 0.0  # MPC_Z_VEL_D_ACC
+    drag_xy_per_s: float = 0.0
+    drag_z_per_s: float = 0.0
+    xy_err_max_m: float = 2.0  # MPC_XY_ERR_MAX: the trajectory waits for a vehicle this far behind
+    wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class _Tracker:
+    """The vehicle: a point mass whose commanded acceleration is PX4's cascade (position P with
+    velocity feed-forward, velocity PID with acceleration feed-forward) and whose drag the controller
+    does not know (its integrator learns it, which makes it lag at cruise and overshoot on braking)."""
+
+    __slots__ = ("a", "c", "err", "i", "p", "v")
+
+    def __init__(self, c: VehicleTracking, start: tuple[float, float, float]) -> None:
+        self.c = c
+        self.p = list(start)
+        self.v = [0.0, 0.0, 0.0]
+        self.a = [0.0, 0.0, 0.0]
+        self.i = [0.0, 0.0, 0.0]
+        self.err = [0.0, 0.0, 0.0]
+
+    def step(self, ref_p: tuple[float, float, float], ref_v: tuple[float, float, float],
+             ref_a: tuple[float, float, float], h: float) -> None:
+        c = self.c
+        for k in range(3):
+            kp, kv, ki, kd, drag = ((c.xy_p, c.xy_vel_p, c.xy_vel_i, c.xy_vel_d, c.drag_xy_per_s) if k < 2
+                                    else (c.z_p, c.z_vel_p, c.z_vel_i, c.z_vel_d, c.drag_z_per_s))
+            e = ref_v[k] + kp * (ref_p[k] - self.p[k]) - self.v[k]
+            de = (e - self.err[k]) / h
+            self.err[k] = e
+            a_sp = ref_a[k] + kv * e + ki * self.i[k] + kd * de
+            self.i[k] = max(-5.0, min(5.0, self.i[k] + e * h))
+            a = a_sp - drag * (self.v[k] - c.wind_enu_m_s[k])
+            self.a[k] = a
+            v0 = self.v[k]
+            self.v[k] = v0 + a * h
+            self.p[k] += 0.5 * (v0 + self.v[k]) * h  # constant acceleration over the cycle
+
+    def steady(self, ref_v: tuple[float, float, float]) -> bool:
+        return all(abs(self.v[k] - ref_v[k]) < 1e-4 and abs(self.a[k]) < 1e-4 for k in range(3))
+
+    def place(self, p: tuple[float, float, float]) -> None:
+        self.p = list(p)
+        self.v = [0.0, 0.0, 0.0]
+        self.a = [0.0, 0.0, 0.0]
+        self.err = [0.0, 0.0, 0.0]
+        self.i = [self.c.drag_xy_per_s * -self.c.wind_enu_m_s[0] / max(self.c.xy_vel_i, 1e-9),
+                  self.c.drag_xy_per_s * -self.c.wind_enu_m_s[1] / max(self.c.xy_vel_i, 1e-9),
+                  self.c.drag_z_per_s * -self.c.wind_enu_m_s[2] / max(self.c.z_vel_i, 1e-9)]
+
+
 @dataclass(slots=True)
 class Flown:
-    """The cycles of the model: state at the end of every cycle, and what the navigator did."""
+    """The cycles of the model: the vehicle's state at the end of every cycle (the trajectory's own in
+    ``ref_p`` / ``ref_v``), and what the navigator did."""
 
     t: list[float] = field(default_factory=list)
+    ref_p: list[tuple[float, float, float]] = field(default_factory=list)
+    ref_v: list[tuple[float, float, float]] = field(default_factory=list)
     p: list[tuple[float, float, float]] = field(default_factory=list)
     v: list[tuple[float, float, float]] = field(default_factory=list)
     a: list[tuple[float, float, float]] = field(default_factory=list)
@@ -185,7 +252,8 @@ class Flown:
 
 
 class _Model:
-    def __init__(self, lim: AutopilotLimits, start: np.ndarray, yaw_deg: float) -> None:
+    def __init__(self, lim: AutopilotLimits, start: np.ndarray, yaw_deg: float,
+                 tracking: VehicleTracking | None = None) -> None:
         self.lim = lim
         self.axes = (_Profile(lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s),
                      _Profile(lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s),
@@ -197,22 +265,45 @@ class _Model:
         self.kept_speed = 0.0
         self.out = Flown()
         self.scale_v = self.scale_a = 1.0
+        self.tracker = None if tracking is None else _Tracker(tracking, tuple(float(x) for x in start))
+        if self.tracker is not None:
+            self.tracker.place(self.tracker.p)  # at rest, integrators holding the wind
         self._record(-1, "hold")
 
     # -- state
     def pos(self) -> tuple[float, float, float]:
         return self.axes[0].x, self.axes[1].x, self.axes[2].x
 
+    def vehicle(self) -> tuple[float, float, float]:
+        """Where the vehicle is (the trajectory itself when no tracking is modelled)."""
+        if self.tracker is None:
+            return self.pos()
+        p = self.tracker.p
+        return p[0], p[1], p[2]
+
     def at_rest(self) -> bool:
         """Within a few cm/s: the brake law only approaches the target asymptotically (speed ~ 2 a d / b)."""
-        return all(abs(ax.v) < 0.05 and abs(ax.a) < 0.05 for ax in self.axes) and abs(self.yaw_rate) < 1e-9
+        tr = self.tracker
+        moving = tr is not None and any(abs(x) >= 0.05 for x in (*tr.v, *tr.a))
+        return (not moving and all(abs(ax.v) < 0.05 and abs(ax.a) < 0.05 for ax in self.axes)
+                and abs(self.yaw_rate) < 1e-9)
 
     def _record(self, leg: int, activity: str) -> None:
         o = self.out
         o.t.append(self.t)
-        o.p.append((self.axes[0].x, self.axes[1].x, self.axes[2].x))
-        o.v.append((self.axes[0].v, self.axes[1].v, self.axes[2].v))
-        o.a.append((self.axes[0].a, self.axes[1].a, self.axes[2].a))
+        ref_p = (self.axes[0].x, self.axes[1].x, self.axes[2].x)
+        ref_v = (self.axes[0].v, self.axes[1].v, self.axes[2].v)
+        o.ref_p.append(ref_p)
+        o.ref_v.append(ref_v)
+        tr = self.tracker
+        if tr is None:
+            o.p.append(ref_p)
+            o.v.append(ref_v)
+            o.a.append((self.axes[0].a, self.axes[1].a, self.axes[2].a))
+        else:
+            o.p.append((tr.p[0], tr.p[1], tr.p[2]))
+            o.v.append((tr.v[0], tr.v[1], tr.v[2]))
+            o.a.append((tr.a[0], tr.a[1], tr.a[2]))
         o.yaw.append(self.yaw)
         o.yaw_rate.append(self.yaw_rate)
         o.leg.append(leg)
@@ -269,9 +360,17 @@ class _Model:
         req = ((ax_ / n * xy_speed, ay_ / n * xy_speed) if n > 1e-6 else (0.0, 0.0))
         dz = aim[2] - pz
         req_z = math.copysign(z_speed, dz) if abs(dz) > 1e-6 else 0.0
-        # follow the previous plans for one cycle, then replan and synchronise the axes
-        for ax in self.axes:
-            ax.run(CYCLE_S)
+        # follow the previous plans for one cycle (slowed while the vehicle lags behind the trajectory,
+        # PX4's time stretch), then replan and synchronise the axes
+        stretch = 1.0
+        tr = self.tracker
+        if tr is not None and tr.c.xy_err_max_m > 0.0:
+            ex, ey = px - tr.p[0], py - tr.p[1]
+            if ex * vx + ey * vy >= 0.0:
+                stretch = 1.0 - min(math.hypot(ex, ey) / tr.c.xy_err_max_m, 1.0)
+        self.axes[0].run(CYCLE_S * stretch)
+        self.axes[1].run(CYCLE_S * stretch)
+        self.axes[2].run(CYCLE_S)
         self.axes[0].max_a = self.axes[1].max_a = axy
         self.axes[2].max_a, self.axes[2].max_v = az, max(vz_max, 0.0)
         for ax, v_req in zip(self.axes, (req[0], req[1], req_z), strict=True):
@@ -282,6 +381,9 @@ class _Model:
                 if ax.total() < longest:
                     ax.stretch(longest)
         self._turn(yaw_sp)
+        if tr is not None:
+            a = self.axes
+            tr.step((a[0].x, a[1].x, a[2].x), (a[0].v, a[1].v, a[2].v), (a[0].a, a[1].a, a[2].a), CYCLE_S)
         self.t += CYCLE_S
         self._record(leg, activity)
 
@@ -296,6 +398,9 @@ class _Model:
                                         and _yaw_error(yaw_sp, self.yaw) > 1e-9):
             return False
         if any(ax.a != 0.0 or ax.v != ax.target or ax.total() > 0.0 for ax in self.axes):
+            return False
+        tr = self.tracker
+        if tr is not None and not tr.steady((self.axes[0].v, self.axes[1].v, self.axes[2].v)):
             return False
         px, py, pz = self.pos()
         vx, vy, vz = self.axes[0].v, self.axes[1].v, self.axes[2].v
@@ -329,9 +434,11 @@ class _Model:
         if not math.isfinite(room) or cycles < 3:
             return False
         h = cycles * CYCLE_S
-        for ax in self.axes:
+        for k, ax in enumerate(self.axes):
             ax.x += ax.v * h
             ax.x0, ax.v0, ax.a0, ax.t = ax.x, ax.v, 0.0, 0.0
+            if tr is not None:  # steady: same speed, same lag, integrators unchanged
+                tr.p[k] += ax.v * h
         self.t += h
         self._record(leg, "fly")
         return True
@@ -374,8 +481,10 @@ class _Model:
         """Creeping within 5 cm of ``target``: the rest of the asymptotic approach as one piece that ends on
         it at rest, at the mean speed of a constant deceleration (``T = 2 d / v``, bounded by the hold);
         the hold then runs to ``until_s`` in one step (``inf``: no hold)."""
-        d = math.dist(self.pos(), target)
+        d = max(math.dist(self.pos(), target), math.dist(self.vehicle(), target))
         v = math.sqrt(sum(ax.v * ax.v for ax in self.axes))
+        if self.tracker is not None:
+            v = max(v, math.sqrt(sum(x * x for x in self.tracker.v)))
         if d < 1e-9 and v < 1e-9:
             duration = 0.0
         else:
@@ -386,6 +495,8 @@ class _Model:
             ax.x = ax.x0 = x
             ax.v = ax.a = ax.v0 = ax.a0 = ax.t = 0.0
             ax.durations = (0.0, 0.0, 0.0)
+        if self.tracker is not None:
+            self.tracker.place(target)
         if duration > 0.0:
             self.t += duration
             self._record(leg, "hold")
@@ -400,15 +511,17 @@ def _yaw_error(a: float, b: float) -> float:
 
 def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: tuple[str, ...],
         lim: AutopilotLimits, acceptance_radius_m: float, leg_scale: Callable[[int], tuple[float, float]],
-        progress: Callable[[float, str], None] | None = None, max_flight_s: float = 6 * 3600.0) -> Flown:
+        progress: Callable[[float, str], None] | None = None, max_flight_s: float = 6 * 3600.0,
+        tracking: VehicleTracking | None = None) -> Flown:
     """Fly the mission the translation makes of these waypoints (ENU metres, compass degrees, seconds).
 
     ``leg_scale(i)`` gives the (speed, acceleration) factors the vehicle's dynamic limits allow on leg
-    ``i`` (1.0: PX4's own limits). Returns the model's cycles and the waypoint arrival/departure times.
+    ``i`` (1.0: PX4's own limits). ``tracking`` models how the vehicle follows the trajectory (``None``:
+    exactly). Returns the model's cycles and the waypoint arrival/departure times.
     """
     p = [tuple(float(c) for c in row) for row in positions]
     n = len(p)
-    m = _Model(lim, positions[0], float(yaw_deg[1] if n > 1 else yaw_deg[0]))
+    m = _Model(lim, positions[0], float(yaw_deg[1] if n > 1 else yaw_deg[0]), tracking)
     out = m.out
     out.arrival_s.append(0.0)
     out.departure_s.append(0.0)
@@ -416,7 +529,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     ground = p[0][2]
 
     def reached(target: tuple[float, float, float], radius: float) -> bool:
-        x, y, z = m.pos()
+        x, y, z = m.vehicle()
         return math.hypot(target[0] - x, target[1] - y) <= radius and abs(target[2] - z) <= lim.nav_mc_alt_rad_m
 
     def settle_yaw(target: tuple[float, float, float], yaw: float, leg: int, previous, radius: float) -> None:
@@ -426,7 +539,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     def hold(target: tuple[float, float, float], yaw: float | None, until_s: float, leg: int) -> None:
         """Hold ``target`` until ``until_s`` (``inf``: until at rest on it)."""
         while m.t < until_s - 1e-9 and m.t < deadline:
-            if m.at_rest() and math.dist(m.pos(), target) < 0.05 and (yaw is None or _yaw_error(m.yaw, yaw) < 1e-6):
+            if (m.at_rest() and max(math.dist(m.pos(), target), math.dist(m.vehicle(), target)) < 0.05
+                    and (yaw is None or _yaw_error(m.yaw, yaw) < 1e-6)):
                 m.settle(target, until_s, leg)
                 return
             m.cycle(target, None, None, yaw, leg, "hold")
@@ -439,7 +553,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         tko = (p[0][0], p[0][1], ground + first_h)
         m.scale_v, m.scale_a = leg_scale(0)
         while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:
-            height = m.pos()[2] - ground
+            height = m.vehicle()[2] - ground
             up = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.tko_speed_m_s, lim.up_m_s)
             if lim.tko_ramp_s > 0:  # TakeoffHandling's ramp, from where it crosses zero (lift-off)
                 up = min(up, (lim.tko_speed_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
@@ -475,12 +589,12 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         hold(p[-1], float(yaw_deg[-1]), math.inf, n - 2)
     if roles[-1] == "landing":
         land = p[-1]
-        above = (land[0], land[1], m.pos()[2])
+        above = (land[0], land[1], m.vehicle()[2])
         m.scale_v, m.scale_a = leg_scale(n - 2)
         while not reached(above, lim.nav_acc_rad_m) and m.t < deadline:
             m.cycle(above, previous, None, None, n - 2, "fly")
-        while m.pos()[2] > land[2] + 1e-6 and m.t < deadline:
-            height = m.pos()[2] - land[2]
+        while m.vehicle()[2] > land[2] + 1e-6 and m.t < deadline:
+            height = m.vehicle()[2] - land[2]
             down = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.land_speed_m_s, lim.down_m_s)
             m.cycle((land[0], land[1], land[2] - 50.0), None, None, None, n - 2, "land", down=down)
         _touch_down(m, land[2])

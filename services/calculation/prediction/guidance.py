@@ -23,6 +23,10 @@ What they drive (PX4 ``FlightTaskAuto`` and the navigator's ``MissionBlock``), a
   linearly down to ``MPC_LAND_SPEED`` at ``MPC_LAND_ALT2`` and keeps it to touch-down
   (``FlightTaskAuto``: ``math::gradual(dist_to_ground, ALT2, ALT1, LAND_SPEED, speed_down)``).
 
+* The vehicle follows the trajectory through PX4's position controller (``MPC_XY_P``, ``MPC_Z_P``) and
+  velocity PID (``MPC_XY_VEL_P/I/D_ACC``, ``MPC_Z_VEL_P/I/D_ACC``); the trajectory waits for a vehicle that
+  lags behind it (``MPC_XY_ERR_MAX``).
+
 Sources of the defaults: PX4-Autopilot ``src/modules/mc_pos_control/multicopter_autonomous_params.yaml``,
 ``multicopter_takeoff_land_params.yaml``, ``multicopter_position_control_limits_params.yaml``,
 ``src/modules/navigator/navigator_params.yaml`` and ``mission_params.yaml``; ``NAV_ACC_RAD`` is 10 m in
@@ -60,6 +64,14 @@ class GuidanceParams:
     mpc_tko_speed_m_s: float = 1.5
     mpc_tko_ramp_t_s: float = 3.0
     mpc_z_vel_p_acc: float = 4.0
+    mpc_z_vel_i_acc: float = 2.0
+    mpc_z_vel_d_acc: float = 0.0
+    mpc_xy_p: float = 0.95
+    mpc_z_p: float = 1.0
+    mpc_xy_vel_p_acc: float = 1.8
+    mpc_xy_vel_i_acc: float = 0.4
+    mpc_xy_vel_d_acc: float = 0.2
+    mpc_xy_err_max_m: float = 2.0
     mpc_land_speed_m_s: float = 0.7
     mpc_land_alt1_m: float = 10.0
     mpc_land_alt2_m: float = 5.0
@@ -74,7 +86,10 @@ class GuidanceParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not math.isfinite(value) or value <= 0.0:
+            if f.name in _MAY_BE_ZERO:
+                if not math.isfinite(value) or value < 0.0:
+                    raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be zero or positive, got {value!r}")
+            elif not math.isfinite(value) or value <= 0.0:
                 raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be a positive number, got {value!r}")
         if self.mpc_land_alt2_m >= self.mpc_land_alt1_m:
             raise InputError(
@@ -102,4 +117,7 @@ PX4_NAMES: dict[str, str] = {
     for f in fields(GuidanceParams)
 }
 PX4_NAMES["mpc_xy_traj_p"] = "MPC_XY_TRAJ_P"
-PX4_NAMES["mpc_z_vel_p_acc"] = "MPC_Z_VEL_P_ACC"
+PX4_NAMES.update({name: name.upper() for name in (
+    "mpc_z_vel_p_acc", "mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_p", "mpc_z_p", "mpc_xy_vel_p_acc",
+    "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc")})
+_MAY_BE_ZERO = frozenset({"mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc"})

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.calculation.prediction.apm import GRAVITY_M_S2, ApmModel
-from services.calculation.prediction.autopilot import AutopilotLimits, fly
+from services.calculation.prediction.autopilot import AutopilotLimits, VehicleTracking, fly
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.weather import WeatherModel
 
@@ -228,9 +228,12 @@ def _law(route: Route, leg: int, activity: str) -> str:
 
 
 def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, weather: WeatherModel,
-                       progress=None, acceptance_radius_m: float | None = None) -> InstructionSet:
+                       progress=None, acceptance_radius_m: float | None = None, track: bool = True,
+                       ) -> InstructionSet:
     """Fly ``route`` with the autopilot model and cut its cycles into instructions (see the module
-    docstring). ``acceptance_radius_m`` is param 2 of the inspection waypoints (default NAV_ACC_RAD)."""
+    docstring). ``acceptance_radius_m`` is param 2 of the inspection waypoints (default NAV_ACC_RAD);
+    ``track`` models the vehicle following the trajectory through PX4's controllers against its drag
+    (False, or a wind the vehicle cannot hold against: the vehicle is the trajectory)."""
     out = InstructionSet()
     lim = _limits(guidance, apm, out.warnings)
     g = guidance
@@ -242,9 +245,21 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         land_alt2_m=g.mpc_land_alt2_m, nav_acc_rad_m=g.nav_acc_rad_m, nav_mc_alt_rad_m=g.nav_mc_alt_rad_m,
         mis_yaw_err_deg=g.mis_yaw_err_deg, traj_p=g.mpc_xy_traj_p)
     radius = g.nav_acc_rad_m if acceptance_radius_m is None else acceptance_radius_m
+    heights = np.asarray(route.positions_enu_m, float)[:, 2] - float(route.positions_enu_m[0][2])
+    wind = weather.mean_wind(np.array([max(float(np.median(heights)), 0.0)]))[0]
+    legs = _LegLimits(route, lim, apm, weather, out.warnings)
+    for leg in range(max(len(route.positions_enu_m) - 1, 1)):
+        legs(leg)  # the wind checks (and their warnings) first
+    holds_wind = not any("cannot hold its position against the wind" in w for w in out.warnings)
+    tracking = None if not (track and holds_wind) else VehicleTracking(
+        xy_p=g.mpc_xy_p, z_p=g.mpc_z_p, xy_vel_p=g.mpc_xy_vel_p_acc, xy_vel_i=g.mpc_xy_vel_i_acc,
+        xy_vel_d=g.mpc_xy_vel_d_acc, z_vel_p=g.mpc_z_vel_p_acc, z_vel_i=g.mpc_z_vel_i_acc,
+        z_vel_d=g.mpc_z_vel_d_acc, drag_xy_per_s=apm.k_s_n_s_m / apm.mass_kg,
+        drag_z_per_s=apm.k_u_n_s_m / apm.mass_kg, xy_err_max_m=g.mpc_xy_err_max_m,
+        wind_enu_m_s=(float(wind[0]), float(wind[1]), float(wind[2])))
     flown = fly(np.asarray(route.positions_enu_m, float), np.asarray(route.yaw_deg, float),
                 np.asarray(route.hold_s, float), route.roles, model_limits, radius,
-                _LegLimits(route, lim, apm, weather, out.warnings), progress)
+                legs, progress, tracking=tracking)
     t = np.asarray(flown.t)
     pos, vel, acc = np.asarray(flown.p), np.asarray(flown.v), np.asarray(flown.a)
     dt = np.diff(t)
