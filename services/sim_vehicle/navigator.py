@@ -874,7 +874,7 @@ class Navigator:
                     self._enter_hold_keep_mode()
                 # else: keep holding the waypoint just reached, with its heading (PX4 leaves the
                 # position setpoint where it was during a delay)
-            if self.now_s >= st.hold_until_s:
+            if self.now_s >= st.hold_until_s - 1e-6:
                 self._advance(item)
                 return None
             return Setpoint(self._hold_ned_m, yaw_rad=self._hold_yaw)
@@ -945,7 +945,7 @@ class Navigator:
                 self._hold_ned_m = (tn, te, td)
                 self._hold_yaw = st.yaw_rad
                 self._previous_target_ned_m = (tn, te, td)
-                if st.phase == "hold" and self._passes_through(item) and self.now_s >= st.hold_until_s:
+                if st.phase == "hold" and self._passes_through(item) and self.now_s >= st.hold_until_s - 1e-6:
                     self._advance(item)  # PX4 switches to the next waypoint on entering the radius
                     return Setpoint((tn, te, td), yaw_rad=yaw_sp, previous_ned_m=self._previous_target_ned_m,
                                     next_ned_m=self._next_target_ned_m())
@@ -963,7 +963,7 @@ class Navigator:
         if st.phase == "hold":
             if item.command == CMD.NAV_LOITER_UNLIM:
                 return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
-            if self.now_s >= st.hold_until_s:
+            if self.now_s >= st.hold_until_s - 1e-6:
                 self._advance(item)
                 # continue with the next item's target from here on the next tick
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
