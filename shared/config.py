@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError, ValidationInfo, field_validator
 from pydantic_settings import (
@@ -24,8 +24,10 @@ from shared.errors import ConfigError
 from shared.paths import deploy_dir
 
 __all__ = [
+    "IDENTITIES_DIR",
     "TOOLS_CREDENTIALS",
     "BusSettings",
+    "DefinitionSettings",
     "DroneInterfaceSettings",
     "LogSettings",
     "MdsSettings",
@@ -37,6 +39,12 @@ __all__ = [
 
 TOOLS_CREDENTIALS = Path("run") / "tools.credentials"
 """Where, under the state dir, ``mds up`` writes the tools' bus identity (``user:password``, mode 0600)."""
+
+IDENTITIES_DIR = Path("run") / "identities"
+"""Where, under the state dir, ``mds up`` writes one ``<user>.credentials`` file (mode 0600) per bus identity
+that a process started by hand beside it may take (``mds sim --id 2``, ``mds run calculation``)."""
+
+_VehicleId = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}$")]
 
 
 class _Section(BaseModel):
@@ -74,7 +82,8 @@ class BusSettings(_Section):
     credentials_file: Path | None = None
     """``user:password`` a process without ``user`` connects with, if the file exists: the tools' identity
     (``mds status``, ``mds trace``, ``mds demo``) that ``mds up`` writes; default
-    ``<state_dir>/run/tools.credentials``."""
+    ``<state_dir>/run/tools.credentials``. A service process started by hand beside ``mds up`` takes its
+    own identity's file of ``<state_dir>/run/identities/`` instead (see :mod:`shared.bus.auth`)."""
 
 
 class SupervisorSettings(_Section):
@@ -89,6 +98,11 @@ class SupervisorSettings(_Section):
     """A process that stayed up this long restarts from the initial backoff again."""
     layout: Path | None = None
     """Process layout file; default: the packaged ``deploy/processes.toml``."""
+    extra_vehicles: list[_VehicleId] = Field(default_factory=lambda: ["2", "3"])
+    """Vehicle ids, besides the layout's and those of ``[drone_interface] vehicles``, whose simulated vehicle
+    and measurement controller may be started by hand beside ``mds up`` (``mds sim --id 2``): with bus access
+    control each vehicle-scoped process has an identity of its own, limited to its vehicle's keys, and only
+    the vehicles named here or there get one."""
 
 
 class SimVehicleSettings(_Section):
@@ -102,6 +116,13 @@ class SimVehicleSettings(_Section):
     gcs_port: int = Field(default=14550, ge=0, le=65535)
     """Ground-station UDP port (0: none)."""
     seed: int = 0
+    mass_kg: float = Field(default=1.5, gt=0.0)
+    """Airframe mass; with the drag and battery below, what the simulated vehicle flies like (the demo sets
+    them to the mission's vehicle model)."""
+    drag_linear_n_s_m: float = Field(default=0.10, ge=0.0)
+    drag_quadratic_n_s2_m2: float = Field(default=0.06, ge=0.0)
+    battery_capacity_wh: float = Field(default=80.0, gt=0.0)
+    hover_power_w: float = Field(default=180.0, gt=0.0)
 
 
 class DroneInterfaceSettings(_Section):
@@ -113,6 +134,22 @@ class DroneInterfaceSettings(_Section):
     """Position and attitude samples published per second of vehicle time."""
     recordings_dir: Path | None = None
     """Where flight recordings go; default ``<state_dir>/recordings``."""
+
+
+class DefinitionSettings(_Section):
+    """The definition service: where its web server listens, where missions are stored, REST limits."""
+
+    host: str = "127.0.0.1"
+    port: int = Field(default=8080, ge=0, le=65535)
+    """0 picks a free port (tests)."""
+    database: Path | None = None
+    """The SQLite file; default ``<state_dir>/definition/missions.sqlite3``."""
+    max_body_bytes: int = Field(default=1_048_576, ge=1024)
+    """Requests with a larger body are refused with 413."""
+    calc_timeout_s: float = Field(default=120.0, gt=0)
+    notify_timeout_s: float = Field(default=5.0, gt=0)
+    outbox_retry_s: float = Field(default=5.0, gt=0)
+    """How often notifications not yet taken by the notifications service are offered again."""
 
 
 class LogSettings(_Section):
@@ -137,6 +174,7 @@ class MdsSettings(BaseSettings):
     log: LogSettings = Field(default_factory=LogSettings)
     sim_vehicle: SimVehicleSettings = Field(default_factory=SimVehicleSettings)
     drone_interface: DroneInterfaceSettings = Field(default_factory=DroneInterfaceSettings)
+    definition: DefinitionSettings = Field(default_factory=DefinitionSettings)
 
     @field_validator("state_dir")
     @classmethod

@@ -67,6 +67,7 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
              trace: Callable[[], None]) -> int:
     """Run the demo; ``start``/``stop``/``trace`` are the CLI's ``mds up``/``mds down``/``mds trace``."""
     from services.calculation.outputs import load_mission
+    from services.calculation.prediction import resolve_vehicle
     from services.calculation.pipeline import calculate, write_outputs
     from services.definition.access import create_actor
     from services.definition.repository import SqliteRepository
@@ -82,6 +83,12 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
     os.environ["MDS_SIM_VEHICLE__SPEED_FACTOR"] = str(options.speed_factor)
     os.environ["MDS_SIM_VEHICLE__HOME"] = json.dumps([takeoff.latitude_deg, takeoff.longitude_deg,
                                                       takeoff.altitude_amsl_m])
+    # ... and flies like the vehicle the mission is planned for (mass, drag, battery from its model)
+    apm = resolve_vehicle(spec.vehicle.model)
+    os.environ |= {"MDS_SIM_VEHICLE__MASS_KG": str(apm.mass_kg), "MDS_SIM_VEHICLE__DRAG_LINEAR_N_S_M": str(apm.k_s_n_s_m),
+                   "MDS_SIM_VEHICLE__DRAG_QUADRATIC_N_S2_M2": "0",
+                   "MDS_SIM_VEHICLE__BATTERY_CAPACITY_WH": str(apm.battery_energy_wh),
+                   "MDS_SIM_VEHICLE__HOVER_POWER_W": str(apm.hover_power_w())}
     settings = load_settings()
     vehicle_id = next(iter(settings.drone_interface.vehicles))
     spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": vehicle_id})})

@@ -20,14 +20,14 @@ from dataclasses import dataclass, field
 from types import FrameType
 
 from shared import __version__
-from shared.bus import keys
+from shared.bus import auth, keys
 from shared.bus.api import Bus, Handle
 from shared.config import MdsSettings, load_settings
-from shared.errors import MdsError
+from shared.errors import ConfigError, MdsError
 from shared.logs import setup_logging
 from shared.messages.system import ServiceInfo, ServiceInfoRequest, TraceHop, TraceReply, TraceRequest
 
-__all__ = ["ServiceContext", "attach_spine", "run_service", "service_arg_parser"]
+__all__ = ["ServiceContext", "attach_spine", "own_identity", "run_service", "service_arg_parser"]
 
 _log = logging.getLogger(__name__)
 
@@ -103,6 +103,39 @@ def attach_spine(ctx: ServiceContext, describe: Describe) -> list[Handle]:
     ]
 
 
+def own_identity(settings: MdsSettings, service: str, args: argparse.Namespace) -> MdsSettings:
+    """``settings`` with the bus identity this process takes when nobody gave it one.
+
+    ``mds up`` gives its children theirs; a process started by hand beside it (``mds sim --id 2``,
+    ``mds run calculation``) takes its own from the files ``mds up`` wrote
+    (:func:`shared.bus.auth.own_identity`): ``mds-<service>``, or ``mds-<service>-<instance>`` for a
+    vehicle-scoped service, whose instance is its vehicle. :class:`ConfigError` names the identity when
+    the running ``mds up`` has none for it.
+    """
+    from shared.supervisor import bus_user, load_layout
+
+    layout = load_layout(settings.supervisor.layout)
+    user = bus_user(layout, service, args.instance)
+    bus = auth.own_identity(settings.bus, settings.state_dir, user)
+    vehicle = getattr(args, "vehicle", None)
+    identified = bus.user is not None or bus.credentials_file is not None
+    if layout.scope_of(service) == "vehicle" and vehicle not in (None, args.instance) and identified:
+        raise ConfigError(
+            f"{service}: with a bus identity, a vehicle's process is named by its vehicle: run it with "
+            f"--instance {vehicle} (the identity of instance {args.instance} may use only vehicle "
+            f"{args.instance}'s keys)"
+        )
+    return settings.model_copy(update={"bus": bus})
+
+
+def _user_of(settings: MdsSettings) -> str | None:
+    """The username the bus session authenticated with, for the log (never the password)."""
+    if settings.bus.user is not None:
+        return settings.bus.user
+    file = settings.bus.credentials_file
+    return auth.read_credentials(file)[0] if file is not None and file.is_file() else None
+
+
 def run_service(
     service: str,
     argv: Sequence[str] | None,
@@ -121,6 +154,7 @@ def run_service(
     try:
         settings = settings or load_settings()
         keys.validate_id(args.instance, "instance")
+        settings = own_identity(settings, service, args)
     except (MdsError, ValueError) as exc:
         logging.basicConfig()
         _log.error("%s: %s", service, exc)
@@ -151,7 +185,7 @@ def run_service(
     try:
         handles.extend(attach(ctx))
         handles.extend(attach_spine(ctx, describe))
-        _log.info("service live", extra={"version": __version__})
+        _log.info("service live", extra={"version": __version__, "bus_user": _user_of(settings)})
         while not stop.wait(0.5):
             pass
     except MdsError as exc:

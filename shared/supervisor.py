@@ -14,14 +14,19 @@ Run-time state lives in ``<state_dir>``: ``supervisor.pid``, ``state.json`` (pid
 flag, written atomically) and ``logs/<process>.log`` (each process's stdout and stderr).
 
 With ``bus.acl`` (the default) every run draws fresh passwords (:mod:`shared.bus.auth`): the router gets
-the dictionary ``run/zenoh-users.txt`` and enforces ``deploy/zenoh-acl.json5``; each service process gets
-its own ``mds-<service>`` identity in its environment (``MDS_BUS__USER``/``MDS_BUS__PASSWORD``); the tools
-(``mds status``, ``mds trace``, the supervisor itself) read theirs from ``run/tools.credentials``. Both
-files are mode 0600 and removed when the supervisor stops.
+the dictionary ``run/zenoh-users.txt`` and enforces ``deploy/zenoh-acl.json5`` rendered for those users
+(:mod:`shared.bus.acl`); each service process gets its own identity in its environment
+(``MDS_BUS__USER``/``MDS_BUS__PASSWORD``): ``mds-<service>``, or ``mds-<service>-<vehicle>`` for a process of
+``scope = "vehicle"``, issued for every vehicle of the layout, of ``[drone_interface] vehicles`` and of
+``[supervisor] extra_vehicles``; the tools (``mds status``, ``mds trace``, the supervisor itself) read theirs
+from ``run/tools.credentials``; and every identity also has a file ``run/identities/<user>.credentials``
+for a process started by hand beside ``mds up`` (``mds sim --id 2``, ``mds run calculation``). All of them
+are mode 0600 and removed when the supervisor stops.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -32,10 +37,11 @@ import sys
 import threading
 import time
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError
 
@@ -51,6 +57,7 @@ __all__ = [
     "ProcessSpec",
     "Supervisor",
     "ToolsSpec",
+    "bus_user",
     "load_layout",
     "main",
     "read_state",
@@ -69,6 +76,9 @@ class ProcessSpec(BaseModel):
 
     name: str = Field(min_length=1)
     service: str
+    scope: Literal["service", "vehicle"] = "service"
+    """``vehicle``: the process belongs to the vehicle named by its instance, and with bus access control
+    its identity (``mds-<service>-<instance>``) may use only that vehicle's keys."""
     instance: str = "main"
     module: str
     args: list[str] = Field(default_factory=list)
@@ -80,6 +90,11 @@ class ProcessSpec(BaseModel):
     @property
     def token(self) -> str:
         return keys.service_token(self.service, self.instance).expr
+
+    @property
+    def bus_user(self) -> str:
+        """The bus identity of this process."""
+        return auth.username(self.service, self.instance if self.scope == "vehicle" else None)
 
 
 class RouterSpec(BaseModel):
@@ -105,6 +120,27 @@ class Layout(BaseModel):
     tools: ToolsSpec = Field(default_factory=ToolsSpec)
     service: list[ProcessSpec] = Field(min_length=1)
 
+    def scope_of(self, service: str) -> str:
+        """``vehicle`` if the layout runs ``service`` per vehicle, else ``service``."""
+        scoped = any(p.scope == "vehicle" for p in self.service if p.service == service)
+        return "vehicle" if scoped else "service"
+
+    def bus_users(self, vehicle_ids: Iterable[str] = ()) -> list[str]:
+        """Every bus identity of a run: the tools, each service, and each vehicle-scoped service once per
+        vehicle (its instances in the layout, then ``vehicle_ids``), in that order, without repeats."""
+        users = [auth.username(auth.TOOLS)]
+        vehicles = [*(p.instance for p in self.service if p.scope == "vehicle"), *vehicle_ids]
+        for spec in self.service:
+            if spec.scope == "service":
+                users.append(spec.bus_user)
+                continue
+            for vehicle in vehicles:
+                try:
+                    users.append(auth.username(spec.service, vehicle))
+                except ValueError as exc:
+                    raise ConfigError(f"cannot issue a bus identity for vehicle {vehicle!r}: {exc}") from None
+        return list(dict.fromkeys(users))
+
 
 def load_layout(path: Path | None = None) -> Layout:
     """Read and validate a layout file (default: the packaged ``deploy/processes.toml``)."""
@@ -120,7 +156,20 @@ def load_layout(path: Path | None = None) -> Layout:
     names = [p.name for p in layout.service]
     if len(set(names)) != len(names):
         raise ConfigError(f"process names repeat in {path}: {names}")
+    for spec in layout.service:
+        if spec.scope != layout.scope_of(spec.service):
+            raise ConfigError(f"{path}: every process of service {spec.service} needs the same scope")
+        if spec.scope == "vehicle":
+            try:
+                keys.validate_id(spec.instance, "vehicle id")
+            except ValueError as exc:
+                raise ConfigError(f"{path}: process {spec.name}: {exc}") from None
     return layout
+
+
+def bus_user(layout: Layout, service: str, instance: str) -> str:
+    """The bus identity of a process of ``service`` with ``instance``, scoped as the layout runs it."""
+    return auth.username(service, instance if layout.scope_of(service) == "vehicle" else None)
 
 
 @dataclass(frozen=True)
@@ -238,6 +287,7 @@ class Supervisor:
         self._specs = {child.name: spec for child, spec in zip(self.children, layout.service, strict=True)}
         self._bus_settings = settings.bus
         self._secrets: list[Path] = []
+        self._users: list[str] = []
         self._bus: Any = None
 
     # -- lifecycle ---------------------------------------------------------------------------------
@@ -248,8 +298,7 @@ class Supervisor:
         """Bring everything up, supervise until asked to stop, bring everything down. Return exit code."""
         self._claim_pid_file()
         try:
-            for stale in _secret_paths(self.settings):  # a run killed hard leaves its credentials behind
-                stale.unlink(missing_ok=True)
+            _remove_secrets(self.settings)  # a run killed hard leaves its credentials behind
             if self.settings.bus.acl:
                 self._issue_identities()
             self._start_all()
@@ -265,6 +314,7 @@ class Supervisor:
             self._stop_all()
             for path in (*self._secrets, self.paths.state, self.paths.pid):
                 path.unlink(missing_ok=True)
+            _remove_secrets(self.settings)
             _log.info("supervisor stopped")
 
     def _claim_pid_file(self) -> None:
@@ -283,24 +333,34 @@ class Supervisor:
             out.write(f"{os.getpid()}\n")
 
     def _issue_identities(self) -> None:
-        """New passwords for this run: the router's dictionary, each child's environment, the tools' file."""
-        services = [spec.service for spec in self.layout.service]
-        passwords = auth.generate_passwords([*services, auth.TOOLS])
+        """New passwords for this run: the router's dictionary, each child's environment, the tools' file and
+        one credentials file per identity for processes started by hand."""
+        vehicles = [*self.settings.drone_interface.vehicles, *self.settings.supervisor.extra_vehicles]
+        passwords = auth.generate_passwords(self.layout.bus_users(vehicles))
         tools_user = auth.username(auth.TOOLS)
-        self._secrets = _secret_paths(self.settings)
-        tools_file = self._secrets[1]
+        tools_file = self.settings.bus.credentials_file or self.paths.tools_credentials
+        self._secrets = [self.paths.users, tools_file]
         auth.write_private(self.paths.users, auth.dictionary_text(passwords))
         auth.write_private(tools_file, f"{tools_user}:{passwords[tools_user]}\n")
+        for user, password in passwords.items():
+            if user != tools_user:
+                own = auth.identity_file(self.settings.state_dir, user)
+                self._secrets.append(auth.write_private(own, f"{user}:{password}\n"))
         self.router.argv = [*self.router.argv, "--users", str(self.paths.users)]
-        inherited = {k: v for k, v in os.environ.items() if k not in ("MDS_BUS__USER", "MDS_BUS__PASSWORD")}
+        inherited = {
+            k: v
+            for k, v in os.environ.items()
+            if k not in ("MDS_BUS__USER", "MDS_BUS__PASSWORD", "MDS_BUS__CREDENTIALS_FILE")
+        }
         self.router.env = inherited
         for child in self.children:
-            user = auth.username(self._specs[child.name].service)
+            user = self._specs[child.name].bus_user
             child.env = {**inherited, "MDS_BUS__USER": user, "MDS_BUS__PASSWORD": passwords[user]}
         self._bus_settings = self.settings.bus.model_copy(
             update={"user": tools_user, "password": SecretStr(passwords[tools_user])}
         )
-        _log.info("bus access control on", extra={"users": sorted(passwords)})
+        self._users = list(passwords)
+        _log.info("bus access control on", extra={"users": self._users})
 
     def _start_all(self) -> None:
         deadline = time.monotonic() + self.settings.supervisor.start_timeout_s
@@ -430,6 +490,7 @@ class Supervisor:
             "supervisor_pid": os.getpid(),
             "ready": self._ready,
             "bus_acl": bool(self._secrets),
+            "bus_users": self._users,
             "router": {"pid": self.router.pid, "restarts": self.router.restarts},
             "processes": {
                 c.name: {"pid": c.pid, "token": c.token, "restarts": c.restarts, "log": str(c.log_path)}
@@ -439,10 +500,16 @@ class Supervisor:
         write_files_atomically(self.paths.root, {self.paths.state.name: json.dumps(state, indent=2)})
 
 
-def _secret_paths(settings: MdsSettings) -> list[Path]:
-    """The credential files of a run: the router's dictionary, then the tools' identity."""
+def _remove_secrets(settings: MdsSettings) -> None:
+    """Remove the credential files of a run: the router's dictionary, the tools' identity, the identities."""
     paths = state_paths(settings)
-    return [paths.users, settings.bus.credentials_file or paths.tools_credentials]
+    for path in (paths.users, settings.bus.credentials_file or paths.tools_credentials):
+        path.unlink(missing_ok=True)
+    folder = auth.identities_dir(settings.state_dir)
+    for path in folder.glob("*.credentials"):
+        path.unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        folder.rmdir()
 
 
 def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) -> bool:
@@ -453,10 +520,10 @@ def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) ->
     children = [p["pid"] for p in state.get("processes", {}).values() if p.get("pid")]
     if state.get("router", {}).get("pid"):
         children.append(state["router"]["pid"])
-    secrets = _secret_paths(settings)
     if pid is None:
-        for path in (paths.state, paths.pid, *secrets):
+        for path in (paths.state, paths.pid):
             path.unlink(missing_ok=True)
+        _remove_secrets(settings)
         survivors = [c for c in children if _alive(c)]
         for c in survivors:
             os.kill(c, signal.SIGKILL)
@@ -471,8 +538,7 @@ def stop_supervisor(settings: MdsSettings, *, timeout_s: float | None = None) ->
     for c in children:  # belt and braces: a supervisor killed hard leaves orphans
         if _alive(c):
             os.kill(c, signal.SIGKILL)
-    for path in secrets:  # and its credentials of the run
-        path.unlink(missing_ok=True)
+    _remove_secrets(settings)  # and its credentials of the run
     return True
 
 

@@ -12,7 +12,6 @@ from collections.abc import Sequence
 
 from services.definition.access import ROLES, create_actor
 from services.definition.repository import SqliteRepository
-from services.definition.settings import DefinitionSettings
 from shared.config import load_settings
 from shared.errors import MdsError
 
@@ -29,9 +28,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub.add_parser("list", help="list users and pilots")
     args = parser.parse_args(argv)
     try:
-        settings = DefinitionSettings()
+        settings = load_settings()
         repo = SqliteRepository(
-            settings.database or load_settings().state_dir / "definition" / "missions.sqlite3"
+            settings.definition.database or settings.state_dir / "definition" / "missions.sqlite3"
         )
     except (MdsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -15,6 +15,10 @@
     DRAFT, CALCULATED, APPROVED, ACCEPTED, DECLINED --cancel (user)--> CANCELLED
 
 END and CANCELLED are final. An invalid transition raises :class:`TransitionError` and changes nothing.
+
+"Notified" means the pilot's notification is committed with the APPROVED state in one transaction and
+then delivered from the outbox until the notifications service has it (:mod:`services.definition.outbox`);
+modify and cancel of an APPROVED or ACCEPTED mission commit the pilot's withdrawal notice the same way.
 """
 
 from __future__ import annotations

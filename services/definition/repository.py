@@ -7,7 +7,9 @@ numbered schema migrations recorded in ``PRAGMA user_version``. Every statement 
 
 Optimistic versioning: each mission row has a ``version`` that every change increments; a change names
 the version it was based on and fails with :class:`VersionConflict` when another writer got there first.
-A state change and its audit row are written in one transaction.
+A state change, its audit row and the pilot notifications it causes (the ``outbox``) are written in one
+transaction: a crash leaves either all of them or none, and the outbox is delivered afterwards (see
+:mod:`services.definition.outbox`).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import json
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +27,7 @@ from typing import Any, Protocol
 from services.definition.errors import NotFoundError, VersionConflict
 from services.definition.lifecycle import MissionState
 from shared.errors import InputError
+from shared.messages.definition import PilotNotification
 
 __all__ = [
     "MIGRATIONS",
@@ -32,6 +35,7 @@ __all__ = [
     "AuditEntry",
     "MissionRecord",
     "MissionRepository",
+    "OutboxEntry",
     "SqliteRepository",
 ]
 
@@ -76,6 +80,21 @@ class AuditEntry:
     detail: str
 
 
+@dataclass(frozen=True, slots=True)
+class OutboxEntry:
+    """A pilot notification committed with a state change, to be handed to the notifications service."""
+
+    seq: int
+    notification_id: str
+    mission_id: str
+    pilot_id: str
+    body_json: str
+    created_unix_s: float
+    attempts: int
+    last_error: str
+    delivered_unix_s: float | None
+
+
 class MissionRepository(Protocol):
     """What the use cases need from storage."""
 
@@ -102,8 +121,13 @@ class MissionRepository(Protocol):
         scheduled_date: Any = ...,
         calc_json: Any = ...,
         detail: str = "",
+        outbox: Sequence[PilotNotification] = (),
     ) -> MissionRecord: ...
     def calc_result(self, mission_id: str) -> str | None: ...
+    def undelivered(self, limit: int = 100) -> list[OutboxEntry]: ...
+    def outbox_of(self, mission_id: str) -> list[OutboxEntry]: ...
+    def mark_delivered(self, notification_id: str) -> None: ...
+    def note_attempt(self, notification_id: str, error: str) -> None: ...
     def audit(self, mission_id: str) -> list[AuditEntry]: ...
     def close(self) -> None: ...
 
@@ -164,7 +188,29 @@ def _m1(db: sqlite3.Connection) -> None:
     )
 
 
-MIGRATIONS = (_m1,)
+def _m2(db: sqlite3.Connection) -> None:
+    """The outbox: notifications committed with their state change, delivered afterwards, in order."""
+    _script(
+        db,
+        """
+        CREATE TABLE outbox (
+            seq INTEGER PRIMARY KEY AUTOINCREMENT,
+            notification_id TEXT NOT NULL UNIQUE,
+            mission_id TEXT NOT NULL REFERENCES missions(id),
+            pilot_id TEXT NOT NULL REFERENCES actors(id),
+            body_json TEXT NOT NULL,
+            created_unix_s REAL NOT NULL,
+            attempts INTEGER NOT NULL DEFAULT 0,
+            last_error TEXT NOT NULL DEFAULT '',
+            delivered_unix_s REAL
+        );
+        CREATE INDEX outbox_undelivered ON outbox(delivered_unix_s, seq);
+        CREATE INDEX outbox_mission ON outbox(mission_id, seq);
+        """,
+    )
+
+
+MIGRATIONS = (_m1, _m2)
 """Schema migrations in order; migration ``k`` brings ``user_version`` from ``k`` to ``k + 1``."""
 
 _MISSION_COLUMNS = (
@@ -330,8 +376,10 @@ class SqliteRepository:
         scheduled_date: Any = _Keep,
         calc_json: Any = _Keep,
         detail: str = "",
+        outbox: Sequence[PilotNotification] = (),
     ) -> MissionRecord:
-        """Apply one change if the stored version is ``expected_version``; audit it in one transaction."""
+        """Apply one change if the stored version is ``expected_version``; audit it and queue the pilot
+        notifications of ``outbox`` in the same transaction."""
         now = self._clock()
         with self._tx() as db:
             row = db.execute("SELECT state, version FROM missions WHERE id = ?", (mission_id,)).fetchone()
@@ -369,6 +417,18 @@ class SqliteRepository:
             self._audit(
                 db, mission_id, actor_id, action, row["state"], state, expected_version + 1, now, detail
             )
+            for notification in outbox:
+                if notification.mission_id != mission_id:
+                    raise InputError(
+                        f"notification {notification.notification_id} is about mission "
+                        f"{notification.mission_id}, not {mission_id}"
+                    )
+                db.execute(
+                    "INSERT INTO outbox (notification_id, mission_id, pilot_id, body_json, created_unix_s) "
+                    "VALUES (?, ?, ?, ?, ?)",
+                    (notification.notification_id, mission_id, notification.pilot_id,
+                     notification.model_dump_json(), now),
+                )
         return self.mission(mission_id)
 
     def calc_result(self, mission_id: str) -> str | None:
@@ -377,6 +437,46 @@ class SqliteRepository:
                 "SELECT reply_json FROM calc_results WHERE mission_id = ?", (mission_id,)
             ).fetchone()
         return row[0] if row else None
+
+    # -- outbox
+
+    _OUTBOX_COLUMNS = (
+        "seq, notification_id, mission_id, pilot_id, body_json, created_unix_s, attempts, last_error, "
+        "delivered_unix_s"
+    )
+
+    def undelivered(self, limit: int = 100) -> list[OutboxEntry]:
+        """The oldest notifications not yet taken by the notifications service, in commit order."""
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT {self._OUTBOX_COLUMNS} FROM outbox WHERE delivered_unix_s IS NULL "
+                "ORDER BY seq LIMIT ?",
+                (limit,),
+            ).fetchall()
+        return [OutboxEntry(*row) for row in rows]
+
+    def outbox_of(self, mission_id: str) -> list[OutboxEntry]:
+        """Every notification of one mission, delivered or not, in commit order."""
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT {self._OUTBOX_COLUMNS} FROM outbox WHERE mission_id = ? ORDER BY seq", (mission_id,)
+            ).fetchall()
+        return [OutboxEntry(*row) for row in rows]
+
+    def mark_delivered(self, notification_id: str) -> None:
+        with self._tx() as db:
+            db.execute(
+                "UPDATE outbox SET delivered_unix_s = ?, attempts = attempts + 1, last_error = '' "
+                "WHERE notification_id = ? AND delivered_unix_s IS NULL",
+                (self._clock(), notification_id),
+            )
+
+    def note_attempt(self, notification_id: str, error: str) -> None:
+        with self._tx() as db:
+            db.execute(
+                "UPDATE outbox SET attempts = attempts + 1, last_error = ? WHERE notification_id = ?",
+                (error[:2000], notification_id),
+            )
 
     def audit(self, mission_id: str) -> list[AuditEntry]:
         with self._lock:

@@ -1,8 +1,10 @@
 """Bus adapter of the definition service: the mission repository, the use cases and the web server.
 
-It asks the calculation service on ``calc_run``, hands notifications to the notifications service,
-publishes every state change on ``mission_state(<mission>)`` and keeps the latest vehicle position
-(``vehicle_telemetry(*, position)``) for the pilot app's live view. Settings: :class:`DefinitionSettings`.
+It asks the calculation service on ``calc_run``, hands notifications to the notifications service (from
+the outbox: on start, after every change that queues one, and every ``outbox_retry_s``), publishes every
+state change on ``mission_state(<mission>)`` and keeps the latest vehicle position
+(``vehicle_telemetry(*, position)``) for the pilot app's live view. Settings: the ``[definition]`` section
+(:class:`shared.config.DefinitionSettings`).
 """
 
 from __future__ import annotations
@@ -16,17 +18,17 @@ from services.definition.calculator import BusCalculator
 from services.definition.launcher import BusFlightLauncher
 from services.definition.notifier import BusNotifier
 from services.definition.repository import SqliteRepository
-from services.definition.settings import DefinitionSettings
 from services.definition.usecases import Missions
 from services.definition.web.service import WebServer, create_app
 from shared.bus import keys
 from shared.bus.api import Bus, Handle
+from shared.config import DefinitionSettings
 from shared.errors import MdsError
 from shared.messages.definition import MissionStateChanged
 from shared.messages.telemetry import VehiclePosition
 from shared.runtime import ServiceContext
 
-__all__ = ["SERVICE", "LatestPositions", "attach", "describe"]
+__all__ = ["SERVICE", "LatestPositions", "OutboxRetry", "attach", "describe"]
 
 SERVICE = "definition"
 
@@ -49,6 +51,32 @@ class LatestPositions:
             return self._latest.get(vehicle_id)
 
 
+class OutboxRetry:
+    """A thread that offers the outbox's undelivered notifications again every ``interval_s`` (a handle)."""
+
+    def __init__(self, missions: Missions, interval_s: float) -> None:
+        self._missions = missions
+        self._interval_s = interval_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="definition-outbox", daemon=True)
+
+    def start(self) -> OutboxRetry:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while not self._stop.wait(self._interval_s):
+            try:
+                self._missions.outbox.deliver()
+            except Exception:  # e.g. the repository closing under a stopping service; try again later
+                _log.exception("outbox retry failed")
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=self._interval_s + 10.0)
+
+
 def build(
     bus: Bus, settings: DefinitionSettings, state_dir: Any
 ) -> tuple[Missions, LatestPositions, SqliteRepository]:
@@ -69,7 +97,7 @@ def build(
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
     """Declare the service's own bus entities (the runtime adds presence, info and trace)."""
-    settings = DefinitionSettings()
+    settings = ctx.settings.definition
     missions, positions, repo = build(ctx.bus, settings, ctx.settings.state_dir)
 
     class _Repo:
@@ -88,6 +116,11 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
             notifier.register(pilot.id, pilot.display_name)
         except MdsError as exc:
             _log.warning("pilot %s not registered with notifications yet: %s", pilot.id, exc)
+    delivered = missions.outbox.deliver()  # what a crash or an absent notifications service left queued
+    pending = missions.outbox.pending()
+    if delivered or pending:
+        _log.info("outbox on start", extra={"delivered": delivered, "pending": pending})
+    handles.append(OutboxRetry(missions, settings.outbox_retry_s).start())
     handles.append(
         WebServer(create_app(missions, settings, live=positions), settings.host, settings.port).start()
     )

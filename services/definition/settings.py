@@ -1,26 +1,32 @@
-"""Settings of the definition service: ``MDS_DEFINITION__<KEY>`` environment variables over the defaults."""
+"""The definition service's settings: the ``[definition]`` section of the shared MDS configuration.
+
+They live in :class:`shared.config.DefinitionSettings` with every other section (``deploy/mds.toml``,
+``MDS_DEFINITION__<KEY>`` environment variables). :func:`definition_settings` reads them the way
+``load_settings().definition`` does, with keyword overrides for tests.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import Any
 
-from pydantic import Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from shared.config import DefinitionSettings as _DefinitionSection
+from shared.config import load_settings
+from shared.errors import ConfigError
 
-__all__ = ["DefinitionSettings"]
+__all__ = ["DefinitionSettings", "definition_settings"]
 
 
-class DefinitionSettings(BaseSettings):
-    """Where the web server listens, where missions are stored, and the limits of the REST API."""
+def definition_settings(**overrides: Any) -> _DefinitionSection:
+    """The ``[definition]`` settings in effect (file, then environment), with ``overrides`` on top."""
+    current = load_settings().definition
+    if not overrides:
+        return current
+    try:
+        return _DefinitionSection.model_validate({**current.model_dump(), **overrides})
+    except ValueError as exc:
+        raise ConfigError(f"invalid definition settings: {exc}") from None
 
-    model_config = SettingsConfigDict(env_prefix="MDS_DEFINITION__", extra="forbid", frozen=True)
 
-    host: str = "127.0.0.1"
-    port: int = Field(default=8080, ge=0, le=65535)
-    """0 picks a free port (tests)."""
-    database: Path | None = None
-    """The SQLite file; default ``<state_dir>/definition/missions.sqlite3``."""
-    max_body_bytes: int = Field(default=1_048_576, ge=1024)
-    """Requests with a larger body are refused with 413."""
-    calc_timeout_s: float = Field(default=120.0, gt=0)
-    notify_timeout_s: float = Field(default=5.0, gt=0)
+DefinitionSettings = definition_settings
+"""Kept for callers that built the former ``MDS_DEFINITION__*`` settings class: ``DefinitionSettings()``
+still reads the environment. New code uses ``load_settings().definition``."""

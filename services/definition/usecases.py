@@ -2,7 +2,10 @@
 
 Every method takes the authenticated :class:`~services.definition.access.Actor` first and enforces who
 may do what; every state change goes through :func:`~services.definition.lifecycle.check_transition`,
-is written with its audit row in one transaction, and is announced as a ``MissionStateChanged``.
+is written with its audit row and the pilot notifications it causes in one transaction, and is announced
+as a ``MissionStateChanged``; the notifications are then delivered from the outbox
+(:mod:`services.definition.outbox`), so a crash at any point never notifies a pilot of a change that
+was not stored, nor stores one whose pilot is never notified.
 """
 
 from __future__ import annotations
@@ -19,10 +22,11 @@ from pydantic import ValidationError
 
 from services.definition.access import Actor, require_role, visible
 from services.definition.calculator import Calculator
+from services.definition.errors import ForbiddenError, NotFoundError, VersionConflict
 from services.definition.launcher import FlightLauncher
-from services.definition.errors import ForbiddenError, NotFoundError, UnavailableError, VersionConflict
 from services.definition.lifecycle import ACTIONS, MissionState, check_transition
 from services.definition.notifier import Notifier
+from services.definition.outbox import Outbox
 from services.definition.repository import AuditEntry, MissionRecord, MissionRepository
 from shared.errors import InputError
 from shared.messages.calc import CalcOptions, CalcReply, CalcRequest
@@ -49,6 +53,8 @@ class MissionView:
     calculated: bool
     estimated_duration_s: float | None
     flights: int | None
+    notifications_pending: int = 0
+    """Pilot notifications of this mission committed but not yet taken by the notifications service."""
 
     def as_json(self) -> dict[str, Any]:
         r = self.record
@@ -64,6 +70,7 @@ class MissionView:
             "calculated": self.calculated,
             "estimated_duration_s": self.estimated_duration_s,
             "flights": self.flights,
+            "notifications_pending": self.notifications_pending,
             "spec": r.spec,
         }
 
@@ -140,6 +147,7 @@ class Missions:
         self._launcher = launcher
         self._calculator = calculator
         self._notifier = notifier
+        self.outbox = Outbox(repo, notifier)
         self._events = events
         self._clock = clock
 
@@ -196,7 +204,7 @@ class Missions:
         self, actor: Actor, mission_id: str, spec: MissionSpec, expected_version: int
     ) -> MissionRecord:
         record = self._for_action(actor, mission_id, "modify")
-        previous_pilot = record.pilot_id
+        withdrawal = self._withdrawal(record, "mission_modified", "the mission was modified and withdrawn")
         updated = self.repo.update_mission(
             mission_id,
             expected_version=expected_version,
@@ -206,12 +214,10 @@ class Missions:
             spec_json=spec.model_dump_json(),
             pilot_id=None,
             calc_json=None,
+            outbox=withdrawal,
         )
         self._announce(updated, record.state, actor)
-        if previous_pilot and record.state in (MissionState.APPROVED, MissionState.ACCEPTED):
-            self._notify_quietly(
-                updated, previous_pilot, "mission_modified", "the mission was modified and withdrawn"
-            )
+        self._deliver()
         return updated
 
     def clone(self, actor: Actor, mission_id: str) -> MissionRecord:
@@ -289,23 +295,22 @@ class Missions:
             ),
             created_unix_s=self._clock(),
         )
-        # Notify first: APPROVED means "a pilot assigned and notified"; a failed delivery changes nothing.
-        self._notifier.send(notification)
-        try:
-            updated = self.repo.update_mission(
-                mission_id,
-                expected_version=version,
-                actor_id=actor.id,
-                action="approve",
-                state=MissionState.APPROVED,
-                pilot_id=pilot_id,
-                scheduled_date=date,
-                detail=f"pilot {pilot_id}, notification {notification.notification_id}",
-            )
-        except VersionConflict:
-            self._notify_quietly(record, pilot_id, "mission_cancelled", "the approval was withdrawn")
-            raise
+        # APPROVED and the pilot's notification are one transaction; the notification is delivered from
+        # the outbox afterwards (now, or retried until the notifications service has it). A conflicting
+        # writer aborts both: no pilot hears of an approval that did not happen.
+        updated = self.repo.update_mission(
+            mission_id,
+            expected_version=version,
+            actor_id=actor.id,
+            action="approve",
+            state=MissionState.APPROVED,
+            pilot_id=pilot_id,
+            scheduled_date=date,
+            detail=f"pilot {pilot_id}, notification {notification.notification_id}",
+            outbox=(notification,),
+        )
         self._announce(updated, record.state, actor)
+        self._deliver()
         return updated
 
     def cancel(self, actor: Actor, mission_id: str, expected_version: int | None = None) -> MissionRecord:
@@ -316,10 +321,10 @@ class Missions:
             actor_id=actor.id,
             action="cancel",
             state=MissionState.CANCELLED,
+            outbox=self._withdrawal(record, "mission_cancelled", "the mission was cancelled"),
         )
         self._announce(updated, record.state, actor)
-        if record.pilot_id and record.state in (MissionState.APPROVED, MissionState.ACCEPTED):
-            self._notify_quietly(updated, record.pilot_id, "mission_cancelled", "the mission was cancelled")
+        self._deliver()
         return updated
 
     # -- pilot use cases
@@ -397,15 +402,16 @@ class Missions:
         return record.version if expected is None else expected
 
     def _view(self, record: MissionRecord) -> MissionView:
+        pending = self.outbox.pending(record.id)
         text = self.repo.calc_result(record.id)
         if text is None:
-            return MissionView(record, False, None, None)
+            return MissionView(record, False, None, None, pending)
         reply = CalcReply.model_validate_json(text)
         try:
             spec = MissionSpec.model_validate_json(record.spec_json)
         except ValidationError:  # stored by an older schema; show what we can
-            return MissionView(record, True, None, _flights(reply))
-        return MissionView(record, True, estimated_duration_s(spec, reply), _flights(reply))
+            return MissionView(record, True, None, _flights(reply), pending)
+        return MissionView(record, True, estimated_duration_s(spec, reply), _flights(reply), pending)
 
     def _announce(self, record: MissionRecord, previous: MissionState | None, actor: Actor) -> None:
         if self._events is None:
@@ -425,17 +431,25 @@ class Missions:
         except Exception:  # the change is stored; a lost announcement must not undo it
             _log.exception("could not announce a mission state change", extra={"mission": record.id})
 
-    def _notify_quietly(self, record: MissionRecord, pilot_id: str, kind: str, text: str) -> None:
+    def _withdrawal(self, record: MissionRecord, kind: str, text: str) -> tuple[PilotNotification, ...]:
+        """The notification telling the assigned pilot that an approval no longer holds (none if no pilot
+        was told of one); committed with the change that withdraws it."""
+        if not record.pilot_id or record.state not in (MissionState.APPROVED, MissionState.ACCEPTED):
+            return ()
+        return (
+            PilotNotification(
+                notification_id=f"n-{secrets.token_hex(8)}",
+                pilot_id=record.pilot_id,
+                mission_id=record.id,
+                kind=kind,  # type: ignore[arg-type]
+                text=f"Mission {record.id}: {text}",
+                created_unix_s=self._clock(),
+            ),
+        )
+
+    def _deliver(self) -> None:
+        """Deliver what the last change queued; whatever cannot go now stays queued for the retries."""
         try:
-            self._notifier.send(
-                PilotNotification(
-                    notification_id=f"n-{secrets.token_hex(8)}",
-                    pilot_id=pilot_id,
-                    mission_id=record.id,
-                    kind=kind,  # type: ignore[arg-type]
-                    text=f"Mission {record.id}: {text}",
-                    created_unix_s=self._clock(),
-                )
-            )
-        except (UnavailableError, ValueError):
-            _log.warning("could not tell pilot %s about mission %s", pilot_id, record.id)
+            self.outbox.deliver()
+        except Exception:  # the change is stored and its notification queued; a retry delivers it
+            _log.exception("delivering pilot notifications failed; they stay queued")

@@ -3,7 +3,8 @@
 On the bus:
 
 * ``notifications_send`` (queryable): keep a :class:`PilotNotification`, publish it on the pilot's
-  ``pilot_inbox`` key, answer a :class:`NotificationReceipt`;
+  ``pilot_inbox`` key, answer a :class:`NotificationReceipt`; a notification id already kept (a retried
+  send of the definition service's outbox) is answered again and neither stored nor published twice;
 * ``pilot_pending(<pilot>)`` (one queryable per known pilot): the pilot's unacknowledged notifications;
 * ``pilot_ack(*)`` (subscription): a pilot acknowledges one of their own notifications;
 * ``notifications_register`` (queryable): a pilot joins (or re-joins) the registry; their pending
@@ -86,11 +87,12 @@ class Notifications:
             )
 
     def _send(self, notification: PilotNotification) -> NotificationReceipt:
-        count = self._store.add(notification)
+        new, count = self._store.keep(notification)
         self._serve_pending(notification.pilot_id)
-        self._bus.publish(keys.pilot_inbox(notification.pilot_id), notification)
+        if new:
+            self._bus.publish(keys.pilot_inbox(notification.pilot_id), notification)
         _log.info(
-            "notification kept and delivered",
+            "notification kept and delivered" if new else "notification already kept: not delivered again",
             extra={
                 "pilot": notification.pilot_id,
                 "notification": notification.notification_id,

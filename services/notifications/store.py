@@ -78,6 +78,13 @@ class NotificationStore:
         """Keep ``notification`` (registering its pilot if new); return the pilot's pending count.
 
         Adding the same notification id again is idempotent (a retried request)."""
+        return self.keep(notification)[1]
+
+    def keep(self, notification: PilotNotification) -> tuple[bool, int]:
+        """Keep ``notification`` once per id; ``(new, pending count of its pilot)``.
+
+        A notification id seen before, pending or acknowledged, changes nothing (``new`` is False): the
+        definition service sends again whatever it is not sure was taken, with the same id."""
         with self._lock:
             self._db.execute("BEGIN IMMEDIATE")
             try:
@@ -86,7 +93,7 @@ class NotificationStore:
                     "ON CONFLICT(id) DO NOTHING",
                     (notification.pilot_id, self._clock()),
                 )
-                self._db.execute(
+                cursor = self._db.execute(
                     "INSERT INTO notifications (id, pilot_id, body_json, created_unix_s) VALUES (?, ?, ?, ?) "
                     "ON CONFLICT(id) DO NOTHING",
                     (
@@ -104,7 +111,7 @@ class NotificationStore:
                 self._db.execute("ROLLBACK")
                 raise
             self._db.execute("COMMIT")
-        return int(count)
+        return cursor.rowcount == 1, int(count)
 
     def pending(self, pilot_id: str) -> list[PilotNotification]:
         """The pilot's unacknowledged notifications, oldest first."""

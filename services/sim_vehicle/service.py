@@ -70,6 +70,11 @@ def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | No
         "api_port": args.api_port,
         "seed": args.seed if args.seed is not None else defaults.seed,
         "gust_std_m_s": args.gust_std,
+        "mass_kg": defaults.mass_kg,
+        "drag_linear_n_s_m": defaults.drag_linear_n_s_m,
+        "drag_quadratic_n_s2_m2": defaults.drag_quadratic_n_s2_m2,
+        "battery_capacity_wh": defaults.battery_capacity_wh,
+        "hover_power_w": defaults.hover_power_w,
     }
     home = tuple(_floats(args.home, 3, "--home")) if args.home else defaults.home
     if home is not None:

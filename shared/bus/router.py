@@ -6,7 +6,9 @@ routers to each other; services stay in client mode towards their local router.
 
 With ``--users FILE`` (``user:password`` lines; ``mds up`` writes one per run) the router refuses every
 session that does not authenticate with one of them, and enforces the access-control rules of ``--acl``
-(default ``bus.acl_file``, else the packaged ``deploy/zenoh-acl.json5``) by username.
+(default ``bus.acl_file``, else the packaged ``deploy/zenoh-acl.json5``) by username, their ``{vehicle}``
+templates rendered for the vehicle-scoped users of FILE (``mds-sim_vehicle-2`` ...; :mod:`shared.bus.acl`).
+``--print-acl`` prints that rendered block (for the standalone ``zenohd``) instead of running.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ import zenoh
 
 from shared import __version__
 from shared.bus import keys
-from shared.bus.zenoh_bus import zenoh_config
+from shared.bus.auth import dictionary_users
+from shared.bus.zenoh_bus import access_control_block, zenoh_config
 from shared.config import load_settings
 from shared.errors import ConfigError, MdsError
 from shared.logs import setup_logging
@@ -49,6 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--acl", type=Path, help="access-control rules (JSON5) enforced with --users; default from config"
     )
+    parser.add_argument(
+        "--print-acl", action="store_true", help="print the rules rendered for --users as JSON, and exit"
+    )
     args = parser.parse_args(argv)
     try:
         settings = load_settings()
@@ -57,6 +63,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         rules = None
         if args.users is not None:
             rules = args.acl or settings.bus.acl_file or deploy_dir() / "zenoh-acl.json5"
+        if args.print_acl:
+            if rules is None:
+                raise ConfigError("--print-acl needs --users: the rules are rendered for its identities")
+            block = access_control_block(rules, dictionary_users(args.users))
+            print(json.dumps({"access_control": block}, indent=2))
+            return 0
         listen = args.listen or settings.bus.router_listen or settings.bus.router_endpoints
         config = zenoh_config(
             settings.bus, mode="router", listen=listen, dictionary_file=args.users, access_control=rules

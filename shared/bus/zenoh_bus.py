@@ -11,14 +11,15 @@ import json
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
 
 import zenoh
 
+from shared.bus import acl
 from shared.bus.api import BusStats, Handler, Server
-from shared.bus.auth import read_credentials
+from shared.bus.auth import dictionary_users, read_credentials
 from shared.bus.codec import decode, decode_any, encode
 from shared.bus.dispatch import Dispatcher, Sample, delivery
 from shared.bus.keys import Key, Qos
@@ -26,7 +27,7 @@ from shared.config import BusSettings
 from shared.errors import BusError, ConfigError, MessageError, NoResponderError, RemoteError, RequestTimeout
 from shared.messages.base import MdsMessage
 
-__all__ = ["ZenohBus", "credentials", "open_bus", "zenoh_config"]
+__all__ = ["ZenohBus", "access_control_block", "credentials", "open_bus", "zenoh_config"]
 
 M = TypeVar("M", bound=MdsMessage)
 R = TypeVar("R", bound=MdsMessage)
@@ -62,14 +63,20 @@ def zenoh_config(
 
     ``mode="router"`` with ``listen`` builds the configuration of the local router process; with
     ``dictionary_file`` (``user:password`` lines) it authenticates every session, and with
-    ``access_control`` (a JSON5 file holding an ``access_control`` block) it enforces those rules. A client or
+    ``access_control`` (a JSON5 file holding an ``access_control`` block) it enforces those rules, rendered
+    for the users of the dictionary (:func:`access_control_block`). A client or
     peer authenticates with ``settings.user``/``password``, else with ``settings.credentials_file`` if that
     file exists (see :func:`credentials`).
     """
     mode = mode or settings.mode
     if mode != "router" and (dictionary_file is not None or access_control is not None):
         raise ValueError("a dictionary file and access-control rules configure a router only")
-    config = _access_control(access_control) if access_control is not None else zenoh.Config()
+    if dictionary_file is not None and not dictionary_file.is_file():
+        raise ConfigError(f"the router's user dictionary {dictionary_file} does not exist")
+    config = zenoh.Config()
+    if access_control is not None:
+        users = dictionary_users(dictionary_file) if dictionary_file is not None else []
+        config.insert_json5("access_control", json.dumps(access_control_block(access_control, users)))
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
     config.insert_json5("transport/link/tx/lease", json.dumps(settings.lease_ms))
@@ -78,8 +85,6 @@ def zenoh_config(
             "listen/endpoints", json.dumps(listen if listen is not None else settings.router_endpoints)
         )
         if dictionary_file is not None:
-            if not dictionary_file.is_file():
-                raise ConfigError(f"the router's user dictionary {dictionary_file} does not exist")
             config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(dictionary_file)))
         return config
     if mode == "client":
@@ -111,8 +116,9 @@ def credentials(settings: BusSettings) -> tuple[str, str] | None:
     return None
 
 
-def _access_control(path: Path) -> zenoh.Config:
-    """A configuration holding only the access-control block of ``path``, checked to be enabled."""
+def access_control_block(path: Path, usernames: Iterable[str]) -> dict[str, Any]:
+    """The ``access_control`` block of the JSON5 file ``path``, checked to deny by default and rendered for
+    the identities ``usernames`` (the ``{vehicle}`` templates, see :mod:`shared.bus.acl`)."""
     try:
         config = zenoh.Config.from_json5(path.read_text())
         block = json.loads(config.get_json("access_control"))
@@ -120,9 +126,12 @@ def _access_control(path: Path) -> zenoh.Config:
         raise ConfigError(f"cannot read the access-control rules {path}: {exc.strerror}") from None
     except (zenoh.ZError, ValueError) as exc:
         raise ConfigError(f"invalid access-control rules {path}: {exc}") from None
-    if not block.get("enabled") or block.get("default_permission") != "deny":
+    if not isinstance(block, dict) or not block.get("enabled") or block.get("default_permission") != "deny":
         raise ConfigError(f"{path}: access_control must be enabled with default_permission \"deny\"")
-    return config
+    try:
+        return acl.render(block, usernames)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def open_bus(settings: BusSettings, *, wait_s: float = 10.0) -> ZenohBus:

@@ -1,12 +1,15 @@
 """The router enforces deploy/zenoh-acl.json5: identities are authenticated and each may only do its own part.
 
-A real ``mds router --users FILE`` process on 127.0.0.1 (multicast scouting off, the packaged rules) and
-real zenoh sessions connecting to it as different MDS identities, each with its own password.
+A real ``mds router --users FILE`` process on 127.0.0.1 (multicast scouting off, the packaged rules rendered
+for the identities of FILE: those a default ``mds up`` issues, a vehicle's processes one per vehicle) and real
+zenoh sessions connecting to it as different MDS identities, each with its own password.
 """
 
 from __future__ import annotations
 
+import json
 import queue
+import signal
 import socket
 import subprocess
 import sys
@@ -23,9 +26,12 @@ from shared.config import BusSettings
 from shared.errors import BusError, NoResponderError, RequestTimeout
 from shared.messages.definition import MissionStateChanged
 from shared.messages.system import ServiceInfoRequest, TraceReply, TraceRequest
+from shared.messages.telemetry import SimTruth
+from shared.supervisor import load_layout
 
 ROOT = Path(__file__).resolve().parents[2]
-ROLES = (*keys.SERVICES, auth.TOOLS)
+USERS = load_layout().bus_users(["2"])
+"""mds-tools, mds-<service> for the services, mds-sim_vehicle-1/-2 and mds-measurement-1/-2."""
 QUIET_S = 1.0
 """How long a message that must not arrive is waited for (the allowed one arrives in milliseconds)."""
 
@@ -39,7 +45,8 @@ class AclRouter:
         self._buses: list[ZenohBus] = []
 
     def settings(self, role: str | None, *, password: str | None = None) -> BusSettings:
-        user = auth.username(role) if role else None
+        """As ``role``: a service (``definition``), a vehicle's process (``sim_vehicle-2``) or the tools."""
+        user = f"mds-{role}" if role else None
         secret = password if password is not None else self.passwords.get(user or "")
         return BusSettings(
             mode="client",
@@ -74,7 +81,7 @@ def _wait_port(host: str, port: int, proc: subprocess.Popen[bytes], timeout_s: f
 
 @pytest.fixture
 def router(tmp_path: Path, mds_env: dict[str, str], free_port: int) -> Iterator[AclRouter]:
-    passwords = auth.generate_passwords(ROLES)
+    passwords = auth.generate_passwords(USERS)
     users = auth.write_private(tmp_path / "run" / "zenoh-users.txt", auth.dictionary_text(passwords))
     endpoint = f"tcp/127.0.0.1:{free_port}"
     proc = subprocess.Popen(
@@ -99,6 +106,7 @@ def router(tmp_path: Path, mds_env: dict[str, str], free_port: int) -> Iterator[
 
 
 def collector(bus: ZenohBus, key: keys.Key) -> queue.Queue[MissionStateChanged]:
+    """Messages arriving on ``key`` (any key under it for a pattern); MissionStateChanged stands for any."""
     received: queue.Queue[MissionStateChanged] = queue.Queue()
     bus.subscribe(key, MissionStateChanged, lambda _k, m: received.put(m))
     return received
@@ -228,3 +236,158 @@ def test_a_service_cannot_announce_another_service(router: AclRouter) -> None:
     time.sleep(0.3)
     router_token = keys.service_token("router", "main").expr
     assert [t for t in tools.alive(keys.service_token()) if t != router_token] == [token]
+
+
+def test_a_vehicle_process_speaks_only_for_its_own_vehicle(router: AclRouter) -> None:
+    """The recorder subscribes to every vehicle's truth: sim 1 reaches it on vehicle 1's key only."""
+    recorder = router.bus("drone_interface")
+    received: queue.Queue[tuple[str, MissionStateChanged]] = queue.Queue()
+    recorder.subscribe(keys.sim_truth(), MissionStateChanged, lambda k, m: received.put((k, m)))
+    sim1 = router.bus("sim_vehicle-1")
+    sim2 = router.bus("sim_vehicle-2")
+
+    deadline = time.monotonic() + 5.0
+    while received.empty() and time.monotonic() < deadline:
+        sim1.publish(keys.sim_truth("1"), change("sim1", 1))
+        time.sleep(0.1)
+    assert received.get(timeout=1.0)[0] == keys.sim_truth("1").expr
+    for version in range(2, 12):  # for a second: long enough for any declaration to have reached it
+        sim1.publish(keys.sim_truth("2"), change("sim1-posing-as-2", version))  # not its vehicle: dropped
+        time.sleep(0.1)
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        sim2.publish(keys.sim_truth("2"), change("sim2", 7))
+        time.sleep(0.1)
+        if any(m.actor_id == "sim2" for _, m in list(received.queue)):
+            break
+    time.sleep(QUIET_S)
+    got = []
+    while not received.empty():
+        got.append(received.get_nowait())
+    assert {(k, m.actor_id) for k, m in got} <= {
+        (keys.sim_truth("1").expr, "sim1"),
+        (keys.sim_truth("2").expr, "sim2"),
+    }, "only each vehicle's own process is delivered on its key"
+    assert (keys.sim_truth("2").expr, "sim2") in {(k, m.actor_id) for k, m in got}
+
+
+def test_a_measurement_controller_cannot_serve_another_vehicle(router: AclRouter) -> None:
+    """Controller 1 declaring vehicle 2's assignment queryable is never asked; controller 2's is."""
+    drone = router.bus("drone_interface")
+    impostor = router.bus("measurement-1")
+    key = keys.measurement_assign("2")
+    impostor.serve(key, TraceRequest, lambda r: TraceReply(trace_id="impostor", hops=[]))
+    time.sleep(0.3)
+    request = TraceRequest(trace_id="t", route=["measurement"])
+    with pytest.raises((NoResponderError, RequestTimeout)):
+        drone.request(key, request, TraceReply, timeout_s=QUIET_S)
+    own = router.bus("measurement-2")
+    own.serve(key, TraceRequest, lambda r: TraceReply(trace_id="own", hops=[]))
+    replies: list[str] = []
+
+    def answered() -> bool:
+        try:
+            replies.append(drone.request(key, request, TraceReply, timeout_s=0.5).trace_id)
+        except (NoResponderError, RequestTimeout):
+            return False
+        return True
+
+    until(answered, 5.0, "vehicle 2's own controller answered its assignment")
+    assert replies == ["own"]
+
+
+def test_an_identity_of_a_vehicle_without_one_cannot_connect(router: AclRouter) -> None:
+    with pytest.raises(BusError, match="as mds-sim_vehicle-9"):
+        open_bus(router.settings("sim_vehicle-9", password="guess"), wait_s=0.5)
+    with pytest.raises(BusError, match="as mds-sim_vehicle"):
+        open_bus(router.settings("sim_vehicle", password="guess"), wait_s=0.5)
+
+
+# -- the README's second vehicle beside `mds up`, access control on ----------------------------------
+
+
+def _mds(env: dict[str, str], *args: str, timeout_s: float = 90) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "shared.cli", *args], cwd=ROOT, env=env, capture_output=True, text=True,
+        timeout=timeout_s,
+    )
+
+
+def _status(env: dict[str, str]) -> dict[tuple[str, str], dict[str, object]]:
+    result = _mds(env, "status", "--json", timeout_s=30)
+    if result.returncode != 0:
+        return {}
+    return {(r["service"], r["instance"]): r for r in json.loads(result.stdout)["services"]}
+
+
+def _stop(proc: subprocess.Popen[str]) -> str:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+    return proc.stderr.read() if proc.stderr else ""
+
+
+@pytest.mark.slow
+def test_the_readme_second_vehicle_joins_mds_up_with_its_own_identity(
+    mds_env: dict[str, str], free_port: int
+) -> None:
+    """`mds up`, then `mds sim --id 2 --speed-factor 5` and `mds run measurement --instance 2` by hand: each
+    connects as its own vehicle's identity, shows in `mds status` (its info answered through the router)
+    and its true state reaches the recorder; a vehicle `mds up` issued no identity for is refused at once,
+    naming the identity."""
+    env = dict(mds_env, MDS_DEFINITION__PORT=str(free_port), MDS_SIM_VEHICLE__GCS_PORT="0")
+    state_dir = Path(env["MDS_STATE_DIR"])
+    up = _mds(env, "up")
+    assert up.returncode == 0, up.stdout + up.stderr
+    hand_started: list[subprocess.Popen[str]] = []
+    try:
+        assert json.loads((state_dir / "state.json").read_text())["bus_acl"] is True
+        for args in (("sim", "--id", "2", "--speed-factor", "5"), ("run", "measurement", "--instance", "2")):
+            hand_started.append(subprocess.Popen(
+                [sys.executable, "-m", "shared.cli", *args], cwd=ROOT, env=env,
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            ))
+        last: dict[tuple[str, str], dict[str, object]] = {}
+
+        def both_live() -> bool:
+            nonlocal last
+            last = _status(env)
+            rows = [last.get(("sim_vehicle", "2")), last.get(("measurement", "2"))]
+            return all(r is not None and r.get("pid") is not None and "error" not in r for r in rows)
+
+        deadline = time.monotonic() + 45
+        while not both_live():
+            dead = [p.args for p in hand_started if p.poll() is not None]
+            assert not dead and time.monotonic() < deadline, (
+                f"sim_vehicle/2 and measurement/2 not both live with their info answered within 45 s "
+                f"(exited: {dead}; last status: {sorted(last)}; {[_stop(p)[-2000:] for p in hand_started]})"
+            )
+            time.sleep(0.5)
+        pids = {last[("sim_vehicle", "2")]["pid"], last[("measurement", "2")]["pid"]}
+        assert pids == {p.pid for p in hand_started} or len(pids) == 2
+
+        # the recorder's identity (written by `mds up` like every other) receives vehicle 2's truth
+        recorder_file = auth.identity_file(state_dir, "mds-drone_interface")
+        settings = BusSettings(router_endpoints=json.loads(env["MDS_BUS__ROUTER_ENDPOINTS"]),
+                               credentials_file=recorder_file)
+        with open_bus(settings, wait_s=5.0) as recorder:
+            truths: queue.Queue[SimTruth] = queue.Queue()
+            recorder.subscribe(keys.sim_truth("2"), SimTruth, lambda _k, m: truths.put(m))
+            truth = truths.get(timeout=10.0)
+            assert truth.vehicle_id == "2"
+
+        refused = _mds(env, "sim", "--id", "9", timeout_s=30)
+        assert refused.returncode == 2, refused.stdout + refused.stderr
+        assert "no bus identity mds-sim_vehicle-9" in refused.stderr and "EXTRA_VEHICLES" in refused.stderr
+    finally:
+        down = _mds(env, "down")
+        logs = [_stop(p) for p in hand_started]
+    assert down.returncode == 0, down.stderr
+    assert not auth.identities_dir(state_dir).exists(), "`mds down` removes the identities"
+    users = [json.loads(line).get("bus_user") for log in logs for line in log.splitlines()
+             if '"service live"' in line]
+    assert users == ["mds-sim_vehicle-2", "mds-measurement-2"], logs

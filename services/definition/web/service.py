@@ -32,9 +32,9 @@ from services.definition.errors import (
     VersionConflict,
 )
 from services.definition.samples import template_mission
-from services.definition.settings import DefinitionSettings
 from services.definition.usecases import Missions, MissionView
 from services.definition.web.preview import PreviewRenderer
+from shared.config import DefinitionSettings
 from shared.errors import DeadlineError, InputError, MdsError
 from shared.messages.mission import MissionSpec
 

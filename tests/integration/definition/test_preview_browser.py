@@ -17,12 +17,12 @@ import pytest
 from services.definition.access import create_actor
 from services.definition.notifier import BusNotifier
 from services.definition.repository import SqliteRepository
-from services.definition.settings import DefinitionSettings
 from services.definition.usecases import Missions
 from services.definition.web.service import WebServer, create_app
 from services.notifications.service import Notifications
 from services.notifications.store import NotificationStore
 from shared.bus.memory import InMemoryBus
+from shared.config import DefinitionSettings
 
 pytestmark = pytest.mark.slow
 

@@ -16,12 +16,12 @@ from services.definition.access import create_actor
 from services.definition.notifier import BusNotifier
 from services.definition.repository import SqliteRepository
 from services.definition.samples import template_mission
-from services.definition.settings import DefinitionSettings
 from services.definition.usecases import Missions
 from services.definition.web.service import create_app
 from services.notifications.service import Notifications
 from services.notifications.store import NotificationStore
 from shared.bus.memory import InMemoryBus
+from shared.config import DefinitionSettings
 from shared.messages.definition import MissionStateChanged
 
 _spec = importlib.util.spec_from_file_location("fake_calc", Path(__file__).with_name("fake_calc.py"))

@@ -96,3 +96,40 @@ def test_transition_error_is_stable() -> None:
     with pytest.raises(TransitionError) as info:
         check_transition("m-1", MissionState.END, MissionState.DRAFT)
     assert str(info.value) == "mission m-1 cannot go from END to DRAFT; allowed from END: none (final state)"
+
+
+def test_a_database_of_schema_1_gains_the_outbox_and_keeps_its_missions(tmp_path: Path) -> None:
+    import sqlite3
+
+    from shared.messages.definition import PilotNotification
+
+    path = tmp_path / "m.sqlite3"
+    old = sqlite3.connect(path, isolation_level=None)
+    old.execute("BEGIN")
+    MIGRATIONS[0](old)
+    old.execute("PRAGMA user_version = 1")
+    old.execute("INSERT INTO actors VALUES ('alice', 'user', 'Alice', 'h1', 0), ('p1', 'pilot', '', 'h2', 0)")
+    old.execute("INSERT INTO missions VALUES ('m-1', 'alice', 'CALCULATED', 2, '{}', NULL, NULL, 0, 0)")
+    old.execute("COMMIT")
+    old.close()
+    repo = SqliteRepository(path)
+    try:
+        assert repo.pragma("user_version") == len(MIGRATIONS) == 2
+        note = PilotNotification(notification_id="n-1", pilot_id="p1", mission_id="m-1",
+                                 kind="mission_approved", text="t", created_unix_s=1.0)
+        repo.update_mission("m-1", expected_version=2, actor_id="alice", action="approve",
+                            state=MissionState.APPROVED, pilot_id="p1", outbox=(note,))
+        (entry,) = repo.undelivered()
+        assert (entry.notification_id, entry.mission_id, entry.attempts) == ("n-1", "m-1", 0)
+        repo.note_attempt("n-1", "down")
+        repo.mark_delivered("n-1")
+        assert repo.undelivered() == []
+        (done,) = repo.outbox_of("m-1")
+        assert done.attempts == 2 and done.last_error == "" and done.delivered_unix_s is not None
+        with pytest.raises(ValueError, match="about mission m-1, not m-2"):
+            repo.create_mission("m-2", "alice", "{}", action="create")
+            repo.update_mission("m-2", expected_version=1, actor_id="alice", action="cancel",
+                                state=MissionState.CANCELLED, outbox=(note,))
+        assert repo.mission("m-2").state is MissionState.DRAFT, "the refused change is not stored"
+    finally:
+        repo.close()

@@ -80,3 +80,30 @@ def test_bus_delivery_replay_and_ack(tmp_path: Path) -> None:
             for handle in handles:
                 handle.close()
             store.close()
+
+
+def test_a_resent_notification_is_kept_and_delivered_once_even_after_its_ack(tmp_path: Path) -> None:
+    """The definition service's outbox sends again what it is not sure was taken, with the same id."""
+    with InMemoryBus() as bus:
+        store = NotificationStore(tmp_path / "n.sqlite3")
+        handles = Notifications(bus, store).declare()
+        inbox: queue.Queue[PilotNotification] = queue.Queue()
+        sub = bus.subscribe(keys.pilot_inbox("pat"), PilotNotification, lambda _k, m: inbox.put(m))
+        try:
+            first = bus.request(keys.notifications_send(), note(1), NotificationReceipt)
+            again = bus.request(keys.notifications_send(), note(1), NotificationReceipt)
+            assert (first.pending, again.pending) == (1, 1)
+            assert store.keep(note(1)) == (False, 1)
+            assert inbox.get(timeout=2).notification_id == "n-1"
+            time.sleep(0.1)
+            assert inbox.empty(), "the inbox got the resent notification a second time"
+            assert store.ack("pat", "n-1")
+            bus.request(keys.notifications_send(), note(1), NotificationReceipt)
+            assert store.pending("pat") == [], "an acknowledged notification does not come back"
+            time.sleep(0.1)
+            assert inbox.empty()
+        finally:
+            sub.close()
+            for handle in handles:
+                handle.close()
+            store.close()

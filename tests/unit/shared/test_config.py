@@ -59,3 +59,36 @@ def test_unknown_key_in_file_is_refused(monkeypatch: pytest.MonkeyPatch, tmp_pat
 def test_settings_are_frozen() -> None:
     with pytest.raises(ValueError):
         MdsSettings().state_dir = Path("/x")  # type: ignore[misc]
+
+
+def test_definition_settings_live_in_the_shared_config_with_their_env_names(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from services.definition.settings import DefinitionSettings, definition_settings
+    from shared.config import DefinitionSettings as Section
+
+    assert load_settings().definition == Section()
+    assert tomllib.loads((deploy_dir() / "mds.toml").read_text())["definition"]["port"] == 8080
+    monkeypatch.setenv("MDS_DEFINITION__PORT", "8181")
+    monkeypatch.setenv("MDS_DEFINITION__DATABASE", str(tmp_path / "m.sqlite3"))
+    monkeypatch.setenv("MDS_DEFINITION__OUTBOX_RETRY_S", "0.5")
+    settings = load_settings().definition
+    assert (settings.port, settings.database, settings.outbox_retry_s) == (8181, tmp_path / "m.sqlite3", 0.5)
+    # the service module's names read the same section, keyword overrides on top
+    assert DefinitionSettings() == settings
+    assert definition_settings(max_body_bytes=4096).max_body_bytes == 4096
+    assert definition_settings(max_body_bytes=4096).port == 8181
+    with pytest.raises(ConfigError, match="max_body_bytes"):
+        definition_settings(max_body_bytes=1)
+    monkeypatch.setenv("MDS_DEFINITION__PORT", "70000")
+    with pytest.raises(ConfigError, match=r"definition\.port"):
+        load_settings()
+
+
+def test_extra_vehicles_are_vehicle_ids(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert load_settings().supervisor.extra_vehicles == ["2", "3"]
+    monkeypatch.setenv("MDS_SUPERVISOR__EXTRA_VEHICLES", '["4", "uav-7"]')
+    assert load_settings().supervisor.extra_vehicles == ["4", "uav-7"]
+    monkeypatch.setenv("MDS_SUPERVISOR__EXTRA_VEHICLES", '["a/b"]')
+    with pytest.raises(ConfigError, match=r"supervisor\.extra_vehicles"):
+        load_settings()
