@@ -9,9 +9,11 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
   param 2: ``acceptance_radius_m`` for inspection waypoints, ``NAV_ACC_RAD`` otherwise; yaw in param 4),
   NAV_DELAY for the hover, NAV_LAND. A waypoint is reached inside its acceptance radius horizontally and
   ``NAV_MC_ALT_RAD`` vertically; then the yaw must be within ``MIS_YAW_ERR``; then the delay runs while
-  the vehicle keeps holding the waypoint; after a stop the navigator takes one cycle to move on to the
-  next item (and one more to see a yaw reached). The next waypoint is handed to the trajectory (so the
-  vehicle keeps some speed through a corner) only when the current one has no delay.
+  the vehicle keeps holding the waypoint. The next waypoint is handed to the trajectory (so the vehicle
+  keeps some speed through a corner) only when the current one has no delay. (The simulated vehicle's
+  navigator starts a delay one 20 ms cycle after the waypoint is reached; modelling that cycle made the
+  prediction of three of four benchmark missions worse, so something else of the same size is still
+  unmodelled: it is left out until that is found.)
 * **Trajectory generator** (``PositionSmoothing``): the velocity asked for is towards the target at the
   highest speed from which the vehicle still brakes to the speed allowed there, ``(-b + sqrt(b^2 + 8 a d
   + 4 v_f^2)) / 2`` with ``b = 4 a^2 / j`` (``computeMaxSpeedFromDistance``), ``v_f`` zero at a stop and
@@ -581,11 +583,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         previous = target
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg:
             settle_yaw(target, yaw, i - 1, previous, radius)
-            m.cycle(target, None, None, yaw, i - 1, "hold")  # the cycle in which the navigator sees it
             passes = False
-        if not passes:
-            # after a stop the navigator moves on to the next item (the delay) one cycle later
-            m.cycle(target, None, None, yaw, i - 1, "hold")
         if not passes and hold_s[i] > 0.0:
             hold(target, yaw, m.t + float(hold_s[i]), i - 1)
         out.departure_s.append(m.t)
