@@ -3,7 +3,9 @@
 Every collider returns, for ``(N, 3)`` points, a distance that is exact or a lower bound of the true
 Euclidean distance (negative inside a solid), so sphere tracing along a segment never skips a surface
 and a "closer than the margin" verdict is never optimistic. Thin structures (points, cables, plates,
-discs) are unsigned. Each collider carries a bounding sphere for a cheap pre-filter.
+discs) are unsigned. Each collider carries a bounding sphere for a cheap pre-filter
+(:meth:`Collider.near_points`, :meth:`Collider.near_segments`); a fenced no-fly column
+(:class:`ColumnCollider`), unbounded in height, uses a bounding circle instead.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from services.calculation.geometry import (
 
 __all__ = [
     "Collider",
+    "ColumnCollider",
     "ConicalCollider",
     "ConvexPolyhedronCollider",
     "DiscCollider",
@@ -49,6 +52,16 @@ class Collider:
     def distance(self, points_enu_m: FloatArray) -> FloatArray:  # pragma: no cover - abstract
         """Distance (m) from ``(N, 3)`` points; negative inside a solid."""
         raise NotImplementedError
+
+    def near_points(self, points_enu_m: FloatArray, margin_m: float) -> NDArray[np.bool_]:
+        """Which of ``(N, 3)`` points may lie within ``margin_m`` of the collider (bounding test)."""
+        return np.linalg.norm(points_enu_m - self.center_enu_m, axis=1) <= self.radius_m + margin_m
+
+    def near_segments(
+        self, starts_enu_m: FloatArray, ends_enu_m: FloatArray, margin_m: float
+    ) -> NDArray[np.bool_]:
+        """Which of the ``(M, 3)`` segments may pass within ``margin_m`` of the collider."""
+        return point_segment_distance(self.center_enu_m, starts_enu_m, ends_enu_m) <= self.radius_m + margin_m
 
 
 def _bounding(points: FloatArray) -> tuple[FloatArray, float]:
@@ -144,7 +157,8 @@ class DiscCollider(Collider):
 @dataclass(frozen=True, eq=False)
 class ConicalCollider(Collider):
     """A solid right circular frustum (cylinder: equal radii; cone: top radius 0), optionally cut by
-    half-spaces ``normal . (p - point) <= 0`` (the cut makes the field a lower bound outside)."""
+    half-spaces ``normal . (p - point) <= 0`` (the cut makes the field a lower bound outside, too low
+    near a tilted rim: truncated shapes use the exact :class:`ObliqueConicalCollider` instead)."""
 
     base_enu_m: FloatArray = field(default_factory=lambda: np.zeros(3))
     axis_enu: FloatArray = field(default_factory=lambda: np.eye(3)[2])
@@ -267,16 +281,21 @@ class ObliqueConicalCollider(Collider):
         scale = max(1.0, float(np.abs(self.plane_offsets).max()))
         beyond = near @ self.plane_normals.T - self.plane_offsets  # of the lateral nearest points
         lateral = (sd_l > 0.0) & np.all(beyond <= 1e-9 * scale, axis=1)
-        face = np.full(len(points_enu_m), np.inf)
-        rim = np.full(len(points_enu_m), np.inf)
-        for k, ellipse in enumerate(self.rims):
-            _, in_plane = ellipse.coordinates(points_enu_m)
-            foot_on_face = (sd_h[:, k] > 0.0) & ellipse.contains(in_plane)
-            face = np.where(foot_on_face, np.minimum(face, sd_h[:, k]), face)
-            rim = np.minimum(rim, ellipse.distance(points_enu_m))
-        outside = np.where(lateral, sd_l, np.where(np.isfinite(face), face, rim))
         inside = (sd_l <= 0.0) & np.all(sd_h <= 0.0, axis=1)
-        return np.where(inside, np.maximum(sd_l, sd_h.max(axis=1)), outside)
+        out = np.where(inside, np.maximum(sd_l, sd_h.max(axis=1)), sd_l)
+        rest = np.flatnonzero(~inside & ~lateral)  # nearest to an end face or a rim
+        if len(rest):
+            p = points_enu_m[rest]
+            face = np.full(len(rest), np.inf)
+            for k, ellipse in enumerate(self.rims):
+                _, in_plane = ellipse.coordinates(p)
+                foot_on_face = (sd_h[rest, k] > 0.0) & ellipse.contains(in_plane)
+                face = np.where(foot_on_face, np.minimum(face, sd_h[rest, k]), face)
+            at_rim = np.flatnonzero(~np.isfinite(face))
+            if len(at_rim):
+                face[at_rim] = np.min([e.distance(p[at_rim]) for e in self.rims], axis=0)
+            out[rest] = face
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -356,3 +375,60 @@ class PrismCollider(Collider):
         outside = np.hypot(np.maximum(d2, 0.0), np.maximum(dz, 0.0))
         inside = np.minimum(np.maximum(d2, dz), 0.0)
         return (outside + inside) / self.lipschitz
+
+
+@dataclass(frozen=True, eq=False)
+class ColumnCollider(Collider):
+    """A fenced no-fly volume as the vehicle's geofence sees it: a solid vertical column over its
+    footprint, unbounded above and below.
+
+    A MAVLink exclusion fence polygon carries no floor or ceiling, so a vehicle that crosses the
+    footprint breaches its fence at any height; the plan therefore keeps clear of the whole column. The
+    field is the horizontal signed distance to the footprint polygon, which is the exact Euclidean
+    distance to the column. ``center_enu_m`` and ``radius_m`` are a bounding *circle* (centre at height
+    0); :meth:`near_points` and :meth:`near_segments` test in plan view. ``floor_m`` and ``ceiling_m``
+    keep the volume's own extent for tests that are about what stands there rather than where the vehicle
+    may fly (lines of sight: :meth:`finite`).
+    """
+
+    polygon_2d_m: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    """(M, 2) footprint vertices, east and north (m)."""
+    floor_m: float = -np.inf
+    ceiling_m: float = np.inf
+
+    @classmethod
+    def build(cls, id: str, footprint_enu_m: FloatArray, floor_m: float, ceiling_m: float) -> ColumnCollider:
+        """Parameters: the footprint ``(M, 3)`` or ``(M, 2)`` in ENU metres (heights ignored), and the
+        volume's floor and ceiling above take-off (m)."""
+        poly = np.asarray(footprint_enu_m, float)[:, :2].copy()
+        lo, hi = poly.min(axis=0), poly.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        return cls(
+            id=id,
+            center_enu_m=np.array([centre[0], centre[1], 0.0]),
+            radius_m=float(np.linalg.norm(poly - centre, axis=1).max()),
+            solid=True,
+            polygon_2d_m=poly,
+            floor_m=float(floor_m),
+            ceiling_m=float(ceiling_m),
+        )
+
+    def distance(self, points_enu_m: FloatArray) -> FloatArray:
+        return polygon_sdf_2d(points_enu_m[:, :2], self.polygon_2d_m)
+
+    def near_points(self, points_enu_m: FloatArray, margin_m: float) -> NDArray[np.bool_]:
+        d = np.linalg.norm(points_enu_m[:, :2] - self.center_enu_m[:2], axis=1)
+        return d <= self.radius_m + margin_m
+
+    def near_segments(
+        self, starts_enu_m: FloatArray, ends_enu_m: FloatArray, margin_m: float
+    ) -> NDArray[np.bool_]:
+        d = point_segment_distance(self.center_enu_m[:2], starts_enu_m[:, :2], ends_enu_m[:, :2])
+        return d <= self.radius_m + margin_m
+
+    def finite(self) -> PrismCollider:
+        """The volume between its floor and ceiling: what stands there (or is reserved) as a solid."""
+        base = np.column_stack([self.polygon_2d_m, np.full(len(self.polygon_2d_m), self.floor_m)])
+        return PrismCollider.build(
+            self.id, base, np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, self.ceiling_m - self.floor_m])
+        )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -185,7 +186,8 @@ class ConicalQuadric:
       ``Q = M^T M - (R / h)^2 n n^T`` (an elliptic cone); the solid is the nappe holding the base.
 
     For a right solid (``n`` along ``A``) ``Q`` has the circular eigenvalues and the distances reduce to
-    ``rho - R`` and the distance to the generator in the meridian half-plane.
+    ``rho - R`` and the distance to the generator in the meridian half-plane; :meth:`nearest` then uses
+    these closed forms (``right_axis_enu`` is set).
 
     Nearest points. In the eigenframe of ``Q`` (eigenvalues ``q_i``) a nearest point ``z`` on
     ``sum q_i z_i^2 = level`` to ``p`` has each coordinate of the sign of ``p``'s (reflecting a coordinate
@@ -207,6 +209,9 @@ class ConicalQuadric:
     eigenvalues : (3,) ``q_i`` in ascending order (a cylinder's first is exactly 0, a cone's negative).
     level : ``R^2`` (m^2) for a cylinder, 0 for a cone.
     cone : whether the surface is a cone.
+    right_axis_enu : (3,) for a right solid, the unit axis (a cone's from the apex into the solid);
+        ``None`` for an oblique one.
+    right_slope : a right cylinder's radius ``R`` (m), a right cone's ``R / h``.
     """
 
     origin_enu_m: FloatArray
@@ -214,6 +219,8 @@ class ConicalQuadric:
     eigenvalues: FloatArray
     level: float
     cone: bool
+    right_axis_enu: FloatArray | None = None
+    right_slope: float = 0.0
 
     @classmethod
     def build(
@@ -255,17 +262,24 @@ class ConicalQuadric:
         values, vectors = np.linalg.eigh(q)
         values = np.where(np.abs(values) <= 1e-12 * float(np.abs(values).max()), 0.0, values)
         base = np.asarray(base_enu_m, dtype=float)
+        length = float(np.linalg.norm(a))
+        right = float(np.linalg.norm(np.cross(n, a))) <= 1e-12 * length
         if cone:
             if not values[0] < 0.0 < values[1]:
                 raise ValueError(f"not a cone: quadric eigenvalues {values}")  # pragma: no cover
             if float(vectors[:, 0] @ a) > 0.0:  # the nappe holding the base lies towards -A from the apex
                 vectors[:, 0] = -vectors[:, 0]
-            return cls(base + a, vectors, values, 0.0, True)
-        return cls(base, vectors, values, float(radius_m) ** 2, False)
+            return cls(
+                base + a, vectors, values, 0.0, True, -a / length if right else None, radius_m / h
+            )
+        axis = a / length if right else None
+        return cls(base, vectors, values, float(radius_m) ** 2, False, axis, radius_m)
 
     def nearest(self, points_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Signed distance (m, negative inside the solid) from ``(N, 3)`` points to the surface, and the
         ``(N, 3)`` nearest points on it (the apex for points whose nearest point is the apex)."""
+        if self.right_axis_enu is not None:
+            return self._right_nearest(np.asarray(points_enu_m, dtype=float))
         p = (np.asarray(points_enu_m, dtype=float) - self.origin_enu_m) @ self.frame
         q = self.eigenvalues
         if not self.cone:
@@ -283,6 +297,33 @@ class ConicalQuadric:
             outside = ~front | ((p * p) @ q > 0.0)
         d = np.linalg.norm(p - z, axis=1)
         return np.where(outside, d, -d), self.origin_enu_m + z @ self.frame.T
+
+    def _right_nearest(self, points_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`nearest` of a right solid, in its meridian half-planes: a cylinder's wall is ``R`` from
+        the axis; a cone's nearest point is the foot on the generator ``t (cos a, sin a)`` (axial,
+        radial; ``tan a = R / h``) at ``t = x cos a + rho sin a``, or the apex where ``t < 0``."""
+        w = self.right_axis_enu
+        assert w is not None
+        rel = points_enu_m - self.origin_enu_m
+        x = rel @ w
+        radial = rel - x[:, None] * w
+        rho = np.linalg.norm(radial, axis=1)
+        on_axis = rho <= 1e-12 * (1.0 + np.abs(x))
+        direction = np.where(
+            on_axis[:, None], self.frame[:, 2], radial / np.where(on_axis, 1.0, rho)[:, None]
+        )  # on the axis every direction is nearest: any radial one
+        if not self.cone:
+            near = self.origin_enu_m + x[:, None] * w + self.right_slope * direction
+            return rho - self.right_slope, near
+        cos_a = 1.0 / math.hypot(1.0, self.right_slope)
+        sin_a = self.right_slope * cos_a
+        t = x * cos_a + rho * sin_a
+        behind = t < 0.0
+        t = np.maximum(t, 0.0)
+        near = self.origin_enu_m + (t * cos_a)[:, None] * w + (t * sin_a)[:, None] * direction
+        d = np.where(behind, np.hypot(x, rho), np.abs(rho * cos_a - x * sin_a))
+        outside = behind | (rho * cos_a - x * sin_a > 0.0)
+        return np.where(outside, d, -d), near
 
     def signed_distance(self, points_enu_m: FloatArray) -> FloatArray:
         """Signed distance (m, negative inside) from ``(N, 3)`` points to the infinite lateral surface."""

@@ -12,6 +12,8 @@ __all__ = ["changed_controls", "join_paths", "path_length", "pattern_order", "sh
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+_NEIGHBOURS = 10
+"""Or-opt puts a run back only next to one of the nearest points of its ends (or at a path end)."""
 
 
 def pattern_order(runs: Sequence[IntArray], keep: NDArray[np.bool_]) -> IntArray:
@@ -37,13 +39,129 @@ def path_length(points_enu_m: FloatArray) -> float:
     return float(np.linalg.norm(np.diff(points_enu_m, axis=0), axis=1).sum())
 
 
-def shortest_order(points_enu_m: FloatArray, max_two_opt_passes: int = 4) -> IntArray:
-    """A short open path through ``(N, 3)`` points, starting from their given order (the pattern):
-    2-opt improvement, vectorised per pivot, so the result is never longer than the input order; above
-    2,000 points a nearest-neighbour tour is tried instead and kept only if shorter."""
+def _two_opt_pass(points: FloatArray, order: IntArray, neighbours: IntArray) -> bool:
+    """One round of 2-opt moves on an open path with free ends: reverse ``order[i : j + 1]``, for ``j``
+    such that a new edge joins a point to one of its ``neighbours`` (``(N, K)`` nearest points), or the
+    tail (the path's end moves). The best reversal from every ``i`` is found at once; the improving ones
+    are made best first, skipping any whose edges overlap an earlier one's (their gains then add up
+    exactly). Improves ``order`` in place; True if it changed."""
+    n = len(order)
+    p = points[order]
+    pos = np.empty(n, dtype=np.intp)
+    pos[order] = np.arange(n)
+    i = np.arange(n - 1)
+    # new edges (i - 1, j) with p[j] near p[i - 1], or (i, j + 1) with p[j + 1] near p[i]
+    j = np.hstack(
+        [
+            pos[neighbours[order[np.maximum(i - 1, 0)]]],
+            pos[neighbours[order[i]]] - 1,
+            np.full((n - 1, 1), n - 1),
+        ]
+    )
+    valid = (j > i[:, None]) & (j <= n - 1) & ~((i[:, None] == 0) & (j == n - 1))
+    jj = np.clip(j, 0, n - 1)
+    has_prev, has_next = (i > 0)[:, None], jj < n - 1
+    prev = p[np.maximum(i - 1, 0)][:, None, :]
+    nxt = p[np.minimum(jj + 1, n - 1)]
+    pi = p[i][:, None, :]
+    delta = np.where(has_prev, _dist(prev, p[jj]) - _dist(prev, pi), 0.0) + np.where(
+        has_next, _dist(pi, nxt) - _dist(p[jj], nxt), 0.0
+    )
+    delta = np.where(valid, delta, np.inf)
+    best = np.argmin(delta, axis=1)
+    gain = delta[i, best]
+    moves = np.flatnonzero(gain < -1e-9)
+    if len(moves) == 0:
+        return False
+    used = np.zeros(n, dtype=bool)  # edges by their left position
+    for k in moves[np.argsort(gain[moves])].tolist():
+        lo, hi = max(k - 1, 0), int(jj[k, best[k]])
+        if used[lo : hi + 1].any():
+            continue
+        used[lo : hi + 1] = True
+        order[k : hi + 1] = order[k : hi + 1][::-1]
+    return True
+
+
+def _dist(a: FloatArray, b: FloatArray) -> FloatArray:
+    d = a - b
+    return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+
+def _or_opt_pass(points: FloatArray, order: IntArray, neighbours: IntArray, size: int) -> bool:
+    """One round of Or-opt moves of runs of ``size`` consecutive points: each run may go back, either
+    way round, into an edge at one of the ``neighbours`` (``(N, K)`` nearest points) of its ends or at
+    either end of the path. The best move of every run is found at once; the improving ones are made
+    best first, skipping any that touches a position an earlier one changed (their gains then add up
+    exactly). Improves ``order`` in place; True if it changed."""
+    n = len(order)
+    if n - size < 1:
+        return False
+    p = points[order]
+    pos = np.empty(n, dtype=np.intp)
+    pos[order] = np.arange(n)
+    s = np.arange(n - size + 1)  # run starts
+    first, last = p[s], p[s + size - 1]
+    has_prev, has_next = s > 0, s + size < n
+    prev, nxt = p[np.maximum(s - 1, 0)], p[np.minimum(s + size, n - 1)]
+    gain = (
+        np.where(has_prev, _dist(prev, first), 0.0)
+        + np.where(has_next, _dist(last, nxt), 0.0)
+        - np.where(has_prev & has_next, _dist(prev, nxt), 0.0)
+    )
+    # candidate edges (a, a + 1) of the current path, a = -1 in front of it, a = n - 1 behind it
+    q = pos[np.hstack([neighbours[order[s]], neighbours[order[s + size - 1]]])]  # (S, 2K)
+    a = np.hstack([q - 1, q, np.full((len(s), 1), -1), np.full((len(s), 1), n - 1)])
+    valid = (a >= -1) & (a <= n - 1) & ((a < s[:, None] - 1) | (a > s[:, None] + size - 1))
+    has_x, has_y = a >= 0, a + 1 <= n - 1
+    x, y = p[np.clip(a, 0, n - 1)], p[np.clip(a + 1, 0, n - 1)]
+    gap = np.where(has_x & has_y, _dist(x, y), 0.0)
+    fx, lx = _dist(x, first[:, None, :]), _dist(x, last[:, None, :])
+    fy, ly = _dist(y, first[:, None, :]), _dist(y, last[:, None, :])
+    fwd = np.where(has_x, fx, 0.0) + np.where(has_y, ly, 0.0) - gap
+    rev = np.where(has_x, lx, 0.0) + np.where(has_y, fy, 0.0) - gap
+    cost = np.where(valid, np.minimum(fwd, rev), np.inf)
+    best = np.argmin(cost, axis=1)
+    delta = cost[s, best] - gain
+    moves = np.flatnonzero(delta < -1e-9)
+    if len(moves) == 0:
+        return False
+    used = np.zeros(n + 1, dtype=bool)  # positions, with a = -1 at index n
+    removed = np.zeros(n, dtype=bool)
+    insert_after: dict[int, IntArray] = {}
+    for k in moves[np.argsort(delta[moves])].tolist():
+        start, edge = k, int(a[k, best[k]])
+        touched = [*range(max(start - 1, 0), min(start + size, n - 1) + 1), edge, edge + 1]
+        touched = [t if t >= 0 else n for t in touched if t <= n - 1 or t == -1]
+        if used[touched].any() or edge in insert_after:
+            continue
+        used[touched] = True
+        run = order[start : start + size]
+        insert_after[edge] = run if fwd[k, best[k]] <= rev[k, best[k]] else run[::-1]
+        removed[start : start + size] = True
+    out: list[IntArray] = [insert_after.get(-1, order[:0])]
+    for i in range(n):
+        if not removed[i]:
+            out.append(order[i : i + 1])
+        if i in insert_after:
+            out.append(insert_after[i])
+    order[:] = np.concatenate(out)
+    return True
+
+
+def shortest_order(points_enu_m: FloatArray, max_passes: int = 6) -> IntArray:
+    """A short open path through ``(N, 3)`` points, either end free, starting from their given order
+    (the pattern): sweeps of 2-opt (reverse a stretch) and Or-opt (move a run of up to three points,
+    either way round, next to one of the :data:`_NEIGHBOURS` nearest points of its ends) until neither
+    shortens it or after ``max_passes``, so the result is never longer than the input order.
+    Above 2,000 points a nearest-neighbour tour is tried instead and kept only if shorter.
+
+    The path ignores obstacles: the planner compares it with the pattern once both are made
+    collision-free (see :func:`services.calculation.planner.plan_mission`).
+    """
     n = len(points_enu_m)
     order = np.arange(n)
-    if n <= 3:
+    if n <= 2:
         return order
     if n > 2000:
         visited = np.zeros(n, dtype=bool)
@@ -57,23 +175,22 @@ def shortest_order(points_enu_m: FloatArray, max_two_opt_passes: int = 4) -> Int
                 d[visited] = np.inf
                 cur = int(np.argmin(d))
         return nn if path_length(points_enu_m[nn]) < path_length(points_enu_m) else order
-    for _ in range(max_two_opt_passes):
-        improved = False
-        for i in range(n - 2):
-            p = points_enu_m[order]
-            a, b = p[i], p[i + 1]
-            c = p[i + 2 :]
-            d_next = np.vstack([p[i + 3 :], p[-1:]])  # successor of each c (the last has none)
-            old = np.linalg.norm(a - b) + np.linalg.norm(c - d_next, axis=1)
-            new = np.linalg.norm(a - c, axis=1) + np.linalg.norm(b - d_next, axis=1)
-            old[-1] = np.linalg.norm(a - b)  # reversing the tail: no successor
-            new[-1] = np.linalg.norm(a - c[-1])
-            delta = new - old
-            j = int(np.argmin(delta))
-            if delta[j] < -1e-9:
-                order[i + 1 : i + 3 + j] = order[i + 1 : i + 3 + j][::-1]
-                improved = True
-        if not improved:
+    k = min(n - 1, _NEIGHBOURS)
+    d2 = ((points_enu_m[:, None, :] - points_enu_m[None, :, :]) ** 2).sum(axis=2)
+    np.fill_diagonal(d2, np.inf)
+    neighbours = np.argpartition(d2, k - 1, axis=1)[:, :k]
+    for _ in range(max_passes):
+        changed = False
+        for _ in range(50):
+            if not _two_opt_pass(points_enu_m, order, neighbours):
+                break
+            changed = True
+        for size in (1, 2, 3):
+            for _ in range(20):  # each round is a few array operations
+                if not _or_opt_pass(points_enu_m, order, neighbours, size):
+                    break
+                changed = True
+        if not changed:
             break
     return order
 

@@ -85,7 +85,10 @@ def _dump(message: MdsMessage) -> bytes:
 
 def plan_files(result: PlanResult) -> dict[str, bytes]:
     """File name -> content of the two plan files."""
-    return {FLIGHT_PLAN_FILE: _dump(result.flight_plan), MEASUREMENT_PLAN_FILE: _dump(result.measurement_plan)}
+    return {
+        FLIGHT_PLAN_FILE: _dump(result.flight_plan),
+        MEASUREMENT_PLAN_FILE: _dump(result.measurement_plan),
+    }
 
 
 def write_plan_outputs(result: PlanResult, out_dir: Path | str) -> list[Path]:

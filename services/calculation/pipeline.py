@@ -81,7 +81,9 @@ def calculate(
         if progress is not None:
             progress(stage, fraction)
 
-    plan = plan_mission(mission, progress=lambda stage, f: report("planned" if stage == "done" else stage, 0.3 * f))
+    plan = plan_mission(
+        mission, progress=lambda stage, f: report("planned" if stage == "done" else stage, 0.3 * f)
+    )
     prediction = None
     segments = None
     if predict_trajectory:

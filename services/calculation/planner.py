@@ -2,13 +2,27 @@
 
 Phases (each reported through ``progress(stage, fraction)``): project and validate the geometry;
 sample every sub-figure of every measurement process; place waypoints by the inspection's strategy;
-test visibility and safety of all candidates at once; order each partial plan (pattern or shortest),
-merge waypoints shared by several processes, join the partial plans between take-off and landing;
-test the legs and detour over obstacles; build the messages.
+test visibility and safety of all candidates at once; merge waypoints shared by several processes;
+order each partial plan by its pattern, join the partial plans between take-off and landing, test the
+legs and detour the colliding ones over, beside or round their obstacles; build the messages.
+
+``visit_order: shortest`` orders each inspection's waypoints by :func:`ordering.shortest_order` (2-opt
+and Or-opt, blind to obstacles) instead; an inspection keeps that order only if, detoured, it is
+shorter than its pattern, and the whole flight only if, joined and detoured, it is shorter than the
+pattern's: the shortest plan never has more colliding legs than the pattern's, nor a greater length.
+
+No-fly volumes are fenced: the MAVLink translation uploads each footprint as an exclusion polygon, and
+a fence polygon has no floor or ceiling, so the vehicle holds the moment it crosses a footprint at any
+height. The plan therefore treats every no-fly volume as a column over its footprint
+(:class:`~services.calculation.colliders.ColumnCollider`): waypoints over or beside it (within the safety
+margin) are unattainable, legs may not cross it, and a leg that would is routed round the footprint's
+convex hull (:mod:`~services.calculation.routing`) with via waypoints; take-off or landing inside a
+footprint is refused. The volume's floor and ceiling still bound what it hides from the sensors.
 """
 
 from __future__ import annotations
 
+import gc
 import math
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
@@ -17,9 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.calculation.colliders import Collider, PrismCollider
-from services.calculation.geometry import UP, polygon_is_simple
-from services.calculation.ordering import join_paths, pattern_order, shortest_order
+from services.calculation.colliders import Collider, ColumnCollider
+from services.calculation.geometry import polygon_is_simple, polygon_sdf_2d
+from services.calculation.ordering import join_paths, path_length, pattern_order, shortest_order
+from services.calculation.routing import convex_hull_2d, inflate_convex, plan_shadow, route_around
 from services.calculation.sampling import SampleSet
 from services.calculation.shapes import SamplingSteps, ShapeGeometry, build_geometry
 from services.calculation.strategies import apply_strategy
@@ -126,14 +141,25 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
         colliders.append(
             build_geometry(obstacle.shape, to_enu, f"obstacles[{j}].shape").collider(obstacle.id)
         )
+    landing = to_enu([mission.landing])[0]
     for j, volume in enumerate(mission.no_fly_volumes):
         foot = to_enu(volume.footprint)
         if not polygon_is_simple(foot[:, :2]):
             raise InputError(f"no_fly_volumes[{j}].footprint: the polygon is self-intersecting")
-        foot[:, 2] = volume.floor_m
-        colliders.append(
-            PrismCollider.build(volume.id, foot, UP, np.array([0.0, 0.0, volume.ceiling_m - volume.floor_m]))
-        )
+        hull = convex_hull_2d(foot[:, :2])
+        if len(hull) < 3 or _area(hull) < 0.01:
+            raise InputError(
+                f"no_fly_volumes[{j}].footprint: the polygon has no area (collinear vertices, under 0.01 m^2)"
+            )
+        for name, point in (("takeoff", np.zeros(3)), ("landing", landing)):
+            if polygon_sdf_2d(point[None, :2], foot[:, :2])[0] <= 0.0:
+                raise InputError(
+                    f"{name}: lies within the footprint of no_fly_volumes[{j}] ({volume.id}), which the"
+                    " geofence excludes at every height"
+                )
+        colliders.append(ColumnCollider.build(volume.id, foot, volume.floor_m, volume.ceiling_m))
+    # what hides a sampling point: no-fly volumes between their floor and ceiling, index for index
+    sight = [c.finite() if isinstance(c, ColumnCollider) else c for c in colliders]
 
     # ---------------------------------------------------------------- sampling and strategies
     report("sampling", 0.1)
@@ -200,6 +226,7 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
         safety_margin_m=vehicle.safety_margin_m,
         min_height_m=vehicle.min_height_above_takeoff_m,
         max_upward_tilt_deg=vehicle.max_upward_tilt_deg,
+        sight_colliders=sight,
     )
     reasons: list[list[tuple[str, str, str | None]]] = [[] for _ in range(n_all)]
     for k in np.flatnonzero(~solved).tolist():
@@ -211,91 +238,203 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
 
     # ------------------------------------------------------------------------- ordering
     report("ordering", 0.6)
-    paths: list[NDArray[np.intp]] = []
+    margin = vehicle.safety_margin_m
+    pattern: list[NDArray[np.intp]] = []
     for b in batches:
         keep = accepted[b.offset : b.offset + len(b.samples)]
         local = pattern_order(b.samples.runs, keep)
         if len(local):
-            paths.append(b.offset + local)
-    if mission.visit_order == "shortest":  # one path per inspection, improved from its patterns
-        grouped: dict[int, list[NDArray[np.intp]]] = {}
-        for b, path in zip(
-            (b for b in batches if accepted[b.offset : b.offset + len(b.samples)].any()), paths, strict=True
-        ):
-            grouped.setdefault(b.inspection, []).append(path)
-        paths = []
-        for group in grouped.values():
-            seed = np.concatenate(group)
-            paths.append(seed[shortest_order(pos[seed])])
-    # merge waypoints shared by several processes (same position, yaw and tilt): one stop, all sensors
-    leader = np.arange(n_all)
-    seen: dict[tuple[int, ...], int] = {}
+            pattern.append(b.offset + local)
+    # merge waypoints shared by several processes (same position, yaw and tilt): one stop, all sensors;
+    # the lowest candidate index leads
     keys = np.column_stack(
         [np.rint(pos * 1000.0), np.rint(np.nan_to_num(yaw) * 100.0), np.rint(np.nan_to_num(tilt) * 100.0)]
     )
-    for path in paths:
-        for c in path:
-            key = tuple(int(v) for v in keys[c])
-            first = seen.setdefault(key, int(c))
-            leader[c] = first
+    leader = np.arange(n_all)
+    kept = np.flatnonzero(accepted)
+    if len(kept):
+        _, first_at, key_of = np.unique(keys[kept], axis=0, return_index=True, return_inverse=True)
+        leader[kept] = kept[first_at[key_of.ravel()]]  # first in ascending order: the lowest index
     members: dict[int, list[int]] = {}
     for c in np.flatnonzero(accepted):
         members.setdefault(int(leader[c]), []).append(int(c))
-    paths = [q for q in (path[leader[path] == path] for path in paths) if len(q)]
 
     takeoff = np.zeros(3)
-    landing = to_enu([mission.landing])[0]
-    order = join_paths(takeoff, [pos[q] for q in paths], landing)
-    sequence: list[tuple[int, int]] = []  # (candidate, path number) in visit order
-    for n_path, (pi, rev) in enumerate(order):
-        q = paths[pi][::-1] if rev else paths[pi]
-        sequence += [(int(c), n_path) for c in q]
+    min_h = vehicle.min_height_above_takeoff_m
+
+    def flight_rows(paths: list[NDArray[np.intp]]) -> list[tuple[FloatArray, float, float, str, int, int]]:
+        """Take-off, climb, the joined partial plans, descent, landing: (position, yaw, tilt, role,
+        candidate or -1, path number or -1)."""
+        paths = [q for q in (path[leader[path] == path] for path in paths) if len(q)]
+        order = join_paths(takeoff, [pos[q] for q in paths], landing)
+        sequence: list[tuple[int, int]] = []  # (candidate, path number) in visit order
+        for n_path, (pi, rev) in enumerate(order):
+            q = paths[pi][::-1] if rev else paths[pi]
+            sequence += [(int(c), n_path) for c in q]
+        if sequence:
+            first_c, last_c = sequence[0][0], sequence[-1][0]
+            y0, t0, y1, t1 = yaw[first_c], tilt[first_c], yaw[last_c], tilt[last_c]
+            climb = np.array([0.0, 0.0, max(pos[first_c, 2], min_h)])
+            descend = np.array([landing[0], landing[1], max(pos[last_c, 2], min_h, landing[2])])
+        else:
+            y0 = t0 = y1 = t1 = 0.0
+            climb = np.array([0.0, 0.0, min_h])
+            descend = np.array([landing[0], landing[1], max(min_h, landing[2])])
+        return [
+            (takeoff, float(y0), float(t0), "takeoff", -1, -1),
+            (climb, float(y0), float(t0), "via", -1, -1),
+            *((pos[c], float(yaw[c]), float(tilt[c]), "inspection", c, n_path) for c, n_path in sequence),
+            (descend, float(y1), float(t1), "via", -1, -1),
+            (landing, float(y1), float(t1), "landing", -1, -1),
+        ]
+
+    report("legs", 0.75)
+    rows, leg_issues = _check_and_detour(flight_rows(pattern), colliders, margin)
+    if mission.visit_order == "shortest":  # one path per inspection, improved from its patterns
+        grouped: dict[int, list[NDArray[np.intp]]] = {}
+        for b in batches:
+            keep = accepted[b.offset : b.offset + len(b.samples)]
+            if keep.any():
+                grouped.setdefault(b.inspection, []).append(b.offset + pattern_order(b.samples.runs, keep))
+        shortest: list[NDArray[np.intp]] = []
+        for group in grouped.values():
+            seed = np.concatenate(group)
+            seed = seed[leader[seed] == seed]
+            short = seed[shortest_order(pos[seed])]
+            # the optimiser ignores obstacles: keep its order only if, made collision-free, it is shorter
+            if not np.array_equal(short, seed) and _flown(pos[seed], colliders, margin) < _flown(
+                pos[short], colliders, margin
+            ):
+                short = seed
+            shortest.append(short)
+        # and the whole flight, joined and detoured, must be shorter than the pattern's
+        alt_rows, alt_issues = _check_and_detour(flight_rows(shortest), colliders, margin)
+        if (len(alt_issues), _rows_length(alt_rows)) < (len(leg_issues), _rows_length(rows)):
+            rows, leg_issues = alt_rows, alt_issues
 
     # ---------------------------------------------------------------------- waypoints
-    report("legs", 0.75)
-    min_h = vehicle.min_height_above_takeoff_m
     warnings: list[str] = []
-    if sequence:
-        first_c, last_c = sequence[0][0], sequence[-1][0]
-        y0, t0, y1, t1 = yaw[first_c], tilt[first_c], yaw[last_c], tilt[last_c]
-        climb = np.array([0.0, 0.0, max(pos[first_c, 2], min_h)])
-        descend = np.array([landing[0], landing[1], max(pos[last_c, 2], min_h, landing[2])])
-    else:
+    if not any(r[3] == "inspection" for r in rows):
         warnings.append("no sampling point is attainable: the plan only takes off and lands")
-        y0 = t0 = y1 = t1 = 0.0
-        climb = np.array([0.0, 0.0, min_h])
-        descend = np.array([landing[0], landing[1], max(min_h, landing[2])])
-    # rows: position, yaw, tilt, role, candidate (-1), path (-1)
-    rows: list[tuple[FloatArray, float, float, str, int, int]] = [
-        (takeoff, y0, t0, "takeoff", -1, -1),
-        (climb, y0, t0, "via", -1, -1),
-    ]
-    rows += [(pos[c], float(yaw[c]), float(tilt[c]), "inspection", c, n_path) for c, n_path in sequence]
-    rows += [(descend, y1, t1, "via", -1, -1), (landing, y1, t1, "landing", -1, -1)]
-
-    rows, leg_issues = _check_and_detour(rows, colliders, vehicle.safety_margin_m)
     for issue in leg_issues.values():
         warnings.append(f"leg collision: {issue.detail}")
 
     # ---------------------------------------------------------------------- messages
     report("messages", 0.85)
-    flight, measurement = _build_messages(
-        mission, frame, rows, leg_issues, members, batches, smp, nrm, reasons, pos, yaw, tilt, warnings
-    )
+    # tens of thousands of small acyclic models: the cyclic collector's passes over them are pure cost
+    # (about a sixth of the calculation on the benchmark), so it waits until they are built
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        flight, measurement = _build_messages(
+            mission, frame, rows, leg_issues, members, batches, smp, nrm, reasons, pos, yaw, tilt, warnings
+        )
+    finally:
+        if collecting:
+            gc.enable()
     report("done", 1.0)
     return PlanResult(flight, measurement, flight.warnings)
 
 
-def _detour_candidates(
-    start: FloatArray, end: FloatArray, blocker: Collider, ceiling_m: float, threshold: float
+def _area(polygon_m: FloatArray) -> float:
+    """Area (m^2) of a simple ``(M, 2)`` polygon (shoelace)."""
+    x, y = polygon_m[:, 0], polygon_m[:, 1]
+    return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+
+
+def _clearance(threshold: float) -> float:
+    """Clearance (m) of routed corners: a little beyond the leg threshold, so the routed sub-legs pass
+    the same trace."""
+    return 1.02 * threshold + 0.05
+
+
+def _routed_detours(
+    start: FloatArray,
+    end: FloatArray,
+    keepouts: Sequence[FloatArray],
+    over_m: float,
 ) -> list[list[FloatArray]]:
-    """Via points to try around a blocked leg: over the blocker, over everything, or sideways (the leg's
-    midpoint pushed horizontally, either side, until it is two thresholds clear of the blocker)."""
+    """Via points round convex plan-view keep-outs (:func:`routing.route_around`), the corners at
+    heights interpolated along the route, all at the higher end's height, or all at ``over_m`` above
+    every solid (climbing first and descending last); none when no route or the straight leg is clear
+    of them."""
+    corners = route_around(start[:2], end[:2], keepouts, exit_m=VIA_ACCEPTANCE_M) if keepouts else None
+    if corners is None or len(corners) == 0:
+        return []
+    level = max(float(start[2]), float(end[2]))
+    path = np.vstack([start[:2], corners, end[:2]])
+    run = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    z_along = start[2] + run[1:-1] / run[-1] * (end[2] - start[2])
+    high = max(level, over_m)
+    return [
+        list(np.column_stack([corners, z_along])),
+        list(np.column_stack([corners, np.full(len(corners), level)])),
+        [
+            np.array([start[0], start[1], high]),
+            *np.column_stack([corners, np.full(len(corners), high)]),
+            np.array([end[0], end[1], high]),
+        ],
+    ]
+
+
+VIA_ACCEPTANCE_M = 2.0
+"""How far before a via waypoint PX4 counts it reached (NAV_ACC_RAD's default; the translation leaves
+param 2 of vias at 0, the default): a route's exit from a keep-out is made at least that far from the
+waypoint it leaves or reaches, so the vehicle turns onto the last stretch before, not past, the corner."""
+
+_ROUTING_ROUNDS = 4
+"""Solids added to a plan-view route, one round each, when the route itself meets them."""
+
+
+def _route_round(
+    start: FloatArray,
+    end: FloatArray,
+    blocker: Collider,
+    keepouts: Sequence[FloatArray],
+    over_m: float,
+    colliders: Sequence[Collider],
+    threshold: float,
+    below_m: float,
+) -> tuple[float, list[FloatArray]] | None:
+    """The shortest clear route (length in m, via points) round the fenced columns' ``keepouts`` and
+    the plan-view shadows (over the leg's heights) of the blocker and of every solid a route met before,
+    shorter than ``below_m``; ``None`` if there is none after :data:`_ROUTING_ROUNDS` rounds."""
+    z_lo, z_hi = sorted((float(start[2]), float(end[2])))
+    met: list[Collider] = []
+    shadows: list[FloatArray] = []
+    new = [blocker]
+    for _ in range(_ROUTING_ROUNDS):
+        for solid in new:
+            met.append(solid)
+            if not isinstance(solid, ColumnCollider):  # a column is among the keep-outs already
+                shadow = plan_shadow(solid, z_lo, z_hi, _clearance(threshold))
+                shadows += [] if shadow is None else [shadow]
+        candidates = _routed_detours(start, end, [*keepouts, *shadows], over_m)
+        if not candidates:
+            return None
+        best = _shortest_clear(start, end, candidates, colliders, threshold, below_m)
+        if best is not None:
+            return best
+        pts = np.array([start, *candidates[0], end])  # the route at interpolated heights: what it met
+        hit = trace_segments(pts[:-1], pts[1:], colliders, threshold)
+        new = [colliders[h] for h in sorted(set(hit[hit >= 0].tolist())) if colliders[h] not in met]
+        if not new:
+            return None
+    return None
+
+
+def _simple_detours(
+    start: FloatArray, end: FloatArray, blocker: Collider, over_m: float, threshold: float
+) -> list[list[FloatArray]]:
+    """Via points over the blocker (not a column: nothing is over a column) or over everything at
+    ``over_m``, or sideways: the leg's midpoint pushed horizontally, either side, until it is two
+    thresholds clear of the blocker."""
     out: list[list[FloatArray]] = []
-    for z in (
-        max(start[2], end[2], blocker.center_enu_m[2] + blocker.radius_m + threshold),
-        max(start[2], end[2], ceiling_m + threshold),
-    ):
+    level = max(float(start[2]), float(end[2]))
+    heights = [max(level, over_m)]
+    if not isinstance(blocker, ColumnCollider):
+        heights.insert(0, max(level, blocker.center_enu_m[2] + blocker.radius_m + threshold))
+    for z in heights:
         out.append([np.array([start[0], start[1], z]), np.array([end[0], end[1], z])])
     along = end - start
     side = np.array([-along[1], along[0], 0.0])
@@ -311,44 +450,88 @@ def _detour_candidates(
     return out
 
 
+def _shortest_clear(
+    start: FloatArray,
+    end: FloatArray,
+    candidates: list[list[FloatArray]],
+    colliders: Sequence[Collider],
+    threshold: float,
+    below_m: float = np.inf,
+) -> tuple[float, list[FloatArray]] | None:
+    """The shortest candidate (length in m, via points) shorter than ``below_m`` whose sub-legs are all
+    clear, or ``None``."""
+    tries = sorted(
+        ((path_length(pts), pts) for pts in (np.array([start, *vias, end]) for vias in candidates)),
+        key=lambda t: t[0],
+    )
+    for length, pts in tries:  # the first clear one is the shortest
+        if length >= below_m:
+            break
+        if not np.any(trace_segments(pts[:-1], pts[1:], colliders, threshold) >= 0):
+            # drop the corners the real scene does not need (keep-outs are conservative): shorter still
+            # and fewer via waypoints
+            kept = [pts[0]]
+            for k in range(1, len(pts) - 1):
+                if trace_segments(kept[-1][None, :], pts[k + 1][None, :], colliders, threshold)[0] >= 0:
+                    kept.append(pts[k])
+            kept.append(pts[-1])
+            return path_length(np.array(kept)), kept[1:-1]
+    return None
+
+
 def _check_and_detour(
     rows: list[tuple[FloatArray, float, float, str, int, int]], colliders: Sequence[Collider], margin: float
 ) -> tuple[list[tuple[FloatArray, float, float, str, int, int]], dict[int, p.Reason]]:
-    """Test every leg; replace a colliding one by the shortest clear detour (over or around)."""
+    """Test every leg; replace a colliding one by the shortest clear detour (over or beside the blocker,
+    round the fenced columns and the blocker in plan view: the routing, dearer, only when the simple
+    detours are over 1 % longer than the leg); a leg with none stays and is reported."""
     threshold = max(margin, 0.05)
     a = np.array([r[0] for r in rows[:-1]])
     b = np.array([r[0] for r in rows[1:]])
     hit = trace_segments(a, b, colliders, threshold)
     if not np.any(hit >= 0):
         return rows, {}
-    ceiling = max(c.center_enu_m[2] + c.radius_m for c in colliders)
+    columns = [c for c in colliders if isinstance(c, ColumnCollider)]
+    over = threshold + max(
+        (float(c.center_enu_m[2] + c.radius_m) for c in colliders if not isinstance(c, ColumnCollider)),
+        default=0.0,
+    )
+    keepouts = [inflate_convex(convex_hull_2d(c.polygon_2d_m), _clearance(threshold)) for c in columns]
     out = [rows[0]]
     issues: dict[int, p.Reason] = {}
     for k in range(len(rows) - 1):
         nxt = rows[k + 1]
         if hit[k] >= 0:
-            start, end = rows[k][0], nxt[0]
-            best: list[FloatArray] | None = None
-            best_len = np.inf
-            for vias in _detour_candidates(start, end, colliders[hit[k]], ceiling, threshold):
-                pts = np.array([start, *vias, end])
-                length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-                if length < best_len and not np.any(
-                    trace_segments(pts[:-1], pts[1:], colliders, threshold) >= 0
-                ):
-                    best, best_len = vias, length
+            start, end, blocker = rows[k][0], nxt[0], colliders[hit[k]]
+            simple = _simple_detours(start, end, blocker, over, threshold)
+            best = _shortest_clear(start, end, simple, colliders, threshold)
+            if best is None or best[0] > 1.01 * float(np.linalg.norm(end - start)):
+                below = np.inf if best is None else best[0]
+                best = _route_round(start, end, blocker, keepouts, over, colliders, threshold, below) or best
             if best is not None:
-                for v in best:  # keep the start attitude on the way, turn on the last sub-leg
+                for v in best[1]:  # keep the start attitude on the way, turn on the last sub-leg
                     out.append((v, rows[k][1], rows[k][2], "via", -1, -1))
             else:
                 issues[len(out) - 1] = p.Reason(
                     code="leg_collision",
                     detail=f"the leg from waypoint {len(out) - 1} passes within {threshold:g} m of"
-                    f" {colliders[hit[k]].id} and no detour over or around it is clear",
-                    obstacle_id=colliders[hit[k]].id,
+                    f" {blocker.id} and no detour over or around it is clear",
+                    obstacle_id=blocker.id,
                 )
         out.append(nxt)
     return out, issues
+
+
+def _rows_length(rows: Sequence[tuple[FloatArray, float, float, str, int, int]]) -> float:
+    return path_length(np.array([r[0] for r in rows]))
+
+
+def _flown(points: FloatArray, colliders: Sequence[Collider], margin: float) -> tuple[int, float]:
+    """How a path through ``(N, 3)`` points would be flown: its legs that stay colliding and its length
+    (m) once the others are detoured (:func:`_check_and_detour`)."""
+    rows = [(q, 0.0, 0.0, "inspection", -1, -1) for q in points]
+    routed, issues = _check_and_detour(rows, colliders, margin)
+    return len(issues), _rows_length(routed)
 
 
 def _vec(v: FloatArray) -> tuple[float, float, float]:
@@ -373,21 +556,37 @@ def _build_messages(
     starts = np.array([b.offset for b in batches])
     batch_of = (np.searchsorted(starts, np.arange(len(smp)), side="right") - 1).tolist()
     smp_l, nrm_l = smp.tolist(), nrm.tolist()
-
-    def target(c: int) -> tuple[p.SamplingTarget, m.Inspection, m.MeasurementProcess]:
-        b = batches[batch_of[c]]
+    # per sample set: (inspection, process, sub-figure, first candidate, the shared sensor action)
+    sets: list[tuple[m.Inspection, m.MeasurementProcess, str, int, p.SensorAction]] = []
+    actions_of: dict[tuple[str, str, str], p.SensorAction] = {}
+    for b in batches:
         insp = mission.inspections[b.inspection]
         process = insp.processes[b.process]
+        key = (insp.id, process.id, b.samples.subfigure)
+        if key not in actions_of:  # frozen: one instance per process and sub-figure is shared
+            actions_of[key] = p.SensorAction(
+                sensor_id=process.sensor_id,
+                process_id=process.id,
+                inspection_id=insp.id,
+                subfigure=b.samples.subfigure,
+                duration_s=process.measurement_duration_s,
+                period_s=process.measurement_period_s,
+                captures=_captures(process),
+            )
+        sets.append((insp, process, b.samples.subfigure, b.offset, actions_of[key]))
+
+    def target(c: int) -> tuple[p.SamplingTarget, m.Inspection, m.MeasurementProcess, p.SensorAction]:
+        insp, process, subfigure, offset, action = sets[batch_of[c]]
         normal = None if math.isnan(nrm_l[c][0]) else tuple(nrm_l[c])
         t = p.SamplingTarget(
             inspection_id=insp.id,
-            subfigure=b.samples.subfigure,
+            subfigure=subfigure,
             process_id=process.id,
-            sample_index=c - b.offset,
+            sample_index=c - offset,
             point_enu_m=tuple(smp_l[c]),
             normal_enu=normal,
         )
-        return t, insp, process
+        return t, insp, process, action
 
     positions = np.array([r[0] for r in rows])
     cand = np.array([r[4] for r in rows])
@@ -400,40 +599,27 @@ def _build_messages(
     pos_l, yaw_l, tilt_l = positions.tolist(), yaw_w.tolist(), tilt_w.tolist()
     waypoints: list[p.Waypoint] = []
     items: list[p.WaypointMeasurements] = []
-    action_cache: dict[tuple[str, str, str], p.SensorAction] = {}
     total_captures = 0
+    no_members: list[int] = []
     for w, (_, _, _, role, c, _) in enumerate(rows):
         targets: list[p.SamplingTarget] = []
         actions: dict[tuple[str, str], p.SensorAction] = {}
         insp_id = None
-        for member in members.get(c, []) if c >= 0 else []:
-            tgt, insp, process = target(member)
+        for member in members.get(c, no_members) if c >= 0 else no_members:
+            tgt, insp, _, action = target(member)
             targets.append(tgt)
             insp_id = insp_id or insp.id
-            key = (process.sensor_id, process.id)
-            if key not in actions:
-                cache_key = (insp.id, process.id, tgt.subfigure)
-                action = action_cache.get(cache_key)
-                if action is None:  # frozen: one instance per process and sub-figure is shared
-                    action = action_cache[cache_key] = p.SensorAction(
-                        sensor_id=process.sensor_id,
-                        process_id=process.id,
-                        inspection_id=insp.id,
-                        subfigure=tgt.subfigure,
-                        duration_s=process.measurement_duration_s,
-                        period_s=process.measurement_period_s,
-                        captures=_captures(process),
-                    )
-                actions[key] = action
+            actions.setdefault((action.sensor_id, action.process_id), action)
         hover = max((a.duration_s for a in actions.values()), default=0.0)
+        xyz = pos_l[w]
         waypoints.append(
             p.Waypoint(
                 index=w,
                 role=role,
-                position_enu_m=tuple(pos_l[w]),
+                position_enu_m=(xyz[0], xyz[1], xyz[2]),
                 latitude_deg=geo[w][0],
                 longitude_deg=geo[w][1],
-                height_above_takeoff_m=pos_l[w][2],
+                height_above_takeoff_m=xyz[2],
                 yaw_deg=yaw_l[w],
                 tilt_deg=tilt_l[w],
                 hover_s=hover,
@@ -451,22 +637,23 @@ def _build_messages(
 
     step = np.diff(positions, axis=0)
     lengths = np.linalg.norm(step, axis=1).tolist()
-    moved = (np.abs(step) > 0.01).tolist()
-    turned = (np.abs((np.diff(yaw_w) + 180.0) % 360.0 - 180.0) > 0.01).tolist()
-    tilted = (np.abs(np.diff(tilt_w)) > 0.01).tolist()
+    # changed controls as a 5-bit mask (east, north, up, yaw, tilt) -> the names, looked up
+    mask = (np.abs(step) > 0.01) @ np.array([1, 2, 4])
+    mask = mask + 8 * (np.abs((np.diff(yaw_w) + 180.0) % 360.0 - 180.0) > 0.01)
+    mask = mask + 16 * (np.abs(np.diff(tilt_w)) > 0.01)
+    names = ("east", "north", "up", "yaw", "tilt")
+    by_mask = [tuple(n for bit, n in enumerate(names) if code >> bit & 1) for code in range(32)]
+    roles = [r[3] for r in rows]
+    paths = np.array([r[5] for r in rows])
+    same_path = ((cand[:-1] >= 0) & (cand[1:] >= 0) & (paths[:-1] == paths[1:])).tolist()
     legs: list[p.Leg] = []
-    for k in range(len(rows) - 1):
-        a, b = rows[k], rows[k + 1]
-        if a[3] == "takeoff":
+    for k, code in enumerate(mask.tolist()):
+        if roles[k] == "takeoff":
             kind = "takeoff"
-        elif b[3] == "landing":
+        elif roles[k + 1] == "landing":
             kind = "landing"
-        elif a[4] >= 0 and b[4] >= 0 and a[5] == b[5]:
-            kind = "inspection"
         else:
-            kind = "transit"
-        controls = [n for n, flag in zip(("east", "north", "up"), moved[k], strict=True) if flag]
-        controls += ["yaw"] * turned[k] + ["tilt"] * tilted[k]
+            kind = "inspection" if same_path[k] else "transit"
         issue = leg_issues.get(k)
         legs.append(
             p.Leg(
@@ -478,7 +665,7 @@ def _build_messages(
                 yaw_start_deg=yaw_l[k],
                 yaw_end_deg=yaw_l[k + 1],
                 tilt_end_deg=tilt_l[k + 1],
-                changed_controls=tuple(controls),  # type: ignore[arg-type]
+                changed_controls=by_mask[code],  # type: ignore[arg-type]
                 collision_free=issue is None,
                 issues=(issue,) if issue is not None else (),
             )
@@ -489,7 +676,7 @@ def _build_messages(
     for c, r in enumerate(reasons):
         if not r:
             continue
-        tgt, insp, _ = target(c)
+        tgt, insp, _, _ = target(c)
         solved = bool(np.isfinite(pos[c, 0]))
         rejected.append(
             p.RejectedSample(

@@ -10,7 +10,8 @@ Sample counts (both ends always included, spacing never above the requested dist
   the length of the generators (the axis line), which for an oblique cylinder exceeds the height between
   its base planes, so samples stay within ``d_H`` of each other along the wall;
 * a plane face: a grid of ``(ceil(W / d) + 1) x (ceil(H / d) + 1)`` over the face's bounding rectangle in
-  its ``(u, v)`` axes (``u`` level), keeping the nodes on or inside the face.
+  its ``(u, v)`` axes (``u`` level), keeping the nodes on or inside the face; a face too slender for any
+  node to fall inside is gridded along its longest edge instead (see :func:`face_grid`).
 """
 
 from __future__ import annotations
@@ -150,6 +151,11 @@ def face_grid(
 ) -> tuple[FloatArray, tuple[IntArray, ...]]:
     """Grid samples of a planar polygon at linear distance ``step_m``.
 
+    The grid runs along the face's level direction (``u`` of :func:`plane_basis`), so its rows are level.
+    On a face that is narrower than the step across those axes (a slender face of a tilted prism) no
+    node may fall inside; the grid then runs along the face's longest edge instead, whose two ends are
+    nodes, so no face is left without samples.
+
     Parameters
     ----------
     vertices_enu_m : (M, 3) vertices of a planar simple polygon.
@@ -158,13 +164,31 @@ def face_grid(
 
     Returns
     -------
-    points : (N, 3) grid nodes on or inside the polygon.
+    points : (N, 3) grid nodes on or inside the polygon, N >= 1.
     runs : sweeps for the visit pattern: columns (constant ``u``, running up the face) on steep faces
         (``|n_z| < 0.5``) so legs are near vertical, rows (constant ``v``, level) otherwise.
     """
-    origin = vertices_enu_m[0]
-    basis = plane_basis(normal_enu, first=vertices_enu_m[1] - vertices_enu_m[0])
-    uv = (vertices_enu_m - origin) @ basis.T
+    edges = np.roll(vertices_enu_m, -1, axis=0) - vertices_enu_m
+    longest = int(np.argmax(np.linalg.norm(edges, axis=1)))
+    for origin, basis in (
+        (vertices_enu_m[0], plane_basis(normal_enu, first=edges[0])),
+        (vertices_enu_m[longest], _edge_basis(edges[longest], normal_enu)),
+    ):
+        points, runs = _grid(vertices_enu_m, normal_enu, origin, basis, step_m)
+        if len(points):
+            return points, runs
+    return vertices_enu_m[:1].copy(), (np.array([0]),)  # pragma: no cover - a convex face never gets here
+
+
+def _edge_basis(edge: FloatArray, normal: FloatArray) -> FloatArray:
+    u = edge / np.linalg.norm(edge)
+    return np.stack([u, np.cross(normal, u)])
+
+
+def _grid(
+    vertices: FloatArray, normal: FloatArray, origin: FloatArray, basis: FloatArray, step_m: float
+) -> tuple[FloatArray, tuple[IntArray, ...]]:
+    uv = (vertices - origin) @ basis.T
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     nu = segment_count(float(hi[0] - lo[0]), step_m)
     nv = segment_count(float(hi[1] - lo[1]), step_m)
@@ -178,6 +202,6 @@ def face_grid(
     index[keep] = np.arange(int(keep.sum()))
     grid = index.reshape(nu, nv)
     points = origin + nodes[keep] @ basis
-    lines = grid if abs(float(normal_enu[2])) < 0.5 else grid.T
+    lines = grid if abs(float(normal[2])) < 0.5 else grid.T
     runs = tuple(r[r >= 0] for r in lines if np.any(r >= 0))
     return points, runs

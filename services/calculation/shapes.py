@@ -584,12 +584,17 @@ class ConicalGeometry(ShapeGeometry):
         return unit(normals.mean(axis=0))
 
     def collider(self, id: str) -> Collider:
+        """The solid's exact distance field: :class:`ConicalCollider` (the capped cone) for a whole right
+        solid, :class:`ObliqueConicalCollider` (lateral quadric, end planes, rims) for an oblique or a
+        truncated one, right truncated solids included: a cut right solid is the quadric's special case
+        with a circular cross-section, and the capped-cone field with the cut half-spaces on top of it is
+        only a lower bound near the tilted rims, where it reported waypoints nearer than they are."""
         cuts = [(p, n) for p, n in self.planes] if self.planes is not None else []
-        if self.oblique:
+        if self.oblique or cuts:
             return ObliqueConicalCollider.build(
                 id, self.base, self.axis_vector, self.base_normal, self.rb, cone=self.is_cone, cuts=cuts
             )
-        return ConicalCollider.build(id, self.base, self.axis_vector, self.rb, self.rt, cuts)
+        return ConicalCollider.build(id, self.base, self.axis_vector, self.rb, self.rt)
 
 
 # ------------------------------------------------------------------------------------- polyhedra

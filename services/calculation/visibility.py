@@ -6,10 +6,14 @@ Each test is a named predicate with a stable reason code (:data:`shared.messages
 * ``tilt_out_of_range`` -- the gimbal cannot reach the tilt;
 * ``self_occluded`` -- the sensor looks up (tilt above ``max_upward_tilt_deg``) at a surface from below,
   with the airframe in its own line of sight;
-* ``inside_solid`` / ``too_close`` -- waypoint inside a solid or nearer than the safety margin;
+* ``inside_solid`` / ``too_close`` -- waypoint inside a solid or nearer than the safety margin; a fenced
+  no-fly volume counts as its whole column (:class:`~services.calculation.colliders.ColumnCollider`):
+  a waypoint over or under its footprint, at any height, is inside it, because the vehicle's geofence
+  excludes the footprint at every height;
 * ``below_min_standoff`` -- waypoint nearer its own shape than the inspection's minimum standoff;
 * ``occluded`` -- the line of sight to the sampling point meets another shape or obstacle (within
-  :data:`LOS_CLEARANCE_M`);
+  :data:`LOS_CLEARANCE_M`); here a no-fly volume is what stands there, its footprint between floor
+  and ceiling, since a column of airspace hides nothing above its roof;
 * ``leg_collision`` -- a leg passes through a solid or nearer than the safety margin.
 
 Segments are tested by sphere tracing the colliders' distance fields (exact or lower bounds), stepping
@@ -25,8 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.calculation.colliders import Collider
-from services.calculation.geometry import point_segment_distance
+from services.calculation.colliders import Collider, ColumnCollider
 
 __all__ = [
     "LOS_CLEARANCE_M",
@@ -72,14 +75,9 @@ def trace_segments(
     length = np.linalg.norm(vec, axis=1)
     direction = vec / np.where(length > 0, length, 1.0)[:, None]
     min_step = 0.25 * threshold_m
+    near_all = _near_segments(colliders, starts, ends, threshold_m)
     for k, col in enumerate(colliders):
-        cand = np.flatnonzero((skip != k) & (hit < 0))
-        if len(cand) == 0:
-            continue
-        near = (
-            point_segment_distance(col.center_enu_m, starts[cand], ends[cand]) <= col.radius_m + threshold_m
-        )
-        idx = cand[near]
+        idx = np.flatnonzero(near_all[k] & (skip != k) & (hit < 0))
         if len(idx) == 0:
             continue
         t = np.zeros(len(idx))
@@ -107,6 +105,34 @@ def trace_segments(
     return hit
 
 
+def _near_segments(
+    colliders: Sequence[Collider], starts: FloatArray, ends: FloatArray, threshold_m: float
+) -> NDArray[np.bool_]:
+    """(K, M) which segments may pass within ``threshold_m`` of each collider
+    (:meth:`Collider.near_segments`): the bounding spheres in one array operation (in blocks of
+    colliders), the others' own tests (the plan-view bounds of columns) one by one."""
+    out = np.zeros((len(colliders), len(starts)), dtype=bool)
+    spheres: list[int] = []
+    for k, c in enumerate(colliders):
+        if type(c).near_segments is Collider.near_segments:
+            spheres.append(k)
+        else:
+            out[k] = c.near_segments(starts, ends, threshold_m)
+    ab = ends - starts
+    denom = np.einsum("ij,ij->i", ab, ab)
+    denom = np.where(denom > 0.0, denom, 1.0)
+    block = max(1, 500_000 // max(len(starts), 1))
+    for first in range(0, len(spheres), block):
+        ks = spheres[first : first + block]
+        centres = np.array([colliders[k].center_enu_m for k in ks])  # (B, 3)
+        radii = np.array([colliders[k].radius_m for k in ks])
+        rel = centres[:, None, :] - starts[None, :, :]  # (B, M, 3)
+        t = np.clip(np.einsum("bmi,mi->bm", rel, ab) / denom, 0.0, 1.0)
+        gap = rel - t[:, :, None] * ab[None, :, :]
+        out[ks] = np.einsum("bmi,bmi->bm", gap, gap) <= (radii + threshold_m)[:, None] ** 2
+    return out
+
+
 def nearest_clearance(
     points: FloatArray, colliders: Sequence[Collider], margin_m: float
 ) -> tuple[FloatArray, IntArray]:
@@ -115,7 +141,7 @@ def nearest_clearance(
     best = np.full(len(points), np.inf)
     which = np.full(len(points), -1, dtype=np.intp)
     for k, col in enumerate(colliders):
-        near = np.linalg.norm(points - col.center_enu_m, axis=1) <= col.radius_m + margin_m
+        near = col.near_points(points, margin_m)
         if not near.any():
             continue
         d = col.distance(points[near])
@@ -159,9 +185,16 @@ def check_waypoints(
     safety_margin_m: float,
     min_height_m: float,
     max_upward_tilt_deg: float,
+    sight_colliders: Sequence[Collider] | None = None,
 ) -> list[list[tuple[str, str, str | None]]]:
-    """Run every waypoint predicate; per waypoint a list of ``(code, detail, collider id)`` (empty = ok)."""
+    """Run every waypoint predicate; per waypoint a list of ``(code, detail, collider id)`` (empty = ok).
+
+    ``colliders`` is where the vehicle may not be (fenced no-fly volumes as columns);
+    ``sight_colliders``, index for index the same scene, is what blocks a line of sight (no-fly volumes
+    between floor and ceiling); by default the same list.
+    """
     c = checks
+    sight = colliders if sight_colliders is None else sight_colliders
     n = len(c.positions_enu_m)
     reasons: list[list[tuple[str, str, str | None]]] = [[] for _ in range(n)]
 
@@ -212,11 +245,30 @@ def check_waypoints(
     )
     best, which = nearest_clearance(c.positions_enu_m, colliders, safety_margin_m)
     inside = best < 0.0
-    add(inside, "inside_solid", "waypoint lies inside a solid", which)
+
+    def fenced(k: int) -> bool:
+        return isinstance(colliders[int(which[k])], ColumnCollider)
+
+    add(
+        inside,
+        "inside_solid",
+        lambda k: (
+            f"waypoint lies over the footprint of no-fly volume {colliders[int(which[k])].id}, which the"
+            " geofence excludes at every height"
+            if fenced(k)
+            else "waypoint lies inside a solid"
+        ),
+        which,
+    )
     add(
         ~inside & (best < safety_margin_m),
         "too_close",
-        lambda k: f"waypoint is {best[k]:.2f} m from a solid, below the safety margin {safety_margin_m:g} m",
+        lambda k: (
+            f"waypoint is {best[k]:.2f} m beside the footprint of no-fly volume {colliders[int(which[k])].id}"
+            f" (fenced at every height), below the safety margin {safety_margin_m:g} m"
+            if fenced(k)
+            else f"waypoint is {best[k]:.2f} m from a solid, below the safety margin {safety_margin_m:g} m"
+        ),
         which,
     )
 
@@ -230,11 +282,11 @@ def check_waypoints(
         trim = np.minimum(0.5 * length, 0.05 / np.maximum(facing, 0.1))
         ends[nonconvex] += (vec / np.maximum(length, 1e-12)[:, None] * trim[:, None])[nonconvex]
     skip = np.where(c.own_convex, c.own, -1)
-    blocked = trace_segments(c.positions_enu_m, ends, colliders, LOS_CLEARANCE_M, skip)
+    blocked = trace_segments(c.positions_enu_m, ends, sight, LOS_CLEARANCE_M, skip)
     add(
         blocked >= 0,
         "occluded",
-        lambda k: f"the line of sight to the sampling point is blocked by {colliders[int(blocked[k])].id}",
+        lambda k: f"the line of sight to the sampling point is blocked by {sight[int(blocked[k])].id}",
         blocked,
     )
     return reasons

@@ -262,6 +262,7 @@ class PositionSmoothing:
         cross = math.sqrt(sum((ci - pi) ** 2 for ci, pi in zip(closest, p, strict=True)))
         l1 = max(self.c.xy_accept_m, 5.0)
         ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
+        ahead = max(min(ahead, n - along), 0.0)  # never aim past the target (an overshoot would chase it)
         return (closest[0] + ahead * u[0], closest[1] + ahead * u[1], closest[2] + ahead * u[2])
 
     def step(self, vehicle_position: tuple[float, float, float], previous: tuple[float, float, float] | None,

@@ -24,7 +24,7 @@ landing, never truncated; a single waypoint that alone exceeds the capacity is r
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from shared.errors import InputError
@@ -250,12 +250,13 @@ def _waypoint_block(
     meas: WaypointMeasurements | None,
     prof: Profile,
     still_ids: dict[str, int],
-    sensors: dict[str, object],
+    sensors: Mapping[str, object],
     camera_items: bool,
     acceptance_radius_m: float,
     set_tilt: bool,
 ) -> list[_Item]:
-    """The items of one flight-plan waypoint: gimbal (when the tilt changes), go-to with yaw, captures, hold."""
+    """The items of one flight-plan waypoint: gimbal (when the tilt changes), go-to with yaw, captures,
+    hold."""
     block: list[_Item] = []
     do = prof.do_frame
     if set_tilt:
@@ -357,7 +358,13 @@ def _number(items: Sequence[_Item], mission_type: int) -> list[MavItem]:
 
 
 def _fence(mission: MissionSpec) -> list[MavItem]:
-    """No-fly volumes as exclusion polygons (MAVLink fences are 2D: floor and ceiling are not carried)."""
+    """No-fly volumes as exclusion polygons, one per volume, its footprint vertex for vertex.
+
+    A MAVLink fence polygon has no floor or ceiling, so the vehicle keeps out of the footprint at every
+    height. The fence is uploaded all the same: it stops the vehicle if it strays. The planner plans
+    each volume as that same column (:mod:`services.calculation.planner`), so a plan never crosses a
+    fence, even over a volume whose ceiling is low.
+    """
     items: list[_Item] = []
     for volume in mission.no_fly_volumes:
         count = float(len(volume.footprint))
@@ -376,7 +383,8 @@ def _fence(mission: MissionSpec) -> list[MavItem]:
 
 
 def _rally(plan: FlightPlan) -> list[MavItem]:
-    """Take-off and landing points as rally points (safe places to return to), at the first waypoint height."""
+    """Take-off and landing points as rally points (safe places to return to), at the first waypoint
+    height."""
     wps = plan.waypoints
     height = wps[1].height_above_takeoff_m if len(wps) > 2 else 10.0
     points = [(wps[0].latitude_deg, wps[0].longitude_deg)]

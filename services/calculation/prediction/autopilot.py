@@ -47,6 +47,10 @@ __all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
+SETTLE_DISTANCE_M = 0.15
+SETTLE_SPEED_M_S = 0.1
+"""Holding a waypoint, the model stops stepping cycles once the trajectory and the vehicle are this close
+and this slow: the rest of the approach is one piece (error under SETTLE_DISTANCE_M, for a few seconds)."""
 
 
 def brake_speed(jerk: float, accel: float, distance: float, final_speed: float) -> float:
@@ -195,10 +199,13 @@ class _Tracker:
     velocity feed-forward, velocity PID with acceleration feed-forward) and whose drag the controller
     does not know (its integrator learns it, which makes it lag at cruise and overshoot on braking)."""
 
-    __slots__ = ("a", "c", "err", "i", "p", "v")
+    __slots__ = ("a", "c", "err", "gains", "i", "p", "v", "wind")
 
     def __init__(self, c: VehicleTracking, start: tuple[float, float, float]) -> None:
         self.c = c
+        xy = (c.xy_p, c.xy_vel_p, c.xy_vel_i, c.xy_vel_d, c.drag_xy_per_s)
+        self.gains = (xy, xy, (c.z_p, c.z_vel_p, c.z_vel_i, c.z_vel_d, c.drag_z_per_s))
+        self.wind = c.wind_enu_m_s
         self.p = list(start)
         self.v = [0.0, 0.0, 0.0]
         self.a = [0.0, 0.0, 0.0]
@@ -207,23 +214,21 @@ class _Tracker:
 
     def step(self, ref_p: tuple[float, float, float], ref_v: tuple[float, float, float],
              ref_a: tuple[float, float, float], h: float) -> None:
-        c = self.c
-        for k in range(3):
-            kp, kv, ki, kd, drag = ((c.xy_p, c.xy_vel_p, c.xy_vel_i, c.xy_vel_d, c.drag_xy_per_s) if k < 2
-                                    else (c.z_p, c.z_vel_p, c.z_vel_i, c.z_vel_d, c.drag_z_per_s))
-            e = ref_v[k] + kp * (ref_p[k] - self.p[k]) - self.v[k]
-            de = (e - self.err[k]) / h
-            self.err[k] = e
-            a_sp = ref_a[k] + kv * e + ki * self.i[k] + kd * de
-            self.i[k] = max(-5.0, min(5.0, self.i[k] + e * h))
-            a = a_sp - drag * (self.v[k] - c.wind_enu_m_s[k])
-            self.a[k] = a
-            v0 = self.v[k]
-            self.v[k] = v0 + a * h
-            self.p[k] += 0.5 * (v0 + self.v[k]) * h  # constant acceleration over the cycle
+        p, v, i, err, acc = self.p, self.v, self.i, self.err, self.a
+        for k, (kp, kv, ki, kd, drag) in enumerate(self.gains):
+            v0 = v[k]
+            e = ref_v[k] + kp * (ref_p[k] - p[k]) - v0
+            a = ref_a[k] + kv * e + ki * i[k] + kd * (e - err[k]) / h - drag * (v0 - self.wind[k])
+            err[k] = e
+            ik = i[k] + e * h
+            i[k] = 5.0 if ik > 5.0 else -5.0 if ik < -5.0 else ik
+            acc[k] = a
+            v[k] = v0 + a * h
+            p[k] += 0.5 * (v0 + v[k]) * h  # constant acceleration over the cycle
 
     def steady(self, ref_v: tuple[float, float, float]) -> bool:
-        return all(abs(self.v[k] - ref_v[k]) < 1e-4 and abs(self.a[k]) < 1e-4 for k in range(3))
+        """At the trajectory's speed within 1 mm/s, not accelerating (cruise can be skipped)."""
+        return all(abs(self.v[k] - ref_v[k]) < 1e-3 and abs(self.a[k]) < 1e-3 for k in range(3))
 
     def place(self, p: tuple[float, float, float]) -> None:
         self.p = list(p)
@@ -285,10 +290,11 @@ class _Model:
         return p[0], p[1], p[2]
 
     def at_rest(self) -> bool:
-        """Within a few cm/s: the brake law only approaches the target asymptotically (speed ~ 2 a d / b)."""
+        """Within SETTLE_SPEED_M_S: the brake law (and the vehicle's integrators) only approach the target
+        asymptotically, so the model stops stepping cycles there (see :meth:`settle`)."""
         tr = self.tracker
-        moving = tr is not None and any(abs(x) >= 0.05 for x in (*tr.v, *tr.a))
-        return (not moving and all(abs(ax.v) < 0.05 and abs(ax.a) < 0.05 for ax in self.axes)
+        moving = tr is not None and any(abs(x) >= SETTLE_SPEED_M_S for x in (*tr.v, *tr.a))
+        return (not moving and all(abs(ax.v) < SETTLE_SPEED_M_S and abs(ax.a) < SETTLE_SPEED_M_S for ax in self.axes)
                 and abs(self.yaw_rate) < 1e-9)
 
     def _record(self, leg: int, activity: str) -> None:
@@ -459,6 +465,8 @@ class _Model:
         cross = math.dist(c, p)
         l1 = max(r, 5.0)
         ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
+        # never aim past the target: a vehicle that overshot it would otherwise chase the point for ever
+        ahead = max(min(ahead, n - s), 0.0)
         return (c[0] + ahead * u[0], c[1] + ahead * u[1], c[2] + ahead * u[2])
 
     def _turn(self, yaw_sp: float | None) -> None:
@@ -481,7 +489,7 @@ class _Model:
         self.yaw_rate = sign * r
 
     def settle(self, target: tuple[float, float, float], until_s: float, leg: int) -> None:
-        """Creeping within 5 cm of ``target``: the rest of the asymptotic approach as one piece that ends on
+        """Creeping within SETTLE_DISTANCE_M of ``target``: the rest of the asymptotic approach as one piece that ends on
         it at rest, at the mean speed of a constant deceleration (``T = 2 d / v``, bounded by the hold);
         the hold then runs to ``until_s`` in one step (``inf``: no hold)."""
         d = max(math.dist(self.pos(), target), math.dist(self.vehicle(), target))
@@ -542,7 +550,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     def hold(target: tuple[float, float, float], yaw: float | None, until_s: float, leg: int) -> None:
         """Hold ``target`` until ``until_s`` (``inf``: until at rest on it)."""
         while m.t < until_s - 1e-9 and m.t < deadline:
-            if (m.at_rest() and max(math.dist(m.pos(), target), math.dist(m.vehicle(), target)) < 0.05
+            if (m.at_rest() and max(math.dist(m.pos(), target), math.dist(m.vehicle(), target)) < SETTLE_DISTANCE_M
                     and (yaw is None or _yaw_error(m.yaw, yaw) < 1e-6)):
                 m.settle(target, until_s, leg)
                 return

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from services.calculation import outputs
+from services.calculation.geometry import polygon_sdf_2d
 from services.calculation.outputs import load_mission, write_plan_outputs
 from services.calculation.planner import mission_frame, plan_mission
 from services.calculation.shapes import SamplingSteps, build_geometry
@@ -287,13 +288,17 @@ def test_json_mission_files_load(tmp_path: Path) -> None:
         load_mission(tmp_path / "x.json")
 
 
-def test_shortest_order_is_not_longer_than_the_pattern() -> None:
-    data = _mission_dict()
-    pattern = plan_mission(MissionSpec.model_validate(data)).flight_plan
-    data["visit_order"] = "shortest"
-    shortest = plan_mission(MissionSpec.model_validate(data)).flight_plan
-    assert len(shortest.waypoints) > 0
-    assert shortest.total_length_m <= pattern.total_length_m * 1.05
+@pytest.mark.parametrize("name", ["complex", "hv_tower", "solar_field", "oblique_stack"])
+def test_the_shortest_order_is_collision_free_and_not_longer_than_the_pattern(plans, name: str) -> None:
+    """The optimiser ignores obstacles; the planner detours what it gets and keeps the pattern where
+    that is shorter. (complex used to keep a leg through the shaft it could not detour.)"""
+    mission, pattern, _ = plans[name]
+    shortest = plan_mission(mission.model_copy(update={"visit_order": "shortest"})).flight_plan
+    assert all(leg.collision_free for leg in shortest.legs)
+    assert shortest.total_length_m <= pattern.total_length_m + 1e-6
+    flown = {(t.inspection_id, t.process_id, t.sample_index) for w in shortest.waypoints for t in w.targets}
+    planned = {(t.inspection_id, t.process_id, t.sample_index) for w in pattern.waypoints for t in w.targets}
+    assert flown == planned  # the same samples, another order
 
 
 def test_schema_ids() -> None:
@@ -317,3 +322,128 @@ def test_calculation_modules_stay_pure() -> None:
                 assert not any(name == f or name.startswith(f + ".") for f in forbidden), (
                     f"{path.name} imports {name}"
                 )
+
+
+# ------------------------------------------------------------------ fenced no-fly volumes (columns)
+
+
+def _footprints(mission: MissionSpec) -> dict[str, np.ndarray]:
+    frame = mission_frame(mission)
+    out = {}
+    for v in mission.no_fly_volumes:
+        rows = [[q.latitude_deg, q.longitude_deg, frame.altitude_m] for q in v.footprint]
+        out[v.id] = frame.geodetic_to_enu(np.array(rows))[:, :2]
+    return out
+
+
+def _plan_view_clearance(flight: FlightPlan, footprint: np.ndarray) -> float:
+    """Smallest horizontal distance (m, negative inside) of the flown polyline from a footprint."""
+    pos = np.array([w.position_enu_m for w in flight.waypoints])[:, :2]
+    t = np.linspace(0.0, 1.0, 400)[:, None]
+    return min(
+        float(polygon_sdf_2d(pos[leg.start] + t * (pos[leg.end] - pos[leg.start]), footprint).min())
+        for leg in flight.legs
+    )
+
+
+def test_solar_field_never_crosses_the_fenced_inverter_house(plans) -> None:
+    """The return leg used to fly over the house (ceiling 6 m) at 9.6 m, inside its 2-D fence polygon:
+    it is now routed round the footprint, a safety margin clear of it in plan view."""
+    mission, flight, _ = plans["solar_field"]
+    house = _footprints(mission)["inverter-house"]
+    assert _plan_view_clearance(flight, house) >= mission.vehicle.safety_margin_m - 1e-6
+    assert all(leg.collision_free for leg in flight.legs)
+    last = max(w.index for w in flight.waypoints if w.role == "inspection")
+    back = [w.role for w in flight.waypoints[last + 1 :]]
+    assert back[-1] == "landing" and len(back) >= 3 and set(back[:-1]) == {"via"}  # a detour, the descent
+
+
+def _geo(frame, e: float, n: float, u: float = 0.0) -> dict:
+    lat, lon, _ = frame.enu_to_geodetic([e, n, frame.altitude_m])
+    return {"latitude_deg": float(lat), "longitude_deg": float(lon), "height_above_takeoff_m": u}
+
+
+def _low_volume_mission(**volume) -> dict:
+    """Take-off at the origin, a point 40 m north inspected from 12 m up, a low shed (ceiling 3 m)
+    between them: a leg straight over it would be clear in 3-D but breach the fence."""
+    data = yaml.safe_load((ROOT / "examples" / "hv_tower.yaml").read_text())
+    frame = mission_frame(MissionSpec.model_validate(data))
+    corners = [(-4.0, 15.0), (4.0, 15.0), (4.0, 22.0), (-4.0, 22.0)]
+    data["no_fly_volumes"] = [
+        {
+            "id": "shed",
+            "footprint": [{k: v for k, v in _geo(frame, e, n).items() if k != "height_above_takeoff_m"}
+                          for e, n in corners],
+            "floor_m": -2.0,
+            "ceiling_m": 3.0,
+            **volume,
+        }
+    ]
+    data["obstacles"] = []
+    data["landing"] = _geo(frame, 0.0, 0.0)
+    data["inspections"] = [
+        {
+            "id": "beacon",
+            "shape": {"kind": "point", "position": _geo(frame, 0.0, 40.0, 4.0)},
+            "standoff": {"min_m": 8.0, "max_m": 10.0},
+            "strategy": {"kind": "constant_tilt_yaw", "tilt_deg": -30.0, "yaw_deg": 0.0},
+            "processes": [
+                {"id": "p", "sensor_id": data["vehicle"]["sensors"][0]["id"], "measurement_duration_s": 1.0,
+                 "measurement_period_s": 1.0}
+            ],
+        }
+    ]
+    return data
+
+
+def test_a_leg_over_a_low_fenced_volume_gets_a_detour_round_it() -> None:
+    mission = MissionSpec.model_validate(_low_volume_mission())
+    flight = plan_mission(mission).flight_plan
+    shed = _footprints(mission)["shed"]
+    pos = np.array([w.position_enu_m for w in flight.waypoints])
+    assert pos[:, 2].max() > 3.0 + mission.vehicle.safety_margin_m  # 3-D, going over would have been clear
+    assert _plan_view_clearance(flight, shed) >= mission.vehicle.safety_margin_m - 1e-6
+    assert all(leg.collision_free for leg in flight.legs)
+    vias = [w for w in flight.waypoints if w.role == "via"]
+    assert len(vias) > 2  # the climb, the descent and the corners of the detour
+    beacon = next(w for w in flight.waypoints if w.role == "inspection")
+    assert beacon.targets and beacon.hover_s == 1.0
+
+
+def test_waypoints_over_a_fenced_footprint_are_unattainable_at_any_height() -> None:
+    """A beacon beyond the shed, seen 9 m away at 30 deg down from the south, puts its waypoint over the
+    footprint at 8.5 m, far above the 1 m ceiling: refused with the volume named, kept as rejected."""
+    data = _low_volume_mission(ceiling_m=1.0)
+    frame = mission_frame(MissionSpec.model_validate(data))
+    data["inspections"][0]["shape"]["position"] = _geo(frame, 0.0, 24.0, 4.0)
+    flight = plan_mission(MissionSpec.model_validate(data)).flight_plan
+    assert not [w for w in flight.waypoints if w.role == "inspection"]
+    (rejected,) = flight.rejected
+    (reason,) = rejected.reasons
+    assert (reason.code, reason.obstacle_id) == ("inside_solid", "shed")
+    assert "geofence excludes at every height" in reason.detail
+    assert rejected.position_enu_m is not None and rejected.position_enu_m[2] == pytest.approx(8.5)
+
+
+@pytest.mark.parametrize("where", ["takeoff", "landing"])
+def test_take_off_or_landing_inside_a_fenced_footprint_is_refused(where: str, tmp_path: Path) -> None:
+    data = _low_volume_mission()
+    frame = mission_frame(MissionSpec.model_validate(data))
+    shift = _geo(frame, 0.0, 18.0)
+    if where == "takeoff":
+        data["takeoff"]["latitude_deg"] = shift["latitude_deg"]
+    else:
+        data["landing"] = shift
+    refused = rf"{where}: lies within the footprint of no_fly_volumes\[0\] \(shed\)"
+    with pytest.raises(InputError, match=refused):
+        _plan_and_write(data, tmp_path)
+
+
+def test_a_footprint_without_area_is_refused(tmp_path: Path) -> None:
+    data = _low_volume_mission()
+    foot = data["no_fly_volumes"][0]["footprint"]
+    a, b = foot[0], foot[1]
+    foot[2] = {k: 2.0 * b[k] - a[k] for k in ("latitude_deg", "longitude_deg")}
+    data["no_fly_volumes"][0]["footprint"] = foot[:3]  # three points on a line
+    with pytest.raises(InputError, match=r"no_fly_volumes\[0\]\.footprint: the polygon has no area"):
+        _plan_and_write(data, tmp_path)

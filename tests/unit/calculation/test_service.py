@@ -20,7 +20,8 @@ def test_request_reply_carries_plans_prediction_and_uploads() -> None:
     mission = load_mission(EXAMPLES / "hv_tower.yaml")
     with InMemoryBus(request_timeout_s=30) as bus:
         bus.serve(keys.calc_run(), CalcRequest, handle_request)
-        reply = bus.request(keys.calc_run(), CalcRequest(request_id="r1", mission=mission), CalcReply, timeout_s=60)
+        request = CalcRequest(request_id="r1", mission=mission)
+        reply = bus.request(keys.calc_run(), request, CalcReply, timeout_s=60)
     assert reply.request_id == "r1"
     assert reply.flight_plan.mission_id == mission.id
     assert reply.prediction is not None and reply.prediction["duration_s"] > 0
@@ -32,8 +33,10 @@ def test_request_reply_carries_plans_prediction_and_uploads() -> None:
 
 def test_a_mission_that_cannot_be_planned_is_an_error_reply() -> None:
     mission = load_mission(EXAMPLES / "hv_tower.yaml")
-    broken = mission.model_copy(update={"vehicle": mission.vehicle.model_copy(update={"model": "no-such-drone"})})
+    vehicle = mission.vehicle.model_copy(update={"model": "no-such-drone"})
+    broken = mission.model_copy(update={"vehicle": vehicle})
     with InMemoryBus(request_timeout_s=30) as bus:
         bus.serve(keys.calc_run(), CalcRequest, handle_request)
         with pytest.raises(RemoteError, match="no-such-drone"):
-            bus.request(keys.calc_run(), CalcRequest(request_id="r2", mission=broken), CalcReply, timeout_s=60)
+            request = CalcRequest(request_id="r2", mission=broken)
+            bus.request(keys.calc_run(), request, CalcReply, timeout_s=60)

@@ -446,3 +446,23 @@ def test_the_model_normalises_and_refuses_a_zero_base_normal() -> None:
     assert m.CylinderShape(bottom_center=g, top_center=top, radius_m=1.0).base_normal_enu is None
     with pytest.raises(ValidationError, match=r"base_normal_enu\n.*must be a non-zero vector"):
         m.CylinderShape(bottom_center=g, top_center=top, radius_m=1.0, base_normal_enu=(0.0, 0.0, 0.0))
+
+
+def test_a_slender_tilted_face_is_still_sampled() -> None:
+    """A 0.4 m x 10 m face, its long side at 30 deg to the level direction, sampled every 2 m: a level
+    grid over its bounding box has no node inside it (the face used to get no samples at all, silently);
+    the grid then follows its longest edge, every 2 m along it, all on the face."""
+    normal = np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)  # a plane sloping up to the north
+    u = np.array([1.0, 0.0, 0.0])  # level in that plane
+    v = np.cross(normal, u)
+    a = math.radians(30.0)
+    along, across = math.cos(a) * u + math.sin(a) * v, -math.sin(a) * u + math.cos(a) * v
+    corners = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 0.4], [0.0, 0.4]])
+    verts = np.array([5.0, 5.0, 5.0]) + corners[:, :1] * along + corners[:, 1:] * across
+    g = PolygonGeometry(verts, "v")
+    surf = g.samples("surface", steps(2.0))[0]
+    assert len(surf) == 2 * (math.ceil(10 / 2.0) + 1)
+    rel = surf.points_enu_m - verts[0]
+    assert_allclose(rel @ g.normal, 0.0, atol=1e-9)
+    x, y = rel @ along, rel @ across
+    assert np.all((x > -1e-9) & (x < 10.0 + 1e-9) & (y > -1e-9) & (y < 0.4 + 1e-9))

@@ -10,9 +10,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from services.calculation.sampling import SampleSet
-from services.calculation.shapes import ConicalGeometry, PolygonGeometry, PolylineGeometry, SamplingSteps
+from services.calculation.geometry import axis_rotation
+from services.calculation.sampling import SampleSet, angle_count, segment_count
+from services.calculation.shapes import (
+    CircleGeometry,
+    ConicalGeometry,
+    PolygonGeometry,
+    PolyhedronGeometry,
+    PolylineGeometry,
+    SamplingSteps,
+)
 from services.calculation.strategies import apply_strategy
+from shared.errors import InputError
 from shared.geodesy import direction_enu_to_yaw_tilt_deg, wrap_deg_180
 from shared.messages import mission as m
 
@@ -315,3 +324,132 @@ def test_constant_tilt_normal_yaw_on_an_oblique_cone(axis, radius, lean, azimuth
     assert_allclose(los_tilt, tilt, atol=1e-6)
     brute, spacing = surface_distance(res.positions_enu_m[ok], g)
     assert np.all(brute >= d - 1e-7) and np.all(brute <= d + spacing)
+
+
+# ----------------------------------------------------- polyhedra, plates, discs, truncated solids
+
+
+def _rotation(direction: np.ndarray, spin_deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(spin_deg)), math.sin(math.radians(spin_deg))
+    return axis_rotation(direction) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _convex_base(k: int, size: float) -> np.ndarray:
+    """A convex k-gon in the local xy-plane, irregular but convex (angles spread round the circle)."""
+    angles = np.linspace(0.0, 2.0 * np.pi, k, endpoint=False) + 0.3 * np.sin(np.arange(k))
+    return np.column_stack([size * np.cos(angles), size * np.sin(angles), np.zeros(k)])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    kind=st.sampled_from(["right prism", "oblique prism", "pyramid", "polygon", "circle"]),
+    direction=vec,
+    spin=st.floats(0.0, 360.0),
+    origin=point,
+    k=st.integers(3, 6),
+    size=st.floats(1.0, 8.0),
+    lean=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+    height=st.floats(1.0, 12.0),
+    d=standoff,
+    yaw=st.floats(0.0, 359.0),
+    tilt=st.floats(-80.0, 60.0),
+)
+def test_faces_edges_and_discs_in_any_orientation(
+    kind, direction, spin, origin, k, size, lean, height, d, yaw, tilt
+) -> None:
+    """Samples on the shape; unit outward normals; normal waypoints d_med along them and, on the
+    faces of a convex solid, d_med from the solid itself; constant-tilt waypoints d_med from the face's
+    plane with the requested tilt and yaw; counts from the formulas."""
+    rot = _rotation(direction, spin)
+    to_enu = lambda local: origin + local @ rot.T  # noqa: E731
+    base = to_enu(_convex_base(k, size))
+    step = SamplingSteps(size / 3.0, math.radians(30.0), "p")
+    if kind == "circle":
+        g = CircleGeometry(origin, size, rot[:, 2], "c")
+    elif kind == "polygon":
+        g = PolygonGeometry(base, "v")
+    elif kind == "pyramid":
+        g = PolyhedronGeometry("pyramid", base, None, to_enu(np.array([lean[0], lean[1], height])), "s")
+    else:
+        sideways = lean if kind == "oblique prism" else (0.0, 0.0)
+        shift = np.array([sideways[0], sideways[1], height])
+        g = PolyhedronGeometry("prism", base, base + rot @ shift, None, "s")
+    solid = g.collider("s")
+    tol = 1e-8 * (1.0 + float(np.abs(origin).max()) + size + height + d)
+    names = {
+        "circle": ("circumference", "disc"),
+        "polygon": ("surface", "edges"),
+        "pyramid": ("lateral_faces", "base_face", "lateral_edges", "base_edges", "apex"),
+    }.get(kind, m.PrismShape.SUBFIGURES)
+    for name in names:
+        for ss in g.samples(name, step):
+            assert len(ss) > 0
+            assert_allclose(np.abs(solid.distance(ss.points_enu_m)), 0.0, atol=tol, err_msg=name)
+            assert ss.normals_enu is not None
+            assert_allclose(np.linalg.norm(ss.normals_enu, axis=1), 1.0, atol=1e-12)
+            normal = apply_strategy(ss, m.NormalStrategy(), d)
+            offset = normal.positions_enu_m - ss.points_enu_m
+            assert_allclose(offset, d * ss.normals_enu, atol=tol)
+            field = solid.distance(normal.positions_enu_m)
+            assert np.all(field > 0.0)  # outward
+            assert np.all(field <= d + tol)  # exact fields or lower bounds
+            if ss.element == "plane":
+                # in the face's plane, the normal perpendicular to it; a convex solid's face is d away
+                in_plane = (ss.points_enu_m - ss.points_enu_m[0]) @ ss.normals_enu[0]
+                assert_allclose(in_plane, 0.0, atol=tol)
+                if kind in ("right prism", "pyramid"):
+                    assert_allclose(field, d, atol=tol)
+                tilted = apply_strategy(ss, m.ConstantTiltYawStrategy(tilt_deg=tilt, yaw_deg=yaw), d)
+                ok = np.isfinite(tilted.positions_enu_m[:, 0])
+                height_above = (tilted.positions_enu_m[ok] - ss.points_enu_m[ok]) @ ss.normals_enu[0]
+                assert_allclose(height_above, d, atol=tol)
+                los = ss.points_enu_m[ok] - tilted.positions_enu_m[ok]
+                los_yaw, los_tilt = direction_enu_to_yaw_tilt_deg(los)
+                assert_allclose(los_tilt, tilt, atol=1e-6)
+                assert np.all(angle_error_deg(los_yaw, yaw) < 1e-6)
+    if kind == "circle":
+        assert len(g.samples("circumference", step)[0]) == angle_count(math.radians(30.0))
+        rings = segment_count(size, size / 3.0) - 1
+        assert len(g.samples("disc", step)[0]) == 1 + rings * angle_count(math.radians(30.0))
+    if kind in ("right prism", "oblique prism"):
+        for e, ss in enumerate(g.samples("lateral_edges", step)):
+            a, b = g.edges[f"lateral_edge_{e}"][:2]  # type: ignore[attr-defined]
+            assert len(ss) == segment_count(float(np.linalg.norm(b - a)), size / 3.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    cone=st.booleans(),
+    axis=vec,
+    lean=st.sampled_from([0.0, 0.0, 15.0, 35.0]),
+    azimuth=st.floats(0.0, 360.0),
+    tilt_b=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
+    tilt_t=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
+    d=standoff,
+)
+def test_truncated_solids_normal_waypoints_are_d_med_from_the_solid(
+    cone, axis, lean, azimuth, tilt_b, tilt_t, d
+) -> None:
+    """Right or oblique, cut by two tilted planes: every sub-figure's normal waypoint is d_med from the
+    solid by its exact field (the sample is the nearest point of the convex solid)."""
+    base = np.array([1.0, -2.0, 0.5])
+    w = axis / np.linalg.norm(axis)
+    u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(w, u)
+    planes = (
+        (base + 0.25 * axis, w + tilt_b[0] * u + tilt_b[1] * v),
+        (base + 0.65 * axis, w + tilt_t[0] * u + tilt_t[1] * v),
+    )
+    kind = "truncated_cone" if cone else "truncated_cylinder"
+    normal = leaning(axis, lean, azimuth) if lean else None
+    try:
+        g = ConicalGeometry(kind, base, axis, 2.0, 0.0 if cone else 2.0, planes, "s", base_normal=normal)
+    except InputError:  # the lean tilts a generator past a cutting plane
+        return
+    solid = g.collider("s")
+    for sub in m.TruncatedConeShape.SUBFIGURES:
+        ss = g.samples(sub, STEPS)[0]
+        res = apply_strategy(ss, m.NormalStrategy(), d)
+        assert_allclose(np.abs(solid.distance(ss.points_enu_m)), 0.0, atol=1e-7)
+        assert_allclose(solid.distance(res.positions_enu_m), d, atol=1e-7 * (1 + d), err_msg=sub)

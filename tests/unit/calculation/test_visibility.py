@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from services.calculation.colliders import (
+    ColumnCollider,
     ConicalCollider,
     ObliqueConicalCollider,
     PlateCollider,
@@ -193,6 +194,10 @@ def _solid(kind: str, lean: float, azimuth: float, cut: bool) -> ConicalGeometry
 def test_oblique_field_is_exact_and_its_sign_is_the_inside_test(kind, lean, azimuth, cut, seed) -> None:
     """Whole or cut: never above the distance to a dense sampling of the boundary, within its spacing
     of it, negative exactly inside (sections within their circle, between the end planes)."""
+    _field_matches_brute_force(kind, lean, azimuth, cut, seed)
+
+
+def _field_matches_brute_force(kind: str, lean: float, azimuth: float, cut: bool, seed: int) -> None:
     try:
         g = _solid(kind, lean, azimuth, cut)
     except InputError:  # a strong lean can tilt the generators past a cutting plane
@@ -217,3 +222,74 @@ def test_oblique_field_is_exact_and_its_sign_is_the_inside_test(kind, lean, azim
     else:
         inside &= (t > 0.0) & (t < 1.0)
     assert np.array_equal(d < 0.0, inside)
+
+
+def test_a_right_truncated_cylinder_measures_to_its_tilted_rim_exactly() -> None:
+    """A vertical cylinder (R 1 m, 0 to 10 m) cut at the top by the plane x + z = 8 (45 deg): from
+    (-2, 0, 10.5) the nearest point is the rim's high point (-1, 0, 9), sqrt(1 + 1.5^2) = 1.80 m away.
+    The capped-cone field with the cut half-space on top (the collider right truncated solids used to
+    get) says 1.12 m, and a waypoint there looked nearer its shape than it is."""
+    planes = (
+        (np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0])),
+        (np.array([0.0, 0.0, 8.0]), np.array([1.0, 0.0, 1.0])),
+    )
+    g = ConicalGeometry("truncated_cylinder", np.zeros(3), np.array([0.0, 0.0, 10.0]), 1.0, 1.0, planes, "s")
+    col = g.collider("c")
+    assert isinstance(col, ObliqueConicalCollider)
+    p = np.array([[-2.0, 0.0, 10.5]])
+    assert_allclose(col.distance(p), [np.hypot(1.0, 1.5)], atol=1e-9)
+    old = ConicalCollider.build("c", np.zeros(3), np.array([0.0, 0.0, 10.0]), 1.0, 1.0, list(g.planes))
+    assert old.distance(p)[0] == pytest.approx(np.hypot(1.0, 0.5))
+    # inside, on the axis half-way: 1 m from the wall; below the bottom cut: its height
+    assert_allclose(col.distance(np.array([[0.0, 0.0, 4.0], [0.0, 0.0, -1.0]])), [-1.0, 1.5], atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(kind=st.sampled_from(["cylinder", "cone"]), seed=st.integers(0, 2**16))
+def test_right_truncated_fields_are_exact_and_their_sign_is_the_inside_test(kind, seed) -> None:
+    """The same brute-force oracle as for oblique solids, on right ones cut by tilted planes."""
+    _field_matches_brute_force(kind, 0.0, 0.0, True, seed)
+
+
+# ------------------------------------------------------------------------ fenced no-fly columns
+
+SHED = ColumnCollider.build("shed", np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]]), -1.0, 2.5)
+
+
+def test_a_fenced_volume_is_a_column_at_every_height() -> None:
+    """The plan-view distance to the footprint, whatever the height: far above the 2.5 m ceiling a point
+    over the footprint is inside; the bounds are a circle, not a sphere."""
+    pts = np.array([[2.0, 1.0, 0.0], [2.0, 1.0, 500.0], [6.0, 1.0, -300.0], [7.0, 7.0, 40.0]])
+    assert_allclose(SHED.distance(pts), [-1.0, -1.0, 2.0, 5.0])
+    assert SHED.near_points(np.array([[2.0, 1.0, 1e4]]), 0.0).all()
+    far_above = SHED.near_segments(np.array([[-5.0, 1.0, 900.0]]), np.array([[9.0, 1.0, 900.0]]), 0.5)
+    assert far_above.tolist() == [True]
+    assert trace_segments(np.array([[-5.0, 1.0, 900.0]]), np.array([[9.0, 1.0, 900.0]]), [SHED], 0.5) == 0
+    roof = SHED.finite().distance(np.array([[2.0, 1.0, 4.0], [2.0, 1.0, 2.0]]))
+    assert_allclose(roof, [1.5, -0.5])  # what stands there: the volume between floor and ceiling
+
+
+def test_over_a_fenced_footprint_a_waypoint_is_inside_but_the_view_across_it_is_open() -> None:
+    """Looking past the shed at the tower's foot (the tower is the inspected shape)."""
+    colliders, sight = [TOWER, SHED], [TOWER, SHED.finite()]
+    reasons = check_waypoints(
+        _checks([[2.0, 1.0, 12.0], [-3.0, 1.0, 6.0], [-1.0, 1.0, 6.0]], [[9.0, 1.0, 0.5]] * 3),
+        colliders,
+        safety_margin_m=1.5,
+        min_height_m=2.0,
+        max_upward_tilt_deg=30.0,
+        sight_colliders=sight,
+    )
+    ((code, detail, who),) = reasons[0]
+    assert (code, who) == ("inside_solid", "shed") and "at every height" in detail
+    assert reasons[1] == []  # it looks over the 2.5 m roof at a point beyond: not occluded by the column
+    assert [(c, who) for c, _, who in reasons[2]] == [("too_close", "shed")]  # 1 m beside the fence
+    # judged by the column itself, the view would be blocked
+    blind = check_waypoints(
+        _checks([[-3.0, 1.0, 6.0]], [[9.0, 1.0, 0.5]]),
+        colliders,
+        safety_margin_m=1.5,
+        min_height_m=2.0,
+        max_upward_tilt_deg=30.0,
+    )
+    assert [(c, who) for c, _, who in blind[0]] == [("occluded", "shed")]

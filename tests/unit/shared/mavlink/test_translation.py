@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from shared.mavlink.translation import Cmd, Frame, translate
 from shared.errors import InputError
+from shared.mavlink.translation import Cmd, Frame, translate
 
 NAV = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}
 
@@ -105,6 +105,19 @@ def test_unknown_profile_is_refused_by_name(planned) -> None:
     mission, plan, meas = planned("hv_tower")
     with pytest.raises(InputError, match="profile: unknown MAVLink profile 'ardu'"):
         translate(plan, meas, mission, profile="ardu")
+
+
+def test_the_fence_keeps_each_no_fly_footprint_as_an_exclusion_polygon(planned) -> None:
+    """solar_field: the planner routes round the inverter house (a column to it), and the vehicle
+    still gets the house's footprint as a fence polygon, vertex for vertex, with no height."""
+    mission, plan, meas = planned("solar_field")
+    (volume,) = mission.no_fly_volumes
+    for flight in translate(plan, meas, mission, max_items=100_000):
+        fence = flight.fence
+        assert [(i.x, i.y) for i in fence] == [(v.latitude_deg, v.longitude_deg) for v in volume.footprint]
+        assert all(i.command == Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION for i in fence)
+        assert all(i.param1 == len(volume.footprint) and i.mission_type == 1 for i in fence)
+        assert [i.seq for i in fence] == list(range(len(fence)))
 
 
 def test_fence_and_rally(planned) -> None:
