@@ -49,8 +49,10 @@ CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
 SETTLE_DISTANCE_M = 0.15
 SETTLE_SPEED_M_S = 0.1
-"""Holding a waypoint, the model stops stepping cycles once the trajectory and the vehicle are this close
-and this slow: the rest of the approach is one piece (error under SETTLE_DISTANCE_M, for a few seconds)."""
+SETTLE_MIN_HOLD_S = 5.0
+"""Holding a waypoint with at least SETTLE_MIN_HOLD_S to go, the model stops stepping cycles once the
+trajectory and the vehicle are this close and this slow: the rest of the approach is one piece (error
+under SETTLE_DISTANCE_M, for a few seconds) and the vehicle's controllers are taken as converged."""
 
 
 def brake_speed(jerk: float, accel: float, distance: float, final_speed: float) -> float:
@@ -506,7 +508,7 @@ class _Model:
             ax.x = ax.x0 = x
             ax.v = ax.a = ax.v0 = ax.a0 = ax.t = 0.0
             ax.durations = (0.0, 0.0, 0.0)
-        if self.tracker is not None:
+        if self.tracker is not None:  # converged: on the target at rest, integrators holding the wind
             self.tracker.place(target)
         if duration > 0.0:
             self.t += duration
@@ -550,7 +552,10 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     def hold(target: tuple[float, float, float], yaw: float | None, until_s: float, leg: int) -> None:
         """Hold ``target`` until ``until_s`` (``inf``: until at rest on it)."""
         while m.t < until_s - 1e-9 and m.t < deadline:
-            if (m.at_rest() and max(math.dist(m.pos(), target), math.dist(m.vehicle(), target)) < SETTLE_DISTANCE_M
+            # skip the rest once settling and with time left to converge (the vehicle's integrators
+            # still hold what braking taught them; a short hold ends before they forget it)
+            if (until_s - m.t >= SETTLE_MIN_HOLD_S and m.at_rest()
+                    and max(math.dist(m.pos(), target), math.dist(m.vehicle(), target)) < SETTLE_DISTANCE_M
                     and (yaw is None or _yaw_error(m.yaw, yaw) < 1e-6)):
                 m.settle(target, until_s, leg)
                 return
