@@ -720,7 +720,7 @@ class Navigator:
         _, _, home_d = self.home_ned_m()
         height = home_d - float(self.dyn.position_ned_m[2])
         low, high = p["MPC_LAND_ALT2"], p["MPC_LAND_ALT1"]
-        climb = self.limits().speed_up_m_s
+        climb = self.dyn.limits.speed_up_m_s  # set from the parameters at the start of this step
         if height <= low or high <= low:
             speed = p["MPC_TKO_SPEED"]
         elif height >= high:
@@ -743,7 +743,7 @@ class Navigator:
         _, _, home_d = self.home_ned_m()
         height = home_d - float(self.dyn.position_ned_m[2])
         p = self.params
-        fast, slow = self.limits().speed_down_m_s, p["MPC_LAND_SPEED"]
+        fast, slow = self.dyn.limits.speed_down_m_s, p["MPC_LAND_SPEED"]
         alt1, alt2 = p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"]
         if height <= alt2:
             speed = slow

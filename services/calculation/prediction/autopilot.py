@@ -410,6 +410,8 @@ class _Model:
             return False
         if any(ax.a != 0.0 or ax.v != ax.target or ax.total() > 0.0 for ax in self.axes):
             return False
+        if nxt is not None:
+            return False  # the corner speed ahead changes the brake point: step it
         tr = self.tracker
         if tr is not None and not tr.steady((self.axes[0].v, self.axes[1].v, self.axes[2].v)):
             return False
@@ -425,10 +427,7 @@ class _Model:
                 return False  # not heading straight at the target
             axy = lim.acc_xy_m_s2 * self.scale_a
             b = 4.0 * axy * axy / j
-            exit_v = 0.0 if nxt is None else speed  # conservative: a corner ahead may brake later only
-            brake = (speed * speed + b * speed - exit_v * exit_v) / (2.0 * axy) if nxt is None else math.inf
-            if nxt is not None:
-                return False
+            brake = (speed * speed + b * speed) / (2.0 * axy)
             room = min(room, (dist - max(brake, radius)) / speed)
         elif dist > 1e-9:
             return False
@@ -545,7 +544,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         x, y, z = m.vehicle()
         return math.hypot(target[0] - x, target[1] - y) <= radius and abs(target[2] - z) <= lim.nav_mc_alt_rad_m
 
-    def settle_yaw(target: tuple[float, float, float], yaw: float, leg: int, previous, radius: float) -> None:
+    def settle_yaw(target: tuple[float, float, float], yaw: float, leg: int, radius: float) -> None:
         while _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t < deadline:
             m.cycle(target, None, None, yaw, leg, "hold", radius=radius)
 
@@ -575,7 +574,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 up = min(up, (lim.tko_speed_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
             m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up)
         if _yaw_error(m.yaw, yaw0) > lim.mis_yaw_err_deg:
-            settle_yaw(tko, yaw0, 0, None, lim.nav_acc_rad_m)
+            settle_yaw(tko, yaw0, 0, lim.nav_acc_rad_m)
             m.cycle(tko, None, None, yaw0, 0, "hold")
         previous = tko
     elif hold_s[0] > 0.0:
@@ -595,7 +594,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         out.arrival_s.append(m.t)
         previous = target
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg:
-            settle_yaw(target, yaw, i - 1, previous, radius)
+            settle_yaw(target, yaw, i - 1, radius)
             passes = False
         if not passes and hold_s[i] > 0.0:
             hold(target, yaw, m.t + float(hold_s[i]), i - 1)

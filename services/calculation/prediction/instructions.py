@@ -108,7 +108,6 @@ class _Limits:
     yaw_acc: float
     tilt_rad: float
     tko_speed: float
-    tko_acc: float
     land_speed: float
 
 
@@ -131,7 +130,7 @@ def _limits(g: GuidanceParams, apm: ApmModel, warnings: list[str]) -> _Limits:
     tko = min(g.mpc_tko_speed_m_s, up)
     return _Limits(cruise, up, down, acc_h, acc_up, acc_dn, g.mpc_jerk_auto_m_s3, yaw_rate,
                    g.mpc_yawrauto_acc_deg_s2, math.radians(tilt), tko,
-                   min(tko / g.mpc_tko_ramp_t_s, acc_up), min(g.mpc_land_speed_m_s, down))
+                   min(g.mpc_land_speed_m_s, down))
 
 
 def _force_ok(apm: ApmModel, u: FloatArray, v: float, a: float, wind: FloatArray, tilt_rad: float,

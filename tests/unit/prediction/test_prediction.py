@@ -137,7 +137,6 @@ def test_the_vehicle_follows_the_trajectory_through_px4s_controllers() -> None:
     assert_allclose(s.position_enu_m[-1], [28.8, 21.6, 20], atol=1e-6)
     assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-6)
     # never further from the (time-stretched) trajectory than MPC_XY_ERR_MAX
-    from services.calculation.prediction.autopilot import AutopilotLimits  # noqa: F401  (documented model)
     speed = np.linalg.norm(s.velocity_enu_m_s[:, :2], axis=1)
     assert speed.max() <= G.mpc_xy_cruise_m_s * 1.05
 
