@@ -121,6 +121,10 @@ class SimVehicleSettings(_Section):
     them to the mission's vehicle model)."""
     drag_linear_n_s_m: float = Field(default=0.10, ge=0.0)
     drag_quadratic_n_s2_m2: float = Field(default=0.06, ge=0.0)
+    drag_vertical_n_s_m: float | None = Field(default=None, ge=0.0)
+    """Linear drag along the vertical (None: drag_linear_n_s_m)."""
+    attitude_time_constant_s: float = Field(default=0.10, gt=0.0)
+    motor_time_constant_s: float = Field(default=0.04, gt=0.0)
     battery_capacity_wh: float = Field(default=80.0, gt=0.0)
     hover_power_w: float = Field(default=180.0, gt=0.0)
 

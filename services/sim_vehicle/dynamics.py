@@ -54,10 +54,11 @@ class Airframe:
     hover_thrust: float = 0.5  # collective that balances gravity (MPC_THR_HOVER)
     thrust_min: float = 0.05
     thrust_max: float = 1.0
-    motor_time_constant_s: float = 0.04
-    attitude_time_constant_s: float = 0.10
+    motor_time_constant_s: float = 0.04  # first-order lag of the collective thrust
+    attitude_time_constant_s: float = 0.10  # first-order lag of the body z axis (the tilt)
     drag_linear_n_s_m: float = 0.10  # N per m/s of air-relative speed
     drag_quadratic_n_s2_m2: float = 0.06  # N per (m/s)^2
+    drag_vertical_n_s_m: float | None = None  # linear drag along the vertical (None: drag_linear_n_s_m)
     battery_capacity_wh: float = 80.0
     battery_cells: int = 4
     hover_power_w: float = 180.0
@@ -212,6 +213,11 @@ def rotation_to_quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
         s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2.0
         q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
     return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+
+
+def _lag(dt_s: float, time_constant_s: float) -> float:
+    """The share of the way to its setpoint a first-order lag goes in ``dt_s`` (1: no lag)."""
+    return 1.0 - math.exp(-dt_s / time_constant_s) if time_constant_s > 0.0 else 1.0
 
 
 def _wrap_pi(angle_rad: float) -> float:
@@ -378,14 +384,12 @@ class Dynamics:
         else:
             body_z_sp, thrust_sp, yaw_sp = self._control(setpoint, dt_s)
             thrust_sp = min(max(thrust_sp, af.thrust_min), af.thrust_max)
-        # motors: first-order lag, then saturation
-        self.thrust += (thrust_sp - self.thrust) * min(1.0, dt_s / af.motor_time_constant_s)
+        # motors: first-order lag (exact over the tick for a setpoint held through it), then saturation
+        self.thrust += (thrust_sp - self.thrust) * _lag(dt_s, af.motor_time_constant_s)
         self.thrust = min(max(self.thrust, 0.0), af.thrust_max)
         # attitude: body z follows its setpoint with a first-order lag; yaw rate-limited
         if not self.on_ground or self.thrust > af.hover_thrust * 0.5:
-            bz = self.body_z_ned + (body_z_sp - self.body_z_ned) * min(
-                1.0, dt_s / af.attitude_time_constant_s
-            )
+            bz = self.body_z_ned + (body_z_sp - self.body_z_ned) * _lag(dt_s, af.attitude_time_constant_s)
             self.body_z_ned = bz / float(np.linalg.norm(bz))
             self._step_yaw(yaw_sp, dt_s)
         else:
@@ -394,17 +398,22 @@ class Dynamics:
         thrust_acc = self.thrust * GRAVITY_M_S2 / af.hover_thrust
         v_air = self.velocity_ned_m_s - wind
         speed_air = float(np.linalg.norm(v_air))
-        drag = -(af.drag_linear_n_s_m + af.drag_quadratic_n_s2_m2 * speed_air) * v_air / af.mass_kg
+        linear = af.drag_linear_n_s_m
+        vertical = linear if af.drag_vertical_n_s_m is None else af.drag_vertical_n_s_m
+        quadratic = af.drag_quadratic_n_s2_m2 * speed_air
+        drag = -np.array([linear + quadratic, linear + quadratic, vertical + quadratic]) * v_air / af.mass_kg
         acc = -thrust_acc * self.body_z_ned + np.array([0.0, 0.0, GRAVITY_M_S2]) + drag
         if self.on_ground:
             acc[0:2] = 0.0  # ground friction holds it until it lifts off
             if acc[2] > 0.0:
                 acc[2] = 0.0
         self.accel_ned_m_s2 = acc
-        self.velocity_ned_m_s = self.velocity_ned_m_s + acc * dt_s
+        v0 = self.velocity_ned_m_s
+        self.velocity_ned_m_s = v0 + acc * dt_s
         if self.on_ground:
             self.velocity_ned_m_s[0:2] = 0.0
-        self.position_ned_m = self.position_ned_m + self.velocity_ned_m_s * dt_s
+        # the acceleration is held through the tick: the position moves at the mean velocity
+        self.position_ned_m = self.position_ned_m + 0.5 * (v0 + self.velocity_ned_m_s) * dt_s
         # ground contact at the home plane (flat terrain)
         if self.position_ned_m[2] >= 0.0:
             self.position_ned_m[2] = 0.0

@@ -252,6 +252,11 @@ class Navigator:
         return self.dyn.armed
 
     @property
+    def item_phase(self) -> str:
+        """Where the current position item is: fly, yaw (turning on it), hold, or descend (landing)."""
+        return self._item.phase
+
+    @property
     def landed(self) -> bool:
         return self.dyn.on_ground
 

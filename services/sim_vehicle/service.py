@@ -73,6 +73,9 @@ def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | No
         "mass_kg": defaults.mass_kg,
         "drag_linear_n_s_m": defaults.drag_linear_n_s_m,
         "drag_quadratic_n_s2_m2": defaults.drag_quadratic_n_s2_m2,
+        "drag_vertical_n_s_m": defaults.drag_vertical_n_s_m,
+        "attitude_time_constant_s": defaults.attitude_time_constant_s,
+        "motor_time_constant_s": defaults.motor_time_constant_s,
         "battery_capacity_wh": defaults.battery_capacity_wh,
         "hover_power_w": defaults.hover_power_w,
     }

@@ -108,6 +108,9 @@ class SimVehicleConfig(BaseModel):
     mass_kg: float = Field(1.5, gt=0.0, description="airframe mass (the thrust is normalised to it)")
     drag_linear_n_s_m: float = Field(0.10, ge=0.0, description="drag per m/s of air-relative speed")
     drag_quadratic_n_s2_m2: float = Field(0.06, ge=0.0, description="drag per (m/s)^2")
+    drag_vertical_n_s_m: float | None = Field(None, ge=0.0, description="vertical linear drag (None: drag_linear)")
+    attitude_time_constant_s: float = Field(0.10, gt=0.0, description="first-order lag of the tilt")
+    motor_time_constant_s: float = Field(0.04, gt=0.0, description="first-order lag of the thrust")
     hover_power_w: float = Field(180.0, gt=0.0)
 
     @model_validator(mode="after")
@@ -204,7 +207,9 @@ class SimVehicle:
             rng,
             airframe=Airframe(
                 mass_kg=config.mass_kg, drag_linear_n_s_m=config.drag_linear_n_s_m,
-                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2, battery_capacity_wh=config.battery_capacity_wh,
+                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2, drag_vertical_n_s_m=config.drag_vertical_n_s_m,
+                attitude_time_constant_s=config.attitude_time_constant_s,
+                motor_time_constant_s=config.motor_time_constant_s, battery_capacity_wh=config.battery_capacity_wh,
                 hover_power_w=config.hover_power_w,
             ),
             wind=wind,
@@ -217,7 +222,7 @@ class SimVehicle:
         self.mission = MissionProtocol(
             self.system_id,
             AUTOPILOT_COMPONENT_ID,
-            self._on_stored,
+            self.store,
             self.nav.set_current,
             lambda: self.nav.current_seq,
         )
@@ -230,7 +235,8 @@ class SimVehicle:
         self._mission_link: int | None = None
 
     # ------------------------------------------------------------------ inputs
-    def _on_stored(self, mission_type: int, items: list[MissionItem]) -> None:
+    def store(self, mission_type: int, items: list[MissionItem]) -> None:
+        """Take a completed upload of ``mission_type`` (mission, fence or rally) as the vehicle's own."""
         if mission_type == MISSION_TYPE.MISSION:
             self.nav.set_mission(items)
         elif mission_type == MISSION_TYPE.FENCE:

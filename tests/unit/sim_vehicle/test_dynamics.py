@@ -9,6 +9,7 @@ from numpy.testing import assert_allclose
 
 from services.sim_vehicle.dynamics import (
     GRAVITY_M_S2,
+    Airframe,
     Dynamics,
     GuidanceLimits,
     Setpoint,
@@ -118,3 +119,19 @@ def test_rotation_helpers_agree() -> None:
     w, x, y, z = rotation_to_quaternion(r)
     assert_allclose(w * w + x * x + y * y + z * z, 1.0)
     assert abs(GRAVITY_M_S2 - 9.80665) < 1e-12
+
+
+def test_vertical_drag_is_its_own_and_costs_thrust_in_a_steady_climb() -> None:
+    def climbing(vertical: float | None) -> Dynamics:
+        af = Airframe(mass_kg=2.0, drag_linear_n_s_m=0.5, drag_quadratic_n_s2_m2=0.0, drag_vertical_n_s_m=vertical)
+        dyn = _armed(airframe=af, limits=GuidanceLimits(speed_up_m_s=2.0))
+        _fly(dyn, Setpoint((0.0, 0.0, -200.0)), 20.0)  # long enough for the integrator to learn the drag
+        assert_allclose(-dyn.velocity_ned_m_s[2], 2.0, atol=0.01)
+        return dyn
+
+    for vertical, expected in ((None, 0.5), (1.5, 1.5)):
+        dyn = climbing(vertical)
+        # thrust beyond the weight = the vertical drag at 2 m/s
+        extra = dyn.thrust * GRAVITY_M_S2 / dyn.airframe.hover_thrust - GRAVITY_M_S2
+        assert_allclose(extra, expected * 2.0 / dyn.airframe.mass_kg, rtol=0.02)
+
