@@ -51,9 +51,7 @@ def fly(name: str, speed_factor: float, work: Path, instance: int) -> dict[str, 
     apm = resolve_vehicle(spec.vehicle.model)  # the simulated airframe is the vehicle planned for
     config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=api_port, speed_factor=speed_factor,
                               home_latitude_deg=t.latitude_deg, home_longitude_deg=t.longitude_deg,
-                              home_altitude_amsl_m=t.altitude_amsl_m, mass_kg=apm.mass_kg,
-                              drag_linear_n_s_m=apm.k_s_n_s_m, drag_quadratic_n_s2_m2=0.0,
-                              battery_capacity_wh=apm.battery_energy_wh, hover_power_w=apm.hover_power_w())
+                              home_altitude_amsl_m=t.altitude_amsl_m, **apm.airframe())
     stop = threading.Event()
     vehicle = threading.Thread(target=run_vehicle, args=(config, stop), daemon=True)
     vehicle.start()

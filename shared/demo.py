@@ -85,10 +85,7 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
                                                       takeoff.altitude_amsl_m])
     # ... and flies like the vehicle the mission is planned for (mass, drag, battery from its model)
     apm = resolve_vehicle(spec.vehicle.model)
-    os.environ |= {"MDS_SIM_VEHICLE__MASS_KG": str(apm.mass_kg), "MDS_SIM_VEHICLE__DRAG_LINEAR_N_S_M": str(apm.k_s_n_s_m),
-                   "MDS_SIM_VEHICLE__DRAG_QUADRATIC_N_S2_M2": "0",
-                   "MDS_SIM_VEHICLE__BATTERY_CAPACITY_WH": str(apm.battery_energy_wh),
-                   "MDS_SIM_VEHICLE__HOVER_POWER_W": str(apm.hover_power_w())}
+    os.environ |= {f"MDS_SIM_VEHICLE__{name.upper()}": str(value) for name, value in apm.airframe().items()}
     settings = load_settings()
     vehicle_id = next(iter(settings.drone_interface.vehicles))
     spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": vehicle_id})})

@@ -55,6 +55,10 @@ class ApmModel:
     battery_voltage_v: float
     hover_efficiency: float
     avionics_power_w: float
+    attitude_time_constant_s: float = 0.10
+    """How fast the tilt follows the attitude setpoint: a first-order lag (the attitude loop's bandwidth)."""
+    motor_time_constant_s: float = 0.04
+    """How fast the collective thrust follows its setpoint: a first-order lag (rotor spin-up)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -93,6 +97,15 @@ class ApmModel:
     def battery_energy_wh(self) -> float:
         """Nominal battery energy (Wh)."""
         return self.battery_capacity_mah * 1e-3 * self.battery_voltage_v
+
+    def airframe(self) -> dict[str, float]:
+        """What a simulated vehicle needs to fly like this one: the ``[sim_vehicle]`` settings by name
+        (linear drag only: the APM's friction is linear)."""
+        return {"mass_kg": self.mass_kg, "drag_linear_n_s_m": self.k_s_n_s_m,
+                "drag_vertical_n_s_m": self.k_u_n_s_m, "drag_quadratic_n_s2_m2": 0.0,
+                "attitude_time_constant_s": self.attitude_time_constant_s,
+                "motor_time_constant_s": self.motor_time_constant_s,
+                "battery_capacity_wh": self.battery_energy_wh, "hover_power_w": self.hover_power_w()}
 
     def hover_power_w(self, air_density_kg_m3: float = 1.225) -> float:
         """Electrical power in still-air hover (W)."""
@@ -134,7 +147,8 @@ CATALOG: dict[str, ApmModel] = {
             "1552 (15 x 5.2 in) propellers, 4114 Pro 400 KV motors, 6S LiPo, take-off weight 6.0-11.0 kg, "
             "hover power 1500 W and hover time 15 min at 9.5 kg with 15000 mAh. Mass 9.5 kg as in that "
             "rating. Assumed: C_T 0.11 for b, thrust-to-weight 2.0 for Omega_max, top speed 16 m/s at "
-            "35 deg tilt for k_s, k_u = 1.5 k_s."
+            "35 deg tilt for k_s, k_u = 1.5 k_s, attitude lag 0.12 s and rotor spin-up 0.06 s (15 in "
+            "propellers)."
         ),
         mass_kg=9.5,
         rotor_count=8,
@@ -153,6 +167,8 @@ CATALOG: dict[str, ApmModel] = {
         battery_voltage_v=22.2,
         hover_efficiency=_efficiency(9.5, 8, 0.381, 1500.0, 20.0),
         avionics_power_w=20.0,
+        attitude_time_constant_s=0.12,
+        motor_time_constant_s=0.06,
     ),
     "parrot_bebop2": ApmModel(
         name="parrot_bebop2",
@@ -160,7 +176,8 @@ CATALOG: dict[str, ApmModel] = {
             "Parrot Bebop 2 specifications (parrot.com, Bebop 2 technical sheet): 500 g with battery, "
             "4 rotors, 2700 mAh 11.1 V (3S) battery, 25 min flight time, 16 m/s horizontal and 6 m/s "
             "vertical top speed. Assumed: 6 in (0.152 m) propellers with C_T 0.10, thrust-to-weight 2.2, "
-            "35 deg max tilt, hover power = battery energy / 25 min."
+            "35 deg max tilt, hover power = battery energy / 25 min, attitude lag 0.06 s and rotor spin-up "
+            "0.02 s (small propellers)."
         ),
         mass_kg=0.5,
         rotor_count=4,
@@ -179,6 +196,8 @@ CATALOG: dict[str, ApmModel] = {
         battery_voltage_v=11.1,
         hover_efficiency=_efficiency(0.5, 4, 0.152, 2.7 * 11.1 / (25 / 60), 3.0),
         avionics_power_w=3.0,
+        attitude_time_constant_s=0.06,
+        motor_time_constant_s=0.02,
     ),
     "generic_quad_5kg": ApmModel(
         name="generic_quad_5kg",
@@ -186,7 +205,8 @@ CATALOG: dict[str, ApmModel] = {
             "Generic 5 kg inspection quad, parameters assumed to be representative of the class (compare "
             "DJI Matrice 300 RTK specifications: 6.3 kg, 21 in propellers, 2 x 274 Wh, 55 min hover, "
             "23 m/s): 5.0 kg, 4 x 22 in (0.559 m) propellers with C_T 0.11, thrust-to-weight 2.0, "
-            "12S 10000 mAh (44.4 V), hover time 45 min, 35 deg tilt, 17 m/s top speed."
+            "12S 10000 mAh (44.4 V), hover time 45 min, 35 deg tilt, 17 m/s top speed, attitude lag 0.12 s "
+            "and rotor spin-up 0.07 s (22 in propellers)."
         ),
         mass_kg=5.0,
         rotor_count=4,
@@ -205,6 +225,8 @@ CATALOG: dict[str, ApmModel] = {
         battery_voltage_v=44.4,
         hover_efficiency=_efficiency(5.0, 4, 0.559, 10.0 * 44.4 / 0.75, 15.0),
         avionics_power_w=15.0,
+        attitude_time_constant_s=0.12,
+        motor_time_constant_s=0.07,
     ),
 }
 

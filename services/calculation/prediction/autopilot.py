@@ -10,10 +10,9 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
   NAV_DELAY for the hover, NAV_LAND. A waypoint is reached inside its acceptance radius horizontally and
   ``NAV_MC_ALT_RAD`` vertically; then the yaw must be within ``MIS_YAW_ERR``; then the delay runs while
   the vehicle keeps holding the waypoint. The next waypoint is handed to the trajectory (so the vehicle
-  keeps some speed through a corner) only when the current one has no delay. (The simulated vehicle's
-  navigator starts a delay one 20 ms cycle after the waypoint is reached; modelling that cycle made the
-  prediction of three of four benchmark missions worse, so something else of the same size is still
-  unmodelled: it is left out until that is found.)
+  keeps some speed through a corner) only when the current one has no delay. The delay item starts one
+  navigator cycle after the waypoint item completes (the navigator takes up the next item in its next
+  cycle).
 * **Trajectory generator** (``PositionSmoothing``): the velocity asked for is towards the target at the
   highest speed from which the vehicle still brakes to the speed allowed there, ``(-b + sqrt(b^2 + 8 a d
   + 4 v_f^2)) / 2`` with ``b = 4 a^2 / j`` (``computeMaxSpeedFromDistance``), ``v_f`` zero at a stop and
@@ -27,10 +26,14 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
   MPC_LAND_ALT1 and MPC_LAND_ALT2.
 * **Heading**: towards the waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
   acceleration ``MPC_YAWRAUTO_ACC``, braking to stop on it.
+* **Vehicle** (:class:`VehicleTracking`): PX4's position and velocity controllers on the point mass, its
+  drag unknown to them, its tilt and thrust following their setpoints through first-order lags (the APM's
+  attitude and motor time constants), and PX4's time stretch while it lags behind the trajectory. The
+  reached events are decided on this vehicle, not on the trajectory.
 
-Known departures: the model's vehicle follows the trajectory exactly (a real one lags it a little, and PX4
-slows the trajectory down while it lags by a share of MPC_XY_ERR_MAX), so the reached events come a
-little early; PX4's vertical corner speed is computed on the vertical profile of the two legs.
+Known departures: the vertical corner speed is computed on the vertical profile of the two legs; the
+camera and gimbal items between two waypoints take no cycle of their own (PX4 may spend one on each).
+
 The simulated vehicle (``services/sim_vehicle``) carries its own, separate model of the same autopilot:
 the prediction benchmark compares two independent implementations, not one with itself.
 """
@@ -42,6 +45,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from services.calculation.prediction.apm import GRAVITY_M_S2
 
 __all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
@@ -180,7 +185,8 @@ class AutopilotLimits:
 @dataclass(frozen=True, slots=True)
 class VehicleTracking:
     """How the vehicle follows the trajectory: PX4's position and velocity controllers (gains by PX4
-    name) on the point mass, against its own drag (the APM's ``k / m``, 1/s) in the wind (m/s, ENU)."""
+    name) on the point mass, against its own drag (the APM's ``k / m``, 1/s) in the wind (m/s, ENU),
+    through its attitude and thrust response (first-order lags, s)."""
 
     xy_p: float = 0.95  # MPC_XY_P
     z_p: float = 1.0  # MPC_Z_P
@@ -194,52 +200,87 @@ class VehicleTracking:
     drag_z_per_s: float = 0.0
     xy_err_max_m: float = 2.0  # MPC_XY_ERR_MAX: the trajectory waits for a vehicle this far behind
     wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    attitude_time_constant_s: float = 0.0  # the tilt's lag behind the controller's thrust direction
+    motor_time_constant_s: float = 0.0  # the thrust's lag behind the controller's collective
+
+
+def _lag(time_constant_s: float) -> float:
+    """The share of the way to its setpoint a first-order lag goes in a cycle (1: no lag)."""
+    return 1.0 - math.exp(-CYCLE_S / time_constant_s) if time_constant_s > 0.0 else 1.0
 
 
 class _Tracker:
     """The vehicle: a point mass whose commanded acceleration is PX4's cascade (position P with
     velocity feed-forward, velocity PID with acceleration feed-forward) and whose drag the controller
-    does not know (its integrator learns it, which makes it lag at cruise and overshoot on braking)."""
+    does not know (its integrator learns it, which makes it lag at cruise and overshoot on braking).
 
-    __slots__ = ("a", "c", "err", "gains", "i", "p", "v", "wind")
+    The command becomes a specific thrust (the acceleration plus gravity): its direction is the tilt the
+    attitude controller follows, its size the collective the motors follow, each with a first-order lag
+    (exact over the cycle). Over a cycle thrust and tilt are held, so the position moves at the mean of
+    the velocities at its ends. Those lags decide, at the creep of PX4's brake law, in which cycle the
+    vehicle enters a small acceptance radius, and each cycle early or late is 20 ms of drift per waypoint."""
+
+    __slots__ = ("a", "axis", "c", "err", "gains", "i", "lag_att", "lag_thr", "p", "thrust", "v", "wind")
 
     def __init__(self, c: VehicleTracking, start: tuple[float, float, float]) -> None:
         self.c = c
         xy = (c.xy_p, c.xy_vel_p, c.xy_vel_i, c.xy_vel_d, c.drag_xy_per_s)
         self.gains = (xy, xy, (c.z_p, c.z_vel_p, c.z_vel_i, c.z_vel_d, c.drag_z_per_s))
         self.wind = c.wind_enu_m_s
+        self.lag_att, self.lag_thr = _lag(c.attitude_time_constant_s), _lag(c.motor_time_constant_s)
         self.p = list(start)
         self.v = [0.0, 0.0, 0.0]
         self.a = [0.0, 0.0, 0.0]
         self.i = [0.0, 0.0, 0.0]
         self.err = [0.0, 0.0, 0.0]
+        self.axis = [0.0, 0.0, 1.0]  # unit thrust direction (ENU)
+        self.thrust = GRAVITY_M_S2  # specific thrust, m/s^2
 
     def step(self, ref_p: tuple[float, float, float], ref_v: tuple[float, float, float],
              ref_a: tuple[float, float, float], h: float) -> None:
-        p, v, i, err, acc = self.p, self.v, self.i, self.err, self.a
-        for k, (kp, kv, ki, kd, drag) in enumerate(self.gains):
-            v0 = v[k]
-            e = ref_v[k] + kp * (ref_p[k] - p[k]) - v0
-            a = ref_a[k] + kv * e + ki * i[k] + kd * (e - err[k]) / h - drag * (v0 - self.wind[k])
+        """One position-control cycle of ``h`` (the lags are those of CYCLE_S)."""
+        p, v, i, err, wind = self.p, self.v, self.i, self.err, self.wind
+        f = [0.0, 0.0, GRAVITY_M_S2]  # the specific thrust the controller asks for
+        for k, (kp, kv, ki, kd, _) in enumerate(self.gains):
+            e = ref_v[k] + kp * (ref_p[k] - p[k]) - v[k]
+            f[k] += ref_a[k] + kv * e + ki * i[k] + kd * (e - err[k]) / h
             err[k] = e
             ik = i[k] + e * h
             i[k] = 5.0 if ik > 5.0 else -5.0 if ik < -5.0 else ik
+        size = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        self.thrust += (size - self.thrust) * self.lag_thr
+        ax, la = self.axis, self.lag_att
+        bx, by, bz = (ax[0] + (f[0] / size - ax[0]) * la, ax[1] + (f[1] / size - ax[1]) * la,
+                      ax[2] + (f[2] / size - ax[2]) * la)
+        n = math.sqrt(bx * bx + by * by + bz * bz)
+        ax[0], ax[1], ax[2] = bx / n, by / n, bz / n
+        t, acc = self.thrust, self.a
+        for k in range(3):
+            v0 = v[k]
+            a = t * ax[k] - self.gains[k][4] * (v0 - wind[k])
+            if k == 2:
+                a -= GRAVITY_M_S2
             acc[k] = a
             v[k] = v0 + a * h
-            p[k] += 0.5 * (v0 + v[k]) * h  # constant acceleration over the cycle
+            p[k] += 0.5 * (v0 + v[k]) * h
 
     def steady(self, ref_v: tuple[float, float, float]) -> bool:
         """At the trajectory's speed within 1 mm/s, not accelerating (cruise can be skipped)."""
         return all(abs(self.v[k] - ref_v[k]) < 1e-3 and abs(self.a[k]) < 1e-3 for k in range(3))
 
     def place(self, p: tuple[float, float, float]) -> None:
+        """At rest on ``p``, converged: the integrators and the thrust hold the drag of the wind."""
+        c = self.c
         self.p = list(p)
         self.v = [0.0, 0.0, 0.0]
         self.a = [0.0, 0.0, 0.0]
         self.err = [0.0, 0.0, 0.0]
-        self.i = [self.c.drag_xy_per_s * -self.c.wind_enu_m_s[0] / max(self.c.xy_vel_i, 1e-9),
-                  self.c.drag_xy_per_s * -self.c.wind_enu_m_s[1] / max(self.c.xy_vel_i, 1e-9),
-                  self.c.drag_z_per_s * -self.c.wind_enu_m_s[2] / max(self.c.z_vel_i, 1e-9)]
+        hold = (c.drag_xy_per_s * -c.wind_enu_m_s[0], c.drag_xy_per_s * -c.wind_enu_m_s[1],
+                c.drag_z_per_s * -c.wind_enu_m_s[2])  # the acceleration that cancels the wind's drag
+        self.i = [hold[0] / max(c.xy_vel_i, 1e-9), hold[1] / max(c.xy_vel_i, 1e-9), hold[2] / max(c.z_vel_i, 1e-9)]
+        f = (hold[0], hold[1], hold[2] + GRAVITY_M_S2)
+        self.thrust = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        self.axis = [x / self.thrust for x in f]
 
 
 @dataclass(slots=True)
@@ -597,7 +638,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             settle_yaw(target, yaw, i - 1, radius)
             passes = False
         if not passes and hold_s[i] > 0.0:
-            hold(target, yaw, m.t + float(hold_s[i]), i - 1)
+            # the delay item starts one navigator cycle after the waypoint item completes
+            hold(target, yaw, m.t + CYCLE_S + float(hold_s[i]), i - 1)
         out.departure_s.append(m.t)
         if progress is not None and i % 20 == 0:
             progress(0.3 * i / max(n - 1, 1), f"autopilot model: waypoint {i}/{n - 1}")

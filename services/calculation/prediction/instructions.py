@@ -255,6 +255,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         xy_vel_d=g.mpc_xy_vel_d_acc, z_vel_p=g.mpc_z_vel_p_acc, z_vel_i=g.mpc_z_vel_i_acc,
         z_vel_d=g.mpc_z_vel_d_acc, drag_xy_per_s=apm.k_s_n_s_m / apm.mass_kg,
         drag_z_per_s=apm.k_u_n_s_m / apm.mass_kg, xy_err_max_m=g.mpc_xy_err_max_m,
+        attitude_time_constant_s=apm.attitude_time_constant_s, motor_time_constant_s=apm.motor_time_constant_s,
         wind_enu_m_s=(float(wind[0]), float(wind[1]), float(wind[2])))
     flown = fly(np.asarray(route.positions_enu_m, float), np.asarray(route.yaw_deg, float),
                 np.asarray(route.hold_s, float), route.roles, model_limits, radius,
@@ -279,12 +280,16 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     legs, acts = flown.leg, flown.activity
     idx = np.zeros(len(dt), dtype=np.int64)
     yidx = np.zeros(len(dt), dtype=np.int64)
+    laws: dict[tuple[int, str], str] = {}
+    runs: list[list] = []  # [law, phase, leg, first cycle, last cycle] in the order they start
     last: tuple[int, str, str] | None = None
     ylast: tuple[int, str] | None = None
-    yaw_i = 0
+    run = yrun = -1
     for k in range(len(dt)):
         leg = max(legs[k + 1], 0)
-        law = _law(route, leg, acts[k + 1])
+        law = laws.get((leg, acts[k + 1]))
+        if law is None:
+            law = laws[(leg, acts[k + 1])] = _law(route, leg, acts[k + 1])
         if max(speed[k], speed[k + 1]) < 1e-3 and abs(along[k]) <= 0.02:
             law = "hover"  # a cycle at rest (the generator answers a new target one cycle later)
         if law == "hover":
@@ -293,21 +298,20 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
             phase = "accelerate" if along[k] > 0.02 else "decelerate" if along[k] < -0.02 else "cruise"
         key = (leg, law, phase)
         if key != last:
-            out.instructions.append(Instruction(law, phase, leg, float(t[k]), float(t[k + 1])))
-            last = key
+            runs.append([law, phase, leg, k, k])
+            last, run = key, len(runs) - 1
         else:
-            i = len(out.instructions) - 1
-            prev = out.instructions[i]
-            out.instructions[i] = Instruction(prev.law, prev.phase, prev.leg, prev.t_start_s, float(t[k + 1]))
-        idx[k] = len(out.instructions) - 1
+            runs[run][4] = k
+        idx[k] = run
         ykey = (leg, "turn" if abs(rate[k]) > 1e-9 or abs(rate[k + 1]) > 1e-9 else "hold")
         if ykey != ylast:
-            out.instructions.append(Instruction("yaw", ykey[1], leg, float(t[k]), float(t[k + 1])))
-            ylast, yaw_i = ykey, len(out.instructions) - 1
+            runs.append(["yaw", ykey[1], leg, k, k])
+            ylast, yrun = ykey, len(runs) - 1
         else:
-            prev = out.instructions[yaw_i]
-            out.instructions[yaw_i] = Instruction("yaw", prev.phase, prev.leg, prev.t_start_s, float(t[k + 1]))
-        yidx[k] = yaw_i
+            runs[yrun][4] = k
+        yidx[k] = yrun
+    out.instructions = [Instruction(law, phase, leg, float(t[first]), float(t[end + 1]))
+                        for law, phase, leg, first, end in runs]
     # a last zero-length piece holds the final state
     out.t0 = t
     out.p0, out.v0 = pos, vel

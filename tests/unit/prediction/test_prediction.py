@@ -72,7 +72,7 @@ def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
     assert_allclose(s.thrust_n, QUAD.mass_kg * GRAVITY_M_S2, rtol=1e-12)
     assert_allclose(s.rotor_speed_rad_s, math.sqrt(QUAD.weight_n / (4 * QUAD.thrust_coefficient_n_s2)), rtol=1e-12)
     assert_allclose(s.roll_deg, 0.0, atol=1e-12)
-    assert_allclose(s.t_s[-1], 5.0, atol=1e-9)
+    assert_allclose(s.t_s[-1], 5.0 + CYCLE_S, atol=1e-9)  # the delay starts a navigator cycle after arriving
 
 
 def test_steady_tilt_under_known_wind_and_friction() -> None:
@@ -260,7 +260,8 @@ def test_hover_power_matches_the_catalog_calibration() -> None:
     for apm in CATALOG.values():
         _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 60]), apm=apm, dt=0.1)
         assert_allclose(s.power_w, apm.hover_power_w(), rtol=1e-6)
-        assert_allclose(s.energy_wh[-1], apm.hover_power_w() * 60 / 3600, rtol=1e-6)
+        assert_allclose(s.energy_wh[-1], apm.hover_power_w() * s.t_s[-1] / 3600, rtol=1e-6)
+        assert_allclose(s.t_s[-1], 60 + CYCLE_S, atol=1e-9)
 
 
 def test_px4_names_round_trip() -> None:
