@@ -41,20 +41,21 @@ def main() -> int:
     predict_route(route, vehicle="generic_quad_5kg", dt_s=0.1)  # warm-up (imports, caches)
     rows = []
     for vehicle in ("generic_quad_5kg", "dji_s1000", "parrot_bebop2"):
-        best = np.inf
-        for _ in range(3):
+        runs = []
+        for _ in range(5):
             t0 = time.perf_counter()
             _, s, _ = predict_route(route, vehicle=vehicle, dt_s=0.01)
-            best = min(best, time.perf_counter() - t0)
+            runs.append(time.perf_counter() - t0)
+        median = float(np.median(runs))
         tracemalloc.start()
         predict_route(route, vehicle=vehicle, dt_s=0.01)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        rows.append((vehicle, s.t_s[-1], len(s.t_s), best, s.t_s[-1] / best, peak / 2**20))
-    print(f"{'vehicle':<18} {'flight_s':>9} {'samples':>9} {'compute_s':>10} {'x_real_time':>12} {'peak_MiB':>9}")
+        rows.append((vehicle, s.t_s[-1], len(s.t_s), median, s.t_s[-1] / median, peak / 2**20))
+    print(f"{'vehicle':<18} {'flight_s':>9} {'samples':>9} {'median_s':>10} {'x_real_time':>12} {'peak_MiB':>9}")
     for v, d, n, c, x, mem in rows:
         print(f"{v:<18} {d:>9.1f} {n:>9d} {c:>10.3f} {x:>12.0f} {mem:>9.1f}")
-    print("target: >= 2000 x real time at dt = 10 ms on one core")
+    print("median of 5 runs; target: >= 2000 x real time at dt = 10 ms on one core")
     return 0
 
 

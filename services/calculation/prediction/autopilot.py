@@ -52,7 +52,7 @@ __all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
-SETTLE_DISTANCE_M = 0.15
+SETTLE_DISTANCE_M = 0.25
 SETTLE_SPEED_M_S = 0.1
 SETTLE_MIN_HOLD_S = 5.0
 """Holding a waypoint with at least SETTLE_MIN_HOLD_S to go, the model stops stepping cycles once the
