@@ -9,6 +9,9 @@ Conventions
 * Compass yaw: degrees clockwise from north (MAVLink, PX4). ENU heading: radians counter-clockwise
   from east. ``compass = 90 deg - heading``.
 * Tilt: degrees above the horizontal (gimbal pitch, positive up, -90 straight down).
+* PX4's local frame (:func:`px4_local_position`): what the autopilot flies in, an azimuthal equidistant
+  projection on a sphere of radius ``PX4_EARTH_RADIUS_M`` about its reference point. Its metres differ
+  from true ones by a few parts per thousand, depending on the latitude and the direction.
 
 Arrays are ``(N, 3)`` (or ``(3,)``) float arrays; inputs are never mutated.
 """
@@ -32,12 +35,16 @@ __all__ = [
     "enu_heading_rad_to_compass_yaw_deg",
     "enu_to_ned",
     "ned_to_enu",
+    "px4_local_position",
     "wrap_deg_180",
     "wrap_deg_360",
     "yaw_tilt_deg_to_direction_enu",
 ]
 
 FloatArray = NDArray[np.float64]
+
+PX4_EARTH_RADIUS_M = 6_371_000.0
+"""PX4's ``CONSTANTS_RADIUS_OF_EARTH``, the sphere of its map projection."""
 
 
 def _check_latitude(latitude_deg: FloatArray, field: str) -> None:
@@ -188,3 +195,20 @@ def deg_to_dege7(angle_deg: ArrayLike) -> NDArray[np.int64]:
 def dege7_to_deg(angle_dege7: ArrayLike) -> FloatArray:
     """MAVLink integer degE7 to degrees."""
     return np.asarray(angle_dege7, dtype=np.float64) / 1e7
+
+
+def px4_local_position(latitude_deg: ArrayLike, longitude_deg: ArrayLike, ref_latitude_deg: float,
+                       ref_longitude_deg: float) -> FloatArray:
+    """East, north metres ``(N, 2)`` of points in PX4's local frame about the reference (PX4's
+    ``MapProjection::project``: azimuthal equidistant on a sphere of ``PX4_EARTH_RADIUS_M``)."""
+    lat = np.radians(np.asarray(latitude_deg, dtype=float))
+    lon = np.radians(np.asarray(longitude_deg, dtype=float))
+    _check_latitude(np.degrees(lat), "latitude")
+    lat0, lon0 = np.radians(ref_latitude_deg), np.radians(ref_longitude_deg)
+    cos_dlon = np.cos(lon - lon0)
+    c = np.arccos(np.clip(np.sin(lat0) * np.sin(lat) + np.cos(lat0) * np.cos(lat) * cos_dlon, -1.0, 1.0))
+    sin_c = np.sin(c)
+    k = np.where(np.abs(c) > 1e-12, c / np.where(sin_c == 0.0, 1.0, sin_c), 1.0)
+    north = k * (np.cos(lat0) * np.sin(lat) - np.sin(lat0) * np.cos(lat) * cos_dlon) * PX4_EARTH_RADIUS_M
+    east = k * np.cos(lat) * np.sin(lon - lon0) * PX4_EARTH_RADIUS_M
+    return np.column_stack([np.atleast_1d(east), np.atleast_1d(north)])

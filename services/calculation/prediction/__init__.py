@@ -19,13 +19,14 @@ from services.calculation.prediction.instructions import (
     Instruction,
     InstructionSet,
     Route,
+    VehicleFrame,
     build_instructions,
 )
 from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED, FLAG_TILT, Samples, integrate
 from services.calculation.prediction.outputs import write_prediction_outputs
 from services.calculation.prediction.weather import WeatherModel
 from shared.errors import InputError
-from shared.geodesy import LocalFrame
+from shared.geodesy import LocalFrame, deg_to_dege7, dege7_to_deg, px4_local_position
 from shared.messages.plan import FlightPlan, MeasurementPlan
 from shared.messages.trajectory import PredictionSummary
 
@@ -41,6 +42,7 @@ __all__ = [
     "predict_route",
     "resolve_vehicle",
     "route_from_plan",
+    "vehicle_frame",
     "write_prediction_outputs",
 ]
 
@@ -73,7 +75,38 @@ def route_from_plan(plan: FlightPlan, measurements: MeasurementPlan | None = Non
         yaw_deg=np.array([w.yaw_deg for w in plan.waypoints], dtype=float),
         hold_s=hold,
         roles=tuple(w.role for w in plan.waypoints),
+        vehicle=vehicle_frame(plan),
     )
+
+
+def vehicle_frame(plan: FlightPlan) -> VehicleFrame:
+    """The waypoints as PX4 flies them: the uploaded coordinates (degE7, the height as a float32) in its
+    local frame about its home, the take-off waypoint; and the map from that frame's metres to the plan's,
+    from two 100 m probes (the two projections differ by a scale per direction, constant to a millimetre
+    over a few kilometres)."""
+    wps = plan.waypoints
+    lat = dege7_to_deg(deg_to_dege7([w.latitude_deg for w in wps]))
+    lon = dege7_to_deg(deg_to_dege7([w.longitude_deg for w in wps]))
+    home_lat, home_lon = wps[0].latitude_deg, wps[0].longitude_deg
+    up = np.array([w.height_above_takeoff_m for w in wps], dtype=np.float32).astype(float)
+    positions = np.column_stack([px4_local_position(lat, lon, home_lat, home_lon), up])
+    positions[0, :2] = 0.0  # the vehicle starts from its home, not from the rounded take-off item
+    frame = LocalFrame(plan.origin.latitude_deg, plan.origin.longitude_deg, plan.origin.altitude_amsl_m)
+    step = 100.0 / 111_000.0  # about 100 m
+    east = step / max(math.cos(math.radians(home_lat)), 0.1)
+    probes = np.array([[home_lat, home_lon], [home_lat, home_lon + east], [home_lat + step, home_lon]])
+    in_px4 = px4_local_position(probes[:, 0], probes[:, 1], home_lat, home_lon)
+    in_plan = frame.geodetic_to_enu(np.column_stack([probes, np.full(3, plan.origin.altitude_amsl_m)]))[:, :2]
+    to_plan = np.eye(3)
+    to_plan[:2, :2] = (in_plan[1:] - in_plan[0]).T @ np.linalg.inv((in_px4[1:] - in_px4[0]).T)
+    # the vehicle flies the coordinates: they must be the plan's positions (to their rounding)
+    plan_m = np.array([w.position_enu_m for w in wps], dtype=float)
+    off = np.linalg.norm(plan_m[0] + (positions - positions[0]) @ to_plan.T - plan_m, axis=1)
+    if off[1:].max(initial=0.0) > 0.5:
+        k = int(np.argmax(off[1:])) + 1
+        raise InputError(f"flight plan waypoint {k}: its latitude, longitude and height above take-off are "
+                         f"{off[k]:.2f} m from its position_enu_m")
+    return VehicleFrame(positions, to_plan)
 
 
 def _checked(vehicle: str | ApmModel, reserve_fraction: float, dt_s: float) -> ApmModel:

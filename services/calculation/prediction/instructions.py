@@ -5,9 +5,14 @@ navigator and its jerk-limited trajectory generator, cycle by cycle). Each cycle
 translation *piece* with constant jerk per axis (``p = p0 + v0 tau + a0 tau^2/2 + j tau^3/6``, the cubic through the
 cycle's end states) and one yaw piece of the same form; consecutive cycles of the same kind on the same leg make one
 :class:`Instruction`: the paper's horizontal / vertical / 3D speed laws (phases accelerate, cruise,
-decelerate), ``hover`` (hold), ``land_descent`` and the ``yaw`` law (turn, hold). Position, velocity and
+decelerate), ``hover`` (hold), ``land_descent`` and the ``yaw`` law (turn, hold). Position and
 velocity are continuous across pieces (each ends in the state the next one starts from), and so are
 yaw and yaw rate; acceleration is continuous up to the cubic's fit inside one 20 ms cycle.
+
+Frames: a plan's route carries its waypoints as the autopilot will have them (:class:`VehicleFrame`:
+the uploaded degE7 coordinates in PX4's spherical map projection about home); the model flies those, so
+each leg is as long as PX4 makes it (a few millimetres per metre off the plan's), and its cycles are
+mapped back to the plan's metres.
 
 Limits: speeds and accelerations are those of the guidance, capped by the APM; then on each leg, under
 the mean wind of the leg, the speed is reduced until steady flight needs at most ``1 -
@@ -35,6 +40,7 @@ __all__ = [
     "Instruction",
     "InstructionSet",
     "Route",
+    "VehicleFrame",
     "build_instructions",
 ]
 
@@ -45,14 +51,26 @@ _EPS = 1e-9
 
 
 @dataclass(frozen=True, slots=True)
+class VehicleFrame:
+    """Where the autopilot flies the waypoints: its own local frame (east, north, up from its home, m),
+    from the coordinates it is sent. ``to_plan`` (3, 3) takes a displacement in it to the plan's metres
+    (PX4's sphere makes its metres a few parts per thousand off, differently north and east)."""
+
+    positions_m: FloatArray
+    to_plan: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
 class Route:
     """The flight plan as arrays: ``positions_enu_m (N, 3)``, ``yaw_deg (N,)`` compass, ``hold_s (N,)``,
-    ``roles`` (``takeoff`` / ``inspection`` / ``via`` / ``landing``)."""
+    ``roles`` (``takeoff`` / ``inspection`` / ``via`` / ``landing``); ``vehicle``: the same waypoints
+    in the autopilot's frame (``None``: the vehicle flies the plan's metres)."""
 
     positions_enu_m: FloatArray
     yaw_deg: FloatArray
     hold_s: FloatArray
     roles: tuple[str, ...]
+    vehicle: VehicleFrame | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -257,11 +275,16 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         drag_z_per_s=apm.k_u_n_s_m / apm.mass_kg, xy_err_max_m=g.mpc_xy_err_max_m,
         attitude_time_constant_s=apm.attitude_time_constant_s, motor_time_constant_s=apm.motor_time_constant_s,
         wind_enu_m_s=(float(wind[0]), float(wind[1]), float(wind[2])))
-    flown = fly(np.asarray(route.positions_enu_m, float), np.asarray(route.yaw_deg, float),
-                np.asarray(route.hold_s, float), route.roles, model_limits, radius,
-                legs, progress, tracking=tracking)
+    vf = route.vehicle
+    flown = fly(np.asarray(route.positions_enu_m if vf is None else vf.positions_m, float),
+                np.asarray(route.yaw_deg, float), np.asarray(route.hold_s, float), route.roles, model_limits,
+                radius, legs, progress, tracking=tracking)
     t = np.asarray(flown.t)
     pos, vel, acc = np.asarray(flown.p), np.asarray(flown.v), np.asarray(flown.a)
+    if vf is not None:  # flown in the autopilot's frame: back to the plan's metres
+        home = np.asarray(route.positions_enu_m[0], float)
+        pos = home + (pos - vf.positions_m[0]) @ vf.to_plan.T
+        vel, acc = vel @ vf.to_plan.T, acc @ vf.to_plan.T
     dt = np.diff(t)
     moving = dt > 1e-12
     h = np.where(moving, dt, 1.0)[:, None]

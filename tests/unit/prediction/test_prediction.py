@@ -19,6 +19,7 @@ from services.calculation.prediction.autopilot import CYCLE_S, brake_speed
 from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
 from services.calculation.prediction.weather import WeatherModel
 from shared.errors import InputError
+from shared.geodesy import LocalFrame
 from shared.messages import plan as p
 
 QUAD = CATALOG["generic_quad_5kg"]
@@ -184,11 +185,13 @@ def test_random_plans_end_exactly_and_never_nan(points, yaws, hold) -> None:
 
 
 def plan_for(r: Route) -> tuple[p.FlightPlan, p.MeasurementPlan]:
+    geo = LocalFrame(40.0, -3.0, 600.0).enu_to_geodetic(r.positions_enu_m)
     wps = tuple(
-        p.Waypoint(index=i, role=role, position_enu_m=tuple(map(float, pos)), latitude_deg=40.0,
-                   longitude_deg=-3.0, height_above_takeoff_m=float(pos[2]), yaw_deg=float(yaw), tilt_deg=0.0,
-                   hover_s=float(h))
-        for i, (pos, yaw, h, role) in enumerate(zip(r.positions_enu_m, r.yaw_deg, r.hold_s, r.roles, strict=True)))
+        p.Waypoint(index=i, role=role, position_enu_m=tuple(map(float, pos)), latitude_deg=float(g[0]),
+                   longitude_deg=float(g[1]), height_above_takeoff_m=float(pos[2]), yaw_deg=float(yaw),
+                   tilt_deg=0.0, hover_s=float(h))
+        for i, (pos, g, yaw, h, role) in enumerate(zip(r.positions_enu_m, geo, r.yaw_deg, r.hold_s, r.roles,
+                                                        strict=True)))
     legs = tuple(p.Leg(index=i, start=i, end=i + 1, kind="transit",
                        length_m=float(np.linalg.norm(r.positions_enu_m[i + 1] - r.positions_enu_m[i])),
                        yaw_start_deg=float(r.yaw_deg[i]), yaw_end_deg=float(r.yaw_deg[i + 1]), tilt_end_deg=0.0)
@@ -295,3 +298,26 @@ def test_forward_integration_of_eqs_10_to_12_reproduces_the_trajectory() -> None
     sol = solve_ivp(rhs, (0, s.t_s[-1]), [0, 0, 10, 0, 0, 0], max_step=0.01, rtol=1e-8, atol=1e-8)
     assert sol.success, sol.message
     assert_allclose(sol.y[:3, -1], [40, 30, 15], atol=0.5)
+
+
+def test_the_vehicle_flies_the_uploaded_coordinates_in_px4_metres() -> None:
+    fp, _ = plan_for(mission_route())
+    vf = pred.vehicle_frame(fp)
+    # PX4's sphere (6371 km) against WGS-84's radii of curvature at 40 deg: a PX4 metre is N / R plan
+    # metres east and M / R north
+    a, e2, lat = 6378137.0, 6.69437999014e-3, math.radians(40.0)
+    n_radius = a / math.sqrt(1 - e2 * math.sin(lat) ** 2)
+    m_radius = a * (1 - e2) / (1 - e2 * math.sin(lat) ** 2) ** 1.5
+    assert_allclose(np.diag(vf.to_plan)[:2], [n_radius / 6371000.0, m_radius / 6371000.0], rtol=2e-6)
+    assert abs(vf.to_plan[0, 1]) < 1e-6 and abs(vf.to_plan[1, 0]) < 1e-6
+    # the 40 m leg north to waypoint 3 is a few centimetres longer for the autopilot (M < R)
+    d_vehicle = np.linalg.norm(vf.positions_m[3, :2] - vf.positions_m[2, :2])
+    assert 0.02 < abs(d_vehicle - 40.0) < 0.2
+
+
+def test_a_plan_whose_coordinates_disagree_with_its_metres_is_refused() -> None:
+    fp, _ = plan_for(mission_route())
+    wps = list(fp.waypoints)
+    wps[3] = wps[3].model_copy(update={"latitude_deg": wps[3].latitude_deg + 1e-4})  # 11 m north
+    with pytest.raises(InputError, match="waypoint 3: .* 11.* m from its position_enu_m"):
+        pred.vehicle_frame(fp.model_copy(update={"waypoints": tuple(wps)}))
