@@ -2,9 +2,9 @@
 
 Checks what an operations team would: the mission reached END through the REST lifecycle, the flight
 was recorded completely with no gap in the telemetry sequence, and the flown trajectory matches the
-prediction (no wind): duration within 5 % and position RMS under 2 m, the issue's thresholds (measured
--0.1 % and 0.39 m: the simulated vehicle flies the mission's airframe, and the predictor models PX4's
-mission execution and how the vehicle follows its trajectory).
+prediction (no wind): duration within 3 % and position RMS under 1 m, issue 4's targets (measured
++0.01 % and 0.12 m: the simulated vehicle flies the mission's airframe, and the predictor models PX4's
+mission execution, its local frame, and how the vehicle follows its trajectory).
 """
 
 from __future__ import annotations
@@ -55,8 +55,8 @@ def test_demo_flies_records_and_matches_the_prediction(
     report = json.loads((out / "evaluation" / "evaluation.json").read_text())
     print(json.dumps({k: report[k] for k in ("duration", "alignment", "measurements")}, indent=1))
     print("position RMS", report["position"]["rms_3d_m"])
-    assert abs(report["duration"]["error_percent"]) < 5.0
-    assert report["position"]["rms_3d_m"] < 2.0
+    assert abs(report["duration"]["error_percent"]) < 3.0
+    assert report["position"]["rms_3d_m"] < 1.0
     # every planned capture is reported by the vehicle's camera; MAVLink rides UDP, so a loaded machine may
     # lose a CAMERA_IMAGE_CAPTURED datagram or two (the link's socket buffer is 8 MiB to make that rare)
     measurements = report["measurements"]
