@@ -3,7 +3,8 @@
 Usage: python bench/prediction_drift.py [--missions hv_tower,cell_tower] [--top 10]
 
 Runs the simulated vehicle *in process* (no sockets, no pacing: seconds per mission) on the mission the
-calculation translates, with the planned airframe and no wind, and compares it with the prediction:
+calculation translates, with the planned airframe (and optionally a steady wind, ``--wind E,N``, predicted
+and flown), and compares it with the prediction:
 
 * per waypoint, the simulated vehicle's reach time (its ``ItemReached`` for the waypoint's item) against
   the model's ``arrival_s``, both counted from lift-off; the drift is their difference, and its growth
@@ -28,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate
-from services.calculation.prediction import resolve_vehicle
+from services.calculation.prediction import WeatherModel, resolve_vehicle
 from services.drone_interface.evaluation import detect_liftoff, detect_touchdown
 from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.offline import fly_offline
@@ -62,9 +63,9 @@ def _kind(a, b) -> str:
     return f"{shape} {'long' if math.hypot(h, v) > 4.0 else 'short'}{' +yaw' if turn else ''}"
 
 
-def fly(name: str) -> dict[str, object]:
+def fly(name: str, wind_en_m_s: tuple[float, float] = (0.0, 0.0)) -> dict[str, object]:
     spec = load_mission(EXAMPLES / f"{name}.yaml")
-    products = calculate(spec)
+    products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)))
     if len(products.missions) != 1 or products.prediction is None:
         return {"mission": name, "note": "several flights: not compared"}
     mission = products.missions[0]
@@ -72,7 +73,8 @@ def fly(name: str) -> dict[str, object]:
     t = spec.takeoff
     config = SimVehicleConfig(instance=1, gcs_port=None, api_port=None, speed_factor=0.0,
                               home_latitude_deg=t.latitude_deg, home_longitude_deg=t.longitude_deg,
-                              home_altitude_amsl_m=t.altitude_amsl_m, **apm.airframe())
+                              home_altitude_amsl_m=t.altitude_amsl_m, wind_east_m_s=wind_en_m_s[0],
+                              wind_north_m_s=wind_en_m_s[1], **apm.airframe())
     flight = fly_offline(config, mission, max_flight_s=3.0 * products.prediction.summary.duration_s + 120.0)
     goto, last_item = _items(mission)
     arrived = {w: flight.arrived[seq] for w, seq in goto.items() if seq in flight.arrived}
@@ -113,9 +115,11 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--missions", default="hv_tower,complex,cell_tower,oblique_cylinder,solar_field")
     parser.add_argument("--top", type=int, default=8, help="waypoints with the largest drift steps to list")
+    parser.add_argument("--wind", default="0,0", help="steady wind east,north (m/s), predicted and flown")
     args = parser.parse_args()
+    east, north = (float(x) for x in args.wind.split(","))
     for name in args.missions.split(","):
-        row = fly(name.strip())
+        row = fly(name.strip(), (east, north))
         if "note" in row:
             print(f"{name}: {row['note']}")
             continue

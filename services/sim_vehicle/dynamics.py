@@ -366,9 +366,13 @@ class Dynamics:
         saturated_z = not self.airframe.thrust_min <= thrust_sp <= self.airframe.thrust_max
         # anti-windup: integrate only when the output is not saturated
         if not saturated_xy:
-            self._int.vel_xy = np.clip(self._int.vel_xy + vel_err[0:2] * dt_s, -5.0, 5.0)
+            # bounded by what it may ask for (PX4 bounds it through its anti-windup): a tilt-limited
+            # horizontal acceleration, and g vertically
+            xy_max = GRAVITY_M_S2 * math.tan(lim.tilt_max_rad) / max(g.vel_xy_i, 1e-9)
+            self._int.vel_xy = np.clip(self._int.vel_xy + vel_err[0:2] * dt_s, -xy_max, xy_max)
         if not saturated_z:
-            self._int.vel_z = min(max(self._int.vel_z + vel_err[2] * dt_s, -5.0), 5.0)
+            z_max = GRAVITY_M_S2 / max(g.vel_z_i, 1e-9)
+            self._int.vel_z = min(max(self._int.vel_z + vel_err[2] * dt_s, -z_max), z_max)
         body_z_sp = -f / float(np.linalg.norm(f))
         yaw_sp = self.yaw_rad if setpoint.yaw_rad is None else setpoint.yaw_rad
         return body_z_sp, thrust_sp, yaw_sp

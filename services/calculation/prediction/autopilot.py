@@ -47,11 +47,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from services.calculation.prediction.apm import GRAVITY_M_S2
+from shared.errors import InputError
 
 __all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
+STALL_S = 60.0
+"""A vehicle at rest this long outside a waypoint's acceptance radius will never reach it."""
 SETTLE_DISTANCE_M = 0.25
 SETTLE_SPEED_M_S = 0.1
 SETTLE_MIN_HOLD_S = 5.0
@@ -202,6 +205,7 @@ class VehicleTracking:
     wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     attitude_time_constant_s: float = 0.0  # the tilt's lag behind the controller's thrust direction
     motor_time_constant_s: float = 0.0  # the thrust's lag behind the controller's collective
+    tilt_max_deg: float = 45.0  # MPC_TILTMAX_AIR: bounds the horizontal integrator (PX4's anti-windup)
 
 
 def _lag(time_constant_s: float) -> float:
@@ -220,7 +224,7 @@ class _Tracker:
     the velocities at its ends. Those lags decide, at the creep of PX4's brake law, in which cycle the
     vehicle enters a small acceptance radius, and each cycle early or late is 20 ms of drift per waypoint."""
 
-    __slots__ = ("a", "axis", "c", "err", "gains", "i", "lag_att", "lag_thr", "p", "thrust", "v", "wind")
+    __slots__ = ("a", "axis", "c", "err", "gains", "i", "i_max", "lag_att", "lag_thr", "p", "thrust", "v", "wind")
 
     def __init__(self, c: VehicleTracking, start: tuple[float, float, float]) -> None:
         self.c = c
@@ -228,6 +232,9 @@ class _Tracker:
         self.gains = (xy, xy, (c.z_p, c.z_vel_p, c.z_vel_i, c.z_vel_d, c.drag_z_per_s))
         self.wind = c.wind_enu_m_s
         self.lag_att, self.lag_thr = _lag(c.attitude_time_constant_s), _lag(c.motor_time_constant_s)
+        # the integrators ask for at most a tilt-limited horizontal acceleration, and g vertically
+        xy_max = GRAVITY_M_S2 * math.tan(math.radians(c.tilt_max_deg)) / max(c.xy_vel_i, 1e-9)
+        self.i_max = (xy_max, xy_max, GRAVITY_M_S2 / max(c.z_vel_i, 1e-9))
         self.p = list(start)
         self.v = [0.0, 0.0, 0.0]
         self.a = [0.0, 0.0, 0.0]
@@ -239,14 +246,14 @@ class _Tracker:
     def step(self, ref_p: tuple[float, float, float], ref_v: tuple[float, float, float],
              ref_a: tuple[float, float, float], h: float) -> None:
         """One position-control cycle of ``h`` (the lags are those of CYCLE_S)."""
-        p, v, i, err, wind = self.p, self.v, self.i, self.err, self.wind
+        p, v, i, err, wind, i_max = self.p, self.v, self.i, self.err, self.wind, self.i_max
         f = [0.0, 0.0, GRAVITY_M_S2]  # the specific thrust the controller asks for
         for k, (kp, kv, ki, kd, _) in enumerate(self.gains):
             e = ref_v[k] + kp * (ref_p[k] - p[k]) - v[k]
             f[k] += ref_a[k] + kv * e + ki * i[k] + kd * (e - err[k]) / h
             err[k] = e
-            ik = i[k] + e * h
-            i[k] = 5.0 if ik > 5.0 else -5.0 if ik < -5.0 else ik
+            ik, lim = i[k] + e * h, i_max[k]
+            i[k] = lim if ik > lim else -lim if ik < -lim else ik
         size = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         self.thrust += (size - self.thrust) * self.lag_thr
         ax, la = self.axis, self.lag_att
@@ -590,8 +597,12 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             m.cycle(target, None, None, yaw, leg, "hold", radius=radius)
 
     def hold(target: tuple[float, float, float], yaw: float | None, until_s: float, leg: int) -> None:
-        """Hold ``target`` until ``until_s`` (``inf``: until at rest on it)."""
+        """Hold ``target`` until ``until_s`` (``inf``: until at rest on it, or at rest for good off it)."""
+        still_since = math.inf
         while m.t < until_s - 1e-9 and m.t < deadline:
+            still_since = min(still_since, m.t) if m.at_rest() else math.inf
+            if math.isinf(until_s) and m.t - still_since > STALL_S:
+                return  # held off the target (a wind its integrator cannot hold): the flight ends there
             # skip the rest once settling and with time left to converge (the vehicle's integrators
             # still hold what braking taught them; a short hold ends before they forget it)
             if (until_s - m.t >= SETTLE_MIN_HOLD_S and m.at_rest()
@@ -629,9 +640,18 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         nxt = p[i + 1] if passes else None
         yaw = float(yaw_deg[i])
         m.scale_v, m.scale_a = leg_scale(i - 1)
+        still_since = math.inf  # since when the vehicle has been at rest outside the radius
         while not reached(target, radius) and m.t < deadline:
             if not m.coast(target, nxt, yaw, i - 1, radius):
                 m.cycle(target, previous, nxt, yaw, i - 1, "fly", radius=radius)
+            still_since = min(still_since, m.t) if m.at_rest() else math.inf
+            if m.t - still_since > STALL_S:
+                x, y, z = m.vehicle()
+                raise InputError(
+                    f"waypoint {i}: the vehicle comes to rest {math.hypot(target[0] - x, target[1] - y):.2f} m "
+                    f"from it horizontally and {abs(target[2] - z):.2f} m vertically, outside its acceptance "
+                    f"radius ({radius:g} m, {lim.nav_mc_alt_rad_m:g} m): PX4 would never reach it (too much "
+                    "wind for the vehicle?)")
         out.arrival_s.append(m.t)
         previous = target
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg:
@@ -660,7 +680,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         out.arrival_s.append(m.t)
         out.departure_s.append(m.t)
     if m.t >= deadline:
-        raise RuntimeError(f"the autopilot model did not finish the mission within {max_flight_s:.0f} s")
+        raise InputError(f"the mission does not finish within {max_flight_s:.0f} s of flight")
     return out
 
 

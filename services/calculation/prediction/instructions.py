@@ -16,10 +16,12 @@ mapped back to the plan's metres.
 
 Limits: speeds and accelerations are those of the guidance, capped by the APM; then on each leg, under
 the mean wind of the leg, the speed is reduced until steady flight needs at most ``1 -
-THRUST_RESERVE_FRACTION`` of the maximum thrust and of the tilt limit, and the acceleration until
-accelerating or braking at rest or at that speed stays within the full limits (the force is affine in
-speed and acceleration and the limit set convex, so checking these corners covers every state of the
-leg). Every reduction is reported as a warning.
+THRUST_RESERVE_FRACTION`` of the maximum thrust and of the tilt limit; every reduction is reported as a
+warning. The accelerations stay PX4's (it does not lower them in wind; measured against the simulated
+vehicle, lowering them made the prediction worse, up to 14 m RMS in a 5 m/s wind): when accelerating or
+braking at rest or at the leg's highest speed needs more than the full limits (the force is affine in
+speed and acceleration and the limit set convex, so these corners cover every state of the leg), a
+warning says the vehicle will lag there, and the samples beyond a limit are flagged.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.calculation.prediction.apm import GRAVITY_M_S2, ApmModel
-from services.calculation.prediction.autopilot import AutopilotLimits, VehicleTracking, fly
+from services.calculation.prediction.autopilot import AutopilotLimits, VehicleTracking, brake_speed, fly
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.weather import WeatherModel
 
@@ -172,7 +174,8 @@ def _force_ok(apm: ApmModel, u: FloatArray, v: float, a: float, wind: FloatArray
 
 
 class _LegLimits:
-    """Per leg, the (speed, acceleration) factors the vehicle's thrust and tilt allow under the wind."""
+    """Per leg, the (speed, acceleration) factors the vehicle's thrust and tilt allow under the wind (the
+    acceleration factor is 1: PX4 keeps its own)."""
 
     def __init__(self, route: Route, lim: _Limits, apm: ApmModel, weather: WeatherModel, warnings: list[str]
                  ) -> None:
@@ -195,11 +198,13 @@ class _LegLimits:
         vz, az = (lim.up, lim.acc_up) if cz > 0 else (lim.down, lim.acc_down)
         v = min(lim.cruise / ch if ch > 1e-6 else math.inf, vz / abs(cz) if abs(cz) > 1e-6 else math.inf)
         acc = min(lim.acc_h / ch if ch > 1e-6 else math.inf, az / abs(cz) if abs(cz) > 1e-6 else math.inf)
-        v_ok, a_ok = self._reduce(leg, u, v, acc, float(min(a[2], b[2])), float(max(a[2], b[2])))
+        v_ok, a_ok = self._reduce(leg, u, v, acc, float(min(a[2], b[2])), float(max(a[2], b[2])), length)
         return v_ok / v, a_ok / acc
 
-    def _reduce(self, leg: int, u: FloatArray, v: float, a: float, z0: float, z1: float) -> tuple[float, float]:
-        """Reduce (speed, acceleration) along ``u`` until the thrust fits (see module docstring)."""
+    def _reduce(self, leg: int, u: FloatArray, v: float, a: float, z0: float, z1: float, length: float
+                ) -> tuple[float, float]:
+        """The speed along ``u`` reduced until steady flight fits, and the acceleration checked (see the
+        module docstring)."""
         apm, tilt = self.apm, self.lim.tilt_rad
         wind = self.wm.worst_mean_wind_m_s(np.array([z0, z1, max(z0, z1)]))
         if (why := _force_ok(apm, u, 0.0, 0.0, wind, tilt)) is not None:
@@ -216,17 +221,17 @@ class _LegLimits:
                 lo, hi = (mid, hi) if _force_ok(apm, u, mid, 0.0, wind, tilt, keep) is None else (lo, mid)
             v_ok = max(lo, 0.05)
             self.warnings.append(f"leg {leg}: speed (m/s) reduced from {v:.2f} to {v_ok:.2f} ({why})")
-        ok = lambda aa: (_force_ok(apm, u, v_ok, aa, wind, tilt)  # noqa: E731
-                         or _force_ok(apm, u, 0.0, aa, wind, tilt))
-        a_ok = a
-        if (why := ok(a)) is not None:
-            lo, hi = 0.0, a
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if ok(mid) is None else (lo, mid)
-            a_ok = max(lo, 0.05)
-            self.warnings.append(f"leg {leg}: acceleration (m/s^2) reduced from {a:.2f} to {a_ok:.2f} ({why})")
-        return v_ok, a_ok
+        # PX4 keeps MPC_ACC_HOR and its vertical limits whatever the wind: the trajectory is not slowed
+        # (lowering the acceleration would even speed up PX4's creep into a small radius); the vehicle
+        # saturates its tilt or thrust for a moment and lags, and those samples are flagged. Warn when
+        # that is to be expected: accelerating or braking at rest or at the highest speed the leg reaches
+        # (PX4's brake law caps a short leg's speed at the one that still stops in half of it).
+        reached = min(v_ok, brake_speed(self.lim.jerk, a, 0.5 * length, 0.0))
+        why = _force_ok(apm, u, reached, a, wind, tilt) or _force_ok(apm, u, 0.0, a, wind, tilt)
+        if why is not None:
+            self.warnings.append(f"leg {leg}: accelerating or braking at {a:.2f} m/s^2 needs more than the "
+                                 f"vehicle's {why}: expect it to lag its trajectory there")
+        return v_ok, a
 
 
 def _law(route: Route, leg: int, activity: str) -> str:
@@ -274,6 +279,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         z_vel_d=g.mpc_z_vel_d_acc, drag_xy_per_s=apm.k_s_n_s_m / apm.mass_kg,
         drag_z_per_s=apm.k_u_n_s_m / apm.mass_kg, xy_err_max_m=g.mpc_xy_err_max_m,
         attitude_time_constant_s=apm.attitude_time_constant_s, motor_time_constant_s=apm.motor_time_constant_s,
+        tilt_max_deg=math.degrees(lim.tilt_rad),
         wind_enu_m_s=(float(wind[0]), float(wind[1]), float(wind[2])))
     vf = route.vehicle
     flown = fly(np.asarray(route.positions_enu_m if vf is None else vf.positions_m, float),

@@ -15,6 +15,7 @@ from numpy.testing import assert_allclose
 import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
 from services.calculation.prediction.guidance import GuidanceParams
+from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
 from services.calculation.prediction.autopilot import CYCLE_S, brake_speed
 from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
 from services.calculation.prediction.weather import WeatherModel
@@ -100,8 +101,14 @@ def test_vertical_climb_limited_by_maximum_rotor_speed() -> None:
     ins, s, warnings = run(route([[0, 0, 5], [0, 0, 80]]), apm=weak, track=False)
     assert_allclose(s.velocity_enu_m_s[:, 2].max(), v_expected, rtol=1e-6)
     assert any("speed (m/s) reduced" in w and "rotor speed" in w for w in warnings)
-    assert s.rotor_speed_rad_s.max() <= weak.max_rotor_speed_rad_s * (1 + 1e-9)
-    assert not s.flags.any()
+    # the climb itself fits; PX4 still accelerates into it at MPC_ACC_UP_MAX, which this vehicle cannot
+    # near its top speed: those samples, and only those, are flagged and warned about
+    climbing = np.abs(s.velocity_enu_m_s[:, 2] - v_expected) < 1e-6
+    assert s.rotor_speed_rad_s[climbing].max() <= weak.max_rotor_speed_rad_s * (1 + 1e-9)
+    flagged = (s.flags & FLAG_ROTOR_SPEED) > 0
+    assert flagged.any() and not np.any(flagged & climbing)
+    assert np.all(s.acceleration_enu_m_s2[flagged, 2] > 0)
+    assert any("expect it to lag" in w and "rotor speed" in w for w in warnings)
 
 
 def mission_route() -> Route:
@@ -321,3 +328,18 @@ def test_a_plan_whose_coordinates_disagree_with_its_metres_is_refused() -> None:
     wps[3] = wps[3].model_copy(update={"latitude_deg": wps[3].latitude_deg + 1e-4})  # 11 m north
     with pytest.raises(InputError, match="waypoint 3: .* 11.* m from its position_enu_m"):
         pred.vehicle_frame(fp.model_copy(update={"waypoints": tuple(wps)}))
+
+
+def test_a_waypoint_the_vehicle_cannot_get_into_is_named_not_flown_for_ever() -> None:
+    from services.calculation.prediction.autopilot import AutopilotLimits, VehicleTracking, fly
+
+    lim = AutopilotLimits(cruise_m_s=5, vel_max_xy_m_s=12, acc_xy_m_s2=3, jerk_m_s3=4, up_m_s=3, down_m_s=1.5,
+                          acc_up_m_s2=4, acc_down_m_s2=3, yaw_rate_deg_s=60, yaw_acc_deg_s2=20, tko_speed_m_s=1.5,
+                          tko_ramp_s=3, tko_ramp_start_m_s=-2.4, land_speed_m_s=0.7, land_alt1_m=10,
+                          land_alt2_m=5, nav_acc_rad_m=2, nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)
+    # an integrator allowed almost nothing (1 deg of tilt) cannot hold the drag of 3 m/s of head wind:
+    # the vehicle settles short of the target, outside the 0.3 m radius
+    weak = VehicleTracking(drag_xy_per_s=0.4, wind_enu_m_s=(-3.0, 0.0, 0.0), tilt_max_deg=1.0)
+    with pytest.raises(InputError, match=r"waypoint 1: the vehicle comes to rest 0\.\d+ m from it"):
+        fly(np.array([[0.0, 0.0, 10.0], [5.0, 0.0, 10.0]]), np.zeros(2), np.array([0.0, 1.0]),
+            ("inspection", "inspection"), lim, 0.3, lambda leg: (1.0, 1.0), tracking=weak)
