@@ -600,9 +600,10 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         """Hold ``target`` until ``until_s`` (``inf``: until at rest on it, or at rest for good off it)."""
         still_since = math.inf
         while m.t < until_s - 1e-9 and m.t < deadline:
-            still_since = min(still_since, m.t) if m.at_rest() else math.inf
-            if math.isinf(until_s) and m.t - still_since > STALL_S:
-                return  # held off the target (a wind its integrator cannot hold): the flight ends there
+            if math.isinf(until_s):
+                still_since = min(still_since, m.t) if m.at_rest() else math.inf
+                if m.t - still_since > STALL_S:
+                    return  # held off the target (a wind its integrator cannot hold): the flight ends there
             # skip the rest once settling and with time left to converge (the vehicle's integrators
             # still hold what braking taught them; a short hold ends before they forget it)
             if (until_s - m.t >= SETTLE_MIN_HOLD_S and m.at_rest()
@@ -640,10 +641,13 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         nxt = p[i + 1] if passes else None
         yaw = float(yaw_deg[i])
         m.scale_v, m.scale_a = leg_scale(i - 1)
-        still_since = math.inf  # since when the vehicle has been at rest outside the radius
+        still_since, checked = math.inf, m.t  # since when the vehicle has been at rest outside the radius
         while not reached(target, radius) and m.t < deadline:
             if not m.coast(target, nxt, yaw, i - 1, radius):
                 m.cycle(target, previous, nxt, yaw, i - 1, "fly", radius=radius)
+            if m.t - checked < 1.0:  # looked at once a second
+                continue
+            checked = m.t
             still_since = min(still_since, m.t) if m.at_rest() else math.inf
             if m.t - still_since > STALL_S:
                 x, y, z = m.vehicle()
