@@ -10,7 +10,9 @@ Phases (:data:`shared.messages.vehicle.FlightPhase`)::
 The controller never decides a mission's state on its own: it uploads and starts only when asked,
 and it refuses to overwrite a mission the vehicle is flying unless the request says ``force``. A link
 that comes back is only listened to again: the flight goes on, nothing is uploaded; the controller
-checks that the vehicle still holds as many items as it uploaded and says so if not.
+checks at once that the vehicle still holds as many items as it uploaded, then reads the mission back
+and compares it item by item with the upload. A mission changed while the link was lost (another ground
+station, a failsafe) is said, and it no longer counts as verified: it cannot be started until uploaded.
 
 Start waits, bounded, for what a ground station waits for before arming
 (:mod:`services.drone_interface.readiness`). Camera captures whose CAMERA_IMAGE_CAPTURED was lost are
@@ -31,10 +33,10 @@ from services.drone_interface.captures import CaptureLedger
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.px4 import MAV_RESULT, mode_name
 from services.drone_interface.readiness import MAV_SYS_STATUS_PREARM_CHECK, VehicleReadiness, not_ready
-from services.drone_interface.transfer import TransferError, upload_verified
+from services.drone_interface.transfer import TransferError, download, items_differ, upload_verified
 from shared.geodesy import wrap_deg_360
 from shared.messages.base import MdsMessage
-from shared.messages.mavlink import MavMission
+from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import CameraCapture, FlightPhase, VehicleAttitude, VehicleStatus
 
@@ -130,6 +132,8 @@ class VehicleController:
         self.last_outage_s: float | None = None
         self._lost_since: float | None = None
         self._check_mission_total = False
+        self._uploaded: tuple[MavItem, ...] = ()  # the mission items last verified aboard
+        self._verify_aboard = 0  # read-backs still to try after a link loss
         self.cameras: set[int] = set()
         self.captures = CaptureLedger()
         self._want_capture_status = False
@@ -271,6 +275,7 @@ class VehicleController:
                  else "; no verified mission aboard")
         self.detail = f"link restored{silent}; monitoring resumed{where}"
         self._check_mission_total = self.mission_items > 0
+        self._verify_aboard = 3 if self.mission_id and self._uploaded else 0
         self._want_capture_status = True  # captures taken while the link was silent
         self._recover.set()
         _log.warning("link restored",
@@ -283,6 +288,52 @@ class VehicleController:
                            f"{self.mission_id}: its mission was changed while the link was lost")
             _log.warning("mission aboard changed", extra={"vehicle": self.vehicle_id, "total": total,
                                                           "uploaded": self.mission_items})
+
+    def _verify_mission_aboard(self) -> None:
+        """After a link loss: read the mission back and compare it with the upload (a failed read is
+        tried again, up to three times in all; an upload in progress verifies itself)."""
+        if not self._op_lock.acquire(blocking=False):
+            return
+        try:
+            with self._lock:
+                mission_id, uploaded = self.mission_id, self._uploaded
+            if not mission_id or not uploaded:
+                self._verify_aboard = 0
+                return
+            try:
+                aboard = download(self.link, 0)
+            except LinkError as exc:
+                self._verify_aboard -= 1
+                _log.warning("mission read-back after the outage failed",
+                             extra={"vehicle": self.vehicle_id, "error": str(exc),
+                                    "tries_left": self._verify_aboard})
+                if not self._verify_aboard:
+                    with self._lock:
+                        self.detail = (f"could not read the mission back after the link loss ({exc}); "
+                                       f"{mission_id} is still taken to be aboard")
+                    self._publish_status()
+                return
+            self._verify_aboard = 0
+            problems = items_differ(uploaded, aboard)
+            with self._lock:
+                if self.mission_id != mission_id:
+                    return  # uploaded anew meanwhile
+                if problems:
+                    self.mission_id = None
+                    self.mission_items = len(aboard)
+                    self._uploaded = ()
+                    more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
+                    self.detail = (f"the mission aboard is not {mission_id} any more (changed while the link "
+                                   f"was lost): {problems[0]}{more}; upload it again before starting")
+                else:
+                    self.detail = f"link restored; {mission_id} read back unchanged ({len(aboard)} items)"
+            if problems:
+                _log.warning("mission aboard changed",
+                             extra={"vehicle": self.vehicle_id, "mission_id": mission_id,
+                                    "differences": len(problems), "first": problems[0]})
+            self._publish_status()
+        finally:
+            self._op_lock.release()
 
     def _due(self, kind: str, time_boot_ms: int) -> bool:
         """Throttle on the vehicle's clock (simulated time under a speed factor), not the wall clock."""
@@ -396,6 +447,8 @@ class VehicleController:
             self._recover.clear()
             if self._stop.is_set() or self.phase in ("lost", "disconnected"):
                 continue
+            if self._verify_aboard:
+                self._verify_mission_aboard()
             if self._want_capture_status:
                 self._want_capture_status = False
                 for component in sorted(self.cameras):
@@ -473,12 +526,14 @@ class VehicleController:
         and the error names the vehicle and where the transfer stopped.
         """
         if not self._op_lock.acquire(timeout=1.0):
-            raise LinkError(f"vehicle {self.vehicle_id}: another upload or start is in progress")
+            raise LinkError(f"vehicle {self.vehicle_id}: another upload, start or mission read-back is in "
+                            "progress")
         try:
             with self._lock:
                 self.check_upload(force=force)
                 self.mission_id = None  # from the first item sent the list aboard is not known any more
                 self.mission_items = 0
+                self._uploaded = ()
             self._set_phase("uploading", f"uploading {len(mission.items)} items of {mission.mission_id}")
             try:
                 took = upload_verified(self.link, mission.items, 0)
@@ -505,6 +560,7 @@ class VehicleController:
             with self._lock:
                 self.mission_id = mission.mission_id
                 self.mission_items = len(mission.items)
+                self._uploaded = tuple(mission.items)
                 self.mission_finished = False
                 self.reached_seq = None
                 self._was_airborne = False

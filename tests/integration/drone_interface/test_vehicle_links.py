@@ -18,7 +18,7 @@ import pytest
 
 from services.drone_interface.controller import VehicleController
 from services.drone_interface.link import LinkError, VehicleLink
-from services.drone_interface.transfer import TransferError
+from services.drone_interface.transfer import TransferError, upload
 from services.sim_vehicle.vehicle import SimVehicleConfig, VehicleState, run_vehicle
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavItem, MavMission
@@ -113,14 +113,15 @@ class Vehicle:
 
 @contextmanager
 def vehicle(
-    instance: int, loss: float = 0.0, *, speed_factor: float = 1.0, link_timeout_s: float = 1.5
+    instance: int, loss: float = 0.0, *, speed_factor: float = 1.0, link_timeout_s: float = 1.5,
+    gcs_port: int | None = None,
 ) -> Iterator[Vehicle]:
     relay_port, ground_port = free_udp_port(), free_udp_port()
     stop = threading.Event()
     truth = Truth()
     config = SimVehicleConfig(
         instance=instance,
-        gcs_port=None,
+        gcs_port=gcs_port,
         api_port=relay_port,
         api_local_port=0,
         speed_factor=speed_factor,
@@ -165,7 +166,33 @@ def test_link_loss_is_noticed_upload_refused_and_monitoring_resumes() -> None:
         assert controller.mission_id == "m-loss", "the mission aboard is still known after the cut"
         assert "link restored" in status.detail and status.last_outage_s is not None
         assert status.last_outage_s > 1.5 and status.link_losses == 1
+        wait_for(lambda: "m-loss read back unchanged" in controller.status().detail, 10,
+                 "the mission read back after the outage", lambda: controller.status().detail)
+        assert controller.mission_id == "m-loss"
         assert relay.frames(MISSION_COUNT, TO_VEHICLE) == 1, "nothing was uploaded again"
+
+
+def test_a_mission_changed_while_the_link_was_lost_is_found_and_no_longer_verified() -> None:
+    gcs_port = free_udp_port()
+    with vehicle(90, gcs_port=gcs_port) as v:
+        controller, relay = v.controller, v.relay
+        mine = small_mission("m-mine", 12)
+        controller.upload(mine)
+        relay.cut()
+        wait_for(lambda: controller.phase == "lost", 10, "the link loss noticed", lambda: controller.phase)
+        # meanwhile another ground station uploads a mission of as many items, one waypoint moved 11 m
+        moved = [it.model_copy(update={"x": it.x + 1e-4}) if it.seq == 5 else it for it in mine.items]
+        with VehicleLink(f"udpin:127.0.0.1:{gcs_port}") as other:
+            other.wait_heartbeat(10)
+            upload(other, moved, 0)
+        relay.restore()
+        wait_for(lambda: controller.mission_id is None, 15, "the changed mission found",
+                 lambda: controller.status().detail)
+        detail = controller.status().detail
+        assert "not m-mine any more" in detail and "item 5: x" in detail and "upload it again" in detail
+        with pytest.raises(LinkError):
+            controller.start("m-mine")  # nothing verified aboard: refused, not flown
+        assert relay.frames(MISSION_COUNT, TO_VEHICLE) == 1, "the controller itself uploaded nothing"
 
 
 def test_an_armed_vehicle_keeps_its_mission_unless_forced() -> None:
