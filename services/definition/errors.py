@@ -8,6 +8,7 @@ MdsError
 ├── AuthError (PermissionError)    401  no token, or a token nobody holds
 ├── VersionConflict (RuntimeError) 409  the mission changed since the version the caller read
 └── UnavailableError (RuntimeError) 503  a service the use case needs (calculation, notifications) failed
+    └── NotificationRefused            503  the notifications service answered, and refused the notification
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ __all__ = [
     "AuthError",
     "ForbiddenError",
     "NotFoundError",
+    "NotificationRefused",
     "TransitionError",
     "UnavailableError",
     "VersionConflict",
@@ -66,3 +68,7 @@ class VersionConflict(MdsError, RuntimeError):
 
 class UnavailableError(MdsError, RuntimeError):
     """A service needed by the use case did not answer or failed."""
+
+
+class NotificationRefused(UnavailableError):
+    """The notifications service answered and refused a notification (it may refuse it every time)."""

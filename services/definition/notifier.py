@@ -9,10 +9,10 @@ from __future__ import annotations
 import time
 from typing import Protocol
 
-from services.definition.errors import UnavailableError
+from services.definition.errors import NotificationRefused, UnavailableError
 from shared.bus import keys
 from shared.bus.api import Bus
-from shared.errors import BusError, NoResponderError
+from shared.errors import BusError, NoResponderError, RemoteError
 from shared.messages.definition import (
     NotificationAck,
     NotificationReceipt,
@@ -45,6 +45,8 @@ class BusNotifier:
             return self._bus.request(
                 keys.notifications_send(), notification, NotificationReceipt, timeout_s=self._timeout_s
             )
+        except RemoteError as exc:
+            raise NotificationRefused(f"the notifications service refused it: {exc.detail}") from exc
         except BusError as exc:
             raise UnavailableError(f"the pilot could not be notified: {exc}") from exc
 

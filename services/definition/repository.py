@@ -93,6 +93,10 @@ class OutboxEntry:
     attempts: int
     last_error: str
     delivered_unix_s: float | None
+    failed_unix_s: float | None = None
+    """Set when the notifications service refused it for good: it is kept, and no longer sent."""
+    refusals: int = 0
+    """Refusals in a row by the notifications service (an unreachable service resets it)."""
 
 
 class MissionRepository(Protocol):
@@ -127,7 +131,8 @@ class MissionRepository(Protocol):
     def undelivered(self, limit: int = 100) -> list[OutboxEntry]: ...
     def outbox_of(self, mission_id: str) -> list[OutboxEntry]: ...
     def mark_delivered(self, notification_id: str) -> None: ...
-    def note_attempt(self, notification_id: str, error: str) -> None: ...
+    def note_attempt(self, notification_id: str, error: str, *, refused: bool = False) -> None: ...
+    def mark_failed(self, notification_id: str, error: str) -> None: ...
     def audit(self, mission_id: str) -> list[AuditEntry]: ...
     def close(self) -> None: ...
 
@@ -210,7 +215,14 @@ def _m2(db: sqlite3.Connection) -> None:
     )
 
 
-MIGRATIONS = (_m1, _m2)
+def _m3(db: sqlite3.Connection) -> None:
+    """Notifications refused for good: kept with their error, no longer offered (nor holding back the
+    pilot's later ones)."""
+    _script(db, "ALTER TABLE outbox ADD COLUMN failed_unix_s REAL; "
+                "ALTER TABLE outbox ADD COLUMN refusals INTEGER NOT NULL DEFAULT 0;")
+
+
+MIGRATIONS = (_m1, _m2, _m3)
 """Schema migrations in order; migration ``k`` brings ``user_version`` from ``k`` to ``k + 1``."""
 
 _MISSION_COLUMNS = (
@@ -442,15 +454,16 @@ class SqliteRepository:
 
     _OUTBOX_COLUMNS = (
         "seq, notification_id, mission_id, pilot_id, body_json, created_unix_s, attempts, last_error, "
-        "delivered_unix_s"
+        "delivered_unix_s, failed_unix_s, refusals"
     )
 
     def undelivered(self, limit: int = 100) -> list[OutboxEntry]:
-        """The oldest notifications not yet taken by the notifications service, in commit order."""
+        """The oldest notifications not yet taken by the notifications service (nor refused for good), in
+        commit order."""
         with self._lock:
             rows = self._db.execute(
                 f"SELECT {self._OUTBOX_COLUMNS} FROM outbox WHERE delivered_unix_s IS NULL "
-                "ORDER BY seq LIMIT ?",
+                "AND failed_unix_s IS NULL ORDER BY seq LIMIT ?",
                 (limit,),
             ).fetchall()
         return [OutboxEntry(*row) for row in rows]
@@ -471,11 +484,21 @@ class SqliteRepository:
                 (self._clock(), notification_id),
             )
 
-    def note_attempt(self, notification_id: str, error: str) -> None:
+    def mark_failed(self, notification_id: str, error: str) -> None:
         with self._tx() as db:
             db.execute(
-                "UPDATE outbox SET attempts = attempts + 1, last_error = ? WHERE notification_id = ?",
-                (error[:2000], notification_id),
+                "UPDATE outbox SET failed_unix_s = ?, attempts = attempts + 1, refusals = refusals + 1, "
+                "last_error = ? "
+                "WHERE notification_id = ? AND delivered_unix_s IS NULL",
+                (self._clock(), error[:2000], notification_id),
+            )
+
+    def note_attempt(self, notification_id: str, error: str, *, refused: bool = False) -> None:
+        with self._tx() as db:
+            db.execute(
+                "UPDATE outbox SET attempts = attempts + 1, last_error = ?, "
+                "refusals = CASE WHEN ? THEN refusals + 1 ELSE 0 END WHERE notification_id = ?",
+                (error[:2000], refused, notification_id),
             )
 
     def audit(self, mission_id: str) -> list[AuditEntry]:

@@ -55,6 +55,8 @@ class MissionView:
     flights: int | None
     notifications_pending: int = 0
     """Pilot notifications of this mission committed but not yet taken by the notifications service."""
+    notifications_failed: tuple[str, ...] = ()
+    """Why each of this mission's notifications the notifications service refused for good was refused."""
 
     def as_json(self) -> dict[str, Any]:
         r = self.record
@@ -71,6 +73,7 @@ class MissionView:
             "estimated_duration_s": self.estimated_duration_s,
             "flights": self.flights,
             "notifications_pending": self.notifications_pending,
+            "notifications_failed": list(self.notifications_failed),
             "spec": r.spec,
         }
 
@@ -403,15 +406,16 @@ class Missions:
 
     def _view(self, record: MissionRecord) -> MissionView:
         pending = self.outbox.pending(record.id)
+        failed = tuple(self.outbox.failed(record.id))
         text = self.repo.calc_result(record.id)
         if text is None:
-            return MissionView(record, False, None, None, pending)
+            return MissionView(record, False, None, None, pending, failed)
         reply = CalcReply.model_validate_json(text)
         try:
             spec = MissionSpec.model_validate_json(record.spec_json)
         except ValidationError:  # stored by an older schema; show what we can
-            return MissionView(record, True, None, _flights(reply), pending)
-        return MissionView(record, True, estimated_duration_s(spec, reply), _flights(reply), pending)
+            return MissionView(record, True, None, _flights(reply), pending, failed)
+        return MissionView(record, True, estimated_duration_s(spec, reply), _flights(reply), pending, failed)
 
     def _announce(self, record: MissionRecord, previous: MissionState | None, actor: Actor) -> None:
         if self._events is None:

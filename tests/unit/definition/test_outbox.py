@@ -19,9 +19,10 @@ from typing import Any
 import pytest
 
 from services.definition.access import Actor, create_actor
-from services.definition.errors import UnavailableError, VersionConflict
+from services.definition.errors import NotificationRefused, UnavailableError, VersionConflict
 from services.definition.lifecycle import MissionState
 from services.definition.notifier import BusNotifier
+from services.definition.outbox import REFUSALS_KEPT
 from services.definition.repository import SqliteRepository
 from services.definition.samples import template_mission
 from services.definition.usecases import Missions
@@ -240,3 +241,51 @@ def test_modifying_an_approved_mission_commits_the_withdrawal_with_it(site: Site
     kinds = [n.kind for n in site.store.pending("p1")]
     assert kinds == ["mission_approved", "mission_modified"]
     assert [e.delivered_unix_s is not None for e in missions.repo.outbox_of(mission_id)] == [True, True]
+
+
+def test_a_notification_refused_for_good_is_set_aside_and_the_pilots_next_ones_go_on(site: Site) -> None:
+    missions, notifier = site.start()
+    poison, later = site.calculated(missions), site.calculated(missions)
+    notifier.down = True
+    missions.approve(ALICE, poison, "p1")
+    missions.approve(ALICE, later, "p1")
+    notifier.down = False
+    real_send = notifier.send
+
+    def refuse_the_first(notification: PilotNotification) -> NotificationReceipt:
+        if notification.mission_id == poison:
+            raise NotificationRefused("the notifications service refused it: no such pilot")
+        return real_send(notification)
+
+    notifier.send = refuse_the_first  # type: ignore[method-assign]
+    # a refusal may be passing: the notification is kept, and holds back p1's later one, a few times
+    for _ in range(REFUSALS_KEPT - 1):
+        assert missions.outbox.deliver() == 0
+    assert pending_ids(site) == []
+    # then it is set aside, with its error, and p1 hears of the other mission
+    assert missions.outbox.deliver() == 1
+    assert [n.mission_id for n in site.store.pending("p1")] == [later]
+    (entry,) = missions.repo.outbox_of(poison)
+    assert entry.failed_unix_s is not None and entry.refusals == REFUSALS_KEPT
+    assert entry.attempts == 2 + REFUSALS_KEPT  # tried at each approval during the outage, then refused
+    view = missions.view(ALICE, poison).as_json()
+    assert view["notifications_pending"] == 0 and "no such pilot" in view["notifications_failed"][0]
+    assert missions.outbox.deliver() == 0, "never offered again"
+
+
+def test_a_refusal_on_the_bus_is_told_apart_from_an_unreachable_service() -> None:
+    def refuse(_notification: PilotNotification) -> NotificationReceipt:
+        raise ValueError("no such pilot")
+
+    notification = PilotNotification(notification_id="n-1", pilot_id="p9", mission_id="m-1",
+                                     kind="mission_approved", text="x", created_unix_s=0.0)
+    with InMemoryBus() as bus:
+        with pytest.raises(UnavailableError) as unreachable:
+            BusNotifier(bus, timeout_s=0.5).send(notification)
+        assert not isinstance(unreachable.value, NotificationRefused)
+        handle = bus.serve(keys.notifications_send(), PilotNotification, refuse)
+        try:
+            with pytest.raises(NotificationRefused, match="no such pilot"):
+                BusNotifier(bus, timeout_s=0.5).send(notification)
+        finally:
+            handle.close()

@@ -114,7 +114,7 @@ def test_a_database_of_schema_1_gains_the_outbox_and_keeps_its_missions(tmp_path
     old.close()
     repo = SqliteRepository(path)
     try:
-        assert repo.pragma("user_version") == len(MIGRATIONS) == 2
+        assert repo.pragma("user_version") == len(MIGRATIONS) == 3
         note = PilotNotification(notification_id="n-1", pilot_id="p1", mission_id="m-1",
                                  kind="mission_approved", text="t", created_unix_s=1.0)
         repo.update_mission("m-1", expected_version=2, actor_id="alice", action="approve",
