@@ -53,6 +53,8 @@ __all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
+MIN_THRUST_G = 0.2
+"""The least upward specific thrust the vehicle is given, in g (PX4 keeps MPC_THR_MIN in the air)."""
 STALL_S = 60.0
 """A vehicle at rest this long outside a waypoint's acceptance radius will never reach it."""
 SETTLE_DISTANCE_M = 0.25
@@ -224,7 +226,8 @@ class _Tracker:
     the velocities at its ends. Those lags decide, at the creep of PX4's brake law, in which cycle the
     vehicle enters a small acceptance radius, and each cycle early or late is 20 ms of drift per waypoint."""
 
-    __slots__ = ("a", "axis", "c", "err", "gains", "i", "i_max", "lag_att", "lag_thr", "p", "thrust", "v", "wind")
+    __slots__ = ("a", "axis", "c", "err", "gains", "i", "i_max", "lag_att", "lag_thr", "p", "thrust", "v",
+                 "wind")
 
     def __init__(self, c: VehicleTracking, start: tuple[float, float, float]) -> None:
         self.c = c
@@ -254,6 +257,7 @@ class _Tracker:
             err[k] = e
             ik, lim = i[k] + e * h, i_max[k]
             i[k] = lim if ik > lim else -lim if ik < -lim else ik
+        f[2] = max(f[2], MIN_THRUST_G * GRAVITY_M_S2)  # the motors never stop in the air (MPC_THR_MIN)
         size = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         self.thrust += (size - self.thrust) * self.lag_thr
         ax, la = self.axis, self.lag_att
