@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import queue
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +47,7 @@ class StepNotifier:
         self.crash_before_send = False
         self.crash_after_send = False
         self.down = False
+        self.fails: Callable[[PilotNotification], Exception | None] = lambda _n: None
         self.sent: list[str] = []
 
     def send(self, notification: PilotNotification) -> NotificationReceipt:
@@ -54,6 +55,8 @@ class StepNotifier:
             raise Crash("after the commit, before the notification left")
         if self.down:
             raise UnavailableError("the pilot could not be notified: no service answers")
+        if (error := self.fails(notification)) is not None:
+            raise error
         receipt = self.real.send(notification)
         self.sent.append(notification.notification_id)
         if self.crash_after_send:
@@ -83,6 +86,15 @@ class Site:
     def calculated(self, missions: Missions) -> str:
         record = missions.create(ALICE, template_mission())
         return missions.generate(ALICE, record.id).id
+
+    def approved_during_outage(self, missions: Missions, notifier: StepNotifier, *pilots: str) -> list[str]:
+        """One calculated mission approved for each pilot while the notifications service is down."""
+        ids = [self.calculated(missions) for _ in pilots]
+        notifier.down = True
+        for mission_id, pilot in zip(ids, pilots, strict=True):
+            missions.approve(ALICE, mission_id, pilot)
+        notifier.down = False
+        return ids
 
     def delivered(self) -> list[str]:
         """Notification ids published on p1's inbox so far (each publication counts)."""
@@ -213,22 +225,12 @@ def test_with_the_notifications_service_down_the_approval_holds_and_is_delivered
 def test_one_pilots_undeliverable_notification_holds_back_only_that_pilot(site: Site, world: Any) -> None:
     create_actor(world.repo, "p3", "pilot", "Pilot Three")
     missions, notifier = site.start()
-    first, second = site.calculated(missions), site.calculated(missions)
-    notifier.down = True
-    missions.approve(ALICE, first, "p1")
-    missions.approve(ALICE, second, "p3")
-    notifier.down = False
-    real_send = notifier.send
-
-    def p1_unreachable(notification: PilotNotification) -> NotificationReceipt:
-        if notification.pilot_id == "p1":
-            raise UnavailableError("the pilot could not be notified: timeout")
-        return real_send(notification)
-
-    notifier.send = p1_unreachable  # type: ignore[method-assign]
+    site.approved_during_outage(missions, notifier, "p1", "p3")
+    timeout = UnavailableError("the pilot could not be notified: timeout")
+    notifier.fails = lambda n: timeout if n.pilot_id == "p1" else None
     assert missions.outbox.deliver() == 1
     assert pending_ids(site, "p3") != [] and pending_ids(site, "p1") == []
-    notifier.send = real_send  # type: ignore[method-assign]
+    notifier.fails = lambda _n: None
     assert missions.outbox.deliver() == 1
     assert len(pending_ids(site, "p1")) == 1
 
@@ -245,19 +247,9 @@ def test_modifying_an_approved_mission_commits_the_withdrawal_with_it(site: Site
 
 def test_a_notification_refused_for_good_is_set_aside_and_the_pilots_next_ones_go_on(site: Site) -> None:
     missions, notifier = site.start()
-    poison, later = site.calculated(missions), site.calculated(missions)
-    notifier.down = True
-    missions.approve(ALICE, poison, "p1")
-    missions.approve(ALICE, later, "p1")
-    notifier.down = False
-    real_send = notifier.send
-
-    def refuse_the_first(notification: PilotNotification) -> NotificationReceipt:
-        if notification.mission_id == poison:
-            raise NotificationRefused("the notifications service refused it: no such pilot")
-        return real_send(notification)
-
-    notifier.send = refuse_the_first  # type: ignore[method-assign]
+    poison, later = site.approved_during_outage(missions, notifier, "p1", "p1")
+    refusal = NotificationRefused("the notifications service refused it: no such pilot")
+    notifier.fails = lambda n: refusal if n.mission_id == poison else None
     # a refusal may be passing: the notification is kept, and holds back p1's later one, a few times
     for _ in range(REFUSALS_KEPT - 1):
         assert missions.outbox.deliver() == 0
