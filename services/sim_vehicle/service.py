@@ -38,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--gcs-port", type=int, default=None, help="ground-station UDP port (0 = off)")
     parser.add_argument("--api-port", type=int, default=None, help="API UDP port (default 14540 + N)")
     parser.add_argument("--seed", type=int, default=None, help="seed of noise and gusts")
-    parser.add_argument("--wind", default="0,0", metavar="NORTH,EAST", help="steady wind (m/s)")
+    parser.add_argument("--wind", default="0,0", metavar="EAST,NORTH",
+                        help="steady wind (m/s, the air's velocity; the same order as `mds calc --wind`)")
     parser.add_argument("--gust-std", type=float, default=0.0, help="gust standard deviation (m/s)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="PX4 parameter override (repeatable), e.g. MPC_XY_CRUISE=8")
@@ -83,7 +84,7 @@ def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | No
     if home is not None:
         lat, lon, alt = home
         fields |= {"home_latitude_deg": lat, "home_longitude_deg": lon, "home_altitude_amsl_m": alt}
-    north, east = _floats(args.wind, 2, "--wind")
+    east, north = _floats(args.wind, 2, "--wind")
     fields |= {"wind_north_m_s": north, "wind_east_m_s": east}
     params: dict[str, float] = {}
     for item in args.param:
