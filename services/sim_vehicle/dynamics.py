@@ -295,6 +295,10 @@ class Dynamics:
     ) -> None:
         self.rng = rng
         self.airframe = airframe or Airframe()
+        af = self.airframe
+        vertical = af.drag_linear_n_s_m if af.drag_vertical_n_s_m is None else af.drag_vertical_n_s_m
+        self._drag_linear = np.array([af.drag_linear_n_s_m, af.drag_linear_n_s_m, vertical])
+        self._lags: tuple[float, float, float] = (0.0, 1.0, 1.0)  # (tick, motor share, attitude share)
         self.gains = gains or ControlGains()
         self.guidance = Guidance(limits or GuidanceLimits())
         self.wind = wind
@@ -389,11 +393,13 @@ class Dynamics:
             body_z_sp, thrust_sp, yaw_sp = self._control(setpoint, dt_s)
             thrust_sp = min(max(thrust_sp, af.thrust_min), af.thrust_max)
         # motors: first-order lag (exact over the tick for a setpoint held through it), then saturation
-        self.thrust += (thrust_sp - self.thrust) * _lag(dt_s, af.motor_time_constant_s)
+        if self._lags[0] != dt_s:
+            self._lags = (dt_s, _lag(dt_s, af.motor_time_constant_s), _lag(dt_s, af.attitude_time_constant_s))
+        self.thrust += (thrust_sp - self.thrust) * self._lags[1]
         self.thrust = min(max(self.thrust, 0.0), af.thrust_max)
         # attitude: body z follows its setpoint with a first-order lag; yaw rate-limited
         if not self.on_ground or self.thrust > af.hover_thrust * 0.5:
-            bz = self.body_z_ned + (body_z_sp - self.body_z_ned) * _lag(dt_s, af.attitude_time_constant_s)
+            bz = self.body_z_ned + (body_z_sp - self.body_z_ned) * self._lags[2]
             self.body_z_ned = bz / float(np.linalg.norm(bz))
             self._step_yaw(yaw_sp, dt_s)
         else:
@@ -402,10 +408,7 @@ class Dynamics:
         thrust_acc = self.thrust * GRAVITY_M_S2 / af.hover_thrust
         v_air = self.velocity_ned_m_s - wind
         speed_air = float(np.linalg.norm(v_air))
-        linear = af.drag_linear_n_s_m
-        vertical = linear if af.drag_vertical_n_s_m is None else af.drag_vertical_n_s_m
-        quadratic = af.drag_quadratic_n_s2_m2 * speed_air
-        drag = -np.array([linear + quadratic, linear + quadratic, vertical + quadratic]) * v_air / af.mass_kg
+        drag = -(self._drag_linear + af.drag_quadratic_n_s2_m2 * speed_air) * v_air / af.mass_kg
         acc = -thrust_acc * self.body_z_ned + np.array([0.0, 0.0, GRAVITY_M_S2]) + drag
         if self.on_ground:
             acc[0:2] = 0.0  # ground friction holds it until it lifts off
