@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from run_helpers import stop_process
 
 from shared.bus import keys
 from shared.bus.zenoh_bus import open_bus
@@ -49,15 +50,6 @@ def start_notifications(env: dict[str, str]) -> subprocess.Popen[bytes]:
     )
 
 
-def stop(proc: subprocess.Popen[bytes]) -> None:
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(5)
-
-
 def wait_served(bus: object, timeout_s: float = 20.0) -> None:
     deadline = time.monotonic() + timeout_s
     last = "nothing"
@@ -87,7 +79,7 @@ def system(mds_env: dict[str, str]) -> Iterator[tuple[dict[str, str], BusSetting
     try:
         yield mds_env, settings
     finally:
-        stop(router)
+        stop_process(router)
 
 
 def notification(k: int) -> PilotNotification:
@@ -141,7 +133,7 @@ def test_a_pilot_connecting_later_gets_the_notification_until_acknowledged(
             assert left.notifications == (), "the acknowledged notification is still pending after 5 s"
             sub.close()
     finally:
-        stop(service)
+        stop_process(service)
     assert service.returncode == 0, service.stderr.read().decode() if service.stderr else ""
 
 
@@ -153,7 +145,7 @@ def test_pending_notifications_survive_a_restart(system: tuple[dict[str, str], B
             wait_served(bus)
             bus.request(keys.notifications_send(), notification(2), NotificationReceipt)
     finally:
-        stop(service)
+        stop_process(service)
     service = start_notifications(env)
     try:
         with open_bus(settings) as bus:
@@ -171,4 +163,4 @@ def test_pending_notifications_survive_a_restart(system: tuple[dict[str, str], B
                     time.sleep(0.2)
             assert [n.notification_id for n in pending.notifications] == ["n-2"]
     finally:
-        stop(service)
+        stop_process(service)

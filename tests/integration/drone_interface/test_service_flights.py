@@ -24,29 +24,19 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from run_helpers import HOME, photo_mission, stop_process, wait_for
 
 from services.drone_interface.recording import read_messages
 from shared.bus import keys
 from shared.bus.zenoh_bus import open_bus
 from shared.config import BusSettings
 from shared.errors import MdsError
-from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.telemetry import SimTruth
 from shared.messages.vehicle import CameraCapture, VehicleCommand, VehicleCommandReply, VehicleStatus
 from shared.netem import TO_GROUND, TO_VEHICLE, LossyRelay, free_udp_port
 
 ROOT = Path(__file__).resolve().parents[3]
-ZURICH = (47.397742, 8.545594, 488.0)
 MISSION_COUNT, MISSION_ITEM_INT, MISSION_CLEAR_ALL, CAMERA_IMAGE_CAPTURED = 44, 73, 45, 263
-
-
-def wait_for(predicate: Callable[[], bool], timeout_s: float, what: str, last: Callable[[], object]) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"{what} within {timeout_s} s (last seen: {last()})")
 
 
 def free_instance(taken: set[int]) -> int:
@@ -61,46 +51,6 @@ def free_instance(taken: set[int]) -> int:
                 continue
             return instance
     raise RuntimeError("no free simulated-vehicle instance in 100..199")
-
-
-def photo_mission(mission_id: str, vehicle_id: str, side_m: float) -> MavMission:
-    """Take off, photograph every simulated second along a square of ``side_m``, stop, land."""
-    lat, lon, alt = ZURICH
-    dlat, dlon = side_m / 111_320.0, side_m / 75_300.0
-    items = [
-        MavItem(seq=0, frame=3, command=22, x=lat, y=lon, z=10.0),
-        MavItem(seq=1, frame=2, command=2000, param1=0, param2=1.0, param3=0, x=0, y=0, z=0),
-    ]
-    for north, east in ((dlat, 0.0), (dlat, dlon), (0.0, dlon), (0.0, 0.0)):
-        items.append(
-            MavItem(seq=len(items), frame=3, command=16, param2=1.0, x=lat + north, y=lon + east, z=10.0)
-        )
-    items.append(MavItem(seq=len(items), frame=2, command=2001, param1=0, x=0, y=0, z=0))
-    items.append(MavItem(seq=len(items), frame=3, command=21, param4=None, x=lat, y=lon))
-    return MavMission(
-        mission_id=mission_id,
-        vehicle_id=vehicle_id,
-        profile="px4",
-        flight_index=0,
-        flight_count=1,
-        waypoint_first=2,
-        waypoint_last=len(items) - 3,
-        home_latitude_deg=lat,
-        home_longitude_deg=lon,
-        home_altitude_amsl_m=alt,
-        items=tuple(items),
-        cruise_speed_m_s=5.0,
-    )
-
-
-def stop_process(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
 
 
 @dataclass
@@ -144,7 +94,7 @@ def system(
     env: dict[str, str],
     tmp_path: Path,
     count: int,
-    home: tuple[float, float, float] = ZURICH,
+    home: tuple[float, float, float] = HOME,
     relayed: int = 1,
 ) -> Iterator[System]:
     """A router, ``count`` simulated vehicles at 10x (the first ``relayed`` behind a relay each), the
@@ -277,7 +227,7 @@ def test_a_link_silent_mid_flight_is_reported_survived_and_recorded(mds_env, tmp
     with system(mds_env, tmp_path, count=2) as s:
         first, second = s.vehicles
         relay = s.relays[first]
-        missions = {v: photo_mission(f"m-{v}", v, 100.0) for v in s.vehicles}
+        missions = {v: photo_mission(f"m-{v}", 100.0, vehicle_id=v) for v in s.vehicles}
         for v, mission in missions.items():
             reply = s.ask(
                 v,
@@ -313,7 +263,7 @@ def test_a_link_silent_mid_flight_is_reported_survived_and_recorded(mds_env, tmp
         )
         lost = next(st for st in w1.statuses[n_before_cut:] if st.phase == "lost")
         assert lost.connected is False and lost.link_losses == 1 and lost.mission_id == f"m-{first}"
-        other = photo_mission("m-other", first, 20.0)
+        other = photo_mission("m-other", 20.0, vehicle_id=first)
         refused = s.ask(
             first, VehicleCommand(kind="upload", mission_id="m-other", mission=other, requested_by="test")
         )

@@ -10,85 +10,23 @@ from __future__ import annotations
 import random
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import pytest
+from run_helpers import HOME, photo_mission, small_mission, wait_for
 
 from services.drone_interface.controller import VehicleController
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.transfer import TransferError, upload
 from services.sim_vehicle.vehicle import SimVehicleConfig, VehicleState, run_vehicle
 from shared.messages.base import MdsMessage
-from shared.messages.mavlink import MavItem, MavMission
+from shared.messages.mavlink import MavMission
 from shared.messages.vehicle import CameraCapture
 from shared.netem import TO_GROUND, TO_VEHICLE, LossyRelay, free_udp_port
 
-HOME = (47.397742, 8.545594, 488.0)
 MISSION_COUNT, MISSION_ITEM_INT, COMMAND_LONG, CAMERA_IMAGE_CAPTURED = 44, 73, 76, 263
-
-
-def small_mission(mission_id: str, n: int) -> MavMission:
-    lat, lon, alt = HOME
-    items = [MavItem(seq=0, frame=3, command=22, x=lat, y=lon, z=10.0)]
-    items += [
-        MavItem(seq=k, frame=3, command=16, param2=0.3, x=lat + 1e-5 * k, y=lon, z=10.0) for k in range(1, n)
-    ]
-    items.append(MavItem(seq=n, frame=3, command=21, param4=None, x=lat, y=lon))
-    return MavMission(
-        mission_id=mission_id,
-        vehicle_id="v",
-        profile="px4",
-        flight_index=0,
-        flight_count=1,
-        waypoint_first=1,
-        waypoint_last=n - 1,
-        home_latitude_deg=lat,
-        home_longitude_deg=lon,
-        home_altitude_amsl_m=alt,
-        items=tuple(items),
-        cruise_speed_m_s=5.0,
-    )
-
-
-def photo_mission(mission_id: str, side_m: float, interval_s: float) -> MavMission:
-    """Take off, photograph every ``interval_s`` along a square of ``side_m``, stop, land."""
-    lat, lon, alt = HOME
-    dlat, dlon = side_m / 111_320.0, side_m / 75_300.0
-    items = [
-        MavItem(seq=0, frame=3, command=22, x=lat, y=lon, z=10.0),
-        MavItem(seq=1, frame=2, command=2000, param1=0, param2=interval_s, param3=0, x=0, y=0, z=0),
-    ]
-    for north, east in ((dlat, 0.0), (dlat, dlon), (0.0, dlon), (0.0, 0.0)):
-        items.append(
-            MavItem(seq=len(items), frame=3, command=16, param2=1.0, x=lat + north, y=lon + east, z=10.0)
-        )
-    items.append(MavItem(seq=len(items), frame=2, command=2001, param1=0, x=0, y=0, z=0))
-    items.append(MavItem(seq=len(items), frame=3, command=21, param4=None, x=lat, y=lon))
-    return MavMission(
-        mission_id=mission_id,
-        vehicle_id="v",
-        profile="px4",
-        flight_index=0,
-        flight_count=1,
-        waypoint_first=2,
-        waypoint_last=len(items) - 3,
-        home_latitude_deg=lat,
-        home_longitude_deg=lon,
-        home_altitude_amsl_m=alt,
-        items=tuple(items),
-        cruise_speed_m_s=5.0,
-    )
-
-
-def wait_for(predicate: Callable[[], bool], timeout_s: float, what: str, last: Callable[[], object]) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"{what} within {timeout_s} s (last seen: {last()})")
 
 
 @dataclass
@@ -302,7 +240,7 @@ def test_captures_lost_on_the_link_are_asked_for_again_until_all_are_recorded() 
 
     with vehicle(88, speed_factor=10.0) as v:
         controller, relay = v.controller, v.relay
-        mission = photo_mission("m-photo", 40.0, 0.5)
+        mission = photo_mission("m-photo", 40.0, interval_s=0.5)
         controller.upload(mission)
         relay.drop = lose_captures
         controller.start("m-photo")

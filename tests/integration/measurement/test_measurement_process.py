@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from run_helpers import stop_process
 
 from shared.bus import keys
 from shared.bus.zenoh_bus import open_bus
@@ -18,15 +19,6 @@ from shared.errors import NoResponderError
 from shared.messages.measurement import AssignmentAck, Measurement, MeasurementWarning
 
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def _stop(proc: subprocess.Popen[bytes]) -> None:
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(5)
 
 
 def test_measurement_process_captures_each_planned_shot_once(
@@ -109,6 +101,6 @@ def test_measurement_process_captures_each_planned_shot_once(
     finally:
         if bus is not None:
             bus.close()
-        _stop(service)
-        _stop(router)
+        stop_process(service)
+        stop_process(router)
     assert service.returncode == 0, service.stderr.read().decode()[-2000:] if service.stderr else ""
