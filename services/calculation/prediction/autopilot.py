@@ -326,7 +326,7 @@ class _Model:
         self.t = 0.0
         self.kept_speed = 0.0
         self.out = Flown()
-        self.scale_v = self.scale_a = 1.0
+        self.scale_v = 1.0
         self.tracker = None if tracking is None else _Tracker(tracking, tuple(float(x) for x in start))
         if self.tracker is not None:
             self.tracker.place(self.tracker.p)  # at rest, integrators holding the wind
@@ -382,8 +382,8 @@ class _Model:
         climbing = target[2] > pz
         vz_max = (lim.up_m_s if up is None else up) if climbing else (lim.down_m_s if down is None else down)
         vz_max *= self.scale_v
-        az = (lim.acc_up_m_s2 if climbing else lim.acc_down_m_s2) * self.scale_a
-        axy = lim.acc_xy_m_s2 * self.scale_a
+        az = lim.acc_up_m_s2 if climbing else lim.acc_down_m_s2
+        axy = lim.acc_xy_m_s2
         r = lim.nav_acc_rad_m if radius is None else radius
         # turning towards the target?
         vx, vy = self.axes[0].v, self.axes[1].v
@@ -477,7 +477,7 @@ class _Model:
         if speed > 1e-9:
             if dist <= 1e-9 or abs(vx * dy - vy * dx) > 1e-9 * speed * dist or vx * dx + vy * dy <= 0.0:
                 return False  # not heading straight at the target
-            axy = lim.acc_xy_m_s2 * self.scale_a
+            axy = lim.acc_xy_m_s2
             b = 4.0 * axy * axy / j
             brake = (speed * speed + b * speed) / (2.0 * axy)
             room = min(room, (dist - max(brake, radius)) / speed)
@@ -486,7 +486,7 @@ class _Model:
         if abs(vz) > 1e-9:
             if dz * vz <= 0.0:
                 return False
-            az = (lim.acc_up_m_s2 if vz > 0 else lim.acc_down_m_s2) * self.scale_a
+            az = lim.acc_up_m_s2 if vz > 0 else lim.acc_down_m_s2
             b = 4.0 * az * az / j
             brake = (vz * vz + b * abs(vz)) / (2.0 * az)
             room = min(room, (abs(dz) - max(brake, lim.nav_mc_alt_rad_m)) / abs(vz))
@@ -574,14 +574,14 @@ def _yaw_error(a: float, b: float) -> float:
 
 
 def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: tuple[str, ...],
-        lim: AutopilotLimits, acceptance_radius_m: float, leg_scale: Callable[[int], tuple[float, float]],
+        lim: AutopilotLimits, acceptance_radius_m: float, leg_speed: Callable[[int], float],
         progress: Callable[[float, str], None] | None = None, max_flight_s: float = 6 * 3600.0,
         tracking: VehicleTracking | None = None) -> Flown:
     """Fly the mission the translation makes of these waypoints (ENU metres, compass degrees, seconds).
 
-    ``leg_scale(i)`` gives the (speed, acceleration) factors the vehicle's dynamic limits allow on leg
-    ``i`` (1.0: PX4's own limits). ``tracking`` models how the vehicle follows the trajectory (``None``:
-    exactly). Returns the model's cycles and the waypoint arrival/departure times.
+    ``leg_speed(i)`` gives the factor on PX4's speed limits the vehicle's dynamics allow on leg ``i``
+    (1.0: PX4's own; the accelerations are always PX4's). ``tracking`` models how the vehicle follows the
+    trajectory (``None``: exactly). Returns the model's cycles and the waypoint arrival/departure times.
     """
     p = [tuple(float(c) for c in row) for row in positions]
     n = len(p)
@@ -623,7 +623,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         yaw0 = float(yaw_deg[1]) if n > 2 else float(yaw_deg[0])
         first_h = max(p[1][2] - ground, 2.5) if n > 2 else 2.5
         tko = (p[0][0], p[0][1], ground + first_h)
-        m.scale_v, m.scale_a = leg_scale(0)
+        m.scale_v = leg_speed(0)
         while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:
             height = m.vehicle()[2] - ground
             up = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.tko_speed_m_s, lim.up_m_s)
@@ -644,7 +644,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         passes = hold_s[i] <= 0.0 and i + 1 < last
         nxt = p[i + 1] if passes else None
         yaw = float(yaw_deg[i])
-        m.scale_v, m.scale_a = leg_scale(i - 1)
+        m.scale_v = leg_speed(i - 1)
         still_since, checked = math.inf, m.t  # since when the vehicle has been at rest outside the radius
         while not reached(target, radius) and m.t < deadline:
             if not m.coast(target, nxt, yaw, i - 1, radius):
@@ -677,7 +677,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     if roles[-1] == "landing":
         land = p[-1]
         above = (land[0], land[1], m.vehicle()[2])
-        m.scale_v, m.scale_a = leg_scale(n - 2)
+        m.scale_v = leg_speed(n - 2)
         while not reached(above, lim.nav_acc_rad_m) and m.t < deadline:
             m.cycle(above, previous, None, None, n - 2, "fly")
         while m.vehicle()[2] > land[2] + 1e-6 and m.t < deadline:

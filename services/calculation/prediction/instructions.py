@@ -174,20 +174,20 @@ def _force_ok(apm: ApmModel, u: FloatArray, v: float, a: float, wind: FloatArray
 
 
 class _LegLimits:
-    """Per leg, the (speed, acceleration) factors the vehicle's thrust and tilt allow under the wind (the
-    acceleration factor is 1: PX4 keeps its own)."""
+    """Per leg, the factor on the speed the vehicle's thrust and tilt allow under the wind (the
+    accelerations are PX4's own on every leg: only checked and warned about)."""
 
     def __init__(self, route: Route, lim: _Limits, apm: ApmModel, weather: WeatherModel, warnings: list[str]
                  ) -> None:
         self.r, self.lim, self.apm, self.wm, self.warnings = route, lim, apm, weather, warnings
-        self._cache: dict[int, tuple[float, float]] = {}
+        self._cache: dict[int, float] = {}
 
-    def __call__(self, leg: int) -> tuple[float, float]:
+    def __call__(self, leg: int) -> float:
         if leg not in self._cache:
             self._cache[leg] = self._compute(leg)
         return self._cache[leg]
 
-    def _compute(self, leg: int) -> tuple[float, float]:
+    def _compute(self, leg: int) -> float:
         p = self.r.positions_enu_m
         a, b = np.asarray(p[leg], float), np.asarray(p[min(leg + 1, len(p) - 1)], float)
         d = b - a
@@ -198,20 +198,19 @@ class _LegLimits:
         vz, az = (lim.up, lim.acc_up) if cz > 0 else (lim.down, lim.acc_down)
         v = min(lim.cruise / ch if ch > 1e-6 else math.inf, vz / abs(cz) if abs(cz) > 1e-6 else math.inf)
         acc = min(lim.acc_h / ch if ch > 1e-6 else math.inf, az / abs(cz) if abs(cz) > 1e-6 else math.inf)
-        v_ok, a_ok = self._reduce(leg, u, v, acc, float(min(a[2], b[2])), float(max(a[2], b[2])), length)
-        return v_ok / v, a_ok / acc
+        return self._reduce(leg, u, v, acc, float(min(a[2], b[2])), float(max(a[2], b[2])), length) / v
 
     def _reduce(self, leg: int, u: FloatArray, v: float, a: float, z0: float, z1: float, length: float
-                ) -> tuple[float, float]:
-        """The speed along ``u`` reduced until steady flight fits, and the acceleration checked (see the
-        module docstring)."""
+                ) -> float:
+        """The speed along ``u`` reduced until steady flight fits, with the acceleration ``a`` checked (see
+        the module docstring)."""
         apm, tilt = self.apm, self.lim.tilt_rad
         wind = self.wm.worst_mean_wind_m_s(np.array([z0, z1, max(z0, z1)]))
         if (why := _force_ok(apm, u, 0.0, 0.0, wind, tilt)) is not None:
             self.warnings.append(
                 f"leg {leg}: the vehicle cannot hold its position against the wind "
                 f"{np.round(wind[-1], 2).tolist()} m/s ({why}); the prediction flags the samples")
-            return v, a
+            return v
         keep = 1 - THRUST_RESERVE_FRACTION
         v_ok = v
         if (why := _force_ok(apm, u, v, 0.0, wind, tilt, keep)) is not None:
@@ -231,7 +230,7 @@ class _LegLimits:
         if why is not None:
             self.warnings.append(f"leg {leg}: accelerating or braking at {a:.2f} m/s^2 needs more than the "
                                  f"vehicle's {why}: expect it to lag its trajectory there")
-        return v_ok, a
+        return v_ok
 
 
 def _law(route: Route, leg: int, activity: str) -> str:

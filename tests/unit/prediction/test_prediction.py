@@ -342,4 +342,4 @@ def test_a_waypoint_the_vehicle_cannot_get_into_is_named_not_flown_for_ever() ->
     weak = VehicleTracking(drag_xy_per_s=0.4, wind_enu_m_s=(-3.0, 0.0, 0.0), tilt_max_deg=1.0)
     with pytest.raises(InputError, match=r"waypoint 1: the vehicle comes to rest 0\.\d+ m from it"):
         fly(np.array([[0.0, 0.0, 10.0], [5.0, 0.0, 10.0]]), np.zeros(2), np.array([0.0, 1.0]),
-            ("inspection", "inspection"), lim, 0.3, lambda leg: (1.0, 1.0), tracking=weak)
+            ("inspection", "inspection"), lim, 0.3, lambda leg: 1.0, tracking=weak)
