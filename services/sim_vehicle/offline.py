@@ -27,12 +27,11 @@ __all__ = ["OfflineFlight", "fly_offline", "stored_items"]
 @dataclass(slots=True)
 class OfflineFlight:
     """What the vehicle did, on its own clock (s since boot): its true position every tick, and per
-    mission item when it was taken up (``started``) and when it completed (``completed``).
-    ``arrived`` is, per position item, when the navigator saw the vehicle inside its acceptance radius."""
+    mission item when it completed (``completed``). ``arrived`` is, per position item, when the navigator
+    saw the vehicle inside its acceptance radius."""
 
     t_s: NDArray[np.float64]
     geodetic: NDArray[np.float64]  # (N, 3): latitude, longitude (deg), altitude AMSL (m)
-    started: dict[int, float] = field(default_factory=dict)
     completed: dict[int, float] = field(default_factory=dict)
     arrived: dict[int, float] = field(default_factory=dict)
 
@@ -76,7 +75,7 @@ def fly_offline(config: SimVehicleConfig, mission: MavMission, max_flight_s: flo
     if nav.arm() != ACK.ACCEPTED or nav.set_mode(FlightMode.MISSION) != ACK.ACCEPTED:
         raise InputError(f"mission {mission.mission_id}: the simulated vehicle did not arm and start")
     start = sim.clock.now_s
-    flight = OfflineFlight(np.empty(0), np.empty((0, 3)), started={nav.current_seq: start})
+    flight = OfflineFlight(np.empty(0), np.empty((0, 3)))
     times, geo = [], []
     while nav.armed:
         if sim.clock.now_s - start > max_flight_s:
@@ -88,7 +87,6 @@ def fly_offline(config: SimVehicleConfig, mission: MavMission, max_flight_s: flo
         last = nav.current_seq + (1 if nav.mission_finished else 0)
         for done in range(seq, last):  # the navigator runs through DO items within one tick
             flight.completed.setdefault(done, now)
-            flight.started.setdefault(done + 1, now)
         inside = seq < last or nav.item_phase != "fly"  # completed, or turning / holding on it
         if inside and seq not in flight.arrived and nav.mission[seq].is_position_item:
             flight.arrived[seq] = now
