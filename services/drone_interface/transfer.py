@@ -21,7 +21,7 @@ from typing import Any
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.px4 import MAV_MISSION_RESULT
 from shared.geodesy import deg_to_dege7, dege7_to_deg
-from shared.messages.mavlink import MavItem
+from shared.messages.mavlink import MavItem, canonical_frame
 
 __all__ = ["TransferError", "download", "items_differ", "upload", "upload_verified"]
 
@@ -175,10 +175,12 @@ def items_differ(sent: Sequence[MavItem], read: Sequence[MavItem]) -> list[str]:
         return abs(a - b) <= tol * max(1.0, abs(a))
 
     for a, b in zip(sent, read, strict=True):
-        if (a.command, a.frame, a.autocontinue) != (b.command, b.frame, b.autocontinue):
+        if (a.command, canonical_frame(a.frame)) != (b.command, canonical_frame(b.frame)):
             problems.append(f"item {a.seq}: command/frame {a.command}/{a.frame} read back as "
                             f"{b.command}/{b.frame}")
             continue
+        if a.mission_type == 0 and a.autocontinue != b.autocontinue:  # fence and rally points have none
+            problems.append(f"item {a.seq}: autocontinue {a.autocontinue} read back as {b.autocontinue}")
         for field in ("param1", "param2", "param3", "param4", "z"):
             if not same(getattr(a, field), getattr(b, field), 1e-6):
                 problems.append(f"item {a.seq}: {field} {getattr(a, field)} read back as {getattr(b, field)}")

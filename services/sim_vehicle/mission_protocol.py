@@ -39,6 +39,7 @@ from services.sim_vehicle.mission_items import (
     MissionItem,
     check_item,
 )
+from shared.messages.mavlink import canonical_frame
 
 __all__ = [
     "ITEM_TIMEOUT_S",
@@ -53,6 +54,8 @@ TRANSFER_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
 RETRIES = 5
 MAX_ITEMS = {MISSION_TYPE.MISSION: 2000, MISSION_TYPE.FENCE: 64, MISSION_TYPE.RALLY: 8}
+_FLOAT_FRAME = {canonical_frame(f): f for f in (0, 3, 10)}
+"""A stored ``_INT`` global frame as PX4 reads it back in a float MISSION_ITEM."""
 
 
 def mission_crc32(items: list[MissionItem]) -> int:
@@ -276,7 +279,7 @@ class MissionProtocol:
                 partner[0],
                 partner[1],
                 item.seq,
-                item.frame,
+                _FLOAT_FRAME.get(item.frame, item.frame),
                 item.command,
                 current,
                 item.autocontinue,
@@ -355,7 +358,7 @@ def _to_item(msg: Any, mtype: int) -> MissionItem | None:
         x, y = int(msg.x), int(msg.y)
     return MissionItem(
         seq=int(msg.seq),
-        frame=int(msg.frame),
+        frame=canonical_frame(int(msg.frame)),  # as PX4 stores it: 3 is read back as 6
         command=int(msg.command),
         current=int(msg.current),
         autocontinue=int(msg.autocontinue),

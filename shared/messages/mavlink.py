@@ -14,7 +14,16 @@ from pydantic import Field
 
 from shared.messages.base import MdsMessage
 
-__all__ = ["MavItem", "MavMission"]
+__all__ = ["MavItem", "MavMission", "canonical_frame"]
+
+_INT_VARIANT = {0: 5, 3: 6, 10: 11}
+"""MAV_FRAME_GLOBAL, _RELATIVE_ALT, _TERRAIN_ALT and their ``_INT`` twins: one frame each. With
+MISSION_ITEM_INT they mean the same; PX4 stores and reads back the ``_INT`` one (3 comes back as 6)."""
+
+
+def canonical_frame(frame: int) -> int:
+    """The ``_INT`` twin of a global frame (the frame itself otherwise): compare frames through this."""
+    return _INT_VARIANT.get(frame, frame)
 
 
 class MavItem(MdsMessage):

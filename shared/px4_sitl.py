@@ -1,0 +1,154 @@
+"""A real PX4 v1.16 SITL autopilot as a vehicle: start ``run-px4`` as a subprocess, stop it by its PID.
+
+PX4 is the ground truth for "PX4-like" (the predictor and the simulated vehicle are both models of it):
+tests, benchmarks and ``mds`` commands fly it where it is installed. Where it is comes from the
+environment, ``MDS_PX4_SITL`` (the path of ``run-px4``; ``.ci/run`` sets it when the team's build lies
+beside the repository); :func:`px4_sitl_path` says why when it is absent, so a test can skip with that
+reason.
+
+Ports (PX4's own conventions, see the build's README): instance ``N`` sends its onboard (API) link to
+UDP 127.0.0.1:14540+N from local port 14580+N; system id N+1. PX4's clock runs ``speed`` times faster
+than real time (lockstep), so everything is timed on the vehicle's clock (``time_boot_ms``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from types import TracebackType
+
+from shared.errors import ProcessError
+
+__all__ = ["ENV_VAR", "Px4Sitl", "Px4SitlError", "api_port", "px4_sitl_path"]
+
+ENV_VAR = "MDS_PX4_SITL"
+
+
+class Px4SitlError(ProcessError):
+    """PX4 SITL is not installed where ``MDS_PX4_SITL`` says, or it did not start."""
+
+
+def px4_sitl_path() -> tuple[Path | None, str]:
+    """``(path of run-px4, "")`` when PX4 SITL is available, else ``(None, why not)``."""
+    value = os.environ.get(ENV_VAR, "").strip()
+    if not value:
+        return None, f"{ENV_VAR} is not set (the path of PX4 SITL's run-px4; .ci/run sets it when it exists)"
+    path = Path(value)
+    if not path.is_file() or not os.access(path, os.X_OK):
+        return None, f"{ENV_VAR}={value} is not an executable file"
+    return path, ""
+
+
+def api_port(instance: int) -> int:
+    """The UDP port PX4 instance ``instance`` sends its onboard (API) link to."""
+    return 14540 + instance
+
+
+class Px4Sitl:
+    """One PX4 SITL process. A context manager; :meth:`stop` terminates it by PID and waits.
+
+    Parameters
+    ----------
+    run_px4
+        Path of the build's ``run-px4`` script.
+    instance
+        PX4 instance number (ports, system id ``instance + 1``, lock files).
+    home_deg_m
+        ``(latitude_deg, longitude_deg, altitude_amsl_m)`` where the vehicle boots.
+    speed
+        Lockstep speed factor (1 to 10 work on 2 cores).
+    params
+        Parameters set at boot, ``{"MPC_XY_CRUISE": 4.0}``.
+    workdir
+        Where PX4 keeps its parameters, mission store and logs (``workdir/log/*/*.ulg``); a fresh
+        temporary folder, removed on stop, when None.
+    """
+
+    def __init__(self, run_px4: Path, *, instance: int = 0,
+                 home_deg_m: tuple[float, float, float] = (40.453, -3.727, 655.0), speed: float = 1.0,
+                 params: dict[str, float] | None = None, workdir: Path | None = None) -> None:
+        if not 1.0 <= speed <= 10.0:
+            raise Px4SitlError(f"PX4 SITL speed factor {speed:g} is outside 1..10")
+        self.run_px4 = run_px4
+        self.instance = instance
+        self.home_deg_m = home_deg_m
+        self.speed = speed
+        self.params = dict(params or {})
+        self._own_workdir = workdir is None
+        self.workdir = Path(tempfile.mkdtemp(prefix="mds-px4-")) if workdir is None else workdir
+        self._process: subprocess.Popen[bytes] | None = None
+        self._console = self.workdir / "console.log"
+
+    @property
+    def api_port(self) -> int:
+        return api_port(self.instance)
+
+    @property
+    def system_id(self) -> int:
+        return self.instance + 1
+
+    @property
+    def pid(self) -> int | None:
+        return None if self._process is None else self._process.pid
+
+    def start(self) -> Px4Sitl:
+        lat, lon, alt = self.home_deg_m
+        argv = [str(self.run_px4), "--instance", str(self.instance), "--home", f"{lat!r},{lon!r},{alt!r}",
+                "--speed", f"{self.speed:g}", "--workdir", str(self.workdir)]
+        for name, value in self.params.items():
+            argv += ["--param", f"{name}={value:g}"]
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        with self._console.open("wb") as console:
+            self._process = subprocess.Popen(argv, stdout=console, stderr=subprocess.STDOUT,
+                                             stdin=subprocess.DEVNULL, start_new_session=True)
+        time.sleep(0.2)
+        if self._process.poll() is not None:
+            raise Px4SitlError(f"PX4 SITL exited at once (code {self._process.returncode}): {self.console_tail()}")
+        return self
+
+    def console_tail(self, lines: int = 15) -> str:
+        """The last lines PX4 printed (its console goes to ``workdir/console.log``)."""
+        try:
+            text = self._console.read_text(errors="replace")
+        except OSError:
+            return ""
+        return " | ".join(text.strip().splitlines()[-lines:])
+
+    def alive(self) -> bool:
+        return self._process is not None and self._process.poll() is None
+
+    def ulogs(self) -> list[Path]:
+        """PX4's flight logs of this run, oldest first."""
+        return sorted((self.workdir / "log").glob("*/*.ulg"), key=lambda p: p.stat().st_mtime)
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """SIGTERM to PX4's process group, SIGKILL after ``timeout_s``; the temporary workdir is removed
+        unless logs are still wanted (call :meth:`ulogs` before, or pass a ``workdir``)."""
+        process, self._process = self._process, None
+        if process is not None and process.poll() is None:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            try:
+                process.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait(5.0)
+
+    def cleanup(self) -> None:
+        self.stop()
+        if self._own_workdir:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+
+    def __enter__(self) -> Px4Sitl:
+        return self.start()
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.cleanup()
