@@ -21,26 +21,38 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from services.calculation.outputs import load_mission  # noqa: E402
-from services.calculation.pipeline import calculate, write_outputs  # noqa: E402
-from services.calculation.prediction import WeatherModel, resolve_vehicle  # noqa: E402
-from services.drone_interface.controller import VehicleController  # noqa: E402
-from services.drone_interface.evaluation import evaluate  # noqa: E402
-from services.drone_interface.link import VehicleLink  # noqa: E402
-from services.drone_interface.recording import FlightRecorder  # noqa: E402
-from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle  # noqa: E402
-from shared.bus import keys  # noqa: E402
-from shared.messages.base import MdsMessage  # noqa: E402
-from shared.messages.telemetry import VehiclePosition  # noqa: E402
-from shared.netem import free_udp_port  # noqa: E402
+from services.calculation.outputs import load_mission
+from services.calculation.pipeline import calculate, write_outputs
+from services.calculation.prediction import WeatherModel, resolve_vehicle
+from services.drone_interface.controller import VehicleController
+from services.drone_interface.evaluation import (
+    detect_liftoff,
+    detect_touchdown,
+    evaluate,
+    load_flown,
+    load_prediction,
+)
+from services.drone_interface.link import VehicleLink
+from services.drone_interface.recording import FlightRecorder
+from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
+from shared.bus import keys
+from shared.geodesy import LocalFrame
+from shared.messages.base import MdsMessage
+from shared.messages.telemetry import VehiclePosition
+from shared.netem import free_udp_port
+from shared.px4_sitl import Px4Sitl, px4_sitl_path
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+LIFTOFF_M = 1.0
+"""Lift-off and touch-down threshold: PX4's altitude above home drifts 0.3-0.8 m on the ground."""
 
 
-def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: tuple[float, float] = (0.0, 0.0)
-        ) -> dict[str, object]:
+def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: tuple[float, float] = (0.0, 0.0),
+        vehicle: str = "sim") -> dict[str, object]:
     spec = load_mission(EXAMPLES / f"{name}.yaml")
     spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": "1"})})
     products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)))
@@ -49,15 +61,25 @@ def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: 
     if len(products.missions) > 1:
         return {"mission": name, "note": f"{len(products.missions)} flights: not compared"}
     t = spec.takeoff
-    api_port = free_udp_port()
-    apm = resolve_vehicle(spec.vehicle.model)  # the simulated airframe is the vehicle planned for
-    config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=api_port, speed_factor=speed_factor,
-                              home_latitude_deg=t.latitude_deg, home_longitude_deg=t.longitude_deg,
-                              home_altitude_amsl_m=t.altitude_amsl_m, wind_east_m_s=wind_en_m_s[0],
-                              wind_north_m_s=wind_en_m_s[1], **apm.airframe())
+    home = (t.latitude_deg, t.longitude_deg, t.altitude_amsl_m)
     stop = threading.Event()
-    vehicle = threading.Thread(target=run_vehicle, args=(config, stop), daemon=True)
-    vehicle.start()
+    px4: Px4Sitl | None = None
+    if vehicle == "px4":
+        run_px4, why = px4_sitl_path()
+        if run_px4 is None:
+            raise SystemExit(f"--vehicle px4: {why}")
+        px4 = Px4Sitl(run_px4, instance=instance, home_deg_m=home, speed=speed_factor,
+                      workdir=work / name / "px4").start()
+        link_url = f"udpin:127.0.0.1:{px4.api_port}"
+    else:
+        api_port = free_udp_port()
+        apm = resolve_vehicle(spec.vehicle.model)  # the simulated airframe is the vehicle planned for
+        config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=api_port, speed_factor=speed_factor,
+                                  home_latitude_deg=home[0], home_longitude_deg=home[1],
+                                  home_altitude_amsl_m=home[2], wind_east_m_s=wind_en_m_s[0],
+                                  wind_north_m_s=wind_en_m_s[1], **apm.airframe())
+        threading.Thread(target=run_vehicle, args=(config, stop), daemon=True).start()
+        link_url = f"udpin:127.0.0.1:{api_port}"
     recording = work / name / "flight.mcap"
     recorder = FlightRecorder(recording, metadata={"mission_id": spec.id, "vehicle_id": "1", "flight_index": "0"})
     lock = threading.Lock()
@@ -70,8 +92,8 @@ def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: 
             if isinstance(message, VehiclePosition):
                 recorder.write_location(message, now)
 
-    link = VehicleLink(f"udpin:127.0.0.1:{api_port}")
-    controller = VehicleController("1", link, publish)
+    link = VehicleLink(link_url)
+    controller = VehicleController("1", link, publish, ready_timeout_s=60.0)
     started = time.monotonic()
     try:
         deadline = time.monotonic() + 20
@@ -88,12 +110,13 @@ def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: 
         controller.close()
         link.close()
         stop.set()
-        vehicle.join(5)
+        if px4 is not None:
+            px4.stop()
         with lock:
             recorder.close()
     if controller.phase != "landed":
         return {"mission": name, "note": f"did not land in time (phase {controller.phase})"}
-    report = evaluate(recording, prediction_dir, work / name / "evaluation")
+    report = evaluate(recording, prediction_dir, work / name / "evaluation", liftoff_threshold_m=LIFTOFF_M)
     return {
         "mission": name,
         "predicted_s": report.duration.predicted_s,
@@ -107,28 +130,65 @@ def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: 
     }
 
 
+def run_spread(a: Path, b: Path, prediction_dir: Path) -> tuple[float, float]:
+    """PX4's own run-to-run spread: the flown durations' difference (% of their mean) and the 3-D RMS
+    between the two flown tracks, each put on its own lift-off clock (as the evaluation does)."""
+    origin = load_prediction(prediction_dir).plan.origin
+    frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
+    tracks = []
+    for recording in (a, b):
+        flown = load_flown(recording, frame)
+        t0 = detect_liftoff(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M, after_s=flown.armed_time_s or 0.0)
+        t1 = detect_touchdown(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M, after_s=t0)
+        tracks.append((flown.time_s - t0, flown.position_enu_m, t1 - t0))
+    (ta, pa, da), (tb, pb, db) = tracks
+    keep = (ta >= 0) & (ta <= min(da, db))
+    other = np.column_stack([np.interp(ta[keep], tb, pb[:, k]) for k in range(3)])
+    rms = float(np.sqrt(np.mean(np.sum((pa[keep] - other) ** 2, axis=1))))
+    return 100.0 * abs(da - db) / (0.5 * (da + db)), rms
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--speed-factor", type=float, default=20.0)
+    parser.add_argument("--vehicle", choices=("sim", "px4"), default="sim",
+                        help="sim: the simulated vehicle; px4: PX4 v1.16 SITL (MDS_PX4_SITL), the ground truth")
+    parser.add_argument("--speed-factor", type=float, default=None, help="default 20 (sim), 5 (px4)")
+    parser.add_argument("--repeat", type=int, default=None,
+                        help="flights per mission (default 1 on the sim, 2 on PX4: its run-to-run spread)")
     parser.add_argument("--missions", default="hv_tower,complex,cell_tower,oblique_cylinder,solar_field")
     parser.add_argument("--keep", default=None, help="keep the recordings and reports in this folder")
     parser.add_argument("--wind", default="0,0", help="steady wind east,north (m/s), predicted and flown")
     args = parser.parse_args()
     wind = tuple(float(x) for x in args.wind.split(","))
-    print(f"prediction benchmark — {platform.node()}, Python {platform.python_version()}, simulated vehicle at "
-          f"{args.speed_factor:g}x, wind {wind[0]:g} m/s east {wind[1]:g} m/s north (targets: duration within 3 %, position RMS under 1 m)", flush=True)
-    print(f"  {'mission':18s} {'predicted_s':>11s} {'flown_s':>8s} {'dur_err':>8s} {'rms_3d':>7s} {'rms_h':>6s} "
-          f"{'offset':>7s} {'captures':>9s}", flush=True)
+    speed = args.speed_factor or (5.0 if args.vehicle == "px4" else 20.0)
+    repeat = args.repeat or (2 if args.vehicle == "px4" else 1)
+    what = "PX4 v1.16 SITL (SIH), timed on PX4's clock" if args.vehicle == "px4" else "simulated vehicle"
+    print(f"prediction benchmark — {platform.node()}, Python {platform.python_version()}, {what} at {speed:g}x, "
+          f"wind {wind[0]:g} m/s east {wind[1]:g} m/s north (targets: duration within 3 %, position RMS under "
+          f"{'1.5' if args.vehicle == 'px4' else '1'} m)", flush=True)
+    print(f"  {'mission':18s} {'run':>3s} {'predicted_s':>11s} {'flown_s':>8s} {'dur_err':>8s} {'rms_3d':>7s} "
+          f"{'rms_h':>6s} {'offset':>7s} {'captures':>9s}", flush=True)
     with tempfile.TemporaryDirectory() as tmp_dir:
-        tmp = args.keep or tmp_dir
+        tmp = Path(args.keep or tmp_dir)
         for k, name in enumerate(args.missions.split(",")):
-            row = fly(name.strip(), args.speed_factor, Path(tmp), instance=90 + k, wind_en_m_s=wind)  # type: ignore[arg-type]
-            if "note" in row:
-                print(f"  {row['mission']:18s} {row['note']}", flush=True)
-                continue
-            print(f"  {row['mission']:18s} {row['predicted_s']:11.1f} {row['flown_s']:8.1f} "
-                  f"{row['duration_error_percent']:+7.2f}% {row['rms_3d_m']:6.2f}m {row['rms_horizontal_m']:5.2f}m "
-                  f"{row['offset_s']:+6.2f}s {row['captures']:>9s}", flush=True)
+            name = name.strip()
+            recordings = []
+            for run in range(repeat):
+                work = tmp / f"run{run}"
+                instance = k if args.vehicle == "px4" else 90 + k
+                row = fly(name, speed, work, instance=instance, wind_en_m_s=wind,  # type: ignore[arg-type]
+                          vehicle=args.vehicle)
+                if "note" in row:
+                    print(f"  {row['mission']:18s} {run:3d} {row['note']}", flush=True)
+                    continue
+                recordings.append(work / name / "flight.mcap")
+                print(f"  {row['mission']:18s} {run:3d} {row['predicted_s']:11.1f} {row['flown_s']:8.1f} "
+                      f"{row['duration_error_percent']:+7.2f}% {row['rms_3d_m']:6.2f}m "
+                      f"{row['rms_horizontal_m']:5.2f}m {row['offset_s']:+6.2f}s {row['captures']:>9s}", flush=True)
+            if len(recordings) >= 2:
+                spread_pct, spread_m = run_spread(recordings[0], recordings[1], tmp / "run0" / name / "prediction")
+                print(f"  {name:18s} run-to-run spread: duration {spread_pct:.2f} %, 3-D RMS {spread_m:.2f} m",
+                      flush=True)
     return 0
 
 

@@ -26,6 +26,7 @@ import logging
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -54,6 +55,9 @@ _CMD_NAV_RETURN_TO_LAUNCH = 20
 _CMD_NAV_LAND = 21
 _CMD_REQUEST_MESSAGE = 512
 _MSG_HOME_POSITION = 242
+_MSG_MISSION_CURRENT = 42
+_MISSION_STATE_NO_MISSION = 1
+_MAV_SEVERITY_WARNING = 4
 _MSG_CAMERA_CAPTURE_STATUS = 262
 _MSG_CAMERA_IMAGE_CAPTURED = 263
 _MAV_MODE_FLAG_SAFETY_ARMED = 128
@@ -139,6 +143,9 @@ class VehicleController:
         self._want_capture_status = False
         self._was_airborne = False
         self._last_text: tuple[float, str] | None = None
+        self._texts: deque[tuple[float, int, str]] = deque(maxlen=32)  # (monotonic, severity, text)
+        self.mission_state = 0  # MISSION_CURRENT.mission_state: 0 not reported, 1 none, 2 not started...
+        self.mission_total: int | None = None
         self.on_flight_end: Callable[[VehicleController], None] | None = None
         self._stop = threading.Event()
         self._recover = threading.Event()
@@ -215,6 +222,8 @@ class VehicleController:
             elif kind == "MISSION_CURRENT":
                 changed = msg.seq != self.current_seq
                 self.current_seq = msg.seq
+                self.mission_state = int(getattr(msg, "mission_state", 0))
+                self.mission_total = int(getattr(msg, "total", 0))
                 if self._check_mission_total:
                     self._check_mission_total = False
                     self._compare_mission_total(int(getattr(msg, "total", 0)))
@@ -260,6 +269,7 @@ class VehicleController:
         elif kind == "STATUSTEXT":
             _log.info("vehicle says: %s", msg.text, extra={"vehicle": self.vehicle_id})
             self._last_text = (time.monotonic(), str(msg.text))
+            self._texts.append((self._last_text[0], int(msg.severity), str(msg.text)))
         if changed:
             self._check_flight_end()
             self._publish_status()
@@ -609,6 +619,7 @@ class VehicleController:
                     raise LinkError(f"vehicle {self.vehicle_id}: cannot start {mission_id}: phase "
                                     f"{self.phase}, mission aboard {self.mission_id or 'none'}")
             self.wait_ready(ready_timeout_s)
+            self.wait_mission_valid()
             self._begin_flight_captures()
             try:
                 self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
@@ -670,6 +681,7 @@ class VehicleController:
         def ours(m: Any) -> bool:
             return bool(m.command == command and m.get_srcComponent() == target)
 
+        sent = time.monotonic()
         for attempt in range(retries + 1):
             waiter = self.link.expect({"COMMAND_ACK"}, ours)
             try:
@@ -685,12 +697,50 @@ class VehicleController:
                     break
             if ack.result == 0:
                 return
-            said = self._last_text
-            reason = f" ({said[1]})" if said is not None and time.monotonic() - said[0] < 3.0 else ""
+            said = self._refusal_texts(sent)
+            reason = f" ({'; '.join(said)})" if said else ""
             raise CommandRefused(f"vehicle {self.vehicle_id} refused command {command}: "
                                  f"{MAV_RESULT.get(ack.result, ack.result)}{reason}", int(ack.result))
         raise LinkError(f"vehicle {self.vehicle_id} did not acknowledge command {command} "
                         f"within {retries + 1} tries of {timeout_s:g} s")
+
+    def _refusal_texts(self, since: float, wait_s: float = 0.5) -> list[str]:
+        """What the vehicle said about a refused command, in its own words: the warnings and errors
+        (STATUSTEXT severity up to WARNING) since ``since``, waiting up to ``wait_s`` for one to come
+        (PX4 sends its reason a moment after the ack); else the last thing it said, if recent."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            with self._lock:
+                texts = [t for at, sev, t in self._texts if at >= since and sev <= _MAV_SEVERITY_WARNING]
+                last = self._last_text
+            if texts or time.monotonic() >= deadline:
+                break
+            time.sleep(0.02)
+        if texts:
+            return list(dict.fromkeys(texts))
+        return [last[1]] if last is not None and time.monotonic() - last[0] < 3.0 else []
+
+    def wait_mission_valid(self, timeout_s: float = 5.0) -> None:
+        """Wait until the vehicle reports the uploaded mission as one it can fly (MISSION_CURRENT:
+        ``total`` the items uploaded and, where the autopilot reports it, ``mission_state`` no longer
+        NO_MISSION). PX4 checks a mission a little after the upload ends (0.1 s for 527 items) and
+        refuses a start until then; :class:`LinkError` saying what it last reported otherwise."""
+        deadline = time.monotonic() + timeout_s
+        next_request = 0.0
+        while True:
+            with self._lock:
+                total, state = self.mission_total, self.mission_state
+            if total == self.mission_items and state != _MISSION_STATE_NO_MISSION:
+                return
+            now = time.monotonic()
+            if now >= deadline:
+                raise LinkError(f"vehicle {self.vehicle_id} did not report the uploaded mission valid within "
+                                f"{timeout_s:g} s (MISSION_CURRENT: total {total}, {self.mission_items} uploaded, "
+                                f"mission_state {state})")
+            if now >= next_request:
+                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
+                next_request = now + 0.5
+            time.sleep(0.02)
 
     def close(self) -> None:
         self._stop.set()
