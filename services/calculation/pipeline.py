@@ -16,6 +16,7 @@ from services.calculation.prediction import GuidanceParams, Prediction, WeatherM
 from services.calculation.prediction.outputs import prediction_files
 from shared.files import write_files_atomically
 from shared.mavlink import export_files, translate
+from shared.mavlink.translation import ACCEPTANCE_RADIUS_M, SETTLE_S
 from shared.messages.mavlink import MavMission
 from shared.messages.mission import MissionSpec
 
@@ -46,7 +47,7 @@ def calculate(
     predict_trajectory: bool = True,
     weather: WeatherModel | None = None,
     reserve_fraction: float = 0.2,
-    acceptance_radius_m: float = 0.3,
+    acceptance_radius_m: float = ACCEPTANCE_RADIUS_M,
     progress: Progress | None = None,
 ) -> CalcProducts:
     """Plan a mission, predict how its vehicle flies it, and translate it for the autopilot.
@@ -63,11 +64,11 @@ def calculate(
         ``mission.vehicle.model``) and split it into battery flights keeping ``reserve_fraction``;
         the MAVLink missions follow that split.
     acceptance_radius_m
-        How close the vehicle must come to an inspection waypoint before its hold (and its captures)
-        begin: param 2 of the uploaded waypoints, and the acceptance radius the prediction flies with,
-        so that both describe the same flight (PX4's NAV_ACC_RAD of 2 m applies only to the rest). It
-        must be well below the spacing of the samples: with 1 m on 1 m spacing a vehicle counts the
-        next waypoint reached before it moves, and measures it from the previous one.
+        The acceptance radius of inspection waypoints after long legs (shorter legs are accepted at
+        once, :data:`shared.mavlink.translation.SETTLE_S`). The prediction decides how long each
+        inspection waypoint is held before its captures (param 1); the uploaded mission carries those
+        holds, so that the prediction and the mission describe the same flight. Without a prediction
+        every hold is SETTLE_S.
     progress
         Optional progress callback.
 
@@ -93,11 +94,15 @@ def calculate(
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
         segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
     report("mavlink", 0.85)
+    holds: float | dict[int, float] = SETTLE_S
+    if prediction is not None:
+        holds = {w.index: settle for w, settle in
+                 zip(plan.flight_plan.waypoints, prediction.instructions.settle_s, strict=True)}
     if camera_items is None:
         camera_items = mission.vehicle.measurement_trigger == "autopilot"
     missions = translate(plan.flight_plan, plan.measurement_plan, mission, profile=profile,
                          max_items=max_items, camera_items=camera_items, segments=segments,
-                         acceptance_radius_m=acceptance_radius_m)
+                         acceptance_radius_m=acceptance_radius_m, settle_s=holds)
     report("files", 0.9)
     files: dict[str, bytes | str] = dict(plan_files(plan))
     if prediction is not None:

@@ -56,7 +56,9 @@ _CMD_NAV_LAND = 21
 _CMD_REQUEST_MESSAGE = 512
 _MSG_HOME_POSITION = 242
 _MSG_MISSION_CURRENT = 42
-_MISSION_STATE_NO_MISSION = 1
+_MSG_AVAILABLE_MODES = 435
+_MAV_STANDARD_MODE_MISSION = 6
+_MAV_MODE_PROPERTY_NOT_USER_SELECTABLE = 2
 _MAV_SEVERITY_WARNING = 4
 _MSG_CAMERA_CAPTURE_STATUS = 262
 _MSG_CAMERA_IMAGE_CAPTURED = 263
@@ -144,8 +146,8 @@ class VehicleController:
         self._was_airborne = False
         self._last_text: tuple[float, str] | None = None
         self._texts: deque[tuple[float, int, str]] = deque(maxlen=32)  # (monotonic, severity, text)
-        self.mission_state = 0  # MISSION_CURRENT.mission_state: 0 not reported, 1 none, 2 not started...
-        self.mission_total: int | None = None
+        self.mission_total: int | None = None  # MISSION_CURRENT.total
+        self.mission_mode_selectable: bool | None = None  # AVAILABLE_MODES: can Mission be switched to?
         self.on_flight_end: Callable[[VehicleController], None] | None = None
         self._stop = threading.Event()
         self._recover = threading.Event()
@@ -222,8 +224,9 @@ class VehicleController:
             elif kind == "MISSION_CURRENT":
                 changed = msg.seq != self.current_seq
                 self.current_seq = msg.seq
-                self.mission_state = int(getattr(msg, "mission_state", 0))
                 self.mission_total = int(getattr(msg, "total", 0))
+            elif kind == "AVAILABLE_MODES" and msg.standard_mode == _MAV_STANDARD_MODE_MISSION:
+                self.mission_mode_selectable = not msg.properties & _MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
                 if self._check_mission_total:
                     self._check_mission_total = False
                     self._compare_mission_total(int(getattr(msg, "total", 0)))
@@ -720,26 +723,36 @@ class VehicleController:
             return list(dict.fromkeys(texts))
         return [last[1]] if last is not None and time.monotonic() - last[0] < 3.0 else []
 
-    def wait_mission_valid(self, timeout_s: float = 5.0) -> None:
-        """Wait until the vehicle reports the uploaded mission as one it can fly (MISSION_CURRENT:
-        ``total`` the items uploaded and, where the autopilot reports it, ``mission_state`` no longer
-        NO_MISSION). PX4 checks a mission a little after the upload ends (0.1 s for 527 items) and
-        refuses a start until then; :class:`LinkError` saying what it last reported otherwise."""
-        deadline = time.monotonic() + timeout_s
+    def wait_mission_valid(self, timeout_s: float = 5.0, modes_answer_s: float = 1.5) -> None:
+        """Wait until the vehicle can fly the uploaded mission: it holds as many items as were uploaded
+        (MISSION_CURRENT ``total``) and, where it describes its modes (MAVLink's standard modes,
+        AVAILABLE_MODES, as PX4 does), Mission mode is selectable. PX4 checks a mission a little after the
+        upload ends (0.1 s for 527 items) and refuses to start it until then ("No valid mission"); its
+        MISSION_CURRENT ``mission_state`` stays 0, so the modes are what tell. A vehicle that does not
+        answer AVAILABLE_MODES within ``modes_answer_s`` is taken at its item count.
+        :class:`LinkError` saying what it last reported after ``timeout_s``."""
+        started = time.monotonic()
+        deadline = started + timeout_s
+        with self._lock:
+            self.mission_mode_selectable = None
         next_request = 0.0
         while True:
             with self._lock:
-                total, state = self.mission_total, self.mission_state
-            if total == self.mission_items and state != _MISSION_STATE_NO_MISSION:
-                return
+                total, selectable = self.mission_total, self.mission_mode_selectable
             now = time.monotonic()
+            if total == self.mission_items and (
+                    selectable is True or (selectable is None and now - started >= modes_answer_s)):
+                return
             if now >= deadline:
+                modes = {None: "did not describe its modes", False: "reports Mission mode not selectable",
+                         True: "reports Mission mode selectable"}[selectable]
                 raise LinkError(f"vehicle {self.vehicle_id} did not report the uploaded mission valid within "
-                                f"{timeout_s:g} s (MISSION_CURRENT: total {total}, {self.mission_items} uploaded, "
-                                f"mission_state {state})")
+                                f"{timeout_s:g} s: it holds {total} items ({self.mission_items} uploaded) and "
+                                f"{modes}" + "".join(f"; it said: {t}" for t in self._refusal_texts(started, 0.0)))
             if now >= next_request:
                 self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
-                next_request = now + 0.5
+                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_AVAILABLE_MODES), 0.0], _AUTOPILOT)
+                next_request = now + 0.3
             time.sleep(0.02)
 
     def close(self) -> None:

@@ -76,8 +76,8 @@ class GuidanceLimits:
     accel_up_m_s2: float = 4.0  # MPC_ACC_UP_MAX
     accel_down_m_s2: float = 3.0  # MPC_ACC_DOWN_MAX
     jerk_m_s3: float = 4.0  # MPC_JERK_AUTO
-    yaw_rate_rad_s: float = math.radians(60.0)  # MPC_YAWRAUTO_MAX
-    yaw_accel_rad_s2: float = math.radians(20.0)  # MPC_YAWRAUTO_ACC
+    yaw_rate_rad_s: float = math.radians(45.0)  # MPC_YAWRAUTO_MAX (v1.16)
+    yaw_accel_rad_s2: float = math.radians(60.0)  # MPC_YAWRAUTO_ACC (v1.16)
     tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
     speed_xy_max_m_s: float = 12.0  # MPC_XY_VEL_MAX
     accept_xy_m: float = 2.0  # NAV_ACC_RAD

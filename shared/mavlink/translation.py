@@ -32,7 +32,53 @@ from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.mission import MissionSpec
 from shared.messages.plan import FlightPlan, MeasurementPlan, Waypoint, WaypointMeasurements
 
-__all__ = ["PROFILES", "Cmd", "Frame", "Profile", "translate"]
+__all__ = [
+    "ACCEPTANCE_RADIUS_M",
+    "CAPTURE_TOLERANCE_M",
+    "PROFILES",
+    "SETTLE_S",
+    "Cmd",
+    "Frame",
+    "Profile",
+    "inspection_acceptance_radius_m",
+    "translate",
+]
+
+ACCEPTANCE_RADIUS_M = 2.0
+AT_ONCE_MAX_LEG_M = 4.0
+AT_ONCE_MARGIN_M = 1.0
+SETTLE_S = 3.0
+"""How an inspection waypoint is accepted, so that PX4 takes a predictable time over it.
+
+PX4 v1.16 starts a waypoint's hold (NAV_WAYPOINT param 1) the moment its position *estimate* comes
+within the acceptance radius (param 2) horizontally and NAV_MC_ALT_RAD vertically, and a waypoint with a
+hold is one it stops at (``next`` is withheld from the trajectory, mission.cpp ``brake_for_hold``). Flown
+on PX4 SITL, the estimate at rest and in a slow approach sits 0.3-0.6 m from the trajectory, and the
+trajectory itself creeps onto a stop (PX4's brake law gives v = 0.67 d near the end: a 1.5 s time
+constant). So a radius that the vehicle reaches while creeping (0.3 m, or 1 m on a 1 m leg) makes the
+reach time a lottery: issue 13 measured waypoints seconds late and two PX4 runs of one mission 7.5 %
+apart. The rule here has no such case:
+
+* a leg of at most AT_ONCE_MAX_LEG_M horizontally gets a radius AT_ONCE_MARGIN_M wider than the leg:
+  the vehicle, still on the previous waypoint, is inside it when the item starts (accepted at once),
+  and the hold covers the whole move;
+* a longer leg gets ACCEPTANCE_RADIUS_M (PX4's NAV_ACC_RAD for multicopters), entered at about 1 m/s;
+* the hold is as long as the vehicle needs to come within CAPTURE_TOLERANCE_M of the waypoint and slow
+  down, as the prediction flies it (``settle_s`` per waypoint; SETTLE_S where nothing was predicted),
+  so the captures, which run after it, are taken at the planned pose;
+* the measurement hover follows as NAV_DELAY, the vehicle still held on the waypoint (in v1.16 a
+  NAV_DELAY after a waypoint *without* a hold lets the trajectory run on towards the next waypoint and
+  the vehicle paces round this one: PX4 issue 25057).
+"""
+CAPTURE_TOLERANCE_M = 0.3
+"""Distance from the waypoint (m) within which the hold before the captures ends."""
+
+
+def inspection_acceptance_radius_m(leg_horizontal_m: float, radius_m: float = ACCEPTANCE_RADIUS_M) -> float:
+    """Param 2 of an inspection waypoint ``leg_horizontal_m`` from the waypoint before it (m)."""
+    if leg_horizontal_m <= AT_ONCE_MAX_LEG_M:
+        return max(radius_m, round(leg_horizontal_m + AT_ONCE_MARGIN_M, 2))
+    return radius_m
 
 
 class Cmd:
@@ -107,7 +153,8 @@ def translate(
     profile: str = "px4",
     max_items: int | None = None,
     camera_items: bool = True,
-    acceptance_radius_m: float = 0.3,
+    acceptance_radius_m: float = ACCEPTANCE_RADIUS_M,
+    settle_s: float | Mapping[int, float] = SETTLE_S,
     takeoff_min_alt_m: float = 2.5,
     segments: Sequence[tuple[int, int]] | None = None,
 ) -> list[MavMission]:
@@ -124,8 +171,10 @@ def translate(
     camera_items
         True: the autopilot triggers the cameras (Bebop-style, paper Figure 6). False: the onboard
         measurement controller triggers them (DJI/NUC-style); holds stay, camera items go.
-    acceptance_radius_m
-        Param 2 of inspection waypoints (m): a capture starts only this close to the waypoint.
+    acceptance_radius_m, settle_s
+        How inspection waypoints are accepted (see :data:`SETTLE_S`): the radius of legs longer than
+        AT_ONCE_MAX_LEG_M (m), and the hold before the captures (s), one for all or per flight-plan
+        waypoint index (the prediction's ``settle_s``; a waypoint missing from it gets SETTLE_S).
     takeoff_min_alt_m
         Lowest take-off climb (m above home); the climb goes to the first waypoint's height.
     segments
@@ -156,8 +205,12 @@ def translate(
     middle = list(wps[1:-1])
     blocks = []
     tilt: float | None = None
-    for w in middle:
+    for k, w in enumerate(middle):
         set_tilt = w.role == "inspection" and w.tilt_deg != tilt
+        before = wps[k]  # the waypoint flown before this one (the take-off for the first)
+        leg_h = math.hypot(w.position_enu_m[0] - before.position_enu_m[0],
+                           w.position_enu_m[1] - before.position_enu_m[1])
+        hold = settle_s if isinstance(settle_s, (int, float)) else settle_s.get(w.index, SETTLE_S)
         blocks.append(
             _waypoint_block(
                 w,
@@ -166,7 +219,8 @@ def translate(
                 still_ids,
                 sensors,
                 camera_items,
-                acceptance_radius_m,
+                inspection_acceptance_radius_m(leg_h, acceptance_radius_m),
+                float(hold),
                 set_tilt,
             )
         )
@@ -253,6 +307,7 @@ def _waypoint_block(
     sensors: Mapping[str, object],
     camera_items: bool,
     acceptance_radius_m: float,
+    settle_s: float,
     set_tilt: bool,
 ) -> list[_Item]:
     """The items of one flight-plan waypoint: gimbal (when the tilt changes), go-to with yaw, captures,
@@ -277,13 +332,14 @@ def _waypoint_block(
             block.append(
                 _Item(Cmd.DO_MOUNT_CONTROL, do, (wp.tilt_deg, 0.0, 0.0, 0.0), 0.0, 0.0, 2.0, wp.index)
             )
-    radius = acceptance_radius_m if wp.role == "inspection" else 0.0
+    inspection = wp.role == "inspection"
+    radius, hold = (acceptance_radius_m, settle_s) if inspection else (0.0, 0.0)
     yaw_param: float | None = wp.yaw_deg if prof.yaw_in_waypoint else None
     block.append(
         _Item(
             Cmd.NAV_WAYPOINT,
             Frame.GLOBAL_RELATIVE_ALT,
-            (0.0, radius, 0.0, yaw_param),
+            (hold, radius, 0.0, yaw_param),
             wp.latitude_deg,
             wp.longitude_deg,
             wp.height_above_takeoff_m,

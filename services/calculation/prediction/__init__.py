@@ -6,7 +6,7 @@ Entry points: :func:`predict` and :func:`write_prediction_outputs`. Pure: no bus
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,7 +120,8 @@ def _checked(vehicle: str | ApmModel, reserve_fraction: float, dt_s: float) -> A
 def predict_route(route: Route, *, vehicle: str | ApmModel, weather: WeatherModel | None = None,
                   guidance: GuidanceParams | None = None, dt_s: float = 0.01,
                   progress: Progress | None = None, acceptance_radius_m: float | None = None,
-                  track: bool = True) -> tuple[InstructionSet, Samples, list[str]]:
+                  settle_s: Sequence[float] | None = None, track: bool = True,
+                  ) -> tuple[InstructionSet, Samples, list[str]]:
     """Instructions and samples for a :class:`Route` (no geodesy, no split): the core of :func:`predict`."""
     apm = resolve_vehicle(vehicle)
     weather = weather or WeatherModel()
@@ -128,7 +129,7 @@ def predict_route(route: Route, *, vehicle: str | ApmModel, weather: WeatherMode
     p = np.asarray(route.positions_enu_m)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2 or not np.all(np.isfinite(p)):
         raise InputError(f"route positions_enu_m must be finite (N >= 2, 3) rows, got shape {p.shape}")
-    ins = build_instructions(route, guidance, apm, weather, progress, acceptance_radius_m, track)
+    ins = build_instructions(route, guidance, apm, weather, progress, acceptance_radius_m, track, settle_s)
     tilt_max = min(guidance.mpc_tiltmax_air_deg, apm.max_tilt_deg)
     samples = integrate(ins, apm, weather, tilt_max, dt_s, progress)
     return ins, samples, list(ins.warnings)
@@ -137,7 +138,7 @@ def predict_route(route: Route, *, vehicle: str | ApmModel, weather: WeatherMode
 def predict(plan: FlightPlan, measurements: MeasurementPlan | None = None, *, vehicle: str | ApmModel,
             weather: WeatherModel | None = None, guidance: GuidanceParams | None = None, dt_s: float = 0.01,
             reserve_fraction: float = 0.2, progress: Progress | None = None,
-            acceptance_radius_m: float | None = None) -> Prediction:
+            acceptance_radius_m: float | None = None, settle_s: Sequence[float] | None = None) -> Prediction:
     """Predict how a PX4 multicopter flies ``plan`` and whether it fits its battery.
 
     Parameters
@@ -166,7 +167,8 @@ def predict(plan: FlightPlan, measurements: MeasurementPlan | None = None, *, ve
     guidance = guidance or GuidanceParams()
     route = route_from_plan(plan, measurements)
     ins, s, warnings = predict_route(route, vehicle=apm, weather=weather, guidance=guidance, dt_s=dt_s,
-                                     progress=progress, acceptance_radius_m=acceptance_radius_m)
+                                     progress=progress, acceptance_radius_m=acceptance_radius_m,
+                                     settle_s=settle_s)
     frame = LocalFrame(plan.origin.latitude_deg, plan.origin.longitude_deg, plan.origin.altitude_amsl_m)
     geodetic = frame.enu_to_geodetic(s.position_enu_m)
     flagged = int(np.count_nonzero(s.flags))

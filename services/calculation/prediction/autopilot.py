@@ -41,13 +41,14 @@ the prediction benchmark compares two independent implementations, not one with 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from services.calculation.prediction.apm import GRAVITY_M_S2
 from shared.errors import InputError
+from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
 
 __all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
@@ -57,6 +58,13 @@ MIN_THRUST_G = 0.2
 """The least upward specific thrust the vehicle is given, in g (PX4 keeps MPC_THR_MIN in the air)."""
 STALL_S = 60.0
 """A vehicle at rest this long outside a waypoint's acceptance radius will never reach it."""
+MIN_SETTLE_S = 0.5
+MAX_SETTLE_S = 15.0
+SETTLE_STEP_S = 0.1
+CAPTURE_SPEED_M_S = 0.3
+"""The hold before an inspection waypoint's captures: at least MIN_SETTLE_S, at most MAX_SETTLE_S, a
+multiple of SETTLE_STEP_S, ended once the vehicle is within CAPTURE_TOLERANCE_M and below
+CAPTURE_SPEED_M_S (see :func:`fly`)."""
 SETTLE_DISTANCE_M = 0.25
 SETTLE_SPEED_M_S = 0.1
 SETTLE_MIN_HOLD_S = 5.0
@@ -311,6 +319,8 @@ class Flown:
     activity: list[str] = field(default_factory=list)  # fly / takeoff / land / hold
     arrival_s: list[float] = field(default_factory=list)
     departure_s: list[float] = field(default_factory=list)
+    settle_s: list[float] = field(default_factory=list)
+    """Per waypoint: the inspection waypoint's own hold (param 1, s), 0 for the others."""
 
 
 class _Model:
@@ -375,14 +385,23 @@ class _Model:
     # -- one cycle
     def cycle(self, target: tuple[float, float, float], previous: tuple[float, float, float] | None,
               nxt: tuple[float, float, float] | None, yaw_sp: float | None, leg: int, activity: str, *,
-              up: float | None = None, down: float | None = None, radius: float | None = None) -> None:
+              up: float | None = None, down: float | None = None, radius: float | None = None,
+              acc_up: float | None = None, z_at_vehicle: bool = False) -> None:
         lim = self.lim
+        if z_at_vehicle and self.tracker is not None:
+            # PX4's take-off below MPC_LAND_ALT1 resets the trajectory's height to the vehicle's every
+            # cycle (FlightTaskAuto forceSetPosition): the climb is a velocity feed-forward
+            z_axis = self.axes[2]
+            z_axis.x = z_axis.x0 = self.tracker.p[2]
+            z_axis.t = 0.0
+            z_axis.v0, z_axis.a0 = z_axis.v, z_axis.a
+            z_axis.replan(z_axis.target)
         cruise = min(lim.cruise_m_s, lim.vel_max_xy_m_s) * self.scale_v
         px, py, pz = self.pos()
         climbing = target[2] > pz
         vz_max = (lim.up_m_s if up is None else up) if climbing else (lim.down_m_s if down is None else down)
         vz_max *= self.scale_v
-        az = lim.acc_up_m_s2 if climbing else lim.acc_down_m_s2
+        az = (lim.acc_up_m_s2 if acc_up is None else acc_up) if climbing else lim.acc_down_m_s2
         axy = lim.acc_xy_m_s2
         r = lim.nav_acc_rad_m if radius is None else radius
         # turning towards the target?
@@ -418,11 +437,31 @@ class _Model:
             alpha = min(max(math.pi - abs(e1 - e2), 0.0), math.pi - 1e-6)
             arrival = min(corner_speed(alpha, az, lim.nav_mc_alt_rad_m), vz_max)
         z_speed = min(vz_max, brake_speed(lim.jerk_m_s3, az, abs(dz_t), arrival))
-        ax_, ay_ = aim[0] - px, aim[1] - py
-        n = math.hypot(ax_, ay_)
-        req = ((ax_ / n * xy_speed, ay_ / n * xy_speed) if n > 1e-6 else (0.0, 0.0))
-        dz = aim[2] - pz
-        req_z = math.copysign(z_speed, dz) if abs(dz) > 1e-6 else 0.0
+        # PositionSmoothing::_generateVelocitySetpoint: along the 3-D line to the aim point at
+        # sqrt(xy^2 + z^2), the whole vector scaled down to the xy and z limits (clampToXYNorm,
+        # clampToZNorm: the direction is kept, so both axes arrive together)
+        ax_, ay_, az_ = aim[0] - px, aim[1] - py, aim[2] - pz
+        n3 = math.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_)
+        if n3 > 1e-6:
+            s3 = math.hypot(xy_speed, z_speed) / n3
+            vx_, vy_, vz_ = ax_ * s3, ay_ * s3, az_ * s3
+            norm = math.hypot(vx_, vy_)
+            if norm > 1e-9 and xy_speed < norm:
+                k = xy_speed / norm
+                if xy_speed < 0.5 and norm < 0.5:  # a small limit scales its own axes only
+                    vx_, vy_ = vx_ * k, vy_ * k
+                else:
+                    vx_, vy_, vz_ = vx_ * k, vy_ * k, vz_ * k
+            norm = abs(vz_)
+            if norm > 1e-9 and z_speed < norm:
+                k = z_speed / norm
+                if z_speed < 0.5 and norm < 0.5:
+                    vz_ *= k
+                else:
+                    vx_, vy_, vz_ = vx_ * k, vy_ * k, vz_ * k
+            req, req_z = (vx_, vy_), vz_
+        else:
+            req, req_z = (0.0, 0.0), 0.0
         # follow the previous plans for one cycle (slowed while the vehicle lags behind the trajectory,
         # PX4's time stretch), then replan and synchronise the axes
         stretch = 1.0
@@ -576,12 +615,17 @@ def _yaw_error(a: float, b: float) -> float:
 def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: tuple[str, ...],
         lim: AutopilotLimits, acceptance_radius_m: float, leg_speed: Callable[[int], float],
         progress: Callable[[float, str], None] | None = None, max_flight_s: float = 6 * 3600.0,
-        tracking: VehicleTracking | None = None) -> Flown:
+        tracking: VehicleTracking | None = None, settle_s: Sequence[float] | None = None) -> Flown:
     """Fly the mission the translation makes of these waypoints (ENU metres, compass degrees, seconds).
 
     ``leg_speed(i)`` gives the factor on PX4's speed limits the vehicle's dynamics allow on leg ``i``
     (1.0: PX4's own; the accelerations are always PX4's). ``tracking`` models how the vehicle follows the
-    trajectory (``None``: exactly). Returns the model's cycles and the waypoint arrival/departure times.
+    trajectory (``None``: exactly). Inspection waypoints are accepted as the translation writes them
+    (:data:`shared.mavlink.translation.SETTLE_S`): radius ``inspection_acceptance_radius_m`` of the leg
+    (``acceptance_radius_m`` for long legs), then their own hold (param 1, from entering the radius; PX4
+    stops at a waypoint with a hold): ``settle_s[i]`` seconds, or, where ``settle_s`` is None, until the
+    vehicle is within CAPTURE_TOLERANCE_M of the waypoint and slow (at least MIN_SETTLE_S, at most
+    MAX_SETTLE_S, rounded up to SETTLE_STEP_S), which ``Flown.settle_s`` keeps for the translation. Returns the model's cycles and the waypoint arrival/departure times.
     """
     p = [tuple(float(c) for c in row) for row in positions]
     n = len(p)
@@ -589,12 +633,26 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     out = m.out
     out.arrival_s.append(0.0)
     out.departure_s.append(0.0)
+    out.settle_s = [0.0] * n
     deadline = max_flight_s
     ground = p[0][2]
 
     def reached(target: tuple[float, float, float], radius: float) -> bool:
         x, y, z = m.vehicle()
         return math.hypot(target[0] - x, target[1] - y) <= radius and abs(target[2] - z) <= lim.nav_mc_alt_rad_m
+
+    def converge(target: tuple[float, float, float], yaw: float, leg: int) -> float:
+        """Hold ``target`` until the vehicle is within CAPTURE_TOLERANCE_M of it and slower than
+        SETTLE_SPEED_M_S; the hold this takes from now, bounded and rounded up to SETTLE_STEP_S."""
+        start = m.t
+        while m.t - start < MAX_SETTLE_S and m.t < deadline:
+            tr = m.tracker
+            v = tr.v if tr is not None else [ax.v for ax in m.axes]
+            if (m.t - start >= MIN_SETTLE_S - 1e-9 and math.dist(m.vehicle(), target) <= CAPTURE_TOLERANCE_M
+                    and math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) < CAPTURE_SPEED_M_S):
+                break
+            m.cycle(target, None, None, yaw, leg, "hold")
+        return SETTLE_STEP_S * math.ceil((m.t - start) / SETTLE_STEP_S - 1e-6)
 
     def settle_yaw(target: tuple[float, float, float], yaw: float, leg: int, radius: float) -> None:
         while _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t < deadline:
@@ -624,12 +682,18 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         first_h = max(p[1][2] - ground, 2.5) if n > 2 else 2.5
         tko = (p[0][0], p[0][1], ground + first_h)
         m.scale_v = leg_speed(0)
-        while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:
-            height = m.vehicle()[2] - ground
-            up = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.tko_speed_m_s, lim.up_m_s)
-            if lim.tko_ramp_s > 0:  # TakeoffHandling's ramp, from where it crosses zero (lift-off)
-                up = min(up, (lim.tko_speed_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
-            m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up)
+        while m.vehicle()[2] <= tko[2] - lim.nav_mc_alt_rad_m and m.t < deadline:
+            # FlightTaskAuto's take-off: below MPC_LAND_ALT1 at most MPC_TKO_SPEED and an acceleration
+            # of MPC_TKO_SPEED / MPC_TKO_RAMP_T, the trajectory's height kept at the vehicle's; above,
+            # the auto climb limits. Reached on height alone (mission_block.cpp: NAV_MC_ALT_RAD below it)
+            low = m.vehicle()[2] - ground < lim.land_alt1_m
+            up = lim.tko_speed_m_s if low else lim.up_m_s
+            acc = min(lim.acc_up_m_s2, lim.tko_speed_m_s / lim.tko_ramp_s) if low and lim.tko_ramp_s > 0 else None
+            if lim.tko_ramp_s > 0:  # TakeoffHandling's ramp of the climb limit, from where it crosses zero
+                up = min(up, (lim.up_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
+            m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up, acc_up=acc, z_at_vehicle=low)
+        while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:  # the take-off's waypoint phase
+            m.cycle(tko, None, None, yaw0, 0, "takeoff")
         if _yaw_error(m.yaw, yaw0) > lim.mis_yaw_err_deg:
             settle_yaw(tko, yaw0, 0, lim.nav_acc_rad_m)
             m.cycle(tko, None, None, yaw0, 0, "hold")
@@ -640,8 +704,10 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     last = n - 1 if roles[-1] == "landing" else n
     for i in range(1, last):
         target = p[i]
-        radius = acceptance_radius_m if roles[i] == "inspection" else lim.nav_acc_rad_m
-        passes = hold_s[i] <= 0.0 and i + 1 < last
+        inspection = roles[i] == "inspection"
+        leg_h = math.hypot(p[i][0] - p[i - 1][0], p[i][1] - p[i - 1][1])
+        radius = inspection_acceptance_radius_m(leg_h, acceptance_radius_m) if inspection else lim.nav_acc_rad_m
+        passes = hold_s[i] <= 0.0 and not inspection and i + 1 < last
         nxt = p[i + 1] if passes else None
         yaw = float(yaw_deg[i])
         m.scale_v = leg_speed(i - 1)
@@ -662,6 +728,13 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                     "wind for the vehicle?)")
         out.arrival_s.append(m.t)
         previous = target
+        if inspection:  # the waypoint's own hold, timed from entering the radius (mission_block.cpp)
+            if settle_s is not None:
+                settle = float(settle_s[i])
+            else:
+                settle = converge(target, yaw, i - 1)
+            hold(target, yaw, out.arrival_s[-1] + settle, i - 1)
+            out.settle_s[i] = settle
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg:
             settle_yaw(target, yaw, i - 1, radius)
             passes = False

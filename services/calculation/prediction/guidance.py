@@ -75,8 +75,8 @@ class GuidanceParams:
     mpc_land_speed_m_s: float = 0.7
     mpc_land_alt1_m: float = 10.0
     mpc_land_alt2_m: float = 5.0
-    mpc_yawrauto_max_deg_s: float = 60.0
-    mpc_yawrauto_acc_deg_s2: float = 20.0
+    mpc_yawrauto_max_deg_s: float = 45.0
+    mpc_yawrauto_acc_deg_s2: float = 60.0
     mpc_xy_traj_p: float = 0.5
     mpc_tiltmax_air_deg: float = 45.0
     nav_acc_rad_m: float = 2.0

@@ -27,6 +27,7 @@ warning says the vehicle will lag there, and the samples beyond a limit are flag
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -112,6 +113,8 @@ class InstructionSet:
     arrival_s: list[float] = field(default_factory=list)
     """Per waypoint: the time it is reached (first waypoint: 0)."""
     departure_s: list[float] = field(default_factory=list)
+    settle_s: list[float] = field(default_factory=list)
+    """Per waypoint: an inspection waypoint's own hold before its captures (NAV_WAYPOINT param 1, s)."""
     warnings: list[str] = field(default_factory=list)
 
 
@@ -250,9 +253,10 @@ def _law(route: Route, leg: int, activity: str) -> str:
 
 def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, weather: WeatherModel,
                        progress=None, acceptance_radius_m: float | None = None, track: bool = True,
-                       ) -> InstructionSet:
+                       settle_s: Sequence[float] | None = None) -> InstructionSet:
     """Fly ``route`` with the autopilot model and cut its cycles into instructions (see the module
-    docstring). ``acceptance_radius_m`` is param 2 of the inspection waypoints (default NAV_ACC_RAD);
+    docstring). ``acceptance_radius_m`` is the radius of inspection waypoints after long legs (default
+    NAV_ACC_RAD), ``settle_s`` their holds (None: as long as the vehicle needs, kept in ``settle_s``);
     ``track`` models the vehicle following the trajectory through PX4's controllers against its drag
     (False, or a wind the vehicle cannot hold against: the vehicle is the trajectory)."""
     out = InstructionSet()
@@ -283,7 +287,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     vf = route.vehicle
     flown = fly(np.asarray(route.positions_enu_m if vf is None else vf.positions_m, float),
                 np.asarray(route.yaw_deg, float), np.asarray(route.hold_s, float), route.roles, model_limits,
-                radius, legs, progress, tracking=tracking)
+                radius, legs, progress, tracking=tracking, settle_s=settle_s)
     t = np.asarray(flown.t)
     pos, vel, acc = np.asarray(flown.p), np.asarray(flown.v), np.asarray(flown.a)
     if vf is not None:  # flown in the autopilot's frame: back to the plan's metres
@@ -351,5 +355,5 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     out.yjerk = np.append(yjerk, 0.0)
     out.yinstr = np.append(yidx, yidx[-1] if len(yidx) else 0)
     out.end_s = float(t[-1])
-    out.arrival_s, out.departure_s = flown.arrival_s, flown.departure_s
+    out.arrival_s, out.departure_s, out.settle_s = flown.arrival_s, flown.departure_s, flown.settle_s
     return out

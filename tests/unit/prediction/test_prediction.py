@@ -16,7 +16,7 @@ import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
-from services.calculation.prediction.autopilot import CYCLE_S, brake_speed
+from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, brake_speed
 from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
 from services.calculation.prediction.weather import WeatherModel
 from shared.errors import InputError
@@ -74,7 +74,9 @@ def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
     assert_allclose(s.thrust_n, QUAD.mass_kg * GRAVITY_M_S2, rtol=1e-12)
     assert_allclose(s.rotor_speed_rad_s, math.sqrt(QUAD.weight_n / (4 * QUAD.thrust_coefficient_n_s2)), rtol=1e-12)
     assert_allclose(s.roll_deg, 0.0, atol=1e-12)
-    assert_allclose(s.t_s[-1], 5.0 + CYCLE_S, atol=1e-9)  # the delay starts a navigator cycle after arriving
+    # at rest on an inspection waypoint: accepted at once, its own hold is the shortest (MIN_SETTLE_S);
+    # the delay starts a navigator cycle after that
+    assert_allclose(s.t_s[-1], MIN_SETTLE_S + 5.0 + CYCLE_S, atol=1e-9)
 
 
 def test_steady_tilt_under_known_wind_and_friction() -> None:
@@ -125,7 +127,9 @@ def test_continuity_across_instruction_boundaries() -> None:
     eps = 1e-7
     before = evaluate_kinematics(ins, bounds - eps)
     after = evaluate_kinematics(ins, bounds + eps)
-    for k, tol in ((0, 1e-5), (1, 1e-5), (3, 1e-5), (4, 1e-5)):  # position, velocity, yaw, yaw rate
+    # position, velocity, yaw, yaw rate; across 2 eps the yaw rate itself moves by 2 eps MPC_YAWRAUTO_ACC
+    yaw_rate_tol = 1e-5 + 2 * eps * G.mpc_yawrauto_acc_deg_s2
+    for k, tol in ((0, 1e-5), (1, 1e-5), (3, 1e-5), (4, yaw_rate_tol)):
         assert_allclose(before[k], after[k], atol=tol)
     # sampled: no jump over one step (touch-down excluded); the vehicle's acceleration is the controllers'
     # answer to the trajectory's (per axis up to MPC_ACC_HOR, MPC_ACC_UP_MAX), at most about twice it
@@ -271,7 +275,7 @@ def test_hover_power_matches_the_catalog_calibration() -> None:
         _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 60]), apm=apm, dt=0.1)
         assert_allclose(s.power_w, apm.hover_power_w(), rtol=1e-6)
         assert_allclose(s.energy_wh[-1], apm.hover_power_w() * s.t_s[-1] / 3600, rtol=1e-6)
-        assert_allclose(s.t_s[-1], 60 + CYCLE_S, atol=1e-9)
+        assert_allclose(s.t_s[-1], MIN_SETTLE_S + 60 + CYCLE_S, atol=1e-9)
 
 
 def test_px4_names_round_trip() -> None:
