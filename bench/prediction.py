@@ -1,14 +1,19 @@
-"""Benchmark: prediction accuracy — fly the example missions on the simulated vehicle and compare.
+"""Benchmark: prediction accuracy — fly the example missions on a vehicle and compare with the prediction.
 
-Usage: python bench/prediction.py [--speed-factor 20] [--missions hv_tower,complex,...] [--wind E,N]
+Usage: python bench/prediction.py [--vehicle sim|px4] [--speed-factor F] [--repeat N]
+                                  [--missions hv_tower,complex,...] [--wind E,N] [--keep DIR]
 
-For each mission: `calculate` (plans, PX4-guided prediction, MAVLink upload) → a simulated PX4-like
-vehicle booted at the take-off point with the planned vehicle's airframe (``ApmModel.airframe``) (its own thread,
-real UDP) → the drone interface's controller
-uploads, verifies, arms and starts it → the flight is recorded to MCAP as the drone interface records
-it → `evaluate` aligns flown and predicted at lift-off. Still air unless ``--wind E,N`` (m/s, steady, the
-same for the prediction and the vehicle). Prints one row per mission with the targets of issue 4 beside
-them (duration within 3 %, position RMS under 1 m, in still air); never fails on a figure.
+For each mission: `calculate` (plans, PX4-guided prediction, MAVLink upload) → a vehicle booted at the
+take-off point → the drone interface's controller uploads, verifies, arms and starts it
+(:func:`services.drone_interface.flight.fly_recorded`) → the flight is recorded to MCAP as the drone
+interface records it → `evaluate` aligns flown and predicted at lift-off, on the vehicle's clock.
+
+``--vehicle sim`` (default): the simulated PX4-like vehicle with the planned airframe
+(``ApmModel.airframe``), its own thread, real UDP, 20x. ``--vehicle px4``: PX4 v1.16 SITL itself
+(``MDS_PX4_SITL``, the ground truth), 5x, each mission flown twice to report PX4's own run-to-run spread
+(duration and 3-D RMS between the two flights). Still air unless ``--wind E,N`` (m/s, steady; the sim
+only). Prints one row per flight with the targets beside them (duration within 3 %; RMS under 1 m on the
+sim, 1.5 m on PX4); never fails on a figure.
 """
 
 from __future__ import annotations
@@ -18,7 +23,6 @@ import platform
 import sys
 import tempfile
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +32,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate, write_outputs
 from services.calculation.prediction import WeatherModel, resolve_vehicle
-from services.drone_interface.controller import VehicleController
 from services.drone_interface.evaluation import (
     detect_liftoff,
     detect_touchdown,
@@ -36,13 +39,9 @@ from services.drone_interface.evaluation import (
     load_flown,
     load_prediction,
 )
-from services.drone_interface.link import VehicleLink
-from services.drone_interface.recording import FlightRecorder
+from services.drone_interface.flight import fly_recorded
 from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
-from shared.bus import keys
 from shared.geodesy import LocalFrame
-from shared.messages.base import MdsMessage
-from shared.messages.telemetry import VehiclePosition
 from shared.netem import free_udp_port
 from shared.px4_sitl import Px4Sitl, px4_sitl_path
 
@@ -51,10 +50,13 @@ LIFTOFF_M = 1.0
 """Lift-off and touch-down threshold: PX4's altitude above home drifts 0.3-0.8 m on the ground."""
 
 
-def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: tuple[float, float] = (0.0, 0.0),
-        vehicle: str = "sim") -> dict[str, object]:
+def fly(name: str, speed_factor: float, work: Path, instance: int,
+        wind_en_m_s: tuple[float, float] = (0.0, 0.0), vehicle: str = "sim") -> dict[str, object]:
     spec = load_mission(EXAMPLES / f"{name}.yaml")
-    spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": "1"})})
+    vehicle_update: dict[str, object] = {"id": "1"}
+    if vehicle == "px4":  # predicted for the airframe that flies: PX4 SITL's own quadrotor
+        vehicle_update["model"] = "px4_sih_quadx"
+    spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update=vehicle_update)})
     products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)))
     prediction_dir = work / name / "prediction"
     write_outputs(products, prediction_dir)
@@ -81,41 +83,16 @@ def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: 
         threading.Thread(target=run_vehicle, args=(config, stop), daemon=True).start()
         link_url = f"udpin:127.0.0.1:{api_port}"
     recording = work / name / "flight.mcap"
-    recorder = FlightRecorder(recording, metadata={"mission_id": spec.id, "vehicle_id": "1", "flight_index": "0"})
-    lock = threading.Lock()
-
-    def publish(kind: str, message: MdsMessage) -> None:
-        key = keys.vehicle_state("1") if kind == "status" else keys.vehicle_telemetry("1", kind)
-        now = time.time_ns()
-        with lock:
-            recorder.write_message(key.expr, message, now)
-            if isinstance(message, VehiclePosition):
-                recorder.write_location(message, now)
-
-    link = VehicleLink(link_url)
-    controller = VehicleController("1", link, publish, ready_timeout_s=60.0)
-    started = time.monotonic()
+    predicted = products.prediction.summary.duration_s if products.prediction else 0.0
     try:
-        deadline = time.monotonic() + 20
-        while controller.phase != "idle" and time.monotonic() < deadline:
-            time.sleep(0.05)
-        controller.upload(products.missions[0])
-        controller.start(spec.id)
-        predicted = products.prediction.summary.duration_s if products.prediction else 0.0
-        deadline = time.monotonic() + 3 * predicted / max(speed_factor, 1.0) + 60
-        while controller.phase != "landed" and time.monotonic() < deadline:
-            time.sleep(0.2)
-        time.sleep(1.0)
+        result = fly_recorded(link_url, products.missions[0], recording,
+                              flight_timeout_s=3 * predicted / max(speed_factor, 1.0) + 60)
     finally:
-        controller.close()
-        link.close()
         stop.set()
         if px4 is not None:
             px4.stop()
-        with lock:
-            recorder.close()
-    if controller.phase != "landed":
-        return {"mission": name, "note": f"did not land in time (phase {controller.phase})"}
+    if not result.landed:
+        return {"mission": name, "note": f"failed: {result.error}"}
     report = evaluate(recording, prediction_dir, work / name / "evaluation", liftoff_threshold_m=LIFTOFF_M)
     return {
         "mission": name,
@@ -126,7 +103,7 @@ def fly(name: str, speed_factor: float, work: Path, instance: int, wind_en_m_s: 
         "rms_horizontal_m": report.position.horizontal_rms_m,
         "offset_s": report.alignment.time_offset_s,
         "captures": f"{report.measurements.camera_captures}/{report.measurements.planned_captures}",
-        "wall_s": time.monotonic() - started,
+        "wall_s": result.wall_s,
     }
 
 

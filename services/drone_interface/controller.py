@@ -56,9 +56,6 @@ _CMD_NAV_LAND = 21
 _CMD_REQUEST_MESSAGE = 512
 _MSG_HOME_POSITION = 242
 _MSG_MISSION_CURRENT = 42
-_MSG_AVAILABLE_MODES = 435
-_MAV_STANDARD_MODE_MISSION = 6
-_MAV_MODE_PROPERTY_NOT_USER_SELECTABLE = 2
 _MAV_SEVERITY_WARNING = 4
 _MSG_CAMERA_CAPTURE_STATUS = 262
 _MSG_CAMERA_IMAGE_CAPTURED = 263
@@ -147,7 +144,6 @@ class VehicleController:
         self._last_text: tuple[float, str] | None = None
         self._texts: deque[tuple[float, int, str]] = deque(maxlen=32)  # (monotonic, severity, text)
         self.mission_total: int | None = None  # MISSION_CURRENT.total
-        self.mission_mode_selectable: bool | None = None  # AVAILABLE_MODES: can Mission be switched to?
         self.on_flight_end: Callable[[VehicleController], None] | None = None
         self._stop = threading.Event()
         self._recover = threading.Event()
@@ -225,8 +221,6 @@ class VehicleController:
                 changed = msg.seq != self.current_seq
                 self.current_seq = msg.seq
                 self.mission_total = int(getattr(msg, "total", 0))
-            elif kind == "AVAILABLE_MODES" and msg.standard_mode == _MAV_STANDARD_MODE_MISSION:
-                self.mission_mode_selectable = not msg.properties & _MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
                 if self._check_mission_total:
                     self._check_mission_total = False
                     self._compare_mission_total(int(getattr(msg, "total", 0)))
@@ -622,7 +616,7 @@ class VehicleController:
                     raise LinkError(f"vehicle {self.vehicle_id}: cannot start {mission_id}: phase "
                                     f"{self.phase}, mission aboard {self.mission_id or 'none'}")
             self.wait_ready(ready_timeout_s)
-            self.wait_mission_valid()
+            self.wait_mission_total()
             self._begin_flight_captures()
             try:
                 self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
@@ -635,7 +629,7 @@ class VehicleController:
                 self.armed = True
             self._publish_status()
             try:
-                self.command_long(_CMD_MISSION_START, [0.0, 0.0])
+                self._start_mission(valid_within_s=5.0)
             except LinkError:
                 self._disarm_after_failed_start()
                 raise
@@ -723,37 +717,42 @@ class VehicleController:
             return list(dict.fromkeys(texts))
         return [last[1]] if last is not None and time.monotonic() - last[0] < 3.0 else []
 
-    def wait_mission_valid(self, timeout_s: float = 5.0, modes_answer_s: float = 1.5) -> None:
-        """Wait until the vehicle can fly the uploaded mission: it holds as many items as were uploaded
-        (MISSION_CURRENT ``total``) and, where it describes its modes (MAVLink's standard modes,
-        AVAILABLE_MODES, as PX4 does), Mission mode is selectable. PX4 checks a mission a little after the
-        upload ends (0.1 s for 527 items) and refuses to start it until then ("No valid mission"); its
-        MISSION_CURRENT ``mission_state`` stays 0, so the modes are what tell. A vehicle that does not
-        answer AVAILABLE_MODES within ``modes_answer_s`` is taken at its item count.
-        :class:`LinkError` saying what it last reported after ``timeout_s``."""
-        started = time.monotonic()
-        deadline = started + timeout_s
-        with self._lock:
-            self.mission_mode_selectable = None
+    def wait_mission_total(self, timeout_s: float = 5.0) -> None:
+        """Wait until the vehicle reports holding as many mission items as were uploaded (MISSION_CURRENT
+        ``total``, asked for meanwhile); :class:`LinkError` saying what it reported otherwise."""
+        deadline = time.monotonic() + timeout_s
         next_request = 0.0
         while True:
             with self._lock:
-                total, selectable = self.mission_total, self.mission_mode_selectable
-            now = time.monotonic()
-            if total == self.mission_items and (
-                    selectable is True or (selectable is None and now - started >= modes_answer_s)):
+                total = self.mission_total
+            if total == self.mission_items:
                 return
+            now = time.monotonic()
             if now >= deadline:
-                modes = {None: "did not describe its modes", False: "reports Mission mode not selectable",
-                         True: "reports Mission mode selectable"}[selectable]
-                raise LinkError(f"vehicle {self.vehicle_id} did not report the uploaded mission valid within "
-                                f"{timeout_s:g} s: it holds {total} items ({self.mission_items} uploaded) and "
-                                f"{modes}" + "".join(f"; it said: {t}" for t in self._refusal_texts(started, 0.0)))
+                raise LinkError(f"vehicle {self.vehicle_id} reports {total} mission items within {timeout_s:g} s, "
+                                f"{self.mission_items} were uploaded")
             if now >= next_request:
                 self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
-                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_AVAILABLE_MODES), 0.0], _AUTOPILOT)
                 next_request = now + 0.3
             time.sleep(0.02)
+
+    def _start_mission(self, valid_within_s: float) -> None:
+        """MISSION_START, repeated while the vehicle has not yet found the mission valid.
+
+        PX4 checks an uploaded mission a little after the upload (0.1 s for 527 items) and until then
+        answers DENIED, "Mission start denied! No valid mission". Nothing it sends says when the check is
+        done (measured on v1.16.0 SITL: MISSION_CURRENT ``mission_state`` stays 0, and AVAILABLE_MODES
+        reports Mission selectable with no mission at all), so the start is asked again for up to
+        ``valid_within_s``; any other refusal, or this one after that, is the vehicle's answer."""
+        deadline = time.monotonic() + valid_within_s
+        while True:
+            try:
+                self.command_long(_CMD_MISSION_START, [0.0, 0.0])
+                return
+            except CommandRefused as exc:
+                if "no valid mission" not in str(exc).lower() or time.monotonic() >= deadline:
+                    raise
+            time.sleep(0.25)
 
     def close(self) -> None:
         self._stop.set()

@@ -44,8 +44,7 @@ class VehicleLink:
         self.url = url
         try:
             self._conn = mavutil.mavlink_connection(url, source_system=source_system,
-                                                    source_component=source_component,
-                                                    dialect="development")  # common + standard modes
+                                                    source_component=source_component, dialect="common")
         except Exception as exc:
             raise LinkError(f"cannot open MAVLink connection {url}: {exc}") from None
         self._conn.mav.set_send_callback(self._on_send)

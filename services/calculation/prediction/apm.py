@@ -228,6 +228,36 @@ CATALOG: dict[str, ApmModel] = {
         attitude_time_constant_s=0.12,
         motor_time_constant_s=0.07,
     ),
+    "px4_sih_quadx": ApmModel(
+        name="px4_sih_quadx",
+        source=(
+            "PX4 v1.16 SITL's built-in quadrotor (SIH, airframe 10040 sihsim_quadx), its defaults as read "
+            "from the build: SIH_MASS 1.0 kg, 4 rotors of SIH_T_MAX 5 N, linear drag SIH_KDV 1.0 N s/m "
+            "(the same on every axis), SIH_T_TAU 0.05 s motor lag, MPC_TILTMAX_AIR 45 deg. Assumed: rotor "
+            "speed 1000 rad/s at full thrust (b only scales rotor speed), 10 in (0.254 m) propellers and a "
+            "4S 5000 mAh battery with hover efficiency 0.6 (SIH has no power model), attitude lag 0.15 s "
+            "(about 1 / MC_ROLL_P)."
+        ),
+        mass_kg=1.0,
+        rotor_count=4,
+        thrust_coefficient_n_s2=5.0 / 1000.0**2,
+        max_rotor_speed_rad_s=1000.0,
+        rotor_diameter_m=0.254,
+        k_s_n_s_m=1.0,
+        k_u_n_s_m=1.0,
+        max_tilt_deg=45.0,
+        max_speed_h_m_s=12.0,
+        max_speed_up_m_s=3.0,
+        max_speed_down_m_s=1.5,
+        max_acc_m_s2=5.0,
+        max_yaw_rate_deg_s=200.0,
+        battery_capacity_mah=5000.0,
+        battery_voltage_v=14.8,
+        hover_efficiency=0.6,
+        avionics_power_w=5.0,
+        attitude_time_constant_s=0.15,
+        motor_time_constant_s=0.05,
+    ),
 }
 
 _ALIASES = {
@@ -238,6 +268,8 @@ _ALIASES = {
     "parrot bebop 2": "parrot_bebop2",
     "generic": "generic_quad_5kg",
     "": "generic_quad_5kg",
+    "sih": "px4_sih_quadx",
+    "px4_sitl": "px4_sih_quadx",
 }
 
 

@@ -50,10 +50,14 @@ from services.calculation.prediction.apm import GRAVITY_M_S2
 from shared.errors import InputError
 from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
 
-__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
+__all__ = ["CYCLE_S", "NAVIGATOR_CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
+NAVIGATOR_CYCLE_S = 0.05
+"""PX4's navigator runs at 20 Hz (navigator_main.cpp: ``orb_set_interval(_local_pos_sub, 50)``): an item
+after a completed one starts a navigator cycle later. Measured on PX4 v1.16 SITL: each inspection
+waypoint (waypoint, captures, delay) took 0.048 s more than its holds (median of hv_tower's 89)."""
 MIN_THRUST_G = 0.2
 """The least upward specific thrust the vehicle is given, in g (PX4 keeps MPC_THR_MIN in the air)."""
 STALL_S = 60.0
@@ -389,8 +393,8 @@ class _Model:
               acc_up: float | None = None, z_at_vehicle: bool = False) -> None:
         lim = self.lim
         if z_at_vehicle and self.tracker is not None:
-            # PX4's take-off below MPC_LAND_ALT1 resets the trajectory's height to the vehicle's every
-            # cycle (FlightTaskAuto forceSetPosition): the climb is a velocity feed-forward
+            # PX4's take-off below MPC_LAND_ALT1 puts the trajectory's height on the vehicle's every cycle
+            # (FlightTaskAuto forceSetPosition): the climb is a velocity feed-forward
             z_axis = self.axes[2]
             z_axis.x = z_axis.x0 = self.tracker.p[2]
             z_axis.t = 0.0
@@ -683,13 +687,17 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         tko = (p[0][0], p[0][1], ground + first_h)
         m.scale_v = leg_speed(0)
         while m.vehicle()[2] <= tko[2] - lim.nav_mc_alt_rad_m and m.t < deadline:
-            # FlightTaskAuto's take-off: below MPC_LAND_ALT1 at most MPC_TKO_SPEED and an acceleration
-            # of MPC_TKO_SPEED / MPC_TKO_RAMP_T, the trajectory's height kept at the vehicle's; above,
-            # the auto climb limits. Reached on height alone (mission_block.cpp: NAV_MC_ALT_RAD below it)
+            # Reached on height alone (mission_block.cpp: within NAV_MC_ALT_RAD below it). FlightTaskAuto's
+            # take-off: below MPC_LAND_ALT1 at most MPC_TKO_SPEED and MPC_TKO_SPEED / MPC_TKO_RAMP_T, the
+            # trajectory's height kept at the vehicle's; above, the auto climb limits; TakeoffHandling's
+            # ramp of the climb limit from where it crosses zero (lift-off). PX4 v1.16 SITL flies this in
+            # 3 of 5 runs of hv_tower; in the others its flight task misses the take-off setpoint type
+            # and climbs at MPC_Z_V_AUTO_UP from the ground (about 4.5 s sooner to 25 m): a race inside
+            # PX4 that no mission item decides.
             low = m.vehicle()[2] - ground < lim.land_alt1_m
             up = lim.tko_speed_m_s if low else lim.up_m_s
             acc = min(lim.acc_up_m_s2, lim.tko_speed_m_s / lim.tko_ramp_s) if low and lim.tko_ramp_s > 0 else None
-            if lim.tko_ramp_s > 0:  # TakeoffHandling's ramp of the climb limit, from where it crosses zero
+            if lim.tko_ramp_s > 0:
                 up = min(up, (lim.up_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
             m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up, acc_up=acc, z_at_vehicle=low)
         while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:  # the take-off's waypoint phase
@@ -740,7 +748,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             passes = False
         if not passes and hold_s[i] > 0.0:
             # the delay item starts one navigator cycle after the waypoint item completes
-            hold(target, yaw, m.t + CYCLE_S + float(hold_s[i]), i - 1)
+            hold(target, yaw, m.t + NAVIGATOR_CYCLE_S + float(hold_s[i]), i - 1)
         out.departure_s.append(m.t)
         if progress is not None and i % 20 == 0:
             progress(0.3 * i / max(n - 1, 1), f"autopilot model: waypoint {i}/{n - 1}")

@@ -16,7 +16,7 @@ import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
-from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, brake_speed
+from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, NAVIGATOR_CYCLE_S, brake_speed
 from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
 from services.calculation.prediction.weather import WeatherModel
 from shared.errors import InputError
@@ -76,7 +76,7 @@ def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
     assert_allclose(s.roll_deg, 0.0, atol=1e-12)
     # at rest on an inspection waypoint: accepted at once, its own hold is the shortest (MIN_SETTLE_S);
     # the delay starts a navigator cycle after that
-    assert_allclose(s.t_s[-1], MIN_SETTLE_S + 5.0 + CYCLE_S, atol=1e-9)
+    assert_allclose(s.t_s[-1], MIN_SETTLE_S + 5.0 + NAVIGATOR_CYCLE_S, atol=1e-9)
 
 
 def test_steady_tilt_under_known_wind_and_friction() -> None:
@@ -275,7 +275,7 @@ def test_hover_power_matches_the_catalog_calibration() -> None:
         _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 60]), apm=apm, dt=0.1)
         assert_allclose(s.power_w, apm.hover_power_w(), rtol=1e-6)
         assert_allclose(s.energy_wh[-1], apm.hover_power_w() * s.t_s[-1] / 3600, rtol=1e-6)
-        assert_allclose(s.t_s[-1], MIN_SETTLE_S + 60 + CYCLE_S, atol=1e-9)
+        assert_allclose(s.t_s[-1], MIN_SETTLE_S + 60 + NAVIGATOR_CYCLE_S, atol=1e-9)
 
 
 def test_px4_names_round_trip() -> None:

@@ -127,3 +127,41 @@ def test_fence_and_rally(planned) -> None:
     assert len(m.fence) == vertices
     assert all(i.command == Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION and i.mission_type == 1 for i in m.fence)
     assert m.rally and all(i.mission_type == 2 and not math.isnan(i.z) for i in m.rally)
+
+
+def test_inspection_waypoints_are_accepted_at_once_or_at_speed_never_while_creeping(planned) -> None:
+    """Issue 13: a waypoint PX4 reaches while creeping onto it (a radius about the leg's length, or the
+    0.3 m of its position noise) makes its time a lottery. Every inspection waypoint after a short leg
+    must hold the whole leg plus a metre of margin inside its radius (the vehicle, on the previous
+    waypoint, is inside when the item starts); after a long one, the radius must leave more than a metre
+    of the leg to fly before it is entered (entered at speed). Either way the hold (param 1) runs before
+    the captures, and the waypoint is one PX4 stops at (param 1 > 0: ``next`` withheld)."""
+    mission, plan, meas = planned("hv_tower")
+    items = translate(plan, meas, mission, profile="px4", max_items=100_000, settle_s=1.7)[0].items
+    wps = plan.waypoints
+    checked = 0
+    for k, item in enumerate(items):
+        if item.command != Cmd.NAV_WAYPOINT or wps[item.waypoint_index].role != "inspection":
+            continue
+        here, before = wps[item.waypoint_index].position_enu_m, wps[item.waypoint_index - 1].position_enu_m
+        leg_h = math.hypot(here[0] - before[0], here[1] - before[1])
+        radius = item.param2
+        assert radius >= leg_h + 1.0 - 1e-6 or radius <= leg_h - 1.0, (item.waypoint_index, leg_h, radius)
+        assert radius >= 1.0  # never within reach of PX4's position noise
+        assert item.param1 == pytest.approx(1.7)
+        following = [i.command for i in items[k + 1:k + 4]]
+        assert Cmd.NAV_WAYPOINT not in following[:1]  # the captures / delay come after the hold
+        checked += 1
+    assert checked == sum(w.role == "inspection" for w in wps)
+
+
+def test_the_holds_a_prediction_chose_are_the_ones_written(planned) -> None:
+    mission, plan, meas = planned("hv_tower")
+    inspection = [w.index for w in plan.waypoints if w.role == "inspection"]
+    chosen = {index: 0.5 + 0.1 * n for n, index in enumerate(inspection)}
+    items = translate(plan, meas, mission, profile="px4", max_items=100_000, settle_s=chosen)[0].items
+    written = {i.waypoint_index: i.param1 for i in items
+               if i.command == Cmd.NAV_WAYPOINT and i.waypoint_index in chosen}
+    assert written == pytest.approx(chosen)
+    transit = [i for i in items if i.command == Cmd.NAV_WAYPOINT and i.waypoint_index not in chosen]
+    assert transit and all(i.param1 == 0.0 and i.param2 == 0.0 for i in transit)  # NAV_ACC_RAD, pass through

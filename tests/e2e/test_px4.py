@@ -1,0 +1,84 @@
+"""PX4 v1.16 SITL as the referee: a real PX4 flies an example mission as MDS writes, uploads and starts it,
+and the flight is compared with the prediction on PX4's own clock (issue 13's targets).
+
+PX4 comes from ``MDS_PX4_SITL`` (``.ci/run`` sets it where the build lies beside the repository); without
+it these tests skip and say why. PX4 runs at 5x real time (lockstep: its clock runs 5x too, and every
+figure is timed on it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from services.calculation.outputs import load_mission
+from services.calculation.pipeline import calculate, write_outputs
+from services.drone_interface.evaluation import evaluate
+from services.drone_interface.flight import fly_recorded
+from services.drone_interface.controller import CommandRefused, VehicleController
+from services.drone_interface.link import VehicleLink
+from shared.px4_sitl import Px4Sitl, px4_sitl_path
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEED = 5.0
+INSTANCE = 7  # own ports (14547) and lock files, away from a developer's instance 0
+
+
+@pytest.fixture
+def run_px4() -> Path:
+    path, why = px4_sitl_path()
+    if path is None:
+        pytest.skip(f"PX4 SITL not available: {why}")
+    return path
+
+
+def _spec(name: str):  # type: ignore[no-untyped-def]
+    spec = load_mission(ROOT / "examples" / f"{name}.yaml")
+    # predicted for the airframe that flies: PX4 SITL's own quadrotor
+    vehicle = spec.vehicle.model_copy(update={"id": "1", "model": "px4_sih_quadx"})
+    return spec.model_copy(update={"vehicle": vehicle})
+
+
+@pytest.fixture
+def px4_at_hv_tower(run_px4: Path, tmp_path: Path) -> Iterator[Px4Sitl]:
+    t = _spec("hv_tower").takeoff
+    px4 = Px4Sitl(run_px4, instance=INSTANCE, home_deg_m=(t.latitude_deg, t.longitude_deg, t.altitude_amsl_m),
+                  speed=SPEED, workdir=tmp_path / "px4")
+    with px4:
+        yield px4
+
+
+def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, tmp_path: Path) -> None:
+    spec = _spec("hv_tower")
+    products = calculate(spec)
+    assert len(products.missions) == 1
+    write_outputs(products, tmp_path / "prediction")
+    predicted = products.prediction.summary.duration_s  # type: ignore[union-attr]
+    result = fly_recorded(f"udpin:127.0.0.1:{px4_at_hv_tower.api_port}", products.missions[0],
+                          tmp_path / "flight.mcap", flight_timeout_s=3 * predicted / SPEED + 120)
+    assert result.landed, f"{result.error}; PX4 said: {px4_at_hv_tower.console_tail()}"
+    report = evaluate(tmp_path / "flight.mcap", tmp_path / "prediction", tmp_path / "evaluation",
+                      liftoff_threshold_m=1.0)  # PX4's height above home drifts 0.3-0.8 m on the ground
+    # issue 13: duration within 3 %, time-aligned 3-D RMS within 1.5 m
+    assert report.duration.error_percent is not None
+    assert abs(report.duration.error_percent) <= 3.0, report.duration
+    assert report.position.rms_3d_m <= 1.5, report.position
+
+
+def test_a_start_px4_refuses_is_reported_in_its_own_words(px4_at_hv_tower: Px4Sitl) -> None:
+    """No mission aboard: PX4 answers MISSION_START with DENIED and says why; the error carries that."""
+    link = VehicleLink(f"udpin:127.0.0.1:{px4_at_hv_tower.api_port}")
+    controller = VehicleController("1", link, lambda kind, message: None)
+    try:
+        link.wait_heartbeat(30.0)
+        with pytest.raises(CommandRefused) as refused:
+            controller.command_long(300, [0.0, 0.0])
+        assert refused.value.result == 2  # MAV_RESULT_DENIED
+        assert "No valid mission" in str(refused.value)
+    finally:
+        controller.close()
+        link.close()
