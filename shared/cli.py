@@ -312,7 +312,11 @@ def cmd_export(args: argparse.Namespace, settings: MdsSettings) -> int:
 def cmd_evaluate(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.drone_interface.evaluation import describe, evaluate
 
-    recording = Path(args.recording)
+    if (args.recording is None) == (args.ulog is None):
+        raise InputError("evaluate: give either a recording (.mcap) or --ulog FILE (a PX4 flight log), not both")
+    recording = Path(args.recording if args.recording is not None else args.ulog)
+    if args.ulog is not None and recording.suffix.lower() != ".ulg":
+        raise InputError(f"evaluate --ulog: {recording} is not a .ulg file")
     out = Path(args.out) if args.out else recording.with_name(f"{recording.stem}_evaluation")
     report = evaluate(recording, Path(args.prediction), out, vehicle_id=args.vehicle,
                       liftoff_threshold_m=args.liftoff_threshold_m, max_offset_s=args.max_offset_s)
@@ -465,7 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--out", help="output folder (default: DIR)")
     _mavlink_options(p)
     p = add("evaluate", cmd_evaluate, "compare a flight recording with its prediction: errors, plots, report")
-    p.add_argument("recording", help="the flight's .mcap recording")
+    p.add_argument("recording", nargs="?", help="the flight's .mcap recording")
+    p.add_argument("--ulog", help="a PX4 flight log (.ulg) as the flown side instead of a recording")
     p.add_argument("--prediction", required=True, help="the `mds calc` folder of the mission (trajectory.csv...)")
     p.add_argument("-o", "--out", help="output folder (default: <recording>_evaluation beside it)")
     p.add_argument("--vehicle", help="vehicle id, when the recording holds several")

@@ -78,6 +78,7 @@ __all__ = [
     "PredictedFlight",
     "describe",
     "detect_liftoff",
+    "load_flown_ulog",
     "detect_touchdown",
     "evaluate",
     "load_flown",
@@ -369,6 +370,33 @@ def load_flown(recording: Path | str, frame: LocalFrame, *, vehicle_id: str | No
         camera_captures=cam_ok,
         camera_failures=cam_bad,
         controller_measurements=measured,
+    )
+
+
+def load_flown_ulog(path: Path | str, frame: LocalFrame) -> FlownTrack:
+    """A PX4 flight log (ULog) as the flown track: PX4's own estimate on its own clock
+    (:mod:`services.drone_interface.ulog`). A log names no mission and holds no capture events."""
+    from services.drone_interface.ulog import read_ulog
+
+    log = read_ulog(path)
+    return FlownTrack(
+        vehicle_id="ulog",
+        metadata={"source": f"PX4 ULog, {log.software}"},
+        complete=True,
+        notes=(),
+        time_s=log.time_s,
+        position_enu_m=frame.geodetic_to_enu(log.geodetic),
+        altitude_above_home_m=log.altitude_above_home_m,
+        velocity_ned_m_s=log.velocity_ned_m_s,
+        yaw_time_s=log.time_s,
+        yaw_deg=log.heading_deg,
+        yaw_source="ULog vehicle_local_position.heading",
+        armed_time_s=log.armed_time_s,
+        status_count=1 if log.armed_time_s is not None else 0,
+        status_mission_ids=frozenset(),
+        camera_captures=0,
+        camera_failures=0,
+        controller_measurements=0,
     )
 
 
@@ -699,7 +727,8 @@ def evaluate(
     Parameters
     ----------
     recording
-        The flight's MCAP recording (a cut one works: every complete chunk is used).
+        The flight's MCAP recording (a cut one works: every complete chunk is used), or a PX4 flight
+        log (``.ulg``: PX4's own estimate, :func:`load_flown_ulog`).
     prediction_dir
         The ``mds calc`` output folder: ``trajectory.csv`` and ``flight_plan.json`` (required),
         ``summary.json`` and ``measurement_plan.json`` (used if present).
@@ -733,7 +762,10 @@ def evaluate(
         )
     origin = pred.plan.origin
     frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
-    flown = load_flown(recording, frame, vehicle_id=vehicle_id)
+    if recording.suffix.lower() == ".ulg":
+        flown = load_flown_ulog(recording, frame)
+    else:
+        flown = load_flown(recording, frame, vehicle_id=vehicle_id)
     warnings: list[str] = list(flown.notes)
     _check_mission(pred, flown, recording, warnings)
     if not flown.complete:

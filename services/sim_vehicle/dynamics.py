@@ -126,6 +126,10 @@ class Setpoint:
     speed_down_m_s: float | None = None
     previous_ned_m: tuple[float, float, float] | None = None
     next_ned_m: tuple[float, float, float] | None = None
+    acc_up_m_s2: float | None = None
+    """A lower climb acceleration than the guidance's (PX4's take-off below MPC_LAND_ALT1)."""
+    z_at_vehicle: bool = False
+    """Keep the reference's height on the vehicle's (PX4's take-off below MPC_LAND_ALT1)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -260,6 +264,8 @@ class Guidance:
             cruise_m_s=setpoint.speed_xy_m_s,
             vel_up_m_s=setpoint.speed_up_m_s,
             vel_down_m_s=setpoint.speed_down_m_s,
+            acc_up_m_s2=setpoint.acc_up_m_s2,
+            z_at_vehicle=setpoint.z_at_vehicle,
         )
         self.position_ned_m = np.array(self._gen.position)
         self.velocity_ned_m_s = np.array(self._gen.velocity)

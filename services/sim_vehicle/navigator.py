@@ -25,6 +25,7 @@ uploaded fence polygons and circles).
 from __future__ import annotations
 
 import enum
+from typing import Any
 import math
 from dataclasses import dataclass, field
 
@@ -34,6 +35,11 @@ from services.sim_vehicle.dynamics import GRAVITY_M_S2, Dynamics, GuidanceLimits
 from services.sim_vehicle.geo import geodetic_to_ned, ned_to_geodetic
 from services.sim_vehicle.mission_items import CMD, FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
+
+NAVIGATOR_CYCLE_S = 0.05
+"""PX4's navigator period (navigator_main.cpp: 20 Hz). An item after a completed one starts in the
+navigator's next cycle: measured on PX4 v1.16 SITL, an inspection waypoint (hold, captures, delay) takes
+0.048 s more than its two holds (median of hv_tower's 89)."""
 
 __all__ = [
     "ACK",
@@ -715,33 +721,29 @@ class Navigator:
             self._enter_hold()
             self._hold_ned_m = target
             self._say(6, "Takeoff completed")
-        return Setpoint(target, speed_up_m_s=self._takeoff_speed_up())
+        return self._takeoff_setpoint(target)
 
-    def _takeoff_speed_up(self) -> float:
-        """PX4's takeoff climb limit: MPC_TKO_SPEED up to MPC_LAND_ALT2 above home, then gradually the auto
-        climb speed, reached at MPC_LAND_ALT1 (FlightTaskAuto, ``math::gradual``); and while the vehicle
-        leaves the ground the limit ramps up from zero over MPC_TKO_RAMP_T (TakeoffHandling)."""
+    def _takeoff_setpoint(self, target: tuple[float, float, float], **kw: Any) -> Setpoint:
+        """PX4's take-off climb (FlightTaskAuto ``_updateTrajConstraints``): below MPC_LAND_ALT1 above home
+        at most MPC_TKO_SPEED with at most MPC_TKO_SPEED / MPC_TKO_RAMP_T of acceleration, the reference's
+        height kept on the vehicle's; above it the auto climb limits. While the vehicle leaves the ground
+        TakeoffHandling ramps the climb limit over MPC_TKO_RAMP_T from the speed that asks for zero thrust
+        (-g / MPC_Z_VEL_P_ACC) to MPC_Z_VEL_MAX_UP: it lifts off about where the limit crosses zero."""
         p = self.params
         _, _, home_d = self.home_ned_m()
         height = home_d - float(self.dyn.position_ned_m[2])
-        low, high = p["MPC_LAND_ALT2"], p["MPC_LAND_ALT1"]
-        climb = self.dyn.limits.speed_up_m_s  # set from the parameters at the start of this step
-        if height <= low or high <= low:
-            speed = p["MPC_TKO_SPEED"]
-        elif height >= high:
-            speed = climb
-        else:
-            speed = p["MPC_TKO_SPEED"] + (height - low) / (high - low) * (climb - p["MPC_TKO_SPEED"])
+        low = height < p["MPC_LAND_ALT1"]
+        speed = p["MPC_TKO_SPEED"] if low else self.dyn.limits.speed_up_m_s
+        ramp = p["MPC_TKO_RAMP_T"]
+        acc = min(p["MPC_ACC_UP_MAX"], p["MPC_TKO_SPEED"] / ramp) if low and ramp > 0.0 else None
         if self._takeoff_started_s is None:
             self._takeoff_started_s = self.now_s
-        ramp = p["MPC_TKO_RAMP_T"]
         if ramp > 0.0:
-            # TakeoffHandling ramps the climb limit from the speed that asks for zero thrust (-g / MPC_Z_VEL_P_ACC)
-            # up to MPC_TKO_SPEED: the vehicle leaves the ground about where the limit crosses zero
             start = -GRAVITY_M_S2 / max(p["MPC_Z_VEL_P_ACC"], 0.01)
             progress = max(self.now_s - self._takeoff_started_s, 0.0) / ramp
-            speed = min(speed, max(start + (p["MPC_TKO_SPEED"] - start) * progress, 0.0))
-        return speed
+            top = p["MPC_Z_VEL_MAX_UP"]
+            speed = min(speed, max(start + (top - start) * progress, 0.0))
+        return Setpoint(target, speed_up_m_s=speed, acc_up_m_s2=acc, z_at_vehicle=low, **kw)
 
     def _land_setpoint(self, north_m: float, east_m: float) -> Setpoint:
         """Descend at MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
@@ -808,7 +810,7 @@ class Navigator:
             if abs(float(self.dyn.position_ned_m[2]) - target[2]) < self.params["NAV_MC_ALT_RAD"]:
                 self._mission_takeoff_pending = False
                 self._takeoff_target_m = None
-            return Setpoint(target, speed_up_m_s=self._takeoff_speed_up())
+            return self._takeoff_setpoint(target)
         # execute items that complete at once (DO items) within this tick, bounded
         for _ in range(len(self.mission) + 1):
             if self.mission_finished or self.current_seq >= len(self.mission):
@@ -874,7 +876,8 @@ class Navigator:
         if c == CMD.NAV_DELAY:
             if st.phase == "fly":
                 st.phase = "hold"
-                st.hold_until_s = self.now_s + max(item.param1, 0.0)
+                # the delay starts a navigator cycle after the item before it completed
+                st.hold_until_s = self.now_s + NAVIGATOR_CYCLE_S + max(item.param1, 0.0)
                 if self._previous_target_ned_m is None:
                     self._enter_hold_keep_mode()
                 # else: keep holding the waypoint just reached, with its heading (PX4 leaves the
@@ -940,7 +943,6 @@ class Navigator:
                 radius = item.param2
             horizontal = math.hypot(tn - p[0], te - p[1])
             vertical = abs(td - p[2])
-            speed_up = self._takeoff_speed_up() if item.command == CMD.NAV_TAKEOFF else None
             yaw_sp = self._yaw_to(tn, te) if st.yaw_rad is None else st.yaw_rad
             if self._yaw_override is not None and st.yaw_rad is None:
                 yaw_sp = self._yaw_override
@@ -955,15 +957,15 @@ class Navigator:
                     return Setpoint((tn, te, td), yaw_rad=yaw_sp, previous_ned_m=self._previous_target_ned_m,
                                     next_ned_m=self._next_target_ned_m())
             else:
-                previous = None if item.command == CMD.NAV_TAKEOFF else self._previous_target_ned_m
+                if item.command == CMD.NAV_TAKEOFF:
+                    return self._takeoff_setpoint((tn, te, td), yaw_rad=yaw_sp)
                 nxt = self._next_target_ned_m() if self._passes_through(item) else None
-                return Setpoint((tn, te, td), yaw_rad=yaw_sp, speed_up_m_s=speed_up,
-                                previous_ned_m=previous, next_ned_m=nxt)
+                return Setpoint((tn, te, td), yaw_rad=yaw_sp, previous_ned_m=self._previous_target_ned_m,
+                                next_ned_m=nxt)
         if st.phase == "yaw":
             assert st.yaw_rad is not None
             if self._yaw_accepted(st.yaw_rad):
-                st.phase = "hold"
-                st.hold_until_s = self.now_s + (item.param1 if item.command != CMD.NAV_TAKEOFF else 0.0)
+                st.phase = "hold"  # the hold was timed from reaching the position (mission_block.cpp)
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
         if st.phase == "hold":
             if item.command == CMD.NAV_LOITER_UNLIM:

@@ -170,6 +170,34 @@ class AxisSmoothing:
         self.x, self.v, self.a = x, v, a
 
 
+def _clamped_request(d: tuple[float, float, float], xy_speed: float, z_speed: float
+                     ) -> tuple[float, float, float]:
+    """PositionSmoothing::_generateVelocitySetpoint: along the 3-D line ``d`` to the aim point at
+    ``sqrt(xy^2 + z^2)``, the whole vector scaled down to the xy limit and then to the z limit
+    (``clampToXYNorm``, ``clampToZNorm`` with accuracy 0.5: a limit and its component both under
+    0.5 m/s scale only that component). The direction is kept, so the axes arrive together."""
+    n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if n <= 1e-6:
+        return 0.0, 0.0, 0.0
+    k = math.hypot(xy_speed, z_speed) / n
+    vx, vy, vz = d[0] * k, d[1] * k, d[2] * k
+    norm = math.hypot(vx, vy)
+    if norm > 1e-9 and xy_speed < norm:
+        s = xy_speed / norm
+        if xy_speed < 0.5 and norm < 0.5:
+            vx, vy = vx * s, vy * s
+        else:
+            vx, vy, vz = vx * s, vy * s, vz * s
+    norm = abs(vz)
+    if norm > 1e-9 and z_speed < norm:
+        s = z_speed / norm
+        if z_speed < 0.5 and norm < 0.5:
+            vz *= s
+        else:
+            vx, vy, vz = vx * s, vy * s, vz * s
+    return vx, vy, vz
+
+
 class PositionSmoothing:
     """The three-axis generator (NED, metres): call :meth:`step` once per control cycle."""
 
@@ -268,13 +296,23 @@ class PositionSmoothing:
     def step(self, vehicle_position: tuple[float, float, float], previous: tuple[float, float, float] | None,
              target: tuple[float, float, float], nxt: tuple[float, float, float] | None, dt_s: float, *,
              cruise_m_s: float | None = None, vel_up_m_s: float | None = None,
-             vel_down_m_s: float | None = None) -> None:
-        """One control cycle towards ``target`` (``previous``/``nxt`` ``None``: no such waypoint)."""
+             vel_down_m_s: float | None = None, acc_up_m_s2: float | None = None,
+             z_at_vehicle: bool = False) -> None:
+        """One control cycle towards ``target`` (``previous``/``nxt`` ``None``: no such waypoint).
+
+        ``acc_up_m_s2`` lowers the climb acceleration and ``z_at_vehicle`` puts the reference's height on
+        the vehicle's first (FlightTaskAuto's take-off below MPC_LAND_ALT1: ``forceSetPosition``)."""
         c = self.c
+        if z_at_vehicle:  # moved to the vehicle's height, the plan it was following kept
+            z_axis = self.axes[2]
+            v_sp = z_axis.v_sp
+            z_axis.reset(float(vehicle_position[2]), z_axis.v, z_axis.a)
+            z_axis.plan(v_sp)
         cruise = min(c.cruise_m_s if cruise_m_s is None else cruise_m_s, c.vel_max_xy_m_s)
         going_up = target[2] < self.axes[2].x
         if going_up:
-            vz_max, az = (c.vel_up_m_s if vel_up_m_s is None else vel_up_m_s), c.acc_up_m_s2
+            vz_max = c.vel_up_m_s if vel_up_m_s is None else vel_up_m_s
+            az = c.acc_up_m_s2 if acc_up_m_s2 is None else min(acc_up_m_s2, c.acc_up_m_s2)
         else:
             vz_max, az = (c.vel_down_m_s if vel_down_m_s is None else vel_down_m_s), c.acc_down_m_s2
         single = previous is None
@@ -290,20 +328,15 @@ class PositionSmoothing:
             self._speed_previous = xy_speed
         z_speed = self._z_speed(prev, target, nxt_wp, vz_max, az)
         px, py, pz = self.position
-        dx, dy = aim[0] - px, aim[1] - py
-        dxy = math.hypot(dx, dy)
-        vx, vy = (dx / dxy * xy_speed, dy / dxy * xy_speed) if dxy > 1e-6 else (0.0, 0.0)
-        dz = aim[2] - pz
-        vz = math.copysign(z_speed, dz) if abs(dz) > 1e-6 else 0.0
+        vx, vy, vz = _clamped_request((aim[0] - px, aim[1] - py, aim[2] - pz), xy_speed, z_speed)
         # advance on the previous plan, slowed while the vehicle lags behind the trajectory
         ex, ey = px - vehicle_position[0], py - vehicle_position[1]
         tvx, tvy = self.axes[0].v, self.axes[1].v
         stretch = 1.0
         if c.xy_err_max_m > 0.0 and ex * tvx + ey * tvy >= 0.0:
             stretch = 1.0 - min(max(math.hypot(ex, ey) / c.xy_err_max_m, 0.0), 1.0)
-        self.axes[0].advance(dt_s * stretch)
-        self.axes[1].advance(dt_s * stretch)
-        self.axes[2].advance(dt_s)
+        for ax in self.axes:  # all three axes: PositionSmoothing::_generateTrajectory
+            ax.advance(dt_s * stretch)
         # new plans towards the request, synchronised
         self.axes[2].max_acc, self.axes[2].max_vel = az, max(vz_max, 0.0)
         for ax, v_sp in zip(self.axes, (vx, vy, vz), strict=True):

@@ -67,6 +67,13 @@ def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, 
     assert report.duration.error_percent is not None
     assert abs(report.duration.error_percent) <= 3.0, report.duration
     assert report.position.rms_3d_m <= 1.5, report.position
+    # the same flight from PX4's own log (mds evaluate --ulog): the same figures within the telemetry's
+    # sampling (the recording holds 10 Hz of MAVLink positions, the ULog PX4's estimate at 100 Hz)
+    ulogs = px4_at_hv_tower.ulogs()
+    assert ulogs, "PX4 wrote no flight log"
+    from_log = evaluate(ulogs[-1], tmp_path / "prediction", tmp_path / "evaluation-ulog", liftoff_threshold_m=1.0)
+    assert from_log.duration.flown_s == pytest.approx(report.duration.flown_s, abs=0.5)
+    assert from_log.position.rms_3d_m == pytest.approx(report.position.rms_3d_m, abs=0.3)
 
 
 def test_a_start_px4_refuses_is_reported_in_its_own_words(px4_at_hv_tower: Px4Sitl) -> None:

@@ -474,9 +474,8 @@ class _Model:
             ex, ey = px - tr.p[0], py - tr.p[1]
             if ex * vx + ey * vy >= 0.0:
                 stretch = 1.0 - min(math.hypot(ex, ey) / tr.c.xy_err_max_m, 1.0)
-        self.axes[0].run(CYCLE_S * stretch)
-        self.axes[1].run(CYCLE_S * stretch)
-        self.axes[2].run(CYCLE_S)
+        for ax in self.axes:  # all three axes, z included (PositionSmoothing::_generateTrajectory)
+            ax.run(CYCLE_S * stretch)
         self.axes[0].max_a = self.axes[1].max_a = axy
         self.axes[2].max_a, self.axes[2].max_v = az, max(vz_max, 0.0)
         for ax, v_req in zip(self.axes, (req[0], req[1], req_z), strict=True):

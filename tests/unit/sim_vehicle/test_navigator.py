@@ -157,7 +157,7 @@ def test_rtl_climbs_to_return_altitude_before_flying_home() -> None:
     for _ in range(int(120 / DT)):
         nav.dyn.step(nav.step(nav.now_s + DT, DT), DT)
         alt = -nav.dyn.position_ned_m[2]
-        climbed = climbed or alt > 29.5
+        climbed = climbed or alt > 30.0 - nav.params["NAV_MC_ALT_RAD"] - 0.05  # reached as PX4 reaches it
         if not climbed:
             max_north_while_low = max(max_north_while_low, 60.0 - nav.dyn.position_ned_m[0])
         if not nav.armed:

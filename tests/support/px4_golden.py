@@ -1,0 +1,111 @@
+"""Golden traces recorded from PX4 v1.16 SITL (``bench/px4_golden.py``) and how a model is held to them.
+
+A golden bundle (``tests/data/px4/<mission>/``) is one flight of one MAVLink mission on PX4 itself: the plan
+it was translated from, the mission as flown, PX4's position estimate and the simulated airframe's true
+position on PX4's clock, and when each item became current. A model (the predictor, the simulated
+vehicle) flies *that* mission and is compared the way the evaluation compares a flight: both put on
+their own lift-off clock (the 1 m crossing above the ground level), the duration from lift-off to
+touch-down, and the 3-D RMS after the best time shift within 10 s.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from services.drone_interface.evaluation import detect_liftoff, detect_touchdown, search_time_offset
+from shared.messages.mavlink import MavMission
+from shared.messages.plan import FlightPlan, MeasurementPlan
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "px4"
+THRESHOLD_M = 1.0  # PX4's height estimate drifts 0.3-0.8 m on the ground
+NAV_WAYPOINT = 16
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Golden:
+    meta: dict[str, object]
+    plan: FlightPlan
+    measurements: MeasurementPlan
+    mission: MavMission
+    t_s: FloatArray
+    enu_m: FloatArray  # PX4's estimate
+    true_enu_m: FloatArray  # the SIH airframe
+    item_started_s: dict[int, float]
+
+    def settle_s(self) -> list[float]:
+        """Per flight-plan waypoint, the hold PX4 was given before its captures (NAV_WAYPOINT param 1)."""
+        held = {i.waypoint_index: float(i.param1 or 0.0) for i in self.mission.items if i.command == NAV_WAYPOINT}
+        return [held.get(w.index, 0.0) for w in self.plan.waypoints]
+
+
+def load_golden(name: str) -> Golden:
+    folder = DATA / name
+    rows = list(csv.DictReader((folder / "trace.csv").open()))
+    col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    items = {int(r["seq"]): float(r["started_s"]) for r in csv.DictReader((folder / "items.csv").open())}
+    return Golden(
+        meta=json.loads((folder / "meta.json").read_text()),
+        plan=FlightPlan.model_validate_json((folder / "flight_plan.json").read_text()),
+        measurements=MeasurementPlan.model_validate_json((folder / "measurement_plan.json").read_text()),
+        mission=MavMission.model_validate_json((folder / "mission.json").read_text()),
+        t_s=col["t_s"],
+        enu_m=np.column_stack([col["east_m"], col["north_m"], col["up_m"]]),
+        true_enu_m=np.column_stack([col["true_east_m"], col["true_north_m"], col["true_up_m"]]),
+        item_started_s=items,
+    )
+
+
+@dataclass(frozen=True)
+class Comparison:
+    px4_s: float
+    model_s: float
+    duration_error_percent: float
+    rms_3d_m: float
+    offset_s: float
+    px4_liftoff_s: float
+    model_liftoff_s: float
+
+
+def _airborne(t: FloatArray, up: FloatArray, after_s: float) -> tuple[float, float]:
+    lift = detect_liftoff(t, up, THRESHOLD_M, after_s=after_s)
+    assert lift is not None, "never lifts off"
+    down = detect_touchdown(t, up - up[-1], THRESHOLD_M, after_s=lift)
+    assert down is not None, "never lands"
+    return lift, down
+
+
+def compare(golden: Golden, t_s: FloatArray, enu_m: FloatArray, *, truth: bool = False) -> Comparison:
+    """The model's track ``t_s (N,)``, ``enu_m (N, 3)`` (plan frame, up from take-off) against PX4's
+    estimate (``truth``: against the simulated airframe's true position)."""
+    px4 = golden.true_enu_m if truth else golden.enu_m
+    armed = float(golden.meta["armed_time_s"])  # type: ignore[arg-type]
+    ground = float(np.median(px4[(golden.t_s <= armed) & (golden.t_s >= armed - 3.0), 2]))
+    p_lift, p_down = _airborne(golden.t_s, px4[:, 2] - ground, armed)
+    m_lift, m_down = _airborne(t_s, enu_m[:, 2] - enu_m[0, 2], float(t_s[0]))
+    flying = (golden.t_s >= p_lift) & (golden.t_s <= p_down)
+    flown = px4[flying] - np.array([0.0, 0.0, ground])
+    model = enu_m - np.array([0.0, 0.0, enu_m[0, 2]])
+    offset, _, rms = search_time_offset(golden.t_s[flying] - p_lift, flown, t_s - m_lift, model, max_offset_s=10.0)
+    return Comparison(px4_s=p_down - p_lift, model_s=m_down - m_lift,
+                      duration_error_percent=100.0 * ((m_down - m_lift) / (p_down - p_lift) - 1.0),
+                      rms_3d_m=float(np.min(rms)), offset_s=offset, px4_liftoff_s=p_lift, model_liftoff_s=m_lift)
+
+
+def item_durations(golden: Golden) -> dict[int, float]:
+    """Per flight-plan waypoint: how long PX4 spent from its NAV_WAYPOINT item becoming current to the next
+    waypoint's (its approach, hold, captures and delay)."""
+    starts = [(i.waypoint_index, golden.item_started_s.get(i.seq)) for i in golden.mission.items
+              if i.command == NAV_WAYPOINT]
+    out = {}
+    for (wp, t0), (_, t1) in zip(starts, starts[1:], strict=False):
+        if t0 is not None and t1 is not None and wp is not None:
+            out[wp] = t1 - t0
+    return out
