@@ -48,6 +48,15 @@ class UlogTrack:
     software: str
 
 
+def _software(info: dict[str, object]) -> str:
+    """PX4's version from the log's info (``ver_sw_release``: major, minor, patch, type bytes)."""
+    release = info.get("ver_sw_release")
+    if isinstance(release, int) and release > 0:
+        kind = {255: "", 192: " rc", 128: " beta", 64: " alpha", 0: " dev"}.get(release & 0xFF, "")
+        return f"PX4 v{release >> 24}.{(release >> 16) & 0xFF}.{(release >> 8) & 0xFF}{kind}"
+    return f"PX4 {info.get('ver_sw', 'unknown version')}"
+
+
 def read_ulog(path: Path | str) -> UlogTrack:
     """Read a PX4 ULog (``pyulog``); :class:`InputError` naming what is missing or unreadable."""
     from pyulog import ULog  # a large import, needed only here
@@ -94,8 +103,7 @@ def read_ulog(path: Path | str) -> UlogTrack:
     if result is not None:
         for ts, seq in zip(result["timestamp"], result["seq_current"], strict=True):
             started.setdefault(int(seq), float(ts) * 1e-6)
-    info = log.msg_info_dict
-    software = str(info.get("ver_sw_release", info.get("ver_sw", "unknown")))
+    software = _software(log.msg_info_dict)
     return UlogTrack(time_s=t, geodetic=geodetic, altitude_above_home_m=geodetic[:, 2] - home_alt,
                      velocity_ned_m_s=vel, heading_deg=heading, armed_time_s=armed_time, truth_time_s=truth_t,
                      truth_geodetic=truth, item_started_s=started, software=software)

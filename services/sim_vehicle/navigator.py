@@ -36,6 +36,9 @@ from services.sim_vehicle.geo import geodetic_to_ned, ned_to_geodetic
 from services.sim_vehicle.mission_items import CMD, FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
 
+MISSION_CHECK_S = 0.1
+"""PX4 checks an uploaded mission a little after the upload: measured on v1.16 SITL, 0.1 s for 527 items,
+until then MISSION_START is denied ("Mission start denied! No valid mission")."""
 NAVIGATOR_CYCLE_S = 0.05
 """PX4's navigator period (navigator_main.cpp: 20 Hz). An item after a completed one starts in the
 navigator's next cycle: measured on PX4 v1.16 SITL, an inspection waypoint (hold, captures, delay) takes
@@ -221,6 +224,7 @@ class Navigator:
         self.events: list[NavEvent] = []
         self.mission: list[MissionItem] = []
         self.mission_valid = True
+        self._mission_checked_s = 0.0
         self.mission_invalid_reason = ""
         self.fence = _Fence()
         self.rally_ned_m: list[tuple[float, float, float]] = []
@@ -334,6 +338,7 @@ class Navigator:
         self._jump_counts.clear()
         self._item = _ItemProgress()
         self.mission_valid, self.mission_invalid_reason = self._feasible(self.mission)
+        self._mission_checked_s = self.now_s + MISSION_CHECK_S
         if not self.mission_valid:
             self._say(3, f"Mission rejected: {self.mission_invalid_reason}")
         if self.mode is FlightMode.MISSION and self.armed and not self.mission:
@@ -545,8 +550,10 @@ class Navigator:
         return self.set_mode(FlightMode.RTL)
 
     def mission_start(self, first: int, last: int | None) -> int:
-        """``MAV_CMD_MISSION_START``: set the current item and switch to MISSION."""
-        if not self.mission:
+        """``MAV_CMD_MISSION_START``: set the current item and switch to MISSION. As PX4's commander, it
+        is denied until the navigator has checked the uploaded mission (MISSION_CHECK_S after it)."""
+        if not self.mission or self.now_s < self._mission_checked_s:
+            self._say(2, "Mission start denied! No valid mission")
             return ACK.DENIED
         if 0 <= first < len(self.mission):
             self.set_current(first)
@@ -972,7 +979,7 @@ class Navigator:
                 return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
             if self.now_s >= st.hold_until_s - 1e-6:
                 self._advance(item)
-                # continue with the next item's target from here on the next tick
+                return None  # PX4 takes up the next item in the same navigator cycle
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
         return Setpoint((tn, te, td))
 

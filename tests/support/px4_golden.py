@@ -39,6 +39,27 @@ class Golden:
     enu_m: FloatArray  # PX4's estimate
     true_enu_m: FloatArray  # the SIH airframe
     item_started_s: dict[int, float]
+    t_b_s: FloatArray | None = None  # a second PX4 flight of the same mission
+    enu_b_m: FloatArray | None = None
+    true_enu_b_m: FloatArray | None = None
+
+    def spread(self, *, truth: bool = False) -> Comparison:
+        """PX4's own run-to-run spread: the second flight compared with the first as a model would be."""
+        assert self.t_b_s is not None and self.enu_b_m is not None and self.true_enu_b_m is not None
+        track = self.true_enu_b_m if truth else self.enu_b_m
+        armed = float(self.meta["armed_time_b_s"])  # type: ignore[arg-type]
+        before = (self.t_b_s <= armed) & (self.t_b_s >= armed - 3.0)
+        ground = float(np.median(track[before, 2]))
+        keep = self.t_b_s >= armed  # from the arming on, standing on its own ground level
+        start = np.vstack([[track[keep][0, 0], track[keep][0, 1], ground], track[keep]])
+        t = np.concatenate([[self.t_b_s[keep][0] - 1e-3], self.t_b_s[keep]])
+        return compare(self, t, start, truth=truth)
+
+    def bound(self, *, truth: bool = False) -> tuple[float, float]:
+        """What a model of PX4 must meet here: issue 13's targets (duration within 3 %, 3-D RMS within
+        1.5 m) or PX4's own spread between its two flights, where that is larger."""
+        s = self.spread(truth=truth)
+        return max(3.0, abs(s.duration_error_percent)), max(1.5, s.rms_3d_m)
 
     def settle_s(self) -> list[float]:
         """Per flight-plan waypoint, the hold PX4 was given before its captures (NAV_WAYPOINT param 1)."""
@@ -51,6 +72,10 @@ def load_golden(name: str) -> Golden:
     rows = list(csv.DictReader((folder / "trace.csv").open()))
     col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
     items = {int(r["seq"]): float(r["started_s"]) for r in csv.DictReader((folder / "items.csv").open())}
+    second: dict[str, FloatArray] = {}
+    if (folder / "trace_b.csv").exists():
+        rows_b = list(csv.DictReader((folder / "trace_b.csv").open()))
+        second = {k: np.array([float(r[k]) for r in rows_b]) for k in rows_b[0]}
     return Golden(
         meta=json.loads((folder / "meta.json").read_text()),
         plan=FlightPlan.model_validate_json((folder / "flight_plan.json").read_text()),
@@ -60,6 +85,10 @@ def load_golden(name: str) -> Golden:
         enu_m=np.column_stack([col["east_m"], col["north_m"], col["up_m"]]),
         true_enu_m=np.column_stack([col["true_east_m"], col["true_north_m"], col["true_up_m"]]),
         item_started_s=items,
+        t_b_s=second.get("t_s"),
+        enu_b_m=np.column_stack([second["east_m"], second["north_m"], second["up_m"]]) if second else None,
+        true_enu_b_m=(np.column_stack([second["true_east_m"], second["true_north_m"], second["true_up_m"]])
+                      if second else None),
     )
 
 

@@ -20,6 +20,7 @@ from run_helpers import HOME, photo_mission, small_mission, wait_for
 from services.drone_interface.controller import VehicleController
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.transfer import TransferError, upload
+from services.sim_vehicle import navigator
 from services.sim_vehicle.vehicle import SimVehicleConfig, VehicleState, run_vehicle
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavMission
@@ -301,3 +302,20 @@ def test_a_mission_start_that_never_arrives_leaves_the_vehicle_disarmed_and_read
         assert controller.phase == "ready" and controller.mission_id == "m-start"
         controller.start("m-start")
         assert controller.phase == "flying"
+
+
+def test_a_start_right_after_the_upload_waits_for_the_vehicle_to_check_the_mission(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """PX4 denies MISSION_START until it has checked an upload ("Mission start denied! No valid
+    mission", 0.1 s after 527 items); the simulated vehicle does the same, here made to take 1.5 s. The
+    controller asks again within its bound instead of failing the flight."""
+    monkeypatch.setattr(navigator, "MISSION_CHECK_S", 1.5)
+    with vehicle(90) as v:
+        controller = v.controller
+        controller.upload(small_mission("m-quick", 5))
+        starts_before = v.relay.frames(COMMAND_LONG, TO_VEHICLE)
+        controller.start("m-quick")
+        assert controller.phase == "flying"
+        # arm, then at least one denied start and the accepted one
+        assert v.relay.frames(COMMAND_LONG, TO_VEHICLE) - starts_before >= 3
+        assert controller.armed

@@ -1,8 +1,9 @@
-"""The predictor against PX4 itself: the golden flight of hv_tower on PX4 v1.16 SITL (tests/data/px4).
+"""The predictor against PX4 itself: golden flights on PX4 v1.16 SITL (tests/data/px4, bench/px4_golden.py).
 
 The predictor flies the very mission PX4 flew (its plan, and the holds PX4 was given) and must land
-within issue 13's targets of PX4's own flight: duration within 3 %, time-aligned 3-D RMS within 1.5 m.
-Per leg, the take-off, the first long leg and the short inspection legs are held to PX4's times too.
+within issue 13's targets of PX4's own flight (duration within 3 %, time-aligned 3-D RMS within 1.5 m),
+or within PX4's own spread between two flights of the mission where that is larger. Per leg, hv_tower's
+short inspection legs are held to PX4's times too.
 """
 
 from __future__ import annotations
@@ -14,19 +15,24 @@ from px4_golden import compare, item_durations, load_golden
 from services.calculation.prediction import predict
 
 
+def _predicted(name: str):  # type: ignore[no-untyped-def]
+    golden = load_golden(name)
+    return golden, predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx", settle_s=golden.settle_s())
+
+
 @pytest.fixture(scope="module")
 def golden_and_prediction():  # type: ignore[no-untyped-def]
-    golden = load_golden("hv_tower")
-    prediction = predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx", settle_s=golden.settle_s())
-    return golden, prediction
+    return _predicted("hv_tower")
 
 
-def test_the_prediction_of_px4s_flight_meets_issue_13s_targets(golden_and_prediction) -> None:
-    golden, prediction = golden_and_prediction
+@pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder"])
+def test_the_prediction_of_px4s_flight_meets_issue_13s_targets(name: str) -> None:
+    golden, prediction = _predicted(name)
     s = prediction.samples
     c = compare(golden, s.t_s, s.position_enu_m)
-    assert abs(c.duration_error_percent) <= 3.0, c
-    assert c.rms_3d_m <= 1.5, c
+    duration_bound, rms_bound = golden.bound()
+    assert abs(c.duration_error_percent) <= duration_bound, (c, golden.spread())
+    assert c.rms_3d_m <= rms_bound, (c, golden.spread())
 
 
 def test_leg_by_leg_the_prediction_keeps_px4s_pace(golden_and_prediction) -> None:

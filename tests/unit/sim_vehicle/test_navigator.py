@@ -140,7 +140,7 @@ def test_waypoint_hold_time_is_honoured() -> None:
 
     _run(nav, 60.0, seen)
     assert 1 in times and 0 in times
-    assert 4.0 <= times[1] - times[0] <= 4.5
+    assert 4.0 - 1e-6 <= times[1] - times[0] <= 4.5  # the hold runs from reaching the waypoint
 
 
 def test_rtl_climbs_to_return_altitude_before_flying_home() -> None:

@@ -1,6 +1,7 @@
 """The simulated vehicle against PX4 itself: it flies the mission PX4 v1.16 SITL flew in the golden trace
 (tests/data/px4), with PX4 SITL's own airframe (SIH), and must stay within issue 13's targets of what
-PX4's airframe really did (its true position): duration within 3 %, time-aligned 3-D RMS within 1.5 m.
+PX4's airframe really did (its true position): duration within 3 %, time-aligned 3-D RMS within 1.5 m,
+or within PX4's own spread between two flights of the mission where that is larger.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from services.sim_vehicle.vehicle import SimVehicleConfig
 from shared.geodesy import LocalFrame
 
 
-@pytest.mark.parametrize("name", ["hv_tower"])
+@pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder"])
 def test_the_simulated_vehicle_flies_px4s_mission_as_px4_did(name: str) -> None:
     golden = load_golden(name)
     origin = golden.plan.origin
@@ -25,5 +26,6 @@ def test_the_simulated_vehicle_flies_px4s_mission_as_px4_did(name: str) -> None:
     flight = fly_offline(config, golden.mission)
     frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
     c = compare(golden, flight.t_s, frame.geodetic_to_enu(flight.geodetic), truth=True)
-    assert abs(c.duration_error_percent) <= 3.0, c
-    assert c.rms_3d_m <= 1.5, c
+    duration_bound, rms_bound = golden.bound(truth=True)
+    assert abs(c.duration_error_percent) <= duration_bound, (c, golden.spread(truth=True))
+    assert c.rms_3d_m <= rms_bound, (c, golden.spread(truth=True))
