@@ -38,6 +38,7 @@ from services.drone_interface.evaluation import (
     evaluate,
     load_flown,
     load_prediction,
+    search_time_offset,
 )
 from services.drone_interface.flight import fly_recorded
 from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
@@ -108,21 +109,22 @@ def fly(name: str, speed_factor: float, work: Path, instance: int,
 
 
 def run_spread(a: Path, b: Path, prediction_dir: Path) -> tuple[float, float]:
-    """PX4's own run-to-run spread: the flown durations' difference (% of their mean) and the 3-D RMS
-    between the two flown tracks, each put on its own lift-off clock (as the evaluation does)."""
+    """PX4's own run-to-run spread, measured as a prediction is: the flown durations' difference (% of
+    the first) and the 3-D RMS of the second flight against the first, each on its own lift-off clock
+    and then at the best shift within 10 s (``search_time_offset``, as the evaluation aligns)."""
     origin = load_prediction(prediction_dir).plan.origin
     frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
     tracks = []
     for recording in (a, b):
         flown = load_flown(recording, frame)
-        t0 = detect_liftoff(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M, after_s=flown.armed_time_s or 0.0)
+        t0 = detect_liftoff(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M,
+                            after_s=flown.armed_time_s or 0.0)
         t1 = detect_touchdown(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M, after_s=t0)
         tracks.append((flown.time_s - t0, flown.position_enu_m, t1 - t0))
     (ta, pa, da), (tb, pb, db) = tracks
-    keep = (ta >= 0) & (ta <= min(da, db))
-    other = np.column_stack([np.interp(ta[keep], tb, pb[:, k]) for k in range(3)])
-    rms = float(np.sqrt(np.mean(np.sum((pa[keep] - other) ** 2, axis=1))))
-    return 100.0 * abs(da - db) / (0.5 * (da + db)), rms
+    keep = (ta >= 0) & (ta <= da)
+    _, _, rms = search_time_offset(ta[keep], pa[keep], tb, pb, max_offset_s=10.0)
+    return 100.0 * (db / da - 1.0), float(np.min(rms))
 
 
 def main() -> int:

@@ -78,10 +78,10 @@ __all__ = [
     "PredictedFlight",
     "describe",
     "detect_liftoff",
-    "load_flown_ulog",
     "detect_touchdown",
     "evaluate",
     "load_flown",
+    "load_flown_ulog",
     "load_prediction",
     "search_time_offset",
 ]

@@ -25,9 +25,9 @@ uploaded fence polygons and circles).
 from __future__ import annotations
 
 import enum
-from typing import Any
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 

@@ -15,9 +15,9 @@ import pytest
 
 from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate, write_outputs
+from services.drone_interface.controller import CommandRefused, VehicleController
 from services.drone_interface.evaluation import evaluate
 from services.drone_interface.flight import fly_recorded
-from services.drone_interface.controller import CommandRefused, VehicleController
 from services.drone_interface.link import VehicleLink
 from shared.px4_sitl import Px4Sitl, px4_sitl_path
 
