@@ -57,6 +57,7 @@ _CMD_REQUEST_MESSAGE = 512
 _MSG_HOME_POSITION = 242
 _MSG_MISSION_CURRENT = 42
 _MAV_SEVERITY_WARNING = 4
+_MAV_RESULT_TEMPORARILY_REJECTED = 1
 _MSG_CAMERA_CAPTURE_STATUS = 262
 _MSG_CAMERA_IMAGE_CAPTURED = 263
 _MAV_MODE_FLAG_SAFETY_ARMED = 128
@@ -619,7 +620,7 @@ class VehicleController:
             self.wait_mission_total()
             self._begin_flight_captures()
             try:
-                self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
+                self._arm(ready_timeout_s if ready_timeout_s is not None else self._ready_timeout_s)
             except CommandRefused:
                 raise  # the vehicle said no: it is not armed
             except LinkError:
@@ -735,6 +736,19 @@ class VehicleController:
                 self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
                 next_request = now + 0.3
             time.sleep(0.02)
+
+    def _arm(self, within_s: float) -> None:
+        """Arm, asking again while the vehicle answers TEMPORARILY_REJECTED (PX4 just after boot, its
+        estimator still settling, at 1x real time) for up to ``within_s``; any other refusal is final."""
+        deadline = time.monotonic() + within_s
+        while True:
+            try:
+                self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
+                return
+            except CommandRefused as exc:
+                if exc.result != _MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() >= deadline:
+                    raise
+            time.sleep(0.5)
 
     def _start_mission(self, valid_within_s: float) -> None:
         """MISSION_START, repeated while the vehicle has not yet found the mission valid.
