@@ -5,7 +5,8 @@ clock runs at the speed factor). The track is read from:
 
 * ``vehicle_global_position``: latitude, longitude, altitude AMSL (the estimate PX4 flies on);
 * ``vehicle_local_position``: velocity NED and heading, interpolated onto the global samples;
-* ``home_position``: the altitude above home;
+* ``home_position``: the altitude above home, each home held until the next (as PX4's
+  ``GLOBAL_POSITION_INT.relative_alt`` does);
 * ``vehicle_status``: the first arming (``arming_state`` 2);
 * ``vehicle_global_position_groundtruth`` (SITL only): the simulated airframe's true position, kept
   beside the estimate when present.
@@ -85,7 +86,11 @@ def read_ulog(path: Path | str) -> UlogTrack:
     heading = np.degrees(np.interp(t, tl, np.unwrap(local["heading"]))) % 360.0
     home = topics.get("home_position")
     if home is not None and len(home["timestamp"]):
-        home_alt = np.interp(t, home["timestamp"] * 1e-6, home["alt"])
+        # home is a value that holds until PX4 publishes the next one (it sets home at arming and again
+        # after landing): a step, never a line between updates, which would tilt the whole flight
+        home_t = home["timestamp"] * 1e-6
+        held = np.clip(np.searchsorted(home_t, t, side="right") - 1, 0, len(home_t) - 1)
+        home_alt = np.asarray(home["alt"], dtype=float)[held]
     else:
         home_alt = np.full_like(t, geodetic[0, 2])
     armed_time = None

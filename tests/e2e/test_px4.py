@@ -70,15 +70,16 @@ def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, 
     assert report.duration.error_percent is not None
     assert abs(report.duration.error_percent) <= 3.0, report.duration
     assert report.position.rms_3d_m <= 2.5, report.position
-    # the same flight from PX4's own log (mds evaluate --ulog): the same figures within what separates the
-    # two sources (10 Hz of MAVLink positions against PX4's estimate at 100 Hz; MAVLink's relative altitude
-    # against the log's altitude minus home, up to 0.4 m apart on the ground, which moves the 1 m
-    # crossings that time lift-off and touch-down by about a second: measured 502.8 s against 504.3 s)
+    # the same flight from PX4's own log (mds evaluate --ulog): MAVLink's GLOBAL_POSITION_INT.relative_alt is
+    # the log's altitude minus the home of that moment, so both sources cross the 1 m lift-off and touch-down
+    # heights together; what separates them is 10 Hz of MAVLink against the estimate at 100 Hz (measured on
+    # eight PX4 flights: durations within 0.03 s, RMS within 0.02 m). A home interpolated across the flight
+    # instead of held once measured 2.5 s apart.
     ulogs = px4_at_hv_tower.ulogs()
     assert ulogs, "PX4 wrote no flight log"
     from_log = evaluate(ulogs[-1], tmp_path / "prediction", tmp_path / "evaluation-ulog", liftoff_threshold_m=1.0)
-    assert from_log.duration.flown_s == pytest.approx(report.duration.flown_s, rel=0.005)
-    assert from_log.position.rms_3d_m == pytest.approx(report.position.rms_3d_m, abs=0.3)
+    assert from_log.duration.flown_s == pytest.approx(report.duration.flown_s, abs=0.25)
+    assert from_log.position.rms_3d_m == pytest.approx(report.position.rms_3d_m, abs=0.1)
 
 
 def test_a_start_px4_refuses_is_reported_in_its_own_words(px4_at_hv_tower: Px4Sitl) -> None:
