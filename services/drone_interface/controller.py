@@ -702,10 +702,11 @@ class VehicleController:
         raise LinkError(f"vehicle {self.vehicle_id} did not acknowledge command {command} "
                         f"within {retries + 1} tries of {timeout_s:g} s")
 
-    def _refusal_texts(self, since: float, wait_s: float = 0.5) -> list[str]:
+    def _refusal_texts(self, since: float, wait_s: float = 1.5) -> list[str]:
         """What the vehicle said about a refused command, in its own words: the warnings and errors
         (STATUSTEXT severity up to WARNING) since ``since``, waiting up to ``wait_s`` for one to come
-        (PX4 sends its reason a moment after the ack); else the last thing it said, if recent."""
+        (PX4 queues its reason behind its other texts: just after boot a wait of 0.5 s missed it in 2 of 3
+        runs); else the last thing it said, if recent."""
         deadline = time.monotonic() + wait_s
         while True:
             with self._lock:
