@@ -13,10 +13,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from services.sim_vehicle.camera import Camera
 from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.navigator import ACK, FlightMode, Navigator, camera_id
 from services.sim_vehicle.telemetry import MSG_ID, StreamScheduler
+from shared.mavlink.camera import Camera
 
 __all__ = [
     "AUTOPILOT_COMPONENT_ID",

@@ -35,6 +35,7 @@ from services.sim_vehicle.dynamics import GRAVITY_M_S2, Dynamics, GuidanceLimits
 from services.sim_vehicle.geo import geodetic_to_ned, ned_to_geodetic
 from services.sim_vehicle.mission_items import CMD, FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
+from shared.mavlink.camera import camera_number
 
 MISSION_CHECK_S = 0.1
 """PX4 checks an uploaded mission a little after the upload: measured on v1.16 SITL, 0.1 s for 527 items,
@@ -136,8 +137,9 @@ class GimbalAction:
 
 
 def camera_id(param: float) -> int:
-    """Target camera of a camera command's param 1: 0 = all, 1-6 = that camera."""
-    return int(param) if math.isfinite(param) and 0 < param <= 6 else 0
+    """Target camera of a camera command's param 1: 0 = all, 1-6 = that camera
+    (:func:`shared.mavlink.camera.camera_number`)."""
+    return camera_number(param)
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,7 +23,6 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from pymavlink.dialects.v20 import common as mavlink
 
-from services.sim_vehicle.camera import Camera, CameraPose, Capture
 from services.sim_vehicle.clock import SimClock
 from services.sim_vehicle.commands import (
     AUTOPILOT_COMPONENT_ID,
@@ -54,6 +53,7 @@ from services.sim_vehicle.navigator import (
 )
 from services.sim_vehicle.params import ParamTable, decode_value, encode_value
 from services.sim_vehicle.telemetry import GCS_RATES_HZ, MSG_ID, ONBOARD_RATES_HZ, StreamScheduler
+from shared.mavlink.camera import Camera, CameraPose, Capture
 
 __all__ = ["Outgoing", "SimVehicle", "SimVehicleConfig", "VehicleState", "run_vehicle"]
 

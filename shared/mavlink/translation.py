@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from shared.errors import InputError
+from shared.mavlink.camera import CAMERA_COMPONENTS, camera_component
 from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.mission import MissionSpec
 from shared.messages.plan import FlightPlan, MeasurementPlan, Waypoint, WaypointMeasurements
@@ -197,7 +198,12 @@ def translate(
     if wps[0].role != "takeoff" or wps[-1].role != "landing":
         raise InputError("flight plan: the first waypoint must be the take-off and the last the landing")
     sensors = {s.id: s for s in mission.vehicle.sensors}
-    still_ids = {s.id: n + 1 for n, s in enumerate(s for s in mission.vehicle.sensors if s.kind != "video")}
+    stills = [s for s in mission.vehicle.sensors if s.kind != "video"]
+    if camera_items and len(stills) > len(CAMERA_COMPONENTS):
+        raise InputError(f"vehicle.sensors: {len(stills)} still cameras, but MAVLink addresses at most "
+                         f"{len(CAMERA_COMPONENTS)} camera components")
+    # camera items address each still camera by its MAVLink component id (100, 101, ...)
+    still_ids = {s.id: camera_component(n + 1) for n, s in enumerate(stills[:len(CAMERA_COMPONENTS)])}
     by_waypoint = {m.waypoint_index: m for m in measurements.items}
     uses_video = any(sensors[a.sensor_id].kind == "video" for m in measurements.items for a in m.actions)
     uses_video = uses_video and camera_items

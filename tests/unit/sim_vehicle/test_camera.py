@@ -8,9 +8,9 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from services.sim_vehicle.camera import Camera, CameraPose, requested_indices
 from services.sim_vehicle.commands import CAMERA_COMPONENT_ID
 from services.sim_vehicle.vehicle import SimVehicle, SimVehicleConfig
+from shared.mavlink.camera import Camera, CameraPose, camera_component, camera_number, requested_indices
 
 POSE = CameraPose(47.4, 8.5, 498.0, 10.0, 0.0, 0.0, (1.0, 0.0, 0.0, 0.0))
 
@@ -83,3 +83,14 @@ def test_the_vehicle_resends_a_missed_capture_unchanged(received: Callable[..., 
     replies = vehicle.replies()
     assert [o.message.result for o in replies if o.message.get_type() == "COMMAND_ACK"] == [2]  # DENIED
     assert not [o for o in replies if o.message.get_type() == "CAMERA_IMAGE_CAPTURED"]
+
+
+def test_a_camera_command_addresses_a_component_or_an_attached_camera() -> None:
+    """MAVLink IMAGE_START_CAPTURE param 1: 0 all, 1-6 an autopilot-attached camera, 7-255 a component id
+    (cameras are 100-105); anything else (the autopilot, 1.5, NaN) addresses no single camera."""
+    assert [camera_number(p) for p in (100.0, 101.0, 105.0)] == [1, 2, 6]
+    assert [camera_number(p) for p in (1.0, 6.0)] == [1, 6]
+    assert [camera_number(p) for p in (0.0, 106.0, 7.0, -1.0, float("nan"))] == [0, 0, 0, 0, 0]
+    assert [camera_component(n) for n in (1, 6)] == [100, 105]
+    with pytest.raises(ValueError, match="cameras 1 to 6"):
+        camera_component(7)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.sim_vehicle.camera import Camera, CameraPose
 from services.sim_vehicle.commands import CAMERA_COMPONENT_ID, CommandHandler
 from services.sim_vehicle.dynamics import Dynamics
 from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.navigator import ACK, FlightMode, Home, Navigator
 from services.sim_vehicle.params import ParamTable
 from services.sim_vehicle.telemetry import GCS_RATES_HZ, MSG_ID, StreamScheduler
+from shared.mavlink.camera import Camera, CameraPose
 
 NAN = float("nan")
 

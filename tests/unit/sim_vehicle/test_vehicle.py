@@ -170,11 +170,12 @@ def test_pure_modules_import_neither_zenoh_nor_pymavlink() -> None:
         "geo",
         "mission_items",
         "telemetry",
-        "camera",
         "commands",
     ]
-    for name in pure:
-        tree = ast.parse((PKG / f"{name}.py").read_text())
+    camera = PKG.parents[1] / "shared" / "mavlink" / "camera.py"  # the camera model it shares
+    for path in [*(PKG / f"{name}.py" for name in pure), camera]:
+        name = path.stem
+        tree = ast.parse(path.read_text())
         imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         imported |= {n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
         bad = {

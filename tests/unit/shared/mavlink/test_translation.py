@@ -165,3 +165,34 @@ def test_the_holds_a_prediction_chose_are_the_ones_written(planned) -> None:
     assert written == pytest.approx(chosen)
     transit = [i for i in items if i.command == Cmd.NAV_WAYPOINT and i.waypoint_index not in chosen]
     assert transit and all(i.param1 == 0.0 and i.param2 == 0.0 for i in transit)  # NAV_ACC_RAD, pass through
+
+
+def test_camera_items_address_each_still_camera_by_its_component_id(planned) -> None:
+    """PX4 v1.16's navigator sends a camera item to the component named in param 1 (any 1-255; 0 means
+    MAV_COMP_ID_CAMERA, 100); MAVLink reads 7-255 the same way. hv_tower carries two still cameras: they
+    must be 100 and 101, never 1 and 2 (component 1 is the autopilot itself, 2 nothing)."""
+    mission, plan, meas = planned("hv_tower")
+    items = translate(plan, meas, mission, profile="px4", max_items=100_000)[0].items
+    stills = [s.id for s in mission.vehicle.sensors if s.kind != "video"]
+    assert len(stills) == 2
+    starts = [i for i in items if i.command == Cmd.IMAGE_START_CAPTURE]
+    stops = [i for i in items if i.command == Cmd.IMAGE_STOP_CAPTURE]
+    assert {i.param1 for i in starts} == {100.0, 101.0}
+    assert {i.param1 for i in stops} <= {100.0, 101.0}
+    order = {sid: 100 + n for n, sid in enumerate(stills)}
+    for m in meas.items:
+        at = [i for i in starts if i.waypoint_index == m.waypoint_index]
+        expected = [order[a.sensor_id] for a in m.actions if a.sensor_id in order]
+        assert [int(i.param1) for i in at] == expected
+
+
+def test_more_still_cameras_than_mavlink_addresses_are_refused(planned) -> None:
+    mission, plan, meas = planned("hv_tower")
+    still = next(s for s in mission.vehicle.sensors if s.kind != "video")
+    extra = tuple(still.model_copy(update={"id": f"spare-{k}"}) for k in range(5))
+    crowded = mission.model_copy(
+        update={"vehicle": mission.vehicle.model_copy(update={"sensors": (*mission.vehicle.sensors, *extra)})}
+    )
+    with pytest.raises(InputError, match="7 still cameras"):
+        translate(plan, meas, crowded, profile="px4")
+    assert translate(plan, meas, crowded, profile="px4", camera_items=False)  # the controller triggers them

@@ -1,6 +1,8 @@
-"""The simulated camera component (MAV_COMP_ID_CAMERA): image capture by interval, count or distance, video.
+"""A MAVLink camera's capture state: image capture by interval, count or distance, video; and how missions
+address cameras.
 
-Pure: it turns camera commands into :class:`Capture` records at the vehicle's position; the MAVLink side
+Used by the simulated vehicle's camera component and by the onboard controller acting as the MAVLink camera
+of a real autopilot (:mod:`services.measurement.mavlink_camera`). Pure: it turns camera commands into :class:`Capture` records at the vehicle's position; the MAVLink side
 sends them as geotagged ``CAMERA_IMAGE_CAPTURED``. Like a real camera's storage, it keeps every capture
 it took, so a ground station that missed a ``CAMERA_IMAGE_CAPTURED`` can ask for it again
 (``MAV_CMD_REQUEST_MESSAGE`` with param1 263, param2 the first index, param3 the range:
@@ -12,7 +14,35 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Camera", "CameraPose", "Capture", "requested_indices"]
+__all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "Camera", "CameraPose", "Capture", "camera_component",
+           "camera_number", "requested_indices"]
+
+MAV_COMP_ID_CAMERA = 100
+CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
+"""MAV_COMP_ID_CAMERA .. MAV_COMP_ID_CAMERA6: the component ids MAVLink reserves for cameras."""
+
+
+def camera_component(number: int) -> int:
+    """The component id of still camera ``number`` (1-6), as a mission's camera items address it.
+
+    MAVLink's IMAGE_START_CAPTURE param 1 is 0 for all cameras, 1-6 for a camera attached to the autopilot
+    and 7-255 for a camera component's id; PX4 v1.16 takes any 1-255 as a component id (navigator's
+    ``publish_vehicle_command``), so only the component id reaches a MAVLink camera on both readings.
+    """
+    if not 1 <= number <= len(CAMERA_COMPONENTS):
+        raise ValueError(f"camera number {number}: MAVLink has component ids for cameras 1 to 6")
+    return MAV_COMP_ID_CAMERA + number - 1
+
+
+def camera_number(param1: float) -> int:
+    """The camera (1-6) a camera command's param 1 addresses, 0 for all: its component id (100-105) or,
+    as MAVLink also allows, the number of an autopilot-attached camera (1-6)."""
+    if not math.isfinite(param1):
+        return 0
+    target = int(param1)
+    if target in CAMERA_COMPONENTS:
+        return target - MAV_COMP_ID_CAMERA + 1
+    return target if 1 <= target <= len(CAMERA_COMPONENTS) else 0
 
 
 @dataclass(frozen=True, slots=True)
