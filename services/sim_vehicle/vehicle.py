@@ -53,7 +53,8 @@ from services.sim_vehicle.navigator import (
 )
 from services.sim_vehicle.params import ParamTable, decode_value, encode_value
 from services.sim_vehicle.telemetry import GCS_RATES_HZ, MSG_ID, ONBOARD_RATES_HZ, StreamScheduler
-from shared.mavlink.camera import Camera, CameraPose, Capture
+from shared.mavlink import camera_messages
+from shared.mavlink.camera import Camera, CameraPose
 
 __all__ = ["Outgoing", "SimVehicle", "SimVehicleConfig", "VehicleState", "run_vehicle"]
 
@@ -174,11 +175,6 @@ def _name(param_id: Any) -> str:
     if isinstance(param_id, bytes):
         param_id = param_id.decode("ascii", errors="replace")
     return str(param_id).split("\x00", 1)[0].strip()
-
-
-def _fixed_bytes(text: str, size: int) -> list[int]:
-    raw = text.encode("ascii")[:size]
-    return list(raw) + [0] * (size - len(raw))
 
 
 class SimVehicle:
@@ -399,7 +395,7 @@ class SimVehicle:
                     self._outbox.append(Outgoing(link, AUTOPILOT_COMPONENT_ID, cache[mid]))
         for link, sched in enumerate(self._camera_streams):
             if sched.due(now):
-                self._outbox.append(Outgoing(link, CAMERA_COMPONENT_ID, self._camera_heartbeat()))
+                self._outbox.append(Outgoing(link, CAMERA_COMPONENT_ID, camera_messages.heartbeat()))
         out, self._outbox = self._outbox, []
         return out
 
@@ -444,7 +440,7 @@ class SimVehicle:
         q = rotation_to_quaternion(self.dynamics.rotation())
         pose = CameraPose(lat, lon, alt, alt - self.nav.home.altitude_amsl_m, float(pos[0]), float(pos[1]), q)
         for capture in cam.step(now, pose):
-            self._outbox.append(Outgoing(None, CAMERA_COMPONENT_ID, self._image_captured(capture)))
+            self._outbox.append(Outgoing(None, CAMERA_COMPONENT_ID, camera_messages.image_captured(capture)))
 
     # ------------------------------------------------------------------ messages
     def _estimate(self) -> tuple[float, float, float]:
@@ -469,11 +465,6 @@ class SimVehicle:
         status = mavlink.MAV_STATE_ACTIVE if nav.armed else mavlink.MAV_STATE_STANDBY
         return mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, nav.mode.custom_mode, status, 3
-        )
-
-    def _camera_heartbeat(self) -> Any:
-        return mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
         )
 
     def _build(self, mid: int) -> Any:
@@ -670,65 +661,16 @@ class SimVehicle:
         t_ms = self.clock.time_boot_ms
         if mid == MSG_ID.CAMERA_IMAGE_CAPTURED:  # a re-request: the capture from the camera's storage
             capture = cam.capture(index)
-            return None if capture is None else self._image_captured(capture)
+            return None if capture is None else camera_messages.image_captured(capture)
         if mid == MSG_ID.CAMERA_INFORMATION:
-            flags = mavlink.CAMERA_CAP_FLAGS_CAPTURE_IMAGE | mavlink.CAMERA_CAP_FLAGS_CAPTURE_VIDEO
-            return mavlink.MAVLink_camera_information_message(
-                t_ms,
-                _fixed_bytes("MDS", 32),
-                _fixed_bytes("SimCam 20MP", 32),
-                0x01000000,
-                8.8,
-                13.2,
-                8.8,
-                5472,
-                3648,
-                0,
-                flags,
-                0,
-                b"",
-                0,
-                0,
-            )
+            return camera_messages.information(t_ms)
         if mid == MSG_ID.CAMERA_SETTINGS:
-            return mavlink.MAVLink_camera_settings_message(
-                t_ms, mavlink.CAMERA_MODE_IMAGE, 1.0, float("nan"), 0
-            )
+            return camera_messages.settings(t_ms)
         if mid == MSG_ID.STORAGE_INFORMATION:
-            return mavlink.MAVLink_storage_information_message(
-                t_ms, 1, 1, mavlink.STORAGE_STATUS_READY, 64000.0, 100.0, 63900.0, 90.0, 60.0, 0, b"", 0
-            )
+            return camera_messages.storage(t_ms)
         if mid == MSG_ID.CAMERA_CAPTURE_STATUS:
-            rec_ms = (
-                0 if cam.video_started_s is None else int((self.clock.now_s - cam.video_started_s) * 1000)
-            )
-            image_status = 3 if cam.capturing and cam.interval_s > 0 else (1 if cam.capturing else 0)
-            return mavlink.MAVLink_camera_capture_status_message(
-                t_ms,
-                image_status,
-                int(cam.video_recording),
-                cam.interval_s,
-                rec_ms,
-                63900.0,
-                cam.image_count,
-                0,
-            )
+            return camera_messages.capture_status(cam, t_ms, self.clock.now_s)
         return None
-
-    def _image_captured(self, c: Capture) -> Any:
-        return mavlink.MAVLink_camera_image_captured_message(
-            int(round(c.time_s * 1000)) & 0xFFFFFFFF,
-            0,
-            c.camera_id,
-            int(round(c.latitude_deg * 1e7)),
-            int(round(c.longitude_deg * 1e7)),
-            int(round(c.altitude_amsl_m * 1000)),
-            int(round(c.relative_altitude_m * 1000)),
-            list(c.quaternion_wxyz),
-            c.image_index,
-            1,
-            f"img_{c.image_index:05d}.jpg".encode(),
-        )
 
     def state(self) -> VehicleState:
         """The snapshot :func:`run_vehicle` hands to ``on_state``."""
