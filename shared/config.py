@@ -98,6 +98,9 @@ class SupervisorSettings(_Section):
     """A process that stayed up this long restarts from the initial backoff again."""
     layout: Path | None = None
     """Process layout file; default: the packaged ``deploy/processes.toml``."""
+    disabled: list[str] = Field(default_factory=list)
+    """Processes of the layout (by name) not to start: ``["sim_vehicle-1"]`` where vehicle 1 is a real
+    autopilot."""
     extra_vehicles: list[_VehicleId] = Field(default_factory=lambda: ["2", "3"])
     """Vehicle ids, besides the layout's and those of ``[drone_interface] vehicles``, whose simulated vehicle
     and measurement controller may be started by hand beside ``mds up`` (``mds sim --id 2``): with bus access
@@ -140,6 +143,17 @@ class DroneInterfaceSettings(_Section):
     """Where flight recordings go; default ``<state_dir>/recordings``."""
 
 
+class MeasurementSettings(_Section):
+    """The onboard measurement controllers."""
+
+    mavlink_cameras: dict[str, str] = Field(default_factory=dict)
+    """Vehicle id -> MAVLink connection URL on which that vehicle's controller acts as its camera components
+    (100, 101, ...): a real autopilot's camera link (PX4 SITL instance N: ``udpin:127.0.0.1:14030+N``). A
+    vehicle not named here has cameras of its own (the simulated vehicle has)."""
+    camera_components: int = Field(default=2, ge=1, le=6)
+    """How many camera components (100 up) the controller answers as, on such a link."""
+
+
 class DefinitionSettings(_Section):
     """The definition service: where its web server listens, where missions are stored, REST limits."""
 
@@ -178,6 +192,7 @@ class MdsSettings(BaseSettings):
     log: LogSettings = Field(default_factory=LogSettings)
     sim_vehicle: SimVehicleSettings = Field(default_factory=SimVehicleSettings)
     drone_interface: DroneInterfaceSettings = Field(default_factory=DroneInterfaceSettings)
+    measurement: MeasurementSettings = Field(default_factory=MeasurementSettings)
     definition: DefinitionSettings = Field(default_factory=DefinitionSettings)
 
     @field_validator("state_dir")

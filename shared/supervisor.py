@@ -37,7 +37,7 @@ import sys
 import threading
 import time
 import tomllib
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -58,6 +58,7 @@ __all__ = [
     "Supervisor",
     "ToolsSpec",
     "bus_user",
+    "enabled_services",
     "load_layout",
     "main",
     "read_state",
@@ -165,6 +166,17 @@ def load_layout(path: Path | None = None) -> Layout:
             except ValueError as exc:
                 raise ConfigError(f"{path}: process {spec.name}: {exc}") from None
     return layout
+
+
+def enabled_services(layout: Layout, disabled: Sequence[str]) -> list[ProcessSpec]:
+    """The layout's processes but those ``disabled`` (``[supervisor] disabled``); :class:`ConfigError`
+    naming a disabled process the layout does not have."""
+    names = [spec.name for spec in layout.service]
+    unknown = [name for name in disabled if name not in names]
+    if unknown:
+        raise ConfigError(f"supervisor.disabled: no process {', '.join(map(repr, unknown))} in the layout "
+                          f"(its processes: {', '.join(names)})")
+    return [spec for spec in layout.service if spec.name not in disabled]
 
 
 def bus_user(layout: Layout, service: str, instance: str) -> str:
@@ -275,6 +287,7 @@ class Supervisor:
         self.router = _Child(
             "router", [python, "-m", layout.router.module], None, self.paths.logs / "router.log"
         )
+        started = enabled_services(layout, settings.supervisor.disabled)
         self.children = [
             _Child(
                 spec.name,
@@ -282,9 +295,9 @@ class Supervisor:
                 spec.token,
                 self.paths.logs / f"{spec.name}.log",
             )
-            for spec in layout.service
+            for spec in started
         ]
-        self._specs = {child.name: spec for child, spec in zip(self.children, layout.service, strict=True)}
+        self._specs = {child.name: spec for child, spec in zip(self.children, started, strict=True)}
         self._bus_settings = settings.bus
         self._secrets: list[Path] = []
         self._users: list[str] = []
@@ -547,6 +560,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         settings = load_settings()
         layout = load_layout(settings.supervisor.layout)
+        enabled_services(layout, settings.supervisor.disabled)
     except MdsError as exc:
         logging.basicConfig()
         _log.error("%s", exc)

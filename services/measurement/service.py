@@ -5,6 +5,10 @@ Hears, for vehicle ``V``: the assignment (published on ``vehicle_measurement_pla
 telemetry. Says: each :class:`Measurement` on ``vehicle_measurements(V)`` and each
 :class:`MeasurementWarning` on ``vehicle_measurement_warnings(V)``.
 
+Where the vehicle's autopilot has no camera of its own (``[measurement] mavlink_cameras``), the process also
+acts as its MAVLink camera components (:mod:`services.measurement.mavlink_camera`): the autopilot's camera
+items become captures it reports back over MAVLink, which reach this controller as camera telemetry.
+
 Threads: bus callbacks only enqueue; one worker runs the controller in arrival order; one renderer
 thread renders and saves images and publishes the measurements, so slow rendering never stalls the
 navigation filter. A wall-clock watchdog (the only place wall time is used: vehicle time flows only
@@ -322,9 +326,20 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
     )
     _described["text"] = f"measurement {vehicle}: waiting for an assignment"
     bus = ctx.bus
+    camera = None
+    camera_url = ctx.settings.measurement.mavlink_cameras.get(vehicle)
+    if camera_url is not None:  # the autopilot has no camera: this computer is its camera components
+        from services.measurement.mavlink_camera import MavlinkCamera
+        from shared.mavlink.camera import CAMERA_COMPONENTS
+
+        camera = MavlinkCamera(camera_url, CAMERA_COMPONENTS[: ctx.settings.measurement.camera_components])
+        _log.info("acting as camera components %s of vehicle %s on %s", list(camera.core.cameras), vehicle,
+                  camera_url)
 
     class _NodeHandle:
         def close(self) -> None:
+            if camera is not None:
+                camera.close()
             node.close()
 
     return [

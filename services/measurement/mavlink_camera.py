@@ -1,0 +1,234 @@
+"""The onboard computer as the vehicle's MAVLink cameras: camera components on a link to the autopilot.
+
+A real PX4 takes no photo itself: its navigator sends each mission camera item to the camera component the
+item names (``IMAGE_START_CAPTURE`` param 1; a single shot, count 1, arrives as ``DO_DIGICAM_CONTROL``
+with param 5 = 1), over every MAVLink link, and retransmits it until that component acknowledges it
+(``MavlinkCommandSender``: 0.5 s, 3 retries, ``confirmation`` counting them). PX4 SITL's payload link for
+this is UDP 127.0.0.1:14030+N (PX4 sends from 14280+N). Measured on PX4 v1.16 SITL with default
+parameters: a count-1 item came as ``DO_DIGICAM_CONTROL`` to component 100, a count-3 item as
+``IMAGE_START_CAPTURE`` to the component in its param 1.
+
+:class:`CameraComponents` is the protocol without a socket: decoded messages in, ``(component, message)``
+out. Each component (100, 101, ...) is a :class:`shared.mavlink.camera.Camera` with its own image indices
+and storage. Captures are taken on the vehicle's clock and pose: the ``time_boot_ms``, position and
+attitude of the autopilot's latest ``GLOBAL_POSITION_INT`` / ``LOCAL_POSITION_NED`` /
+``ATTITUDE_QUATERNION``, stepped on each position, so they are geotagged as the vehicle's own estimate
+had it. :class:`MavlinkCamera` runs them on a pymavlink connection in a thread, with a heartbeat per
+component each second.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from shared.mavlink import camera_messages
+from shared.mavlink.camera import CAMERA_COMPONENTS, Camera, CameraPose
+
+__all__ = ["CAMERA_COMMANDS", "CameraComponents", "MavlinkCamera"]
+
+_log = logging.getLogger(__name__)
+
+_AUTOPILOT_COMPONENT = 1
+_MAV_TYPE_GCS, _MAV_TYPE_CAMERA = 6, 30
+_IMAGE_START, _IMAGE_STOP, _DIGICAM, _TRIGGER_CONTROL = 2000, 2001, 203, 2003
+_VIDEO_START, _VIDEO_STOP = 2500, 2501
+_REQUEST_MESSAGE = 512
+_LEGACY_REQUESTS = {521: 259, 522: 260, 525: 261, 527: 262}  # REQUEST_CAMERA_INFORMATION ... -> message id
+_INFO, _SETTINGS, _STORAGE, _STATUS, _CAPTURED = 259, 260, 261, 262, 263
+_ACCEPTED, _DENIED, _UNSUPPORTED = 0, 2, 3
+
+CAMERA_COMMANDS = frozenset({_IMAGE_START, _IMAGE_STOP, _DIGICAM, _TRIGGER_CONTROL, _VIDEO_START, _VIDEO_STOP,
+                             _REQUEST_MESSAGE, *_LEGACY_REQUESTS})
+"""Commands a camera answers when they are broadcast (target component 0)."""
+
+
+def _finite(x: float) -> bool:
+    return math.isfinite(x)
+
+
+class CameraComponents:
+    """Camera components of one vehicle: :meth:`handle` a message of the autopilot's link -> what to send."""
+
+    def __init__(self, components: Sequence[int] = CAMERA_COMPONENTS[:2]) -> None:
+        bad = [c for c in components if c not in CAMERA_COMPONENTS]
+        if bad or not components:
+            raise ValueError(f"camera components must be among {CAMERA_COMPONENTS[0]}-"
+                             f"{CAMERA_COMPONENTS[-1]}, got {list(components)}")
+        self.cameras = {c: Camera() for c in components}
+        self.system_id: int | None = None
+        """The vehicle's MAVLink system id, from its autopilot's heartbeat; nothing is answered before."""
+        self.time_s: float | None = None
+        """The vehicle's clock (s since its boot) at its latest position."""
+        self._ne = (0.0, 0.0)
+        self._q = (1.0, 0.0, 0.0, 0.0)
+        self._executed: dict[tuple[int, int], tuple[Any, ...]] = {}
+        self.commands = 0
+        self.repeats = 0
+
+    @property
+    def _ms(self) -> int:
+        return round((self.time_s or 0.0) * 1000) & 0xFFFFFFFF
+
+    def handle(self, msg: Any) -> list[tuple[int, Any]]:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            autopilot = msg.get_srcComponent() == _AUTOPILOT_COMPONENT
+            if autopilot and msg.type not in (_MAV_TYPE_GCS, _MAV_TYPE_CAMERA) and self.system_id is None:
+                self.system_id = msg.get_srcSystem()
+            return []
+        if self.system_id is None:
+            return []
+        if kind == "COMMAND_LONG":  # from the autopilot, or a ground station's that the autopilot forwards
+            return self._command(msg)
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != (self.system_id, _AUTOPILOT_COMPONENT):
+            return []
+        if kind == "GLOBAL_POSITION_INT":
+            return self._step(msg)
+        if kind == "LOCAL_POSITION_NED":
+            self._ne = (float(msg.x), float(msg.y))
+        elif kind == "ATTITUDE_QUATERNION":
+            self._q = (float(msg.q1), float(msg.q2), float(msg.q3), float(msg.q4))
+        return []
+
+    def _step(self, msg: Any) -> list[tuple[int, Any]]:
+        self.time_s = msg.time_boot_ms / 1000.0
+        pose = CameraPose(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0, msg.relative_alt / 1000.0,
+                          self._ne[0], self._ne[1], self._q)
+        return [(component, camera_messages.image_captured(capture))
+                for component, camera in self.cameras.items() for capture in camera.step(self.time_s, pose)]
+
+    def _command(self, msg: Any) -> list[tuple[int, Any]]:
+        if msg.target_system not in (0, self.system_id):
+            return []
+        target = msg.target_component
+        if target in self.cameras:
+            addressed = [target]
+        elif target == 0 and msg.command in CAMERA_COMMANDS:
+            addressed = list(self.cameras)
+        else:
+            return []
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        key = (msg.command, params)
+        out: list[tuple[int, Any]] = []
+        for component in addressed:
+            # a retransmission (confirmation > 0) of what was just done: the ack was lost, do not do it again
+            done = (source[0] * 256 + source[1], component)
+            repeat = msg.confirmation > 0 and self._executed.get(done) == key
+            if repeat:
+                self.repeats += 1
+                result, replies = _ACCEPTED, list[Any]()
+            else:
+                self.commands += 1
+                result, replies = self._execute(self.cameras[component], msg.command, params)
+                if result == _ACCEPTED:
+                    self._executed[done] = key
+            ack = _ack(msg.command, result, *source)
+            out.append((component, ack))
+            out.extend((component, r) for r in replies)
+        return out
+
+    def _execute(self, cam: Camera, command: int, p: tuple[float, ...]) -> tuple[int, list[Any]]:
+        now = self.time_s or 0.0
+        if command == _IMAGE_START:
+            count = int(p[2]) if _finite(p[2]) else -1
+            ok = _finite(p[1]) and cam.start_images(now, p[1], count)
+            return (_ACCEPTED if ok else _DENIED), []
+        if command == _IMAGE_STOP:
+            cam.stop_images()
+            return _ACCEPTED, []
+        if command == _DIGICAM:
+            if p[4] == 1.0:  # "shoot"
+                cam.start_images(now, 0.0, 1)
+            return _ACCEPTED, []
+        if command == _TRIGGER_CONTROL:
+            return _ACCEPTED, []
+        if command == _VIDEO_START:
+            cam.start_video(now)
+            return _ACCEPTED, [camera_messages.capture_status(cam, self._ms, now)]
+        if command == _VIDEO_STOP:
+            cam.stop_video()
+            return _ACCEPTED, [camera_messages.capture_status(cam, self._ms, now)]
+        if command in _LEGACY_REQUESTS:
+            return self._message(cam, _LEGACY_REQUESTS[command], p)
+        if command == _REQUEST_MESSAGE and _finite(p[0]):
+            return self._message(cam, int(p[0]), p)
+        return _UNSUPPORTED, []
+
+    def _message(self, cam: Camera, message_id: int, p: tuple[float, ...]) -> tuple[int, list[Any]]:
+        now = self.time_s or 0.0
+        if message_id == _CAPTURED:  # a re-request of captures the ground station missed
+            captures = cam.recall(p[1], p[2])
+            if captures is None:
+                return _DENIED, []
+            return _ACCEPTED, [camera_messages.image_captured(c) for c in captures]
+        build = {_INFO: lambda: camera_messages.information(self._ms),
+                 _SETTINGS: lambda: camera_messages.settings(self._ms),
+                 _STORAGE: lambda: camera_messages.storage(self._ms),
+                 _STATUS: lambda: camera_messages.capture_status(cam, self._ms, now)}.get(message_id)
+        if build is None:
+            return _UNSUPPORTED, []
+        return _ACCEPTED, [build()]
+
+
+def _ack(command: int, result: int, system: int, component: int) -> Any:
+    from pymavlink.dialects.v20 import common as mavlink
+
+    return mavlink.MAVLink_command_ack_message(command, result, 0, 0, system, component)
+
+
+class MavlinkCamera:
+    """:class:`CameraComponents` on a pymavlink connection (``udpin:127.0.0.1:14036`` for PX4 SITL instance
+    6), in a daemon thread; :meth:`close` stops it."""
+
+    def __init__(self, url: str, components: Sequence[int] = CAMERA_COMPONENTS[:2], *,
+                 heartbeat_s: float = 1.0) -> None:
+        from pymavlink import mavutil
+
+        self.url = url
+        self.core = CameraComponents(components)
+        self._conn = mavutil.mavlink_connection(url, source_system=1, source_component=components[0],
+                                                dialect="common", autoreconnect=True)
+        self._heartbeat_s = heartbeat_s
+        self._stop = threading.Event()
+        self.sent = 0
+        self._thread = threading.Thread(target=self._run, name=f"mavlink-camera {url}", daemon=True)
+        self._thread.start()
+
+    def _send(self, component: int, message: Any) -> None:
+        mav = self._conn.mav
+        mav.srcSystem = self.core.system_id or 1
+        mav.srcComponent = component
+        try:
+            mav.send(message)
+            self.sent += 1
+        except OSError as exc:  # no peer yet, or the autopilot went away: a camera keeps listening
+            _log.debug("camera send failed: %s", exc)
+
+    def _run(self) -> None:
+        next_heartbeat = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if self.core.system_id is not None and now >= next_heartbeat:
+                for component in self.core.cameras:
+                    self._send(component, camera_messages.heartbeat())
+                next_heartbeat = now + self._heartbeat_s
+            try:
+                msg = self._conn.recv_match(blocking=True, timeout=0.1)
+            except OSError as exc:
+                _log.debug("camera receive failed: %s", exc)
+                continue
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            for component, reply in self.core.handle(msg):
+                self._send(component, reply)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+        self._conn.close()
