@@ -82,6 +82,19 @@ def cmd_status(args: argparse.Namespace, settings: MdsSettings) -> int:
     return _print_status(settings, as_json=args.json)
 
 
+def expected_services(settings: MdsSettings) -> list[str]:
+    """The services ``mds up`` runs: every one but those whose processes are all ``[supervisor] disabled``."""
+    from shared.supervisor import enabled_services, load_layout
+
+    try:
+        layout = load_layout(settings.supervisor.layout)
+        enabled = {spec.service for spec in enabled_services(layout, settings.supervisor.disabled)}
+    except ConfigError:
+        return list(keys.SERVICES)
+    left_out = {spec.service for spec in layout.service} - enabled
+    return [s for s in keys.SERVICES if s not in left_out]
+
+
 def _print_status(settings: MdsSettings, *, as_json: bool) -> int:
     from shared.bus.zenoh_bus import open_bus
     from shared.messages.system import ServiceInfo, ServiceInfoRequest
@@ -120,7 +133,7 @@ def _print_status(settings: MdsSettings, *, as_json: bool) -> int:
     widths = [max(len(line[i]) for line in table) for i in range(len(columns))]
     for line in table:
         print("  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)).rstrip())
-    missing = [s for s in keys.SERVICES if s not in {r["service"] for r in rows}]
+    missing = [s for s in expected_services(settings) if s not in {r["service"] for r in rows}]
     if missing:
         print(f"not running: {', '.join(missing)}")
     return 0
@@ -151,7 +164,7 @@ def cmd_trace(args: argparse.Namespace, settings: MdsSettings) -> int:
     from shared.bus.zenoh_bus import open_bus
     from shared.messages.system import TraceReply, TraceRequest
 
-    route = args.route.split(",") if args.route else list(keys.SERVICES)
+    route = args.route.split(",") if args.route else expected_services(settings)
     for service in route:
         if service not in keys.SERVICES:
             raise InputError(f"--route: unknown service {service!r}; choose from {', '.join(keys.SERVICES)}")
@@ -184,8 +197,18 @@ def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
     if running is not None:
         raise ProcessError(f"MDS is already running (supervisor pid {running}): the demo starts its own "
                            "(simulated vehicle at a speed factor); run `mds down` first")
+    px4 = None
+    if args.px4 is not None:
+        from shared.px4_sitl import px4_sitl_path
+
+        px4, why = (Path(args.px4), None) if args.px4 else px4_sitl_path()
+        if px4 is None:
+            raise ConfigError(f"--px4: {why}")
+        if not px4.is_file():
+            raise ConfigError(f"--px4: no PX4 SITL launcher at {px4}")
     options = DemoOptions(mission=Path(args.mission) if args.mission else None, speed_factor=args.speed_factor,
-                          keep=args.keep, flight_timeout_s=args.timeout, out=Path(args.out) if args.out else None)
+                          keep=args.keep, flight_timeout_s=args.timeout, out=Path(args.out) if args.out else None,
+                          px4=px4, px4_instance=args.px4_instance)
 
     def start() -> None:
         cmd_up(argparse.Namespace(foreground=False), load_settings())
@@ -505,6 +528,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=600.0, help="seconds allowed for the flight (wall clock)")
     p.add_argument("-o", "--out", help="folder for the prediction and evaluation (default <state_dir>/demo/<time>)")
     p.add_argument("--keep", action="store_true", help="leave MDS running afterwards")
+    p.add_argument("--px4", nargs="?", const="", metavar="RUN_PX4",
+                   help="fly on PX4 v1.16 SITL instead of the simulated vehicle (its run-px4; default: "
+                        "$MDS_PX4_SITL); the onboard controller acts as PX4's cameras; speed 1-10x")
+    p.add_argument("--px4-instance", type=int, default=0, help="PX4 SITL instance (ports 14540+N, 14030+N)")
     p = add("schema", cmd_schema, "list the message schemas, or write their JSON Schemas to a folder")
     p.add_argument("-o", "--out", help="folder to write <schema>.json files into")
     return parser

@@ -29,14 +29,22 @@ __all__ = ["DemoOptions", "run_demo"]
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
+PX4_SITL_MODEL = "px4_sih_quadx"
+"""The catalog airframe of PX4 SITL's SIH quadrotor: what the demo predicts a PX4 flight with."""
+
+
 class DemoOptions:
     def __init__(self, *, mission: Path | None = None, speed_factor: float = 20.0, keep: bool = False,
-                 flight_timeout_s: float = 600.0, out: Path | None = None) -> None:
+                 flight_timeout_s: float = 600.0, out: Path | None = None, px4: Path | None = None,
+                 px4_instance: int = 0) -> None:
         self.mission = mission or EXAMPLES / "complex.yaml"
         self.speed_factor = speed_factor
         self.keep = keep
         self.flight_timeout_s = flight_timeout_s
         self.out = out
+        self.px4 = px4
+        """PX4 SITL's ``run-px4``: vehicle 1 is that real autopilot instead of the simulated vehicle."""
+        self.px4_instance = px4_instance
 
 
 def _step(text: str) -> None:
@@ -79,6 +87,22 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
 
     spec = load_mission(options.mission)
     takeoff = spec.takeoff
+    px4 = None
+    if options.px4 is not None:
+        # vehicle 1 is PX4 SITL (its SIH quadrotor, predicted as such); the onboard controller is its camera
+        from shared.px4_sitl import Px4Sitl
+
+        if not 1.0 <= options.speed_factor <= 10.0:
+            raise ProcessError(f"PX4 SITL runs at 1x to 10x real time, not {options.speed_factor:g}x")
+        spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"model": PX4_SITL_MODEL})})
+        px4 = Px4Sitl(options.px4, instance=options.px4_instance,
+                      home_deg_m=(takeoff.latitude_deg, takeoff.longitude_deg, takeoff.altitude_amsl_m),
+                      speed=options.speed_factor,
+                      workdir=(options.out / "px4") if options.out else None)
+        os.environ["MDS_DRONE_INTERFACE__VEHICLES"] = json.dumps({"1": f"udpin:127.0.0.1:{px4.api_port}"})
+        os.environ["MDS_MEASUREMENT__MAVLINK_CAMERAS"] = json.dumps(
+            {"1": f"udpin:127.0.0.1:{px4.camera_port}"})
+        os.environ["MDS_SUPERVISOR__DISABLED"] = json.dumps(["sim_vehicle-1"])
     # the simulated vehicle boots where the mission takes off, and runs faster than real time
     os.environ["MDS_SIM_VEHICLE__SPEED_FACTOR"] = str(options.speed_factor)
     os.environ["MDS_SIM_VEHICLE__HOME"] = json.dumps([takeoff.latitude_deg, takeoff.longitude_deg,
@@ -93,9 +117,15 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
     base_url = f"http://{definition.host}:{definition.port}"
     out = options.out or settings.state_dir / "demo" / time.strftime("%Y%m%dT%H%M%S")
 
-    _step(f"bringing MDS up (simulated vehicle {vehicle_id} at {options.speed_factor:g}x real time)")
-    start()
+    if px4 is not None:
+        _step(f"starting PX4 v1.16 SITL as vehicle {vehicle_id} at {options.speed_factor:g}x real time "
+              f"(API link UDP {px4.api_port}, camera link UDP {px4.camera_port})")
+        px4.start()
+        _step("bringing MDS up (no simulated vehicle: the onboard controller acts as PX4's cameras)")
+    else:
+        _step(f"bringing MDS up (simulated vehicle {vehicle_id} at {options.speed_factor:g}x real time)")
     try:
+        start()
         _step("a request through every service (mds trace)")
         trace()
 
@@ -185,7 +215,9 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
         except ImportError:
             print("evaluation not available in this build")
         else:
-            report = evaluate(recording, out / "prediction", out / "evaluation")
+            # PX4's height above home drifts 0.3-0.8 m on the ground: lift-off is a metre above it
+            report = evaluate(recording, out / "prediction", out / "evaluation",
+                              liftoff_threshold_m=1.0 if px4 is not None else 0.3)
             for line in describe(report):
                 print(f"  {line}")
             print(f"report and plots in {out / 'evaluation'}")
@@ -197,3 +229,5 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
         if not options.keep:
             _step("bringing MDS down")
             stop()
+        if px4 is not None and not options.keep:
+            px4.stop()

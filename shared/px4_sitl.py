@@ -7,7 +7,8 @@ beside the repository); :func:`px4_sitl_path` says why when it is absent, so a t
 reason.
 
 Ports (PX4's own conventions, see the build's README): instance ``N`` sends its onboard (API) link to
-UDP 127.0.0.1:14540+N from local port 14580+N; system id N+1. PX4's clock runs ``speed`` times faster
+UDP 127.0.0.1:14540+N from local port 14580+N, and its camera link (onboard mode, 4000 B/s, where PX4
+sends its mission camera items) to 14030+N from 14280+N; system id N+1. PX4's clock runs ``speed`` times faster
 than real time (lockstep), so everything is timed on the vehicle's clock (``time_boot_ms``).
 """
 
@@ -24,7 +25,7 @@ from types import TracebackType
 
 from shared.errors import ProcessError
 
-__all__ = ["ENV_VAR", "Px4Sitl", "Px4SitlError", "api_port", "px4_sitl_path"]
+__all__ = ["ENV_VAR", "Px4Sitl", "Px4SitlError", "api_port", "camera_port", "px4_sitl_path"]
 
 ENV_VAR = "MDS_PX4_SITL"
 
@@ -47,6 +48,11 @@ def px4_sitl_path() -> tuple[Path | None, str]:
 def api_port(instance: int) -> int:
     """The UDP port PX4 instance ``instance`` sends its onboard (API) link to."""
     return 14540 + instance
+
+
+def camera_port(instance: int) -> int:
+    """The UDP port PX4 instance ``instance`` sends its camera (payload) link to (``px4-rc.mavlink``)."""
+    return 14030 + instance
 
 
 class Px4Sitl:
@@ -87,6 +93,10 @@ class Px4Sitl:
     @property
     def api_port(self) -> int:
         return api_port(self.instance)
+
+    @property
+    def camera_port(self) -> int:
+        return camera_port(self.instance)
 
     @property
     def system_id(self) -> int:

@@ -92,3 +92,23 @@ def test_extra_vehicles_are_vehicle_ids(monkeypatch: pytest.MonkeyPatch) -> None
     monkeypatch.setenv("MDS_SUPERVISOR__EXTRA_VEHICLES", '["a/b"]')
     with pytest.raises(ConfigError, match=r"supervisor\.extra_vehicles"):
         load_settings()
+
+
+def test_disabled_processes_leave_the_layout_and_an_unknown_one_is_named(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Where vehicle 1 is a real autopilot, `mds up` runs without its simulated vehicle: `mds status` and
+    `mds trace` then expect no sim_vehicle service; a name not in the layout is an error naming it."""
+    from shared.cli import expected_services
+    from shared.supervisor import enabled_services, load_layout
+
+    layout = load_layout()
+    monkeypatch.setenv("MDS_SUPERVISOR__DISABLED", '["sim_vehicle-1"]')
+    settings = load_settings()
+    names = [spec.name for spec in enabled_services(layout, settings.supervisor.disabled)]
+    assert "sim_vehicle-1" not in names and {"drone_interface", "measurement"} <= set(names)
+    assert "sim_vehicle" not in expected_services(settings)
+    assert "sim_vehicle" in expected_services(load_settings().model_copy(
+        update={"supervisor": settings.supervisor.model_copy(update={"disabled": []})}))
+    with pytest.raises(ConfigError, match="no process 'sim-vehicle-1' in the layout"):
+        enabled_services(layout, ["sim-vehicle-1"])
