@@ -12,12 +12,15 @@ Two trigger paths (``MeasurementAssignment.trigger``, paper 3.5):
     late if the vehicle comes back. A capture that fired is never fired again.
 
 ``autopilot`` (Bebop)
-    The autopilot's camera items fire; each ``CameraCapture`` is matched to the nearest pending
-    inspection waypoint (at or after the last matched one, within ``acceptance_radius_m`` plus three
-    GPS sigmas) and fills its next pending capture slot. Its image index is remembered, so a repeated
+    The autopilot's camera items fire; each ``CameraCapture`` is matched to the first pending
+    inspection waypoint within ``acceptance_radius_m`` plus three GPS sigmas, in flight order from the
+    last matched one (the autopilot takes a waypoint's captures before flying on; close waypoints lie
+    within the estimate's error of each other, so the nearest would often be the next one), and fills its
+    next pending capture slot. A capture older than the last matched one (re-requested after it was
+    missed) goes to the nearest pending waypoint instead. Its image index is remembered, so a repeated
     report is a ``duplicate_capture``; a capture that fits no pending slot is an ``unplanned_capture``.
-    The vehicle has one camera component, so captures are attributed to the plan's sensors in plan
-    order (by due offset, then action order).
+    Captures are attributed to the plan's sensors in plan order (by due offset, then action order),
+    whichever camera component took them.
 
 Waypoint states (per inspection waypoint with measurements)::
 
@@ -31,6 +34,7 @@ sentence) in the returned :class:`Step`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -227,6 +231,7 @@ class MeasurementController:
         self.progress: dict[int, WaypointProgress] = {int(i): WaypointProgress() for i in self.indices}
         self.active: int | None = None
         self._cursor = 0
+        self._last_capture_s = -math.inf
         self._images: set[tuple[int, int]] = set()
 
     # ---------------------------------------------------------------------------------- queries
@@ -375,6 +380,7 @@ class MeasurementController:
         dist = np.linalg.norm(self._positions - pos, axis=1) if len(self.indices) else np.zeros(0)
         near = pending & (dist <= radius)
         ahead = near & (np.arange(len(self.indices)) >= self._cursor)
+        in_order = ahead.any() and t >= self._last_capture_s
         choice = ahead if ahead.any() else near
         if not choice.any():
             self._images.add(key)
@@ -388,8 +394,13 @@ class MeasurementController:
                 )
             )
             return step
-        k = int(np.flatnonzero(choice)[np.argmin(dist[choice])])
-        self._cursor = k
+        # the autopilot flies the waypoints in order and takes each one's captures before the next: the
+        # first near pending waypoint from the cursor on, not the nearest (close waypoints are within the
+        # estimate's error of each other); a capture older than the last matched one goes nearest
+        candidates = np.flatnonzero(choice)
+        k = int(candidates[0]) if in_order else int(candidates[np.argmin(dist[choice])])
+        self._cursor = max(self._cursor, k) if not in_order else k
+        self._last_capture_s = max(self._last_capture_s, t)
         wi = int(self.indices[k])
         self._images.add(key)
         slot = self.pending(wi)[0]

@@ -174,3 +174,33 @@ def test_plan_item_beyond_the_flight_plan_is_dropped(make_assignment) -> None:
     check = check_assignment(a.model_copy(update={"measurement_plan": plan}))
     assert [n.code for n in check.notices] == ["invalid_assignment"]
     assert len(check.slots) == mp.total_captures
+
+
+def test_autopilot_captures_at_close_waypoints_go_to_the_waypoint_being_flown() -> None:
+    """hv_tower's insulator waypoints are 1 m apart; an estimate 0.35 m off (PX4 SITL's own, measured) is
+    often nearer the next one. The autopilot flies them in order and fills each waypoint's captures before
+    the next: every capture must land on a planned sample (on PX4 the nearest-waypoint rule lost 6 of 212)."""
+    from pathlib import Path
+
+    from services.calculation.outputs import load_mission
+    from services.calculation.planner import plan_mission
+    from shared.messages.vehicle import MeasurementAssignment
+
+    mission = load_mission(Path(__file__).resolve().parents[3] / "examples" / "hv_tower.yaml")
+    plan = plan_mission(mission)
+    a = MeasurementAssignment(mission_id=mission.id, vehicle_id="1", mission=mission,
+                              flight_plan=plan.flight_plan, measurement_plan=plan.measurement_plan,
+                              trigger="autopilot")
+    ctrl = MeasurementController(a)
+    rng = np.random.default_rng(13)
+    orders, notices, index, t = [], [], 0, 100.0
+    for item in a.measurement_plan.items:
+        wp = np.array(a.flight_plan.waypoints[item.waypoint_index].position_enu_m)
+        for _ in range(sum(x.captures for x in item.actions)):
+            t += 0.5
+            step = ctrl.on_camera(_capture(ctrl.frame, index, t, wp + rng.normal(0, 0.35, 3)))
+            orders += step.orders
+            notices += step.notices
+            index += 1
+    assert [n.detail for n in notices] == []
+    assert Counter(o.slot.key[:3] for o in orders) == _planned(a) and ctrl.finished
