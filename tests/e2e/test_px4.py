@@ -8,6 +8,9 @@ figure is timed on it).
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -95,3 +98,30 @@ def test_a_start_px4_refuses_is_reported_in_its_own_words(px4_at_hv_tower: Px4Si
     finally:
         controller.close()
         link.close()
+
+
+def test_the_whole_lifecycle_flies_on_px4_with_every_planned_capture(
+    run_px4: Path, mds_env: dict[str, str], tmp_path: Path, free_port: int
+) -> None:
+    """`mds demo --px4`: MDS up with vehicle 1 on PX4's API link and no simulated vehicle; hv_tower defined,
+    generated, approved, accepted and started over REST to END. PX4 sends its mission camera items to the
+    onboard controller acting as its camera components; every planned capture must be taken and matched to
+    its planned sample (first measured: 212 of 212 taken, 206 matched before the in-order matching)."""
+    env = dict(mds_env, MDS_DEFINITION__PORT=str(free_port))
+    out = tmp_path / "demo"
+    result = subprocess.run(
+        [sys.executable, "-m", "shared.cli", "demo", "--px4", str(run_px4), "--px4-instance", str(INSTANCE),
+         "--mission", str(ROOT / "examples" / "hv_tower.yaml"), "--speed-factor", str(SPEED),
+         "--timeout", "400", "-o", str(out)],
+        env=env, capture_output=True, text=True, timeout=900,
+    )
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    assert ": END" in result.stdout and "not running" not in result.stdout
+    report = json.loads((out / "evaluation" / "evaluation.json").read_text())
+    m = report["measurements"]
+    print(json.dumps({k: report[k] for k in ("duration", "measurements")}, indent=1))
+    assert m["planned_captures"] == 212
+    assert m["camera_captures"] == m["planned_captures"] and m["camera_captures_failed"] == 0
+    assert m["controller_measurements"] == m["planned_captures"]
+    assert abs(report["duration"]["error_percent"]) <= 3.0
+    assert report["position"]["rms_3d_m"] <= 2.5  # PX4's take-off race, as above
