@@ -61,3 +61,20 @@ def test_schema_export_writes_one_inlined_json_schema_per_message(tmp_path: Path
     assert len(files) >= 30
     for path in files:
         assert "$ref" not in path.read_text(), path.name
+
+
+def test_demo_on_px4_names_what_is_missing_and_starts_nothing(tmp_path: Path) -> None:
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "MDS_PX4_SITL"}
+    env["MDS_STATE_DIR"] = str(tmp_path / "s")
+
+    def demo(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "shared.cli", "demo", *args], cwd=ROOT, env=env,
+                              capture_output=True, text=True, timeout=60)
+
+    absent = demo("--px4")
+    assert absent.returncode != 0 and "--px4: MDS_PX4_SITL is not set" in absent.stderr
+    wrong = demo("--px4", str(tmp_path / "no-run-px4"))
+    assert wrong.returncode != 0 and f"no PX4 SITL launcher at {tmp_path / 'no-run-px4'}" in wrong.stderr
+    assert not (tmp_path / "s" / "logs").exists()  # nothing was brought up
