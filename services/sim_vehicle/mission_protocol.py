@@ -11,6 +11,7 @@ States::
       |                            | bad item: MISSION_ACK <code>, old list kept -> IDLE
       |                            | no item for ITEM_TIMEOUT: re-request (RETRIES times), then IDLE
       |                            | MISSION_COUNT again: restart (recovery from a partial upload)
+      |  the last item again after it was stored: MISSION_ACK ACCEPTED again (its ack was lost)
       +--MISSION_REQUEST_LIST----> SENDING --MISSION_ACK--> IDLE    (timeout: IDLE)
       +--MISSION_CLEAR_ALL-------> IDLE (+MISSION_ACK)
       +--MISSION_SET_CURRENT-----> IDLE (+MISSION_CURRENT)
@@ -124,6 +125,8 @@ class MissionProtocol:
         self.lists: dict[int, list[MissionItem]] = {t: [] for t in MAX_ITEMS}
         self.opaque_ids: dict[int, int] = {t: 0 for t in MAX_ITEMS}
         self.transfer: _Transfer | None = None
+        self._received: tuple[tuple[int, int], int, int] | None = None
+        """(partner, mission type, count) of the last upload stored, until another transfer starts."""
         self.status_texts: list[str] = []
 
     # ------------------------------------------------------------------ helpers
@@ -187,6 +190,7 @@ class MissionProtocol:
             self._store(mtype, [])
             return [self._ack(partner, mtype, MISSION_RESULT.ACCEPTED)]
         # a new COUNT during a receive restarts the transfer (recovery from a partial upload)
+        self._received = None
         self.transfer = _Transfer(
             "receive", mtype, msg.count, partner, last_activity_s=now_s, last_request_s=now_s
         )
@@ -197,6 +201,9 @@ class MissionProtocol:
         partner = self._partner(msg)
         mtype = getattr(msg, "mission_type", 0)
         if t is None or t.direction != "receive" or t.mission_type != mtype:
+            if t is None and self._received == (partner, mtype, msg.seq + 1):
+                # the last item again: the ground station lost the final ack, PX4 sends it again
+                return [self._ack(partner, mtype, MISSION_RESULT.ACCEPTED)]
             # an item nobody asked for: PX4 answers with an error ack
             return [self._ack(partner, mtype, MISSION_RESULT.ERROR)]
         t.int_mode = msg.get_type() == "MISSION_ITEM_INT"
@@ -217,6 +224,7 @@ class MissionProtocol:
         t.last_request_s = now_s
         if t.next_seq >= t.count:
             self.transfer = None
+            self._received = (partner, mtype, t.count)
             self._store(mtype, t.items)
             return [self._ack(partner, mtype, MISSION_RESULT.ACCEPTED)]
         return [self._request(t)]
@@ -230,6 +238,7 @@ class MissionProtocol:
             return [self._ack(partner, mtype, MISSION_RESULT.DENIED)]
         items = self.lists[mtype]
         if items:
+            self._received = None
             self.transfer = _Transfer("send", mtype, len(items), partner, last_activity_s=now_s)
         else:
             self.transfer = None

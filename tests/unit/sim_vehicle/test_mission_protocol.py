@@ -162,3 +162,18 @@ def test_messages_for_another_system_are_ignored(proto: Any, received: Callable[
     assert p.handle(received(mavlink.MAVLink_mission_count_message(9, 1, 2, 0)), 0.0) == []
     out = p.handle(received(_wp(0)), 0.0)  # unsolicited item
     assert out[0].type == MISSION_RESULT.ERROR
+
+
+def test_the_last_item_sent_again_gets_the_final_ack_again(proto: Any, received: Callable[..., Any]) -> None:
+    """PX4 (mavlink_mission.cpp, IDLE): an item one before the finished transfer's count is a ground station
+    that lost the final ack and sent the last item again: ACCEPTED again, nothing stored twice. Any other
+    item outside a transfer is still an error."""
+    p, store = proto
+    p.handle(received(mavlink.MAVLink_mission_count_message(1, 1, 3, 0)), 0.0)
+    for seq in range(3):
+        p.handle(received(_wp(seq)), 0.01 * seq)
+    again = p.handle(received(_wp(2)), 0.5)
+    assert _types(again) == ["MISSION_ACK"] and again[0].type == MISSION_RESULT.ACCEPTED
+    assert len(store.stored) == 1
+    assert p.handle(received(_wp(1)), 0.6)[0].type == MISSION_RESULT.ERROR
+    assert p.handle(received(_wp(2, MISSION_TYPE.FENCE)), 0.7)[0].type == MISSION_RESULT.ERROR
