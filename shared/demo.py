@@ -229,5 +229,5 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
         if not options.keep:
             _step("bringing MDS down")
             stop()
-        if px4 is not None and not options.keep:
-            px4.stop()
+            if px4 is not None:
+                px4.stop()

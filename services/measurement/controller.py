@@ -399,7 +399,7 @@ class MeasurementController:
         # estimate's error of each other); a capture older than the last matched one goes nearest
         candidates = np.flatnonzero(choice)
         k = int(candidates[0]) if in_order else int(candidates[np.argmin(dist[choice])])
-        self._cursor = max(self._cursor, k) if not in_order else k
+        self._cursor = max(self._cursor, k)  # a late capture never pulls the cursor back
         self._last_capture_s = max(self._last_capture_s, t)
         wi = int(self.indices[k])
         self._images.add(key)

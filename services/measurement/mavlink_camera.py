@@ -26,8 +26,19 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from shared.mavlink import camera_messages
-from shared.mavlink.camera import CAMERA_COMPONENTS, Camera, CameraPose
+from shared.mavlink.camera import (
+    CAMERA_COMPONENTS,
+    DO_DIGICAM_CONTROL,
+    IMAGE_START_CAPTURE,
+    IMAGE_STOP_CAPTURE,
+    VIDEO_COMMANDS,
+    Camera,
+    CameraPose,
+    capture_command,
+)
 
 __all__ = ["CAMERA_COMMANDS", "CameraComponents", "MavlinkCamera"]
 
@@ -35,20 +46,16 @@ _log = logging.getLogger(__name__)
 
 _AUTOPILOT_COMPONENT = 1
 _MAV_TYPE_GCS, _MAV_TYPE_CAMERA = 6, 30
-_IMAGE_START, _IMAGE_STOP, _DIGICAM, _TRIGGER_CONTROL = 2000, 2001, 203, 2003
-_VIDEO_START, _VIDEO_STOP = 2500, 2501
+_TRIGGER_CONTROL = 2003
 _REQUEST_MESSAGE = 512
-_LEGACY_REQUESTS = {521: 259, 522: 260, 525: 261, 527: 262}  # REQUEST_CAMERA_INFORMATION ... -> message id
 _INFO, _SETTINGS, _STORAGE, _STATUS, _CAPTURED = 259, 260, 261, 262, 263
+# REQUEST_CAMERA_INFORMATION, _SETTINGS, REQUEST_STORAGE_INFORMATION, REQUEST_CAMERA_CAPTURE_STATUS
+_LEGACY_REQUESTS = {521: _INFO, 522: _SETTINGS, 525: _STORAGE, 527: _STATUS}
 _ACCEPTED, _DENIED, _UNSUPPORTED = 0, 2, 3
 
-CAMERA_COMMANDS = frozenset({_IMAGE_START, _IMAGE_STOP, _DIGICAM, _TRIGGER_CONTROL, _VIDEO_START, _VIDEO_STOP,
-                             _REQUEST_MESSAGE, *_LEGACY_REQUESTS})
+CAMERA_COMMANDS = frozenset({IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL, _TRIGGER_CONTROL,
+                             *VIDEO_COMMANDS, _REQUEST_MESSAGE, *_LEGACY_REQUESTS})
 """Commands a camera answers when they are broadcast (target component 0)."""
-
-
-def _finite(x: float) -> bool:
-    return math.isfinite(x)
 
 
 class CameraComponents:
@@ -135,28 +142,15 @@ class CameraComponents:
 
     def _execute(self, cam: Camera, command: int, p: tuple[float, ...]) -> tuple[int, list[Any]]:
         now = self.time_s or 0.0
-        if command == _IMAGE_START:
-            count = int(p[2]) if _finite(p[2]) else -1
-            ok = _finite(p[1]) and cam.start_images(now, p[1], count)
-            return (_ACCEPTED if ok else _DENIED), []
-        if command == _IMAGE_STOP:
-            cam.stop_images()
-            return _ACCEPTED, []
-        if command == _DIGICAM:
-            if p[4] == 1.0:  # "shoot"
-                cam.start_images(now, 0.0, 1)
-            return _ACCEPTED, []
+        done = capture_command(cam, command, p, now)  # one component, one sequence: camera id 0
+        if done is not None:
+            status = [camera_messages.capture_status(cam, self._ms, now)] if command in VIDEO_COMMANDS else []
+            return (_ACCEPTED if done else _DENIED), status
         if command == _TRIGGER_CONTROL:
             return _ACCEPTED, []
-        if command == _VIDEO_START:
-            cam.start_video(now)
-            return _ACCEPTED, [camera_messages.capture_status(cam, self._ms, now)]
-        if command == _VIDEO_STOP:
-            cam.stop_video()
-            return _ACCEPTED, [camera_messages.capture_status(cam, self._ms, now)]
         if command in _LEGACY_REQUESTS:
             return self._message(cam, _LEGACY_REQUESTS[command], p)
-        if command == _REQUEST_MESSAGE and _finite(p[0]):
+        if command == _REQUEST_MESSAGE and math.isfinite(p[0]):
             return self._message(cam, int(p[0]), p)
         return _UNSUPPORTED, []
 
@@ -177,8 +171,6 @@ class CameraComponents:
 
 
 def _ack(command: int, result: int, system: int, component: int) -> Any:
-    from pymavlink.dialects.v20 import common as mavlink
-
     return mavlink.MAVLink_command_ack_message(command, result, 0, 0, system, component)
 
 

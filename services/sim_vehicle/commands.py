@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.navigator import ACK, FlightMode, Navigator, camera_id
 from services.sim_vehicle.telemetry import MSG_ID, StreamScheduler
-from shared.mavlink.camera import Camera
+from shared.mavlink.camera import VIDEO_COMMANDS, Camera, capture_command
 
 __all__ = [
     "AUTOPILOT_COMPONENT_ID",
@@ -204,23 +204,10 @@ class CommandHandler:
         cam = self.camera
         me = CAMERA_COMPONENT_ID
         now = self._now_s()
-        if command == CMD.IMAGE_START_CAPTURE:
-            count = int(p[2]) if _finite(p[2]) else -1
-            ok = _finite(p[1]) and cam.start_images(now, p[1], count, camera_id(p[0]))
-            return CommandOutcome(ACK.ACCEPTED if ok else ACK.DENIED)
-        if command == CMD.IMAGE_STOP_CAPTURE:
-            cam.stop_images(camera_id(p[0]))
-            return CommandOutcome(ACK.ACCEPTED)
-        if command == CMD.VIDEO_START_CAPTURE:
-            cam.start_video(now)
-            return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.CAMERA_CAPTURE_STATUS),))
-        if command == CMD.VIDEO_STOP_CAPTURE:
-            cam.stop_video()
-            return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.CAMERA_CAPTURE_STATUS),))
-        if command == CMD.DO_DIGICAM_CONTROL:
-            if p[4] == 1.0:  # shoot command
-                cam.start_images(now, 0.0, 1)
-            return CommandOutcome(ACK.ACCEPTED)
+        done = capture_command(cam, command, p, now, camera_id(p[0]))
+        if done is not None:
+            status = (MessageRequest(me, MSG_ID.CAMERA_CAPTURE_STATUS),) if command in VIDEO_COMMANDS else ()
+            return CommandOutcome(ACK.ACCEPTED if done else ACK.DENIED, status)
         if command == CMD.DO_SET_CAM_TRIGG_DIST:
             if not _finite(p[0]) or p[0] < 0:
                 return CommandOutcome(ACK.DENIED)

@@ -2,7 +2,8 @@
 address cameras.
 
 Used by the simulated vehicle's camera component and by the onboard controller acting as the MAVLink camera
-of a real autopilot (:mod:`services.measurement.mavlink_camera`). Pure: it turns camera commands into :class:`Capture` records at the vehicle's position; the MAVLink side
+of a real autopilot (:mod:`services.measurement.mavlink_camera`). Pure: it turns camera commands
+(:func:`capture_command`) into :class:`Capture` records at the vehicle's position; the MAVLink side
 sends them as geotagged ``CAMERA_IMAGE_CAPTURED``. Like a real camera's storage, it keeps every capture
 it took, so a ground station that missed a ``CAMERA_IMAGE_CAPTURED`` can ask for it again
 (``MAV_CMD_REQUEST_MESSAGE`` with param1 263, param2 the first index, param3 the range:
@@ -12,14 +13,21 @@ it took, so a ground station that missed a ``CAMERA_IMAGE_CAPTURED`` can ask for
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-__all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "Camera", "CameraPose", "Capture", "camera_component",
-           "camera_number", "requested_indices"]
+__all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "VIDEO_COMMANDS", "Camera", "CameraPose", "Capture",
+           "camera_component", "camera_number", "capture_command", "requested_indices"]
 
 MAV_COMP_ID_CAMERA = 100
 CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
 """MAV_COMP_ID_CAMERA .. MAV_COMP_ID_CAMERA6: the component ids MAVLink reserves for cameras."""
+
+
+IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL = 2000, 2001, 203
+VIDEO_START_CAPTURE, VIDEO_STOP_CAPTURE = 2500, 2501
+VIDEO_COMMANDS = frozenset({VIDEO_START_CAPTURE, VIDEO_STOP_CAPTURE})
+"""Commands a camera answers with its CAMERA_CAPTURE_STATUS after the ack."""
 
 
 def camera_component(number: int) -> int:
@@ -199,3 +207,28 @@ class Camera:
             self.captures.append(capture)
             self.image_count += 1
         return out
+
+
+def capture_command(camera: Camera, command: int, params: Sequence[float], now_s: float,
+                    camera_id: int = 0) -> bool | None:
+    """Apply a capture command to ``camera`` at ``now_s``: IMAGE_START_CAPTURE (param 2 interval, param 3
+    count), IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL (param 5 = 1: shoot once), VIDEO_START/STOP_CAPTURE.
+
+    ``camera_id`` is the sequence an image start or stop belongs to (0: all). True: accepted; False:
+    denied (a non-finite interval, a negative count); None: not a capture command.
+    """
+    if command == IMAGE_START_CAPTURE:
+        count = int(params[2]) if math.isfinite(params[2]) else -1
+        return math.isfinite(params[1]) and camera.start_images(now_s, params[1], count, camera_id)
+    if command == IMAGE_STOP_CAPTURE:
+        camera.stop_images(camera_id)
+        return True
+    if command == DO_DIGICAM_CONTROL:
+        if params[4] == 1.0:  # "shoot"
+            camera.start_images(now_s, 0.0, 1)
+        return True
+    if command == VIDEO_START_CAPTURE:
+        return camera.start_video(now_s)
+    if command == VIDEO_STOP_CAPTURE:
+        return camera.stop_video()
+    return None
