@@ -258,9 +258,22 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
         except ValueError:
             raise InputError(f"--wind: expected EAST,NORTH in m/s, got {args.wind!r}") from None
         weather = WeatherModel(wind_enu_m_s=(east, north, 0.0))
+    guidance, source = None, "PX4 v1.16.0 defaults"
+    if args.params:
+        from services.calculation.prediction import GuidanceParams
+        from shared.mavlink.parameters import parse_params_file
+
+        path = Path(args.params)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"--params: cannot read {path}: {exc}") from None
+        guidance, source = GuidanceParams.from_px4_params(parse_params_file(text, source=str(path))), str(path)
     started = time.perf_counter()
     products = calculate(
         mission,
+        guidance=guidance,
+        guidance_source=source,
         profile=args.profile,
         max_items=args.max_items,
         camera_items=False if args.no_camera_items else None,
@@ -285,6 +298,7 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
             f"of {summary.battery_energy_wh:.0f} Wh, {len(summary.flights)} battery flight(s); "
             f"a constant-speed estimate would say {summary.constant_speed_estimate_s:.0f} s"
         )
+        print(f"  autopilot parameters: {products.guidance_source}")
     print(
         f"MAVLink ({args.profile}): {len(products.missions)} upload(s) of "
         f"{', '.join(str(len(m.items)) for m in products.missions)} items  "
@@ -293,6 +307,43 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
     for warning in products.warnings:
         print(f"  warning: {warning}")
     print(f"wrote {len(written)} files to {args.out}: {', '.join(p.name for p in written)}")
+    return 0
+
+
+def cmd_params(args: argparse.Namespace, settings: MdsSettings) -> int:
+    from shared.bus.zenoh_bus import open_bus
+    from shared.mavlink.parameters import params_file_text
+    from shared.messages.vehicle import ParametersRequest, VehicleParameters
+
+    try:
+        key = keys.vehicle_parameters(args.vehicle)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    with open_bus(settings.bus, wait_s=2.0) as bus:
+        reply = bus.request(key, ParametersRequest(names=tuple(args.names)), VehicleParameters, timeout_s=5.0)
+    unknown = [n for n in args.names if n not in reply.values]
+    if args.out:
+        from shared.files import write_files_atomically
+
+        out = Path(args.out)
+        header = f"Onboard parameters of vehicle {reply.vehicle_id}, read by MDS over MAVLink"
+        write_files_atomically(out.parent, {out.name: params_file_text(
+            reply.values, reply.types, system_id=reply.system_id or 1, header=header)})
+    if args.json:
+        print(json.dumps(reply.model_dump(mode="json"), indent=2))
+    else:
+        state = "complete" if reply.complete else "incomplete (still being read)"
+        print(f"vehicle {reply.vehicle_id} (system {reply.system_id}): {len(reply.values)} parameters shown, "
+              f"the vehicle has {reply.count if reply.count is not None else 'an unknown number'}; {state}")
+        if not args.out:
+            for name in sorted(reply.values):
+                value = reply.values[name]
+                print(f"  {name:<16} {int(value) if reply.types.get(name) in (1, 2, 3, 4, 5, 6) else value:g}")
+        else:
+            print(f"wrote {args.out}")
+    if unknown:
+        print(f"mds params: vehicle {args.vehicle} has no parameter {', '.join(unknown)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -485,7 +536,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-prediction", action="store_true", help="skip the trajectory prediction")
     p.add_argument("--wind", default=None, metavar="EAST,NORTH", help="constant wind for the prediction (m/s)")
     p.add_argument("--reserve", type=float, default=0.2, help="battery reserve fraction (default 0.2)")
+    p.add_argument("--params", metavar="FILE",
+                   help="the vehicle's parameters (a QGroundControl .params file, e.g. from `mds params`) "
+                        "for the prediction; default PX4 v1.16.0's")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    p = add("params", cmd_params, "read a vehicle's autopilot parameters from the drone interface")
+    p.add_argument("vehicle", help="vehicle id (as in [drone_interface.vehicles])")
+    p.add_argument("names", nargs="*", help="parameter ids to show (default: all)")
+    p.add_argument("-o", "--out", help="write them as a QGroundControl .params file (for `mds calc --params`)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
     p = add("export", cmd_export, "write the MAVLink/GIS exports again from a calculation folder")
     p.add_argument("dir", help="folder holding flight_plan.json and measurement_plan.json")
     p.add_argument("--mission", required=True, help="the mission file the plan was calculated from")

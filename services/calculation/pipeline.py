@@ -6,8 +6,9 @@ Stateless (the calculation service holds nothing between requests): the same fun
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from services.calculation.outputs import plan_files
@@ -16,11 +17,15 @@ from services.calculation.prediction import GuidanceParams, Prediction, WeatherM
 from services.calculation.prediction.outputs import prediction_files
 from shared.files import write_files_atomically
 from shared.mavlink import export_files, translate
-from shared.mavlink.translation import ACCEPTANCE_RADIUS_M, SETTLE_S
+from shared.mavlink.translation import ACCEPTANCE_RADIUS_M, PROFILES, SETTLE_S
 from shared.messages.mavlink import MavMission
 from shared.messages.mission import MissionSpec
 
-__all__ = ["CalcProducts", "Progress", "calculate", "write_outputs"]
+__all__ = ["DEFAULT_GUIDANCE_SOURCE", "CalcProducts", "Progress", "calculate", "flown_guidance", "write_outputs"]
+
+DEFAULT_GUIDANCE_SOURCE = "PX4 v1.16.0 defaults"
+"""What the prediction flies without the vehicle's own parameters (:class:`GuidanceParams` defaults,
+each one read from the v1.16.0 build over the parameter protocol)."""
 
 Progress = Callable[[str, float], None]
 """Called with a stage name and the fraction done (0..1) of the whole calculation."""
@@ -36,6 +41,42 @@ class CalcProducts:
     prediction: Prediction | None = None
     files: dict[str, bytes | str] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    guidance: GuidanceParams = field(default_factory=GuidanceParams)
+    """The autopilot parameters the prediction flew, the mission's speed items applied."""
+    guidance_source: str = DEFAULT_GUIDANCE_SOURCE
+
+
+def flown_guidance(mission: MissionSpec, vehicle: GuidanceParams, profile: str = "px4"
+                   ) -> tuple[GuidanceParams, list[str]]:
+    """The guidance the vehicle flies ``mission`` with: its parameters ``vehicle``, changed by the
+    DO_CHANGE_SPEED items the translation writes (:attr:`shared.mavlink.translation.Profile.speed_types`),
+    and warnings for what the mission asks that the vehicle will not do.
+
+    PX4 flies the cruise speed (clamped to MPC_XY_VEL_MAX, FlightTaskAuto) on every leg after the
+    take-off; its vertical speeds and yaw rate stay its parameters.
+    """
+    v = mission.vehicle
+    warnings: list[str] = []
+    types = PROFILES[profile].speed_types if profile in PROFILES else ()
+    flown = vehicle
+    if 1 in types:
+        flown = replace(flown, mpc_xy_cruise_m_s=v.cruise_speed_m_s)
+        if v.cruise_speed_m_s > vehicle.mpc_xy_vel_max_m_s:
+            warnings.append(f"vehicle.cruise_speed_m_s {v.cruise_speed_m_s:g} m/s exceeds the vehicle's "
+                            f"MPC_XY_VEL_MAX {vehicle.mpc_xy_vel_max_m_s:g} m/s: it flies "
+                            f"{vehicle.mpc_xy_vel_max_m_s:g} m/s")
+    if 2 in types and 3 in types:
+        flown = replace(flown, mpc_z_v_auto_up_m_s=v.vertical_speed_m_s, mpc_z_v_auto_dn_m_s=v.vertical_speed_m_s)
+    elif max(vehicle.mpc_z_v_auto_up_m_s, vehicle.mpc_z_v_auto_dn_m_s) > v.vertical_speed_m_s:
+        warnings.append(f"vehicle.vertical_speed_m_s {v.vertical_speed_m_s:g} m/s is not flown: a {profile} "
+                        f"mission cannot set it, the vehicle climbs at MPC_Z_V_AUTO_UP "
+                        f"{vehicle.mpc_z_v_auto_up_m_s:g} m/s and descends at MPC_Z_V_AUTO_DN "
+                        f"{vehicle.mpc_z_v_auto_dn_m_s:g} m/s (its parameters; predicted so)")
+    if vehicle.mpc_yawrauto_max_deg_s > v.yaw_rate_deg_s:
+        warnings.append(f"vehicle.yaw_rate_deg_s {v.yaw_rate_deg_s:g} deg/s is not flown: no mission item "
+                        f"sets it, the vehicle turns at up to MPC_YAWRAUTO_MAX "
+                        f"{vehicle.mpc_yawrauto_max_deg_s:g} deg/s (its parameter; predicted so)")
+    return flown, warnings
 
 
 def calculate(
@@ -48,6 +89,8 @@ def calculate(
     weather: WeatherModel | None = None,
     reserve_fraction: float = 0.2,
     acceptance_radius_m: float = ACCEPTANCE_RADIUS_M,
+    guidance: GuidanceParams | None = None,
+    guidance_source: str = DEFAULT_GUIDANCE_SOURCE,
     progress: Progress | None = None,
 ) -> CalcProducts:
     """Plan a mission, predict how its vehicle flies it, and translate it for the autopilot.
@@ -69,6 +112,10 @@ def calculate(
         inspection waypoint is held before its captures (param 1); the uploaded mission carries those
         holds, so that the prediction and the mission describe the same flight. Without a prediction
         every hold is SETTLE_S.
+    guidance, guidance_source
+        The vehicle's autopilot parameters (read from it: :meth:`GuidanceParams.from_px4_params`) and
+        where they came from; default PX4 v1.16.0's. The mission's speeds change them as its speed
+        items do (:func:`flown_guidance`).
     progress
         Optional progress callback.
 
@@ -82,6 +129,7 @@ def calculate(
         if progress is not None:
             progress(stage, fraction)
 
+    flown, speed_warnings = flown_guidance(mission, guidance or GuidanceParams(), profile)
     plan = plan_mission(
         mission, progress=lambda stage, f: report("planned" if stage == "done" else stage, 0.3 * f)
     )
@@ -89,7 +137,7 @@ def calculate(
     segments = None
     if predict_trajectory:
         prediction = predict(plan.flight_plan, plan.measurement_plan, vehicle=mission.vehicle.model,
-                             weather=weather, guidance=GuidanceParams(), reserve_fraction=reserve_fraction,
+                             weather=weather, guidance=flown, reserve_fraction=reserve_fraction,
                              acceptance_radius_m=acceptance_radius_m,
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
         segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
@@ -107,9 +155,11 @@ def calculate(
     files: dict[str, bytes | str] = dict(plan_files(plan))
     if prediction is not None:
         files.update(prediction_files(prediction))
+        files["guidance.json"] = json.dumps({"source": guidance_source, "parameters": flown.to_px4_params()},
+                                            indent=2) + "\n"
     trajectory = prediction.geodetic if prediction is not None else None
     files.update(export_files(missions, plan.flight_plan, mission, trajectory))
-    warnings = list(plan.warnings)
+    warnings = list(plan.warnings) + speed_warnings
     if prediction is not None:
         warnings += prediction.summary.warnings
         if len(prediction.summary.flights) > 1:
@@ -119,7 +169,7 @@ def calculate(
         warnings.append(f"{len(missions)} uploads: a flight exceeds the vehicle's mission capacity")
     report("done", 1.0)
     return CalcProducts(mission=mission, plan=plan, missions=tuple(missions), prediction=prediction,
-                        files=files, warnings=tuple(warnings))
+                        files=files, warnings=tuple(warnings), guidance=flown, guidance_source=guidance_source)
 
 
 def write_outputs(products: CalcProducts, out_dir: Path | str) -> list[Path]:

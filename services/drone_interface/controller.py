@@ -32,6 +32,7 @@ from typing import Any
 
 from services.drone_interface.captures import CaptureLedger
 from services.drone_interface.link import LinkError, VehicleLink
+from services.drone_interface.parameters import ParameterTable, read_parameters
 from services.drone_interface.px4 import MAV_RESULT, mode_name
 from services.drone_interface.readiness import MAV_SYS_STATUS_PREARM_CHECK, VehicleReadiness, not_ready
 from services.drone_interface.transfer import TransferError, download, items_differ, upload_verified
@@ -39,7 +40,7 @@ from shared.geodesy import wrap_deg_360
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.telemetry import VehiclePosition
-from shared.messages.vehicle import CameraCapture, FlightPhase, VehicleAttitude, VehicleStatus
+from shared.messages.vehicle import CameraCapture, FlightPhase, VehicleAttitude, VehicleParameters, VehicleStatus
 
 __all__ = ["CommandRefused", "Publish", "VehicleController"]
 
@@ -91,6 +92,9 @@ class VehicleController:
         Wall seconds without autopilot heartbeat after which the link counts as lost.
     ready_timeout_s
         Wall seconds :meth:`start` waits for the vehicle to be ready to arm.
+    parameters_timeout_s
+        Wall seconds one read of the autopilot's parameter list may take (it is tried again, every
+        ten seconds, until it succeeds).
     """
 
     def __init__(
@@ -102,6 +106,7 @@ class VehicleController:
         position_rate_hz: float = 10.0,
         link_timeout_s: float = 3.0,
         ready_timeout_s: float = 10.0,
+        parameters_timeout_s: float = 60.0,
     ) -> None:
         self.vehicle_id = vehicle_id
         self.link = link
@@ -145,6 +150,8 @@ class VehicleController:
         self._last_text: tuple[float, str] | None = None
         self._texts: deque[tuple[float, int, str]] = deque(maxlen=32)  # (monotonic, severity, text)
         self.mission_total: int | None = None  # MISSION_CURRENT.total
+        self.parameters = ParameterTable()  # the autopilot's, read once the link is up
+        self._parameters_timeout_s = parameters_timeout_s
         self.on_flight_end: Callable[[VehicleController], None] | None = None
         self._stop = threading.Event()
         self._recover = threading.Event()
@@ -152,8 +159,11 @@ class VehicleController:
         self._monitor = threading.Thread(target=self._monitor_loop, name=f"vehicle-{vehicle_id}", daemon=True)
         self._recovery = threading.Thread(target=self._recovery_loop, name=f"camera-{vehicle_id}",
                                           daemon=True)
+        self._params_reader = threading.Thread(target=self._parameters_loop, name=f"params-{vehicle_id}",
+                                               daemon=True)
         self._monitor.start()
         self._recovery.start()
+        self._params_reader.start()
 
     # -- state ------------------------------------------------------------------------------------
     def readiness(self) -> VehicleReadiness:
@@ -182,6 +192,33 @@ class VehicleController:
                 last_outage_s=self.last_outage_s, camera_images=self.captures.seen(),
                 camera_images_missing=self.captures.missing_count(), detail=self.detail,
             )
+
+    def parameter_snapshot(self, names: tuple[str, ...] = ()) -> VehicleParameters:
+        """The autopilot's parameters as known now (``names``: only those)."""
+        values, types = self.parameters.values(), self.parameters.types()
+        if names:
+            values = {n: values[n] for n in names if n in values}
+            types = {n: types[n] for n in values}
+        return VehicleParameters(vehicle_id=self.vehicle_id, system_id=self.link.target_system or None,
+                                 values=values, types=types, count=self.parameters.count,
+                                 complete=self.parameters.complete, read_unix_ns=self.parameters.read_unix_ns)
+
+    def _parameters_loop(self) -> None:
+        """Read the parameter list once the autopilot is heard; again every 10 s until it is whole."""
+        while not self._stop.is_set():
+            if self.phase in ("disconnected", "lost"):
+                self._stop.wait(0.2)
+                continue
+            started = time.monotonic()
+            try:
+                read_parameters(self.link, self.parameters, timeout_s=self._parameters_timeout_s)
+            except LinkError as exc:
+                _log.warning("parameters not read", extra={"vehicle": self.vehicle_id, "error": str(exc)})
+                self._stop.wait(10.0)
+                continue
+            _log.info("parameters read", extra={"vehicle": self.vehicle_id, "count": self.parameters.count,
+                                                "took_s": round(time.monotonic() - started, 2)})
+            return
 
     def _publish_status(self) -> None:
         """Number and publish the status under one lock, so the stream's sequence never goes backwards."""
@@ -258,7 +295,9 @@ class VehicleController:
                 self.captures.note_count(component, int(msg.image_count))
                 if self.captures.missing_count():
                     self._recover.set()
-        if kind == "GLOBAL_POSITION_INT":
+        if kind == "PARAM_VALUE" and component == self.link.target_component:
+            self.parameters.note(msg)
+        elif kind == "GLOBAL_POSITION_INT":
             self._position(msg)
         elif kind == "ATTITUDE":
             self._attitude(msg)
@@ -774,3 +813,4 @@ class VehicleController:
         self._recover.set()
         self._monitor.join(2)
         self._recovery.join(2)
+        self._params_reader.join(2)

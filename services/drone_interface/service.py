@@ -1,6 +1,7 @@
 """Bus adapter of the drone interface: a MAVLink link per vehicle, commands in, state out, flights recorded.
 
-Per vehicle V it serves ``mds/vehicles/V/cmd`` (VehicleCommand -> VehicleCommandReply), publishes
+Per vehicle V it serves ``mds/vehicles/V/cmd`` (VehicleCommand -> VehicleCommandReply) and
+``mds/vehicles/V/parameters`` (ParametersRequest -> VehicleParameters, the autopilot's own), publishes
 VehicleStatus on ``mds/vehicles/V/state`` and VehiclePosition / VehicleAttitude / CameraCapture on
 ``mds/vehicles/V/telemetry/<kind>``, hands the measurement assignment to the onboard controller on
 ``mds/vehicles/V/measurement_plan``, and records each flight — from its upload to its landing — to one
@@ -29,7 +30,7 @@ from shared.errors import InputError, MdsError
 from shared.messages.base import MdsMessage
 from shared.messages.measurement import AssignmentAck
 from shared.messages.telemetry import VehiclePosition
-from shared.messages.vehicle import VehicleCommand, VehicleCommandReply
+from shared.messages.vehicle import ParametersRequest, VehicleCommand, VehicleCommandReply
 from shared.runtime import ServiceContext, service_arg_parser
 
 __all__ = ["SERVICE", "FlightSession", "attach", "build_parser", "describe", "parse_vehicles"]
@@ -252,6 +253,8 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         controller.on_flight_end = flight_ended
         _vehicles[vehicle_id] = controller
         handles.append(_serve_commands(ctx.bus, controller, session))
+        handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest,
+                                     lambda request, c=controller: c.parameter_snapshot(request.names)))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

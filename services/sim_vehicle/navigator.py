@@ -559,6 +559,8 @@ class Navigator:
             return ACK.DENIED
         if 0 <= first < len(self.mission):
             self.set_current(first)
+            if first == 0:
+                self.cruise_speed_m_s = None  # a mission begun again flies its own speeds (PX4 resets them)
         return self.set_mode(FlightMode.MISSION)
 
     def set_current(self, seq: int) -> bool:

@@ -1,16 +1,16 @@
 """The PX4 parameter table of the simulated vehicle: names, types, defaults and bounds as in PX4 v1.16.
 
-PX4 sends every parameter in ``PARAM_VALUE.param_value`` (a float field) with *bytewise* encoding:
-an INT32 parameter's four bytes are copied into the float, not converted. Ground software that knows it
-talks to PX4 (MAVSDK, QGroundControl) decodes them that way, so :func:`encode_value` and
-:func:`decode_value` do the same.
+PX4 sends every parameter in ``PARAM_VALUE.param_value`` (a float field) with *bytewise* encoding
+(:mod:`shared.mavlink.parameters`): :func:`encode_value` and :func:`decode_value` apply it to a
+parameter of this table.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
+
+from shared.mavlink.parameters import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, decode_wire, encode_wire
 
 __all__ = [
     "MAV_PARAM_TYPE_INT32",
@@ -21,9 +21,6 @@ __all__ = [
     "decode_value",
     "encode_value",
 ]
-
-MAV_PARAM_TYPE_INT32 = 6
-MAV_PARAM_TYPE_REAL32 = 9
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,16 +103,12 @@ PX4_PARAMETERS: tuple[ParamSpec, ...] = (
 
 def encode_value(spec: ParamSpec, value: float) -> float:
     """The float carried in ``PARAM_VALUE.param_value`` for *value* (bytewise for INT32, as PX4)."""
-    if spec.param_type == MAV_PARAM_TYPE_INT32:
-        return float(struct.unpack("<f", struct.pack("<i", int(value)))[0])
-    return float(value)
+    return encode_wire(value, spec.param_type)
 
 
 def decode_value(spec: ParamSpec, wire: float) -> float:
     """Inverse of :func:`encode_value`; a value that does not fit an int32 raises ``ValueError``."""
-    if spec.param_type == MAV_PARAM_TYPE_INT32:
-        return float(struct.unpack("<i", struct.pack("<f", wire))[0])
-    return float(wire)
+    return decode_wire(wire, spec.param_type)
 
 
 class ParamTable:

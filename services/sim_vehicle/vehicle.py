@@ -55,6 +55,7 @@ from services.sim_vehicle.params import ParamTable, decode_value, encode_value
 from services.sim_vehicle.telemetry import GCS_RATES_HZ, MSG_ID, ONBOARD_RATES_HZ, StreamScheduler
 from shared.mavlink import camera_messages
 from shared.mavlink.camera import Camera, CameraPose
+from shared.mavlink.parameters import param_id
 
 __all__ = ["Outgoing", "SimVehicle", "SimVehicleConfig", "VehicleState", "run_vehicle"]
 
@@ -171,12 +172,6 @@ class Outgoing:
     message: Any
 
 
-def _name(param_id: Any) -> str:
-    if isinstance(param_id, bytes):
-        param_id = param_id.decode("ascii", errors="replace")
-    return str(param_id).split("\x00", 1)[0].strip()
-
-
 class SimVehicle:
     """The vehicle without sockets: messages in, messages out, one :meth:`step` per tick.
 
@@ -278,14 +273,14 @@ class SimVehicle:
         if kind == "PARAM_REQUEST_READ":
             if msg.target_component not in (0, AUTOPILOT_COMPONENT_ID):
                 return
-            name = _name(msg.param_id) if msg.param_index < 0 else self.params.name_at(msg.param_index)
+            name = param_id(msg.param_id) if msg.param_index < 0 else self.params.name_at(msg.param_index)
             if name is not None and self.params.spec(name) is not None:
                 self._send_param(link, self.params.index_of(name))
             return
         if kind == "PARAM_SET":
             if msg.target_component not in (0, AUTOPILOT_COMPONENT_ID):
                 return
-            name = _name(msg.param_id)
+            name = param_id(msg.param_id)
             spec = self.params.spec(name)
             if spec is None:
                 self._text(link, 3, f"Parameter {name} not found")

@@ -18,6 +18,7 @@ names; wildcards appear only in patterns for subscriptions, liveliness queries a
     mds/vehicles/<vehicle>/state               vehicle state changes (armed, mode, mission progress)
     mds/vehicles/<vehicle>/telemetry/<kind>    high-rate telemetry (position, attitude, battery...)
     mds/vehicles/<vehicle>/cmd                 commands to the drone interface for one vehicle
+    mds/vehicles/<vehicle>/parameters          queryable: ParametersRequest -> VehicleParameters
     mds/vehicles/<vehicle>/measurements        measurements announced by the onboard controller
     mds/vehicles/<vehicle>/measurement_plan    the measurement plan handed to the onboard controller
     mds/vehicles/<vehicle>/measurement_assign  queryable: MeasurementAssignment -> AssignmentAck (onboard)
@@ -64,6 +65,7 @@ __all__ = [
     "vehicle_measurement_plan",
     "vehicle_measurement_warnings",
     "vehicle_measurements",
+    "vehicle_parameters",
     "vehicle_state",
     "vehicle_telemetry",
 ]
@@ -187,6 +189,11 @@ def vehicle_telemetry(vehicle_id: str = ANY, kind: str = ANY) -> Key:
 
 def vehicle_cmd(vehicle_id: str) -> Key:
     return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "cmd")
+
+
+def vehicle_parameters(vehicle_id: str = ANY) -> Key:
+    """Queryable of the drone interface: the vehicle's autopilot parameters as read from it."""
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "parameters")
 
 
 def vehicle_measurements(vehicle_id: str = ANY) -> Key:

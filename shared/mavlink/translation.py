@@ -2,7 +2,7 @@
 
 The mapping is vehicle-neutral first: the plan becomes a sequence of *actions* —
 
-    start video, take off, then per waypoint: [set gimbal tilt], go there with its yaw,
+    start video, take off, set the speeds, then per waypoint: [set gimbal tilt], go there with its yaw,
     [start still captures (count, interval) · hold for the measurement time · stop captures],
     ..., stop video, land
 
@@ -123,13 +123,19 @@ class Profile:
     yaw_in_waypoint: bool
     gimbal_command: int
     do_frame: int
-    """Frame of camera, gimbal and delay items."""
+    """Frame of camera, gimbal, speed and delay items."""
+    speed_types: tuple[int, ...] = (1,)
+    """DO_CHANGE_SPEED speed types written after the take-off (1 ground, 2 climb, 3 descent speed).
+    PX4 v1.16 reads param 2 of any DO_CHANGE_SPEED as the horizontal cruise speed whatever param 1 says
+    (navigator_main.cpp: "not differentiating ground and airspeed yet"), so a climb-speed item would set
+    its cruise speed to the climb speed: it gets the ground speed only, its vertical speeds and yaw rate
+    are its parameters (MPC_Z_V_AUTO_UP/DN, MPC_YAWRAUTO_MAX). ArduCopter takes all three."""
 
 
 PROFILES: dict[str, Profile] = {
-    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION),
+    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,)),
     # ArduPilot keeps missions in storage sized per board; ~700 items is common on 2 MB boards.
-    "generic": Profile("generic", 700, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT),
+    "generic": Profile("generic", 700, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT, (1, 2, 3)),
 }
 
 
@@ -239,7 +245,7 @@ def translate(
         if members:
             offset = members[0]
             flights += [(offset + a, offset + b) for a, b in
-                        _pack(blocks[members[0]:members[-1] + 1], capacity, overhead=_overhead(uses_video))]
+                        _pack(blocks[members[0]:members[-1] + 1], capacity, overhead=_overhead(uses_video, prof))]
     if covered != len(middle):
         raise InputError(f"segments: the flights cover {covered} of the plan's {len(middle)} waypoints "
                          "between take-off and landing (each must be flown exactly once)")
@@ -264,6 +270,7 @@ def translate(
                 wps[0].index,
             )
         )
+        items.extend(_speed_items(mission, prof))
         for block in blocks[first:last]:
             items.extend(block)
         if uses_video:
@@ -301,8 +308,16 @@ def translate(
     return missions
 
 
-def _overhead(uses_video: bool) -> int:
-    return 2 + (2 if uses_video else 0)  # take-off, land, video start/stop
+def _overhead(uses_video: bool, prof: Profile) -> int:
+    return 2 + len(prof.speed_types) + (2 if uses_video else 0)  # take-off, speeds, land, video start/stop
+
+
+def _speed_items(mission: MissionSpec, prof: Profile) -> list[_Item]:
+    """The mission's speeds as DO_CHANGE_SPEED items (speed type, speed, throttle unchanged, absolute)."""
+    v = mission.vehicle
+    speeds = {1: v.cruise_speed_m_s, 2: v.vertical_speed_m_s, 3: v.vertical_speed_m_s}
+    return [_Item(Cmd.DO_CHANGE_SPEED, prof.do_frame, (float(kind), speeds[kind], -1.0, 0.0))
+            for kind in prof.speed_types]
 
 
 def _waypoint_block(

@@ -20,9 +20,11 @@ __all__ = [
     "CameraCapture",
     "FlightPhase",
     "MeasurementAssignment",
+    "ParametersRequest",
     "VehicleAttitude",
     "VehicleCommand",
     "VehicleCommandReply",
+    "VehicleParameters",
     "VehicleStatus",
 ]
 
@@ -153,3 +155,32 @@ class MeasurementAssignment(MdsMessage):
     acceptance_radius_m: float = Field(default=1.0, gt=0)
     yaw_tolerance_deg: float = Field(default=10.0, gt=0, le=180)
     steady_speed_m_s: float = Field(default=0.3, gt=0, description="slower than this counts as steady")
+
+
+class ParametersRequest(MdsMessage):
+    """Ask the drone interface for a vehicle's parameters (queryable ``mds/vehicles/<id>/parameters``);
+    ``names`` empty: all of them."""
+
+    SCHEMA = "mds.ParametersRequest/1"
+
+    names: tuple[str, ...] = Field(default=(), description="parameter ids (PX4 names); empty: every one")
+
+
+class VehicleParameters(MdsMessage):
+    """A vehicle's autopilot parameters as read from it over the MAVLink parameter protocol.
+
+    ``values`` by parameter id (PX4 names, integer parameters as whole numbers); ``count`` is how many
+    the autopilot says it has (``None`` before it answered), ``complete`` whether all of them were
+    received; ``read_unix_ns`` when the read finished (the drone interface's wall clock). Parameters
+    the vehicle changes later are kept up to date from its own PARAM_VALUE messages.
+    """
+
+    SCHEMA = "mds.VehicleParameters/1"
+
+    vehicle_id: str = Field(min_length=1)
+    system_id: int | None = None
+    values: dict[str, float] = Field(default_factory=dict)
+    types: dict[str, int] = Field(default_factory=dict, description="MAV_PARAM_TYPE of each value")
+    count: int | None = Field(default=None, ge=0)
+    complete: bool = False
+    read_unix_ns: int | None = None

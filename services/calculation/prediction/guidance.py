@@ -31,8 +31,10 @@ Sources of the defaults: PX4-Autopilot ``src/modules/mc_pos_control/multicopter_
 ``multicopter_takeoff_land_params.yaml``, ``multicopter_position_control_limits_params.yaml``,
 ``src/modules/navigator/navigator_params.yaml`` and ``mission_params.yaml``; ``NAV_ACC_RAD`` is 10 m in
 the navigator table but every multicopter airframe sets 2 m in ``ROMFS/px4fmu_common/init.d/rc.mc_defaults``.
-``MPC_YAWRAUTO_MAX`` is 60 deg/s in the parameter file read (older releases had 45 deg/s): pass the
-vehicle's own value through :meth:`GuidanceParams.from_px4_params` when it is known.
+Every default here equals what the v1.16.0 SITL build reports over the parameter protocol (checked by
+``tests/integration/drone_interface/test_px4_parameters.py``); ``MPC_YAWRAUTO_MAX`` is 45 deg/s there
+although the parameter file of the main branch says 60. A real vehicle's own values come through
+:meth:`GuidanceParams.from_px4_params` (the drone interface reads them).
 """
 
 from __future__ import annotations

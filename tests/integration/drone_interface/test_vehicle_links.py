@@ -53,7 +53,7 @@ class Vehicle:
 @contextmanager
 def vehicle(
     instance: int, loss: float = 0.0, *, speed_factor: float = 1.0, link_timeout_s: float = 1.5,
-    gcs_port: int | None = None,
+    gcs_port: int | None = None, params: dict[str, float] | None = None,
 ) -> Iterator[Vehicle]:
     relay_port, ground_port = free_udp_port(), free_udp_port()
     stop = threading.Event()
@@ -67,6 +67,7 @@ def vehicle(
         home_latitude_deg=HOME[0],
         home_longitude_deg=HOME[1],
         home_altitude_amsl_m=HOME[2],
+        params=params or {},
     )
     # the ground side listens before the vehicle boots, so its first heartbeat is heard (under a low
     # speed factor the next one is seconds of wall time later)
@@ -87,6 +88,30 @@ def vehicle(
         relay.close()
         stop.set()
         thread.join(5)
+
+
+def test_parameters_are_read_whole_over_a_lossy_link_and_follow_later_changes() -> None:
+    """A third of the datagrams lost both ways: the list still arrives whole (missing indices asked for
+    again), integers decoded bytewise as PX4 sends them, and a parameter set later shows."""
+    from services.sim_vehicle.params import PX4_PARAMETERS
+    from shared.mavlink.parameters import MAV_PARAM_TYPE_REAL32, encode_wire
+
+    with vehicle(12, loss=0.3, params={"MPC_XY_CRUISE": 7.5, "NAV_DLL_ACT": 2}) as v:
+        table = v.controller.parameters
+        wait_for(lambda: table.complete, 60, "the whole parameter list",
+                 lambda: f"{len(table.values())} of {table.count}")
+        expected = {spec.name: spec.default for spec in PX4_PARAMETERS} | {
+            "MPC_XY_CRUISE": 7.5, "NAV_DLL_ACT": 2.0, "MAV_SYS_ID": 13.0}  # system id: instance + 1
+        assert table.values() == expected
+        assert table.count == len(PX4_PARAMETERS)
+        assert v.relay.dropped > 0
+        snapshot = v.controller.parameter_snapshot(("NAV_DLL_ACT", "SYS_AUTOSTART", "NO_SUCH_PARAM"))
+        assert snapshot.values == {"NAV_DLL_ACT": 2.0, "SYS_AUTOSTART": 4001.0} and snapshot.complete
+        v.relay.loss = 0.0
+        link = v.controller.link
+        link.send(link.mav.param_set_encode(link.target_system, 1, b"MPC_XY_CRUISE",
+                                            encode_wire(6.0, MAV_PARAM_TYPE_REAL32), MAV_PARAM_TYPE_REAL32))
+        wait_for(lambda: table.get("MPC_XY_CRUISE") == 6.0, 10, "the changed value", lambda: table.get("MPC_XY_CRUISE"))
 
 
 def test_link_loss_is_noticed_upload_refused_and_monitoring_resumes() -> None:

@@ -196,3 +196,26 @@ def test_more_still_cameras_than_mavlink_addresses_are_refused(planned) -> None:
     with pytest.raises(InputError, match="7 still cameras"):
         translate(plan, meas, crowded, profile="px4")
     assert translate(plan, meas, crowded, profile="px4", camera_items=False)  # the controller triggers them
+
+
+@pytest.mark.parametrize("profile", ["px4", "generic"])
+def test_every_flight_sets_the_missions_speeds_right_after_its_take_off(planned, profile: str) -> None:
+    """MAV_CMD_DO_CHANGE_SPEED (common.xml: param 1 speed type 0 air / 1 ground / 2 climb / 3 descent,
+    param 2 m/s, param 3 throttle -1 unchanged). PX4 v1.16's navigator reads param 2 of any such item as
+    its horizontal cruise speed whatever the type, so a PX4 mission carries the ground speed only;
+    ArduCopter takes climb and descent speeds too."""
+    mission, plan, meas = planned("hv_tower")
+    vehicle = mission.vehicle.model_copy(update={"cruise_speed_m_s": 3.5, "vertical_speed_m_s": 1.2})
+    mission = mission.model_copy(update={"vehicle": vehicle})
+    missions = translate(plan, meas, mission, profile=profile, max_items=60)
+    assert len(missions) > 1
+    expected = [(1.0, 3.5)] if profile == "px4" else [(1.0, 3.5), (2.0, 1.2), (3.0, 1.2)]
+    for flight in missions:
+        items = flight.items
+        takeoff = next(k for k, i in enumerate(items) if i.command == Cmd.NAV_TAKEOFF)
+        speeds = items[takeoff + 1: takeoff + 1 + len(expected)]
+        assert [(i.command, i.param1, i.param2, i.param3) for i in speeds] == [
+            (Cmd.DO_CHANGE_SPEED, kind, speed, -1.0) for kind, speed in expected]
+        assert sum(i.command == Cmd.DO_CHANGE_SPEED for i in items) == len(expected)
+        assert len(items) <= 60
+        assert items[takeoff + 1 + len(expected)].command != Cmd.DO_CHANGE_SPEED
