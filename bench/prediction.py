@@ -2,6 +2,7 @@
 
 Usage: python bench/prediction.py [--vehicle sim|px4] [--speed-factor F] [--repeat N]
                                   [--missions hv_tower,complex,...] [--wind E,N] [--keep DIR]
+                                  [--px4-param NAME=VALUE ...]
 
 For each mission: `calculate` (plans, PX4-guided prediction, MAVLink upload) → a vehicle booted at the
 take-off point → the drone interface's controller uploads, verifies, arms and starts it
@@ -11,8 +12,9 @@ interface records it → `evaluate` aligns flown and predicted at lift-off, on t
 ``--vehicle sim`` (default): the simulated PX4-like vehicle with the planned airframe
 (``ApmModel.airframe``), its own thread, real UDP, 20x. ``--vehicle px4``: PX4 v1.16 SITL itself
 (``MDS_PX4_SITL``, the ground truth), 5x, each mission flown twice to report PX4's own run-to-run spread
-(duration and 3-D RMS between the two flights). Still air unless ``--wind E,N`` (m/s, steady; the sim
-only). Prints one row per flight with the targets beside them (duration within 3 %; RMS under 1 m on the
+(duration and 3-D RMS between the two flights), predicted with the parameters read from that PX4 over
+MAVLink (``--px4-param NAME=VALUE`` boots it with other values). Still air unless ``--wind E,N`` (m/s,
+steady; the sim only). Prints one row per flight with the targets beside them (duration within 3 %; RMS under 1 m on the
 sim, 1.5 m on PX4); never fails on a figure.
 """
 
@@ -31,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate, write_outputs
-from services.calculation.prediction import WeatherModel, resolve_vehicle
+from services.calculation.prediction import GuidanceParams, WeatherModel, resolve_vehicle
 from services.drone_interface.evaluation import (
     detect_liftoff,
     detect_touchdown,
@@ -41,6 +43,7 @@ from services.drone_interface.evaluation import (
     search_time_offset,
 )
 from services.drone_interface.flight import fly_recorded
+from services.drone_interface.parameters import fetch_parameters
 from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
 from shared.geodesy import LocalFrame
 from shared.netem import free_udp_port
@@ -52,40 +55,47 @@ LIFTOFF_M = 1.0
 
 
 def fly(name: str, speed_factor: float, work: Path, instance: int,
-        wind_en_m_s: tuple[float, float] = (0.0, 0.0), vehicle: str = "sim") -> dict[str, object]:
+        wind_en_m_s: tuple[float, float] = (0.0, 0.0), vehicle: str = "sim",
+        px4_params: dict[str, float] | None = None) -> dict[str, object]:
     spec = load_mission(EXAMPLES / f"{name}.yaml")
     vehicle_update: dict[str, object] = {"id": "1"}
     if vehicle == "px4":  # predicted for the airframe that flies: PX4 SITL's own quadrotor
         vehicle_update["model"] = "px4_sih_quadx"
     spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update=vehicle_update)})
-    products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)))
-    prediction_dir = work / name / "prediction"
-    write_outputs(products, prediction_dir)
-    if len(products.missions) > 1:
-        return {"mission": name, "note": f"{len(products.missions)} flights: not compared"}
     t = spec.takeoff
     home = (t.latitude_deg, t.longitude_deg, t.altitude_amsl_m)
     stop = threading.Event()
     px4: Px4Sitl | None = None
+    guidance = None
     if vehicle == "px4":
         run_px4, why = px4_sitl_path()
         if run_px4 is None:
             raise SystemExit(f"--vehicle px4: {why}")
         px4 = Px4Sitl(run_px4, instance=instance, home_deg_m=home, speed=speed_factor,
-                      workdir=work / name / "px4").start()
-        link_url = f"udpin:127.0.0.1:{px4.api_port}"
-    else:
-        api_port = free_udp_port()
-        apm = resolve_vehicle(spec.vehicle.model)  # the simulated airframe is the vehicle planned for
-        config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=api_port, speed_factor=speed_factor,
-                                  home_latitude_deg=home[0], home_longitude_deg=home[1],
-                                  home_altitude_amsl_m=home[2], wind_east_m_s=wind_en_m_s[0],
-                                  wind_north_m_s=wind_en_m_s[1], **apm.airframe())
-        threading.Thread(target=run_vehicle, args=(config, stop), daemon=True).start()
-        link_url = f"udpin:127.0.0.1:{api_port}"
-    recording = work / name / "flight.mcap"
-    predicted = products.prediction.summary.duration_s if products.prediction else 0.0
+                      workdir=work / name / "px4", params=px4_params).start()
+        # predicted with the vehicle's own parameters, as the calculation service does for a vehicle
+        guidance = GuidanceParams.from_px4_params(fetch_parameters(f"udpin:127.0.0.1:{px4.api_port}").values())
     try:
+        products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)), guidance=guidance,
+                             guidance_source="PX4 SITL, read over MAVLink" if guidance else "PX4 v1.16.0 defaults")
+        prediction_dir = work / name / "prediction"
+        write_outputs(products, prediction_dir)
+        if len(products.missions) > 1:
+            return {"mission": name, "note": f"{len(products.missions)} flights: not compared"}
+        if px4 is not None:
+            link_url = f"udpin:127.0.0.1:{px4.api_port}"
+        else:
+            api_port = free_udp_port()
+            apm = resolve_vehicle(spec.vehicle.model)  # the simulated airframe is the vehicle planned for
+            config = SimVehicleConfig(instance=instance, gcs_port=None, api_port=api_port,
+                                      speed_factor=speed_factor, home_latitude_deg=home[0],
+                                      home_longitude_deg=home[1], home_altitude_amsl_m=home[2],
+                                      wind_east_m_s=wind_en_m_s[0], wind_north_m_s=wind_en_m_s[1],
+                                      **apm.airframe())
+            threading.Thread(target=run_vehicle, args=(config, stop), daemon=True).start()
+            link_url = f"udpin:127.0.0.1:{api_port}"
+        recording = work / name / "flight.mcap"
+        predicted = products.prediction.summary.duration_s if products.prediction else 0.0
         result = fly_recorded(link_url, products.missions[0], recording,
                               flight_timeout_s=3 * predicted / max(speed_factor, 1.0) + 60)
     finally:
@@ -137,7 +147,13 @@ def main() -> int:
     parser.add_argument("--missions", default="hv_tower,complex,cell_tower,oblique_cylinder,solar_field")
     parser.add_argument("--keep", default=None, help="keep the recordings and reports in this folder")
     parser.add_argument("--wind", default="0,0", help="steady wind east,north (m/s), predicted and flown")
+    parser.add_argument("--px4-param", action="append", default=[], metavar="NAME=VALUE",
+                        help="boot PX4 with this parameter (repeatable); the prediction reads PX4's over MAVLink")
     args = parser.parse_args()
+    px4_params = {}
+    for text in args.px4_param:
+        name, _, value = text.partition("=")
+        px4_params[name.strip()] = float(value)
     wind = tuple(float(x) for x in args.wind.split(","))
     speed = args.speed_factor or (5.0 if args.vehicle == "px4" else 20.0)
     repeat = args.repeat or (2 if args.vehicle == "px4" else 1)
@@ -156,7 +172,7 @@ def main() -> int:
                 work = tmp / f"run{run}"
                 instance = k if args.vehicle == "px4" else 90 + k
                 row = fly(name, speed, work, instance=instance, wind_en_m_s=wind,  # type: ignore[arg-type]
-                          vehicle=args.vehicle)
+                          vehicle=args.vehicle, px4_params=px4_params)
                 if "note" in row:
                     print(f"  {row['mission']:18s} {run:3d} {row['note']}", flush=True)
                     continue

@@ -75,8 +75,9 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
              trace: Callable[[], None]) -> int:
     """Run the demo; ``start``/``stop``/``trace`` are the CLI's ``mds up``/``mds down``/``mds trace``."""
     from services.calculation.outputs import load_mission
-    from services.calculation.prediction import resolve_vehicle
     from services.calculation.pipeline import calculate, write_outputs
+    from services.calculation.prediction import resolve_vehicle
+    from services.calculation.service import vehicle_guidance
     from services.definition.access import create_actor
     from services.definition.repository import SqliteRepository
     from services.definition.settings import DefinitionSettings
@@ -164,9 +165,12 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
             mission = _api(client, "POST", f"/api/missions/{mission_id}/generate", author)
             print(f"{mission['state']} in {time.monotonic() - started:.1f} s; predicted flight "
                   f"{mission.get('estimated_duration_s', 0):.0f} s")
-            products = calculate(spec.model_copy(update={"id": mission_id}))
+            # the same prediction the calculation service made: with the vehicle's own parameters
+            guidance, source, _ = vehicle_guidance(bus, vehicle_id)
+            products = calculate(spec.model_copy(update={"id": mission_id}), guidance=guidance,
+                                 guidance_source=source)
             write_outputs(products, out / "prediction")
-            print(f"prediction files in {out / 'prediction'}")
+            print(f"prediction files in {out / 'prediction'} (autopilot parameters: {source})")
 
             _step(f"approve to {pilot_id} (the notifications service delivers it)")
             mission = _api(client, "POST", f"/api/missions/{mission_id}/approve", author,

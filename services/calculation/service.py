@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
-
-from collections.abc import Callable
 
 from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE, calculate
 from services.calculation.prediction import GuidanceParams
@@ -41,7 +39,7 @@ GuidanceLookup = Callable[[str], tuple[GuidanceParams | None, str, list[str]]]
 """vehicle id -> (its guidance parameters or None, where they came from, warnings)."""
 
 
-def vehicle_guidance(bus: Bus, vehicle_id: str, timeout_s: float = 2.0
+def vehicle_guidance(bus: Bus, vehicle_id: str, timeout_s: float = 5.0
                      ) -> tuple[GuidanceParams | None, str, list[str]]:
     """The vehicle's guidance parameters as its drone interface read them from the autopilot."""
     try:

@@ -40,7 +40,13 @@ from shared.geodesy import wrap_deg_360
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.telemetry import VehiclePosition
-from shared.messages.vehicle import CameraCapture, FlightPhase, VehicleAttitude, VehicleParameters, VehicleStatus
+from shared.messages.vehicle import (
+    CameraCapture,
+    FlightPhase,
+    VehicleAttitude,
+    VehicleParameters,
+    VehicleStatus,
+)
 
 __all__ = ["CommandRefused", "Publish", "VehicleController"]
 
@@ -193,8 +199,13 @@ class VehicleController:
                 camera_images_missing=self.captures.missing_count(), detail=self.detail,
             )
 
-    def parameter_snapshot(self, names: tuple[str, ...] = ()) -> VehicleParameters:
-        """The autopilot's parameters as known now (``names``: only those)."""
+    def parameter_snapshot(self, names: tuple[str, ...] = (), *, wait_s: float = 0.0) -> VehicleParameters:
+        """The autopilot's parameters as known now (``names``: only those), after waiting up to
+        ``wait_s`` for a read of the list still under way to finish."""
+        deadline = time.monotonic() + wait_s
+        while not self.parameters.complete and time.monotonic() < deadline and self.phase not in (
+                "disconnected", "lost"):
+            time.sleep(0.05)
         values, types = self.parameters.values(), self.parameters.types()
         if names:
             values = {n: values[n] for n in names if n in values}

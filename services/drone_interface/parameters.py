@@ -20,7 +20,7 @@ from typing import Any
 from services.drone_interface.link import LinkError, VehicleLink
 from shared.mavlink.parameters import decode_wire, param_id
 
-__all__ = ["ParameterTable", "read_parameters"]
+__all__ = ["ParameterTable", "fetch_parameters", "read_parameters"]
 
 _log = logging.getLogger(__name__)
 
@@ -130,3 +130,16 @@ def read_parameters(link: VehicleLink, table: ParameterTable, *, timeout_s: floa
     got = table.count - len(table.missing()) if table.count is not None else 0
     total = "an unknown number of" if table.count is None else f"{table.count}"
     raise LinkError(f"parameters of {link.url}: {got} of {total} received within {timeout_s:g} s")
+
+
+def fetch_parameters(link_url: str, *, connect_timeout_s: float = 30.0, timeout_s: float = 60.0) -> ParameterTable:
+    """Open a link to the vehicle at ``link_url``, read its autopilot's parameters and close it (for
+    scripts and benchmarks; the drone interface keeps its own table per vehicle)."""
+    table = ParameterTable()
+    with VehicleLink(link_url) as link:
+        link.wait_heartbeat(connect_timeout_s)
+        link.add_listener(lambda m: table.note(m) if m.get_type() == "PARAM_VALUE"
+                          and m.get_srcSystem() == link.target_system
+                          and m.get_srcComponent() == link.target_component else None)
+        read_parameters(link, table, timeout_s=timeout_s)
+    return table

@@ -254,7 +254,7 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         _vehicles[vehicle_id] = controller
         handles.append(_serve_commands(ctx.bus, controller, session))
         handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest,
-                                     lambda request, c=controller: c.parameter_snapshot(request.names)))
+                                     lambda request, c=controller: c.parameter_snapshot(request.names, wait_s=3.0)))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

@@ -4,7 +4,9 @@ PX4 sends every parameter in ``PARAM_VALUE.param_value`` (a float field) with *b
 (``MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE``): an INT32 parameter's four bytes are copied into the
 float, not converted, so an integer 4001 travels as the float whose bits are 4001. Ground software that
 talks to PX4 (MAVSDK, QGroundControl) decodes them that way; :func:`decode_wire` and :func:`encode_wire`
-do the same for the simulated vehicle and the drone interface.
+do the same for the simulated vehicle and the drone interface. One limit: the int32 values
+-8388607..-4194305 have the bytes of a signalling NaN, which Python's 64-bit float (and so pymavlink's
+decoding) quiets, changing one bit; no PX4 parameter takes such values.
 
 The parameter file is QGroundControl's "Save to file" format (``*.params``): ``#`` comment lines, then one
 tab-separated line per parameter, ``system component name value type`` with the MAVLink type number.
@@ -25,8 +27,8 @@ __all__ = [
     "decode_wire",
     "encode_wire",
     "param_id",
-    "parse_params_file",
     "params_file_text",
+    "parse_params_file",
 ]
 
 MAV_PARAM_TYPE_UINT8 = 1

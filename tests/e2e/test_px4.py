@@ -18,10 +18,12 @@ import pytest
 
 from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate, write_outputs
+from services.calculation.prediction import GuidanceParams
 from services.drone_interface.controller import CommandRefused, VehicleController
 from services.drone_interface.evaluation import evaluate
 from services.drone_interface.flight import fly_recorded
 from services.drone_interface.link import VehicleLink
+from services.drone_interface.parameters import fetch_parameters
 from shared.px4_sitl import Px4Sitl, px4_sitl_path
 
 pytestmark = pytest.mark.slow
@@ -46,18 +48,28 @@ def _spec(name: str):  # type: ignore[no-untyped-def]
     return spec.model_copy(update={"vehicle": vehicle})
 
 
+# a vehicle tuned away from PX4's defaults (slower horizontal acceleration, climb, descent and yaw), so that
+# the prediction can only match it with the parameters it reads from the vehicle: measured, this flight is
+# predicted within +0.08 % and 1.20 m with them, and -9.1 % and 21.7 m with PX4's defaults
+TUNED = {"MPC_ACC_HOR": 2.0, "MPC_Z_V_AUTO_UP": 2.0, "MPC_Z_V_AUTO_DN": 1.0, "MPC_YAWRAUTO_MAX": 30.0}
+
+
 @pytest.fixture
-def px4_at_hv_tower(run_px4: Path, tmp_path: Path) -> Iterator[Px4Sitl]:
+def px4_at_hv_tower(run_px4: Path, tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Px4Sitl]:
     t = _spec("hv_tower").takeoff
     px4 = Px4Sitl(run_px4, instance=INSTANCE, home_deg_m=(t.latitude_deg, t.longitude_deg, t.altitude_amsl_m),
-                  speed=SPEED, workdir=tmp_path / "px4")
+                  speed=SPEED, workdir=tmp_path / "px4", params=getattr(request, "param", None))
     with px4:
         yield px4
 
 
+@pytest.mark.parametrize("px4_at_hv_tower", [TUNED], indirect=True)
 def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, tmp_path: Path) -> None:
     spec = _spec("hv_tower")
-    products = calculate(spec)
+    # predicted with the vehicle's own parameters, read over MAVLink as the drone interface reads them
+    read = fetch_parameters(f"udpin:127.0.0.1:{px4_at_hv_tower.api_port}").values()
+    assert {name: read[name] for name in TUNED} == TUNED
+    products = calculate(spec, guidance=GuidanceParams.from_px4_params(read), guidance_source="PX4, read")
     assert len(products.missions) == 1
     write_outputs(products, tmp_path / "prediction")
     predicted = products.prediction.summary.duration_s  # type: ignore[union-attr]
@@ -73,6 +85,9 @@ def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, 
     assert report.duration.error_percent is not None
     assert abs(report.duration.error_percent) <= 3.0, report.duration
     assert report.position.rms_3d_m <= 2.5, report.position
+    # the mission's cruise speed (its DO_CHANGE_SPEED item), not PX4's own MPC_XY_CRUISE of 5 m/s
+    assert spec.vehicle.cruise_speed_m_s == 4.0
+    assert report.groundspeed.flown_max_m_s == pytest.approx(spec.vehicle.cruise_speed_m_s, abs=0.3)
     # the same flight from PX4's own log (mds evaluate --ulog): MAVLink's GLOBAL_POSITION_INT.relative_alt is
     # the log's altitude minus the home of that moment, so both sources cross the 1 m lift-off and touch-down
     # heights together; what separates them is 10 Hz of MAVLink against the estimate at 100 Hz (measured on
