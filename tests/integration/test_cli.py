@@ -24,7 +24,8 @@ def test_calc_then_export_write_every_file(tmp_path: Path) -> None:
     assert "predicted (dji_s1000)" in result.stdout and "MAVLink (px4): 1 upload(s)" in result.stdout
     names = {p.name for p in out.iterdir()}
     assert names == {"flight_plan.json", "measurement_plan.json", "trajectory.csv", "summary.json",
-                     "mission.waypoints", "mission.plan", "mission.geojson", "mission.kml"}
+                     "guidance.json", "mission.waypoints", "mission.plan", "mission.geojson", "mission.kml"}
+    assert "autopilot parameters: PX4 v1.16.0 defaults" in result.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["duration_s"] > 0 and len(summary["flights"]) == 1
     assert (out / "trajectory.csv").read_text().splitlines()[0].startswith("t_s,east_m,north_m,up_m")
@@ -33,6 +34,27 @@ def test_calc_then_export_write_every_file(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     flights = sorted(p.name for p in again.glob("mission.flight*.waypoints"))
     assert len(flights) > 1, "a capacity of 100 items splits the tower into several flights"
+
+
+def test_calc_predicts_with_a_vehicles_parameter_file_and_refuses_a_broken_one(tmp_path: Path) -> None:
+    params = tmp_path / "vehicle.params"  # as QGroundControl saves a PX4 vehicle's parameters
+    params.write_text("# Onboard parameters for Vehicle 1\n# Vehicle-Id Component-Id Name Value Type\n"
+                      "1\t1\tMPC_Z_V_AUTO_UP\t1.000000000000000000\t9\n1\t1\tSYS_AUTOSTART\t4001\t6\n")
+    default, own = tmp_path / "default", tmp_path / "own"
+    assert mds("calc", "examples/hv_tower.yaml", "-o", str(default), "-q").returncode == 0
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(own), "-q", "--params", str(params))
+    assert result.returncode == 0, result.stderr
+    assert f"autopilot parameters: {params}" in result.stdout
+    guidance = json.loads((own / "guidance.json").read_text())
+    assert guidance["source"] == str(params) and guidance["parameters"]["MPC_Z_V_AUTO_UP"] == 1.0
+    # climbing at 1 m/s instead of 3 takes longer
+    slower = json.loads((own / "summary.json").read_text())["duration_s"]
+    assert slower > json.loads((default / "summary.json").read_text())["duration_s"] + 10.0
+    params.write_text("1\t1\tMPC_Z_V_AUTO_UP\tquick\t9\n")
+    broken = tmp_path / "broken"
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(broken), "-q", "--params", str(params))
+    assert result.returncode == 2 and "line 1: value 'quick' of MPC_Z_V_AUTO_UP" in result.stderr
+    assert not broken.exists()
 
 
 def test_a_bad_mission_names_the_field_and_writes_nothing(tmp_path: Path) -> None:
