@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 import threading
 import time
 from collections.abc import Sequence
@@ -121,7 +122,8 @@ class CameraComponents:
             return []
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         source = (msg.get_srcSystem(), msg.get_srcComponent())
-        key = (msg.command, params)
+        # NaN (an unset parameter) is never equal to itself: compare the parameters' bytes
+        key = (msg.command, struct.pack("<7f", *params))
         out: list[tuple[int, Any]] = []
         for component in addressed:
             # a retransmission (confirmation > 0) of what was just done: the ack was lost, do not do it again

@@ -73,6 +73,9 @@ apart. The rule here has no such case:
 """
 CAPTURE_TOLERANCE_M = 0.3
 """Distance from the waypoint (m) within which the hold before the captures ends."""
+SINGLE_SHOT_GUARD_S = 5.0
+"""How much longer than the hover the interval of a single shot written as an open sequence is
+(:attr:`Profile.single_shot_component`), so that its stop comes before a second frame."""
 
 
 def inspection_acceptance_radius_m(leg_horizontal_m: float, radius_m: float = ACCEPTANCE_RADIUS_M) -> float:
@@ -130,10 +133,16 @@ class Profile:
     (navigator_main.cpp: "not differentiating ground and airspeed yet"), so a climb-speed item would set
     its cruise speed to the climb speed: it gets the ground speed only, its vertical speeds and yaw rate
     are its parameters (MPC_Z_V_AUTO_UP/DN, MPC_YAWRAUTO_MAX). ArduCopter takes all three."""
+    single_shot_component: int | None = None
+    """Where the autopilot sends a single-shot (count 1) IMAGE_START_CAPTURE whatever camera it names,
+    if it does. PX4 v1.16 turns it into DO_DIGICAM_CONTROL and clears param 1 before reading the target
+    from it (navigator_main.cpp ``publish_vehicle_command``), so every single shot goes to component 100.
+    Another camera's single shot is therefore written as an open sequence (count 0) whose interval
+    outlasts the hover, stopped after it: one frame, taken by the camera it is for."""
 
 
 PROFILES: dict[str, Profile] = {
-    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,)),
+    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,), CAMERA_COMPONENTS[0]),
     # ArduPilot keeps missions in storage sized per board; ~700 items is common on 2 MB boards.
     "generic": Profile("generic", 700, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT, (1, 2, 3)),
 }
@@ -377,15 +386,19 @@ def _waypoint_block(
             if kind == "video":
                 continue  # video runs for the whole flight
             camera = still_ids[action.sensor_id]
+            count, interval = action.captures, action.period_s
+            if (count == 1 and hover_s > 0 and prof.single_shot_component is not None
+                    and camera != prof.single_shot_component):
+                count, interval = 0, hover_s + SINGLE_SHOT_GUARD_S
             block.append(
                 _Item(
                     Cmd.IMAGE_START_CAPTURE,
                     do,
-                    (float(camera), action.period_s, float(action.captures), 0.0),
+                    (float(camera), interval, float(count), 0.0),
                     waypoint=wp.index,
                 )
             )
-            if action.captures > 1:
+            if count != 1:
                 started.append(camera)
     if hover_s > 0:
         block.append(_Item(Cmd.NAV_DELAY, do, (hover_s, -1.0, -1.0, -1.0), waypoint=wp.index))

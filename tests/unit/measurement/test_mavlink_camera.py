@@ -92,6 +92,16 @@ def test_a_retransmission_is_acknowledged_but_not_done_again(cams) -> None:
     assert (cams.commands, cams.repeats) == (2, 1)
 
 
+def test_a_retransmission_with_unset_parameters_is_still_a_retransmission(cams) -> None:
+    """A sequence start whose unused parameters are NaN (unset), sent again: one sequence, not two."""
+    nan = float("nan")
+    start = (101, 1.0, 2, nan, nan, nan, nan)
+    cams.handle(_command(2000, 101, start))
+    cams.handle(_command(2000, 101, start, confirmation=1))
+    shots = [m.image_index for t in (10.0, 10.5, 11.0, 11.5, 12.0, 13.0) for _, m in cams.handle(_position(t))]
+    assert shots == [0, 1] and (cams.commands, cams.repeats) == (1, 1)
+
+
 def test_what_is_not_for_a_camera_is_left_alone(cams) -> None:
     assert cams.handle(_command(93, 0, (3, -1, -1, -1))) == []  # NAV_DELAY, broadcast by PX4's mission
     assert cams.handle(_command(2000, 1, (1, 0, 1))) == []  # addressed to the autopilot

@@ -39,7 +39,8 @@ def test_px4_items_follow_figure_6_and_px4_rules(planned, name: str) -> None:
     # the captures equal the measurement plan's, and each hold covers its measurement time
     still = {s.id for s in mission.vehicle.sensors if s.kind != "video"}
     planned_captures = sum(a.captures for m in meas.items for a in m.actions if a.sensor_id in still)
-    assert sum(int(i.param3) for i in items if i.command == Cmd.IMAGE_START_CAPTURE) == planned_captures
+    # an open sequence (count 0) is a single shot whose interval outlasts its hover (see below)
+    assert sum(int(i.param3) or 1 for i in items if i.command == Cmd.IMAGE_START_CAPTURE) == planned_captures
     holds = {i.waypoint_index: i.param1 for i in items if i.command == Cmd.NAV_DELAY}
     for m in meas.items:
         assert holds[m.waypoint_index] == pytest.approx(m.hover_s)
@@ -219,3 +220,25 @@ def test_every_flight_sets_the_missions_speeds_right_after_its_take_off(planned,
         assert sum(i.command == Cmd.DO_CHANGE_SPEED for i in items) == len(expected)
         assert len(items) <= 60
         assert items[takeoff + 1 + len(expected)].command != Cmd.DO_CHANGE_SPEED
+
+
+def test_a_second_cameras_single_shots_reach_it_on_px4(planned) -> None:
+    """PX4 v1.16 sends every count-1 IMAGE_START_CAPTURE as DO_DIGICAM_CONTROL to component 100, whatever
+    camera param 1 names (navigator_main.cpp clears param 1 before reading the target from it). So a
+    single shot of camera 101 is written as an open sequence stopped after its hover, with an interval
+    longer than the hover: one frame, sent to 101. Camera 100's single shots and other autopilots' stay."""
+    mission, plan, meas = planned("complex")
+    assert any(a.captures == 1 and a.sensor_id == "ir" for m in meas.items for a in m.actions)
+    items = translate(plan, meas, mission, profile="px4", max_items=100_000)[0].items
+    for k, item in enumerate(items):
+        if item.command != Cmd.IMAGE_START_CAPTURE:
+            continue
+        assert item.param3 != 1 or item.param1 == 100, "a count-1 capture would go to component 100"
+        if item.param3 == 0:
+            hover = next(i.param1 for i in items[k:] if i.command == Cmd.NAV_DELAY)
+            stop = next(j for j in range(k, len(items)) if items[j].command == Cmd.IMAGE_STOP_CAPTURE
+                        and items[j].param1 == item.param1)
+            delay = next(j for j in range(k, len(items)) if items[j].command == Cmd.NAV_DELAY)
+            assert delay < stop and item.param2 > hover
+    generic = translate(plan, meas, mission, profile="generic", max_items=100_000)[0].items
+    assert not any(i.command == Cmd.IMAGE_START_CAPTURE and i.param3 == 0 for i in generic)
