@@ -84,9 +84,9 @@ def test_wpl_file_uploaded_with_mavwp_and_read_back(vehicle_factory: Any, tmp_pa
                 item = _wait(conn, "MISSION_ITEM", 5.0, f"MISSION_ITEM {seq}", lambda m, s=seq: m.seq == s)
                 want = loader.wp(seq)
                 assert item.command == want.command and item.frame == want.frame
-                assert (
-                    abs(item.x - want.x) < 1e-5 and abs(item.y - want.y) < 1e-5
-                )  # float32 on the wire and abs(item.z - want.z) < 1e-3
+                # float32 on the wire
+                assert abs(item.x - want.x) < 1e-5 and abs(item.y - want.y) < 1e-5, (seq, item, want)
+                assert abs(item.z - want.z) < 1e-3, (seq, item.z, want.z)
             conn.mav.mission_ack_send(33, 1, 0)
         finally:
             conn.close()

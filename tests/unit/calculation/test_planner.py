@@ -45,6 +45,24 @@ def test_all_five_examples_exist() -> None:
     }
 
 
+_OUT_OF_BAND = pytest.mark.xfail(strict=True, reason="issue 15: constant-tilt strategies on curves and rims "
+                                 "leave the standoff band (each sample solved against its local tangent)")
+
+
+@pytest.mark.parametrize("name", [
+    "hv_tower", "cell_tower", "complex", "solar_field",
+    pytest.param("oblique_cylinder", marks=_OUT_OF_BAND), pytest.param("oblique_stack", marks=_OUT_OF_BAND),
+])
+def test_every_waypoint_is_inside_its_band(plans, name: str) -> None:
+    """The standoff the plan records for each inspection waypoint lies in its inspection's band."""
+    mission, flight, _ = plans[name]
+    band = {i.id: i.standoff for i in mission.inspections}
+    outside = [(w.index, w.inspection_id, round(w.standoff_m, 2)) for w in flight.waypoints
+               if w.role == "inspection"
+               and not band[w.inspection_id].min_m - 1e-6 <= w.standoff_m <= band[w.inspection_id].max_m + 1e-6]
+    assert outside == []
+
+
 def test_plans_start_at_takeoff_end_at_landing_and_are_consistent(plans) -> None:
     for name, (mission, flight, measurement) in plans.items():
         wps = flight.waypoints
@@ -57,7 +75,7 @@ def test_plans_start_at_takeoff_end_at_landing_and_are_consistent(plans) -> None
             for leg in flight.legs
         ]
         assert flight.total_length_m == pytest.approx(sum(lengths))
-        # every inspection waypoint looks at its first target with its yaw and tilt, within its standoff band
+        # every inspection waypoint looks at its first target with its yaw and tilt, no nearer than its band
         standoff = {i.id: i.standoff for i in mission.inspections}
         for w in wps:
             if w.role != "inspection":
@@ -70,7 +88,7 @@ def test_plans_start_at_takeoff_end_at_landing_and_are_consistent(plans) -> None
                     np.degrees(np.arctan2(los[0], los[1])) - w.yaw_deg + 180
                 ) % 360 - 180 == pytest.approx(0.0, abs=1e-6)
             band = standoff[w.inspection_id]
-            assert w.standoff_m >= band.min_m - 1e-6
+            assert w.standoff_m >= band.min_m - 1e-6  # the band's top: test_every_waypoint_is_inside_its_band
             assert w.height_above_takeoff_m >= mission.vehicle.min_height_above_takeoff_m
         # measurement plan: one item per waypoint with targets; hover = longest action
         by_index = {item.waypoint_index: item for item in measurement.items}

@@ -11,7 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from services.definition.errors import UnavailableError
-from services.definition.lifecycle import ACTIONS, TRANSITIONS, MissionState
+from services.definition.lifecycle import MissionState
 from shared.errors import NoResponderError
 
 # the route of each action, who performs it and its body
@@ -238,6 +238,21 @@ def test_declined_mission_is_invisible_to_the_pilot_and_can_go_to_another(
 
 # ------------------------------------------------------------------------------ every transition
 
+_BEFORE_FLYING = {"DRAFT", "CALCULATED", "APPROVED", "ACCEPTED", "DECLINED"}
+EXPECTED: dict[str, tuple[str, set[str]]] = {
+    "modify": ("DRAFT", _BEFORE_FLYING),
+    "generate": ("CALCULATED", {"DRAFT"}),
+    "approve": ("APPROVED", {"CALCULATED", "DECLINED"}),
+    "cancel": ("CANCELLED", _BEFORE_FLYING),
+    "accept": ("ACCEPTED", {"APPROVED"}),
+    "decline": ("DECLINED", {"APPROVED"}),
+    "start_flight": ("FLYING", {"ACCEPTED"}),
+    "end": ("END", {"FLYING"}),
+}
+"""The lifecycle as the paper and the README state it (each action: its target, the states it may start
+from), written out here rather than read from the code under test: nothing leaves FLYING but END, END and
+CANCELLED are final."""
+
 
 @pytest.mark.parametrize(
     ("state", "action"), list(itertools.product([s.value for s in MissionState], sorted(ROUTES)))
@@ -246,7 +261,8 @@ def test_every_action_from_every_state(
     client: TestClient, world: Any, spec_json: dict[str, Any], state: str, action: str
 ) -> None:
     mission = mission_in(client, world, spec_json, state)
-    target, _role, starts = ACTIONS[action]
+    target_name, start_names = EXPECTED[action]
+    target, starts = MissionState(target_name), {MissionState(n) for n in start_names}
     response = act(client, world, mission["id"], action)
     after = client.get(f"/api/missions/{mission['id']}", headers=world.auth("alice")).json()
     pilot_cannot_see = ROUTES[action][1] == "p1" and (mission["pilot_id"] != "p1" or state == "DECLINED")
@@ -272,7 +288,7 @@ def test_modify_from_every_state(
     response = client.put(
         url, json=spec_json, headers={**world.auth("alice"), "If-Match": f'"{mission["version"]}"'}
     )
-    if MissionState.DRAFT in TRANSITIONS[MissionState(state)]:
+    if state in EXPECTED["modify"][1]:
         assert response.status_code == 200 and response.json()["state"] == "DRAFT"
         assert response.json()["pilot_id"] is None
     else:

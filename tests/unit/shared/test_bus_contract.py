@@ -102,21 +102,27 @@ def test_invalid_payload_is_counted_and_dropped_and_the_loop_goes_on(buses: tupl
 
 
 def test_handler_exception_does_not_stop_delivery(buses: tuple[Any, Any]) -> None:
+    """A handler that raises on one message still gets every later one, in order."""
     pub, sub = buses
-    got: queue.Queue = queue.Queue()
     key = keys.mission_state("m3")
-    subscribe_until_ready(pub, sub, key, got)
+    after: queue.Queue = queue.Queue()
 
     def flaky(k: str, m: TraceRequest) -> None:
         if m.trace_id == "t0":
             raise RuntimeError("boom")
-        got.put(m)
+        after.put(m.trace_id)
 
     sub.subscribe(key, TraceRequest, flaky)
-    time.sleep(0.2)
-    pub.publish(key, make_request(0))
-    pub.publish(key, make_request(1))
-    wait_for(lambda: sub.stats.handler_errors >= 1, 2, "the failing handler counted")
+    wait_for(lambda: pub.publish(key, TraceRequest(trace_id="probe", route=["definition"])) or not after.empty(),
+             5, "the subscription routed")
+    time.sleep(0.1)  # probes still in flight
+    while not after.empty():
+        after.get_nowait()
+    errors = sub.stats.handler_errors
+    for n in range(4):
+        pub.publish(key, make_request(n))
+    assert [after.get(timeout=2) for _ in range(3)] == ["t1", "t2", "t3"]
+    wait_for(lambda: sub.stats.handler_errors == errors + 1, 2, "the failing handler counted")
 
 
 def test_request_reply(buses: tuple[Any, Any]) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
 from services.sim_vehicle.dynamics import (
@@ -111,11 +112,18 @@ def test_land_touches_down_and_battery_drains() -> None:
 
 
 def test_rotation_helpers_agree() -> None:
-    bz = np.array([math.sin(0.1), 0.0, math.cos(0.1)])  # tilted: thrust points back -> pitch down...
+    bz = np.array([math.sin(0.1), 0.0, math.cos(0.1)])  # thrust tilted 0.1 rad towards +x (NED north)
     r = body_z_yaw_to_rotation(bz, 0.5)
     assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+    assert_allclose(r @ np.array([0.0, 0.0, 1.0]), bz, atol=1e-12)  # the body z axis is where it was put
     roll, pitch, yaw = rotation_to_euler(r)
     assert_allclose(yaw, 0.5, atol=1e-9)
+    # the same tilt seen from a body yawed 0.5 rad: pitch and roll share it as cos/sin of the yaw
+    # (aerospace ZYX Euler angles, the body z axis = R e_z)
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    assert_allclose([cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr], bz, atol=1e-9)
+    assert math.acos(cp * cr) == pytest.approx(0.1, abs=1e-9)
     w, x, y, z = rotation_to_quaternion(r)
     assert_allclose(w * w + x * x + y * y + z * z, 1.0)
     assert abs(GRAVITY_M_S2 - 9.80665) < 1e-12
