@@ -455,7 +455,11 @@ class VehicleController:
             threading.Thread(target=self._flight_ended, name="flight-end", daemon=True).start()
 
     def _flight_ended(self) -> None:
-        missing = self.reconcile_captures()
+        try:
+            missing = self.reconcile_captures()
+        except LinkError as exc:  # closed under it (the controller is being shut down): nothing to ask
+            _log.info("captures not reconciled", extra={"vehicle": self.vehicle_id, "error": str(exc)})
+            missing = {}
         if missing:
             _log.warning("captures never reported", extra={"vehicle": self.vehicle_id, "missing": missing})
         callback = self.on_flight_end
