@@ -144,3 +144,39 @@ def test_the_whole_lifecycle_flies_on_px4_with_every_planned_capture(
     assert m["camera_captures_failed"] == 0
     assert abs(report["duration"]["error_percent"]) <= 3.0
     assert report["position"]["rms_3d_m"] <= 2.5  # PX4's take-off race, as above
+
+
+def test_px4_sends_single_shots_to_camera_100_and_sequences_to_the_camera_named(
+    run_px4: Path, tmp_path: Path
+) -> None:
+    """What the px4 profile's camera items rest on (``Profile.single_shot_component``): PX4 v1.16 sends a
+    count-1 IMAGE_START_CAPTURE for camera 101 as DO_DIGICAM_CONTROL to component 100, and a count-0
+    sequence to 101 itself, which a stop after the hover ends at one frame."""
+    from services.measurement.mavlink_camera import MavlinkCamera
+    from shared.messages.mavlink import MavItem, MavMission
+
+    home = (40.453, -3.727, 655.0)
+    mission_frame, relative = 2, 3
+    items = [
+        MavItem(seq=0, frame=relative, command=22, x=home[0], y=home[1], z=5.0),
+        MavItem(seq=1, frame=mission_frame, command=2000, param1=101.0, param2=1.0, param3=1.0),
+        MavItem(seq=2, frame=mission_frame, command=93, param1=2.0, param2=-1.0, param3=-1.0, param4=-1.0),
+        MavItem(seq=3, frame=mission_frame, command=2000, param1=101.0, param2=7.0, param3=0.0),
+        MavItem(seq=4, frame=mission_frame, command=93, param1=2.0, param2=-1.0, param3=-1.0, param4=-1.0),
+        MavItem(seq=5, frame=mission_frame, command=2001, param1=101.0),
+        MavItem(seq=6, frame=relative, command=21, param4=None, x=home[0], y=home[1], z=0.0),
+    ]
+    mission = MavMission(mission_id="cameras", vehicle_id="1", profile="px4", flight_index=0, flight_count=1,
+                         waypoint_first=0, waypoint_last=0, home_latitude_deg=home[0],
+                         home_longitude_deg=home[1], home_altitude_amsl_m=home[2], items=tuple(items),
+                         cruise_speed_m_s=5.0)
+    with Px4Sitl(run_px4, instance=INSTANCE, home_deg_m=home, speed=SPEED, workdir=tmp_path / "px4") as px4:
+        camera = MavlinkCamera(f"udpin:127.0.0.1:{px4.camera_port}", (100, 101))
+        try:
+            result = fly_recorded(f"udpin:127.0.0.1:{px4.api_port}", mission, tmp_path / "flight.mcap",
+                                  flight_timeout_s=120)
+        finally:
+            camera.close()
+    assert result.landed, result.error
+    assert camera.core.cameras[100].image_count == 1  # the single shot meant for 101
+    assert camera.core.cameras[101].image_count == 1  # the sequence, stopped before its second frame
