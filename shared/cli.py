@@ -268,7 +268,8 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"--params: cannot read {path}: {exc}") from None
-        guidance, source = GuidanceParams.from_px4_params(parse_params_file(text, source=str(path))), str(path)
+        guidance = GuidanceParams.from_px4_params(parse_params_file(text, source=str(path)))
+        source = str(path)
     started = time.perf_counter()
     products = calculate(
         mission,
@@ -312,7 +313,7 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
 
 def cmd_params(args: argparse.Namespace, settings: MdsSettings) -> int:
     from shared.bus.zenoh_bus import open_bus
-    from shared.mavlink.parameters import params_file_text
+    from shared.mavlink.parameters import INTEGER_TYPES, params_file_text
     from shared.messages.vehicle import ParametersRequest, VehicleParameters
 
     try:
@@ -338,7 +339,8 @@ def cmd_params(args: argparse.Namespace, settings: MdsSettings) -> int:
         if not args.out:
             for name in sorted(reply.values):
                 value = reply.values[name]
-                print(f"  {name:<16} {int(value) if reply.types.get(name) in (1, 2, 3, 4, 5, 6) else value:g}")
+                shown = int(value) if reply.types.get(name) in INTEGER_TYPES else value
+                print(f"  {name:<16} {shown:g}")
         else:
             print(f"wrote {args.out}")
     if unknown:

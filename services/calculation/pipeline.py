@@ -21,7 +21,9 @@ from shared.mavlink.translation import ACCEPTANCE_RADIUS_M, PROFILES, SETTLE_S
 from shared.messages.mavlink import MavMission
 from shared.messages.mission import MissionSpec
 
-__all__ = ["DEFAULT_GUIDANCE_SOURCE", "CalcProducts", "Progress", "calculate", "flown_guidance", "write_outputs"]
+__all__ = [
+    "DEFAULT_GUIDANCE_SOURCE", "CalcProducts", "Progress", "calculate", "flown_guidance", "write_outputs",
+]
 
 DEFAULT_GUIDANCE_SOURCE = "PX4 v1.16.0 defaults"
 """What the prediction flies without the vehicle's own parameters (:class:`GuidanceParams` defaults,
@@ -66,7 +68,8 @@ def flown_guidance(mission: MissionSpec, vehicle: GuidanceParams, profile: str =
                             f"MPC_XY_VEL_MAX {vehicle.mpc_xy_vel_max_m_s:g} m/s: it flies "
                             f"{vehicle.mpc_xy_vel_max_m_s:g} m/s")
     if 2 in types and 3 in types:
-        flown = replace(flown, mpc_z_v_auto_up_m_s=v.vertical_speed_m_s, mpc_z_v_auto_dn_m_s=v.vertical_speed_m_s)
+        flown = replace(flown, mpc_z_v_auto_up_m_s=v.vertical_speed_m_s,
+                        mpc_z_v_auto_dn_m_s=v.vertical_speed_m_s)
     elif max(vehicle.mpc_z_v_auto_up_m_s, vehicle.mpc_z_v_auto_dn_m_s) > v.vertical_speed_m_s:
         warnings.append(f"vehicle.vertical_speed_m_s {v.vertical_speed_m_s:g} m/s is not flown: a {profile} "
                         f"mission cannot set it, the vehicle climbs at MPC_Z_V_AUTO_UP "
@@ -169,7 +172,8 @@ def calculate(
         warnings.append(f"{len(missions)} uploads: a flight exceeds the vehicle's mission capacity")
     report("done", 1.0)
     return CalcProducts(mission=mission, plan=plan, missions=tuple(missions), prediction=prediction,
-                        files=files, warnings=tuple(warnings), guidance=flown, guidance_source=guidance_source)
+                        files=files, warnings=tuple(warnings), guidance=flown,
+                        guidance_source=guidance_source)
 
 
 def write_outputs(products: CalcProducts, out_dir: Path | str) -> list[Path]:

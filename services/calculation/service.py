@@ -63,7 +63,8 @@ def handle_request(request: CalcRequest, guidance_for: GuidanceLookup | None = N
     """Compute one mission; an :class:`~shared.errors.InputError` becomes the error reply's text.
 
     ``guidance_for`` finds the vehicle's parameters (none: PX4 v1.16.0 defaults)."""
-    guidance, source, extra = (None, DEFAULT_GUIDANCE_SOURCE, [])
+    guidance: GuidanceParams | None = None
+    source, extra = DEFAULT_GUIDANCE_SOURCE, list[str]()
     if guidance_for is not None and request.options.predict_trajectory:
         guidance, source, extra = guidance_for(request.mission.vehicle.id)
     products = calculate(request.mission, predict_trajectory=request.options.predict_trajectory,

@@ -132,7 +132,8 @@ def read_parameters(link: VehicleLink, table: ParameterTable, *, timeout_s: floa
     raise LinkError(f"parameters of {link.url}: {got} of {total} received within {timeout_s:g} s")
 
 
-def fetch_parameters(link_url: str, *, connect_timeout_s: float = 30.0, timeout_s: float = 60.0) -> ParameterTable:
+def fetch_parameters(link_url: str, *, connect_timeout_s: float = 30.0,
+                     timeout_s: float = 60.0) -> ParameterTable:
     """Open a link to the vehicle at ``link_url``, read its autopilot's parameters and close it (for
     scripts and benchmarks; the drone interface keeps its own table per vehicle)."""
     table = ParameterTable()

@@ -30,7 +30,7 @@ from shared.errors import InputError, MdsError
 from shared.messages.base import MdsMessage
 from shared.messages.measurement import AssignmentAck
 from shared.messages.telemetry import VehiclePosition
-from shared.messages.vehicle import ParametersRequest, VehicleCommand, VehicleCommandReply
+from shared.messages.vehicle import ParametersRequest, VehicleCommand, VehicleCommandReply, VehicleParameters
 from shared.runtime import ServiceContext, service_arg_parser
 
 __all__ = ["SERVICE", "FlightSession", "attach", "build_parser", "describe", "parse_vehicles"]
@@ -253,8 +253,10 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         controller.on_flight_end = flight_ended
         _vehicles[vehicle_id] = controller
         handles.append(_serve_commands(ctx.bus, controller, session))
-        handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest,
-                                     lambda request, c=controller: c.parameter_snapshot(request.names, wait_s=3.0)))
+        def parameters(request: ParametersRequest, c: VehicleController = controller) -> VehicleParameters:
+            return c.parameter_snapshot(request.names, wait_s=3.0)  # a read under way may finish first
+
+        handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest, parameters))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

@@ -117,7 +117,8 @@ def parse_params_file(text: str, *, source: str = "parameter file") -> dict[str,
         try:
             value = float(value_text)
         except ValueError:
-            raise InputError(f"{source} line {number}: value {value_text!r} of {name} is not a number") from None
+            raise InputError(f"{source} line {number}: value {value_text!r} of {name} "
+                             "is not a number") from None
         if not math.isfinite(value):
             raise InputError(f"{source} line {number}: value of {name} is not finite")
         values[name] = value

@@ -142,7 +142,8 @@ class Profile:
 
 
 PROFILES: dict[str, Profile] = {
-    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,), CAMERA_COMPONENTS[0]),
+    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,),
+                   CAMERA_COMPONENTS[0]),
     # ArduPilot keeps missions in storage sized per board; ~700 items is common on 2 MB boards.
     "generic": Profile("generic", 700, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT, (1, 2, 3)),
 }
@@ -254,7 +255,8 @@ def translate(
         if members:
             offset = members[0]
             flights += [(offset + a, offset + b) for a, b in
-                        _pack(blocks[members[0]:members[-1] + 1], capacity, overhead=_overhead(uses_video, prof))]
+                        _pack(blocks[members[0]:members[-1] + 1], capacity,
+                              overhead=_overhead(uses_video, prof))]
     if covered != len(middle):
         raise InputError(f"segments: the flights cover {covered} of the plan's {len(middle)} waypoints "
                          "between take-off and landing (each must be flown exactly once)")
