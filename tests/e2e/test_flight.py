@@ -52,6 +52,10 @@ def test_demo_flies_records_and_matches_the_prediction(
             if m.topic == position.topic]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
 
+    # predicted with the vehicle's own parameters, which the drone interface read from it over MAVLink
+    guidance = json.loads((out / "prediction" / "guidance.json").read_text())
+    assert guidance["source"] == "vehicle 1's parameters", guidance["source"]
+    assert "autopilot parameters: vehicle 1's parameters" in result.stdout
     report = json.loads((out / "evaluation" / "evaluation.json").read_text())
     print(json.dumps({k: report[k] for k in ("duration", "alignment", "measurements")}, indent=1))
     print("position RMS", report["position"]["rms_3d_m"])
