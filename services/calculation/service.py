@@ -19,7 +19,7 @@ from services.calculation.prediction import GuidanceParams
 from services.calculation.prediction.guidance import PX4_NAMES
 from shared.bus import keys
 from shared.bus.api import Bus, Handle
-from shared.errors import BusError
+from shared.errors import BusError, InputError
 from shared.mavlink.exports import plan_json
 from shared.mavlink.exports import wpl as wpl_text
 from shared.messages.calc import CalcReply, CalcRequest
@@ -56,7 +56,12 @@ def vehicle_guidance(bus: Bus, vehicle_id: str, timeout_s: float = 5.0
     if missing:
         warnings.append(f"vehicle {vehicle_id} has not reported {', '.join(missing)}: "
                         "predicted with PX4 v1.16.0's defaults for them")
-    return GuidanceParams.from_px4_params(reply.values), f"vehicle {vehicle_id}'s parameters", warnings
+    try:
+        guidance = GuidanceParams.from_px4_params(reply.values)
+    except InputError as exc:
+        raise InputError(f"vehicle {vehicle_id}'s own parameters cannot be flown by the prediction: "
+                         f"{exc}") from None
+    return guidance, f"vehicle {vehicle_id}'s parameters", warnings
 
 
 def handle_request(request: CalcRequest, guidance_for: GuidanceLookup | None = None) -> CalcReply:
