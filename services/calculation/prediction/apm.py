@@ -59,10 +59,21 @@ class ApmModel:
     """How fast the tilt follows the attitude setpoint: a first-order lag (the attitude loop's bandwidth)."""
     motor_time_constant_s: float = 0.04
     """How fast the collective thrust follows its setpoint: a first-order lag (rotor spin-up)."""
+    estimate_noise_xy_m: float = 0.0
+    """Standard deviation (m, per horizontal axis) of the autopilot's position estimate about the
+    trajectory while the trajectory moves horizontally: PX4 slows its trajectory by the estimate's
+    distance behind it (the time stretch), so this scatter slows it on average. 0: not known (the
+    model's own tracking error only)."""
+    estimate_noise_still_xy_m: float = 0.0
+    """The same while the trajectory is still horizontally (hovering, climbing, descending)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             if f.name in ("name", "source"):
+                continue
+            if f.name in ("estimate_noise_xy_m", "estimate_noise_still_xy_m"):
+                if not math.isfinite(getattr(self, f.name)) or getattr(self, f.name) < 0:
+                    raise InputError(f"vehicle {self.name!r}: {f.name} must be zero or positive")
                 continue
             value = getattr(self, f.name)
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
@@ -236,7 +247,10 @@ CATALOG: dict[str, ApmModel] = {
             "(the same on every axis), SIH_T_TAU 0.05 s motor lag, MPC_TILTMAX_AIR 45 deg. Assumed: rotor "
             "speed 1000 rad/s at full thrust (b only scales rotor speed), 10 in (0.254 m) propellers and a "
             "4S 5000 mAh battery with hover efficiency 0.6 (SIH has no power model), attitude lag 0.15 s "
-            "(about 1 / MC_ROLL_P)."
+            "(about 1 / MC_ROLL_P). Estimate scatter, measured in PX4's logs of oblique_cylinder and "
+            "hv_tower: its horizontal estimate about its trajectory setpoint 0.27 m per axis (SD, zero "
+            "mean) while the trajectory moves horizontally (mean distance 0.33-0.35 m), 0.085 m while it "
+            "does not (mean distance 0.09-0.12 m: take-off, vertical legs, landing)."
         ),
         mass_kg=1.0,
         rotor_count=4,
@@ -257,6 +271,8 @@ CATALOG: dict[str, ApmModel] = {
         avionics_power_w=5.0,
         attitude_time_constant_s=0.15,
         motor_time_constant_s=0.05,
+        estimate_noise_xy_m=0.27,
+        estimate_noise_still_xy_m=0.085,
     ),
 }
 

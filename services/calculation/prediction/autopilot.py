@@ -40,6 +40,7 @@ the prediction benchmark compares two independent implementations, not one with 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -220,6 +221,66 @@ class VehicleTracking:
     attitude_time_constant_s: float = 0.0  # the tilt's lag behind the controller's thrust direction
     motor_time_constant_s: float = 0.0  # the thrust's lag behind the controller's collective
     tilt_max_deg: float = 45.0  # MPC_TILTMAX_AIR: bounds the horizontal integrator (PX4's anti-windup)
+    estimate_noise_xy_m: float = 0.0  # SD of PX4's horizontal estimate about a moving trajectory
+    estimate_noise_still_xy_m: float = 0.0  # ... about a trajectory still horizontally
+
+
+_MOVING_XY_M_S = 0.1
+"""Above this horizontal trajectory speed the estimate scatters as about a moving trajectory."""
+_GRID = 5.0  # noise-table extent, in standard deviations
+_STEP = 0.125  # noise-table step, in standard deviations
+
+
+@functools.lru_cache(maxsize=1)
+def _behind_table() -> tuple[np.ndarray, np.ndarray]:
+    """E[|e + n| 1{(e + n) . v >= 0}] / sigma for n ~ N(0, sigma^2 I) in the plane, over e's along-track
+    (a, positive: behind) and cross-track (c) components in sigmas, steps of _STEP; and E|e + n| / sigma
+    over |e| (a trajectory at rest, where PX4's test ``dot >= 0`` always holds). Midpoint quadrature on
+    a grid shared by e and n, so that the cross-track expectation is computed once per point."""
+    half = round(_GRID / _STEP)
+    z = (np.arange(-2 * half, 2 * half) + 0.5) * _STEP  # noise nodes, +-10 sigma, none at zero
+    w = np.exp(-0.5 * z * z)
+    w /= w.sum()
+    c = np.arange(half + 1) * _STEP
+    x = (np.arange(-3 * half, 3 * half) + 0.5) * _STEP  # every a + z that occurs
+    # F(x, c) = E over the cross-track noise of sqrt(x^2 + (c + n)^2)
+    f = np.sqrt(x[:, None, None] ** 2 + (c[None, :, None] + z[None, None, :]) ** 2) @ w
+    behind = np.empty((2 * half + 1, half + 1))
+    for k in range(-half, half + 1):
+        rows = slice(k + half, k + 5 * half)  # x = a + z for the 4 * half nodes z
+        behind[k + half] = np.where(x[rows, None] >= 0.0, f[rows], 0.0).T @ w
+    at_rest = f[half:5 * half].T @ w
+    return behind, at_rest
+
+
+def _interp_grid(table: np.ndarray, i: float, j: float) -> float:
+    i0, j0 = min(int(i), table.shape[0] - 2), min(int(j), table.shape[1] - 2)
+    fi, fj = i - i0, j - j0
+    return float((1 - fi) * ((1 - fj) * table[i0, j0] + fj * table[i0, j0 + 1])
+                 + fi * ((1 - fj) * table[i0 + 1, j0] + fj * table[i0 + 1, j0 + 1]))
+
+
+def expected_lag_behind(ex: float, ey: float, vx: float, vy: float, sigma: float) -> float:
+    """What PX4's time stretch sees on average: the estimate's distance behind the trajectory (0 when
+    ahead) for a model error ``(ex, ey)`` (trajectory minus vehicle), trajectory velocity ``(vx, vy)``
+    and estimate noise ``sigma`` per axis."""
+    speed = math.hypot(vx, vy)
+    if sigma <= 0.0:
+        return math.hypot(ex, ey) if ex * vx + ey * vy >= 0.0 else 0.0
+    behind, at_rest = _behind_table()
+    step_a = step_c = _STEP
+    if speed < 1e-9:
+        r = math.hypot(ex, ey) / sigma
+        if r >= _GRID:
+            return r * sigma
+        k = r / step_c
+        k0 = min(int(k), len(at_rest) - 2)
+        return float(sigma * ((1 - (k - k0)) * at_rest[k0] + (k - k0) * at_rest[k0 + 1]))
+    a = (ex * vx + ey * vy) / speed / sigma
+    c = abs(ex * vy - ey * vx) / speed / sigma
+    if abs(a) >= _GRID or c >= _GRID:
+        return math.hypot(a, c) * sigma if a >= 0.0 else 0.0
+    return sigma * _interp_grid(behind, (a + _GRID) / step_a, c / step_c)
 
 
 def _lag(time_constant_s: float) -> float:
@@ -471,9 +532,11 @@ class _Model:
         stretch = 1.0
         tr = self.tracker
         if tr is not None and tr.c.xy_err_max_m > 0.0:
-            ex, ey = px - tr.p[0], py - tr.p[1]
-            if ex * vx + ey * vy >= 0.0:
-                stretch = 1.0 - min(math.hypot(ex, ey) / tr.c.xy_err_max_m, 1.0)
+            # on the estimate, which wanders about the trajectory: on average further behind than the model
+            moving = vx * vx + vy * vy > _MOVING_XY_M_S ** 2
+            sigma = tr.c.estimate_noise_xy_m if moving else tr.c.estimate_noise_still_xy_m
+            lag = expected_lag_behind(px - tr.p[0], py - tr.p[1], vx, vy, sigma)
+            stretch = 1.0 - min(lag / tr.c.xy_err_max_m, 1.0)
         for ax in self.axes:  # all three axes, z included (PositionSmoothing::_generateTrajectory)
             ax.run(CYCLE_S * stretch)
         self.axes[0].max_a = self.axes[1].max_a = axy
