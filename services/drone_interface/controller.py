@@ -222,7 +222,8 @@ class VehicleController:
                 continue
             started = time.monotonic()
             try:
-                read_parameters(self.link, self.parameters, timeout_s=self._parameters_timeout_s)
+                with self._op_lock:  # not beside an upload: both are bursts on the one link
+                    read_parameters(self.link, self.parameters, timeout_s=self._parameters_timeout_s)
             except LinkError as exc:
                 _log.warning("parameters not read", extra={"vehicle": self.vehicle_id, "error": str(exc)})
                 self._stop.wait(10.0)
