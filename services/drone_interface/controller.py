@@ -217,13 +217,14 @@ class VehicleController:
     def _parameters_loop(self) -> None:
         """Read the parameter list once the autopilot is heard; again every 10 s until it is whole."""
         while not self._stop.is_set():
-            if self.phase in ("disconnected", "lost"):
+            # begun while nothing else is under way (an upload and the list are both bursts on the one
+            # link), but never holding the operation lock: an upload may come at any time
+            if self.phase in ("disconnected", "lost") or self._op_lock.locked():
                 self._stop.wait(0.2)
                 continue
             started = time.monotonic()
             try:
-                with self._op_lock:  # not beside an upload: both are bursts on the one link
-                    read_parameters(self.link, self.parameters, timeout_s=self._parameters_timeout_s)
+                read_parameters(self.link, self.parameters, timeout_s=self._parameters_timeout_s)
             except LinkError as exc:
                 _log.warning("parameters not read", extra={"vehicle": self.vehicle_id, "error": str(exc)})
                 self._stop.wait(10.0)
