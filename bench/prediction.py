@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from services.calculation.outputs import load_mission
-from services.calculation.pipeline import calculate, write_outputs
+from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE, calculate, write_outputs
 from services.calculation.prediction import GuidanceParams, WeatherModel, resolve_vehicle
 from services.drone_interface.evaluation import (
     detect_liftoff,
@@ -77,7 +77,7 @@ def fly(name: str, speed_factor: float, work: Path, instance: int,
         guidance = GuidanceParams.from_px4_params(fetch_parameters(f"udpin:127.0.0.1:{px4.api_port}").values())
     try:
         products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)), guidance=guidance,
-                             guidance_source="PX4 SITL, read over MAVLink" if guidance else "PX4 v1.16.0 defaults")
+                             guidance_source="PX4 SITL, read over MAVLink" if guidance else DEFAULT_GUIDANCE_SOURCE)
         prediction_dir = work / name / "prediction"
         write_outputs(products, prediction_dir)
         if len(products.missions) > 1:

@@ -246,7 +246,7 @@ def _progress_printer(enabled: bool) -> Callable[[str, float], None] | None:
 
 def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.calculation.outputs import load_mission
-    from services.calculation.pipeline import calculate, write_outputs
+    from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE, calculate, write_outputs
 
     mission = load_mission(args.mission)
     weather = None
@@ -258,7 +258,7 @@ def cmd_calc(args: argparse.Namespace, settings: MdsSettings) -> int:
         except ValueError:
             raise InputError(f"--wind: expected EAST,NORTH in m/s, got {args.wind!r}") from None
         weather = WeatherModel(wind_enu_m_s=(east, north, 0.0))
-    guidance, source = None, "PX4 v1.16.0 defaults"
+    guidance, source = None, DEFAULT_GUIDANCE_SOURCE
     if args.params:
         from services.calculation.prediction import GuidanceParams
         from shared.mavlink.parameters import parse_params_file

@@ -12,7 +12,6 @@ the answer to a ``PARAM_SET``) updates the table too, so it stays the vehicle's 
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
 from typing import Any
@@ -21,8 +20,6 @@ from services.drone_interface.link import LinkError, VehicleLink
 from shared.mavlink.parameters import decode_wire, param_id
 
 __all__ = ["ParameterTable", "fetch_parameters", "read_parameters"]
-
-_log = logging.getLogger(__name__)
 
 _NO_INDEX = 65535
 """``param_index`` of a PARAM_VALUE that is not part of a list (PX4 sends it after a change)."""
@@ -64,7 +61,7 @@ class ParameterTable:
             self._cond.notify_all()
 
     def missing(self) -> list[int]:
-        """Indices of the list not received yet (everything unknown before the first PARAM_VALUE)."""
+        """Indices of the list not received yet (none known before the first PARAM_VALUE gives the count)."""
         with self._cond:
             if self.count is None:
                 return []

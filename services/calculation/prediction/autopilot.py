@@ -268,19 +268,18 @@ def expected_lag_behind(ex: float, ey: float, vx: float, vy: float, sigma: float
     if sigma <= 0.0:
         return math.hypot(ex, ey) if ex * vx + ey * vy >= 0.0 else 0.0
     behind, at_rest = _behind_table()
-    step_a = step_c = _STEP
     if speed < 1e-9:
         r = math.hypot(ex, ey) / sigma
         if r >= _GRID:
             return r * sigma
-        k = r / step_c
+        k = r / _STEP
         k0 = min(int(k), len(at_rest) - 2)
         return float(sigma * ((1 - (k - k0)) * at_rest[k0] + (k - k0) * at_rest[k0 + 1]))
     a = (ex * vx + ey * vy) / speed / sigma
     c = abs(ex * vy - ey * vx) / speed / sigma
     if abs(a) >= _GRID or c >= _GRID:
         return math.hypot(a, c) * sigma if a >= 0.0 else 0.0
-    return sigma * _interp_grid(behind, (a + _GRID) / step_a, c / step_c)
+    return sigma * _interp_grid(behind, (a + _GRID) / _STEP, c / _STEP)
 
 
 def _lag(time_constant_s: float) -> float:
