@@ -35,7 +35,7 @@ from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.parameters import ParameterTable, read_parameters
 from services.drone_interface.px4 import MAV_RESULT, mode_name
 from services.drone_interface.readiness import MAV_SYS_STATUS_PREARM_CHECK, VehicleReadiness, not_ready
-from services.drone_interface.transfer import TransferError, download, items_differ, upload_verified
+from services.drone_interface.transfer import TransferError, clear, download, items_differ, upload_verified
 from shared.geodesy import wrap_deg_360
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavItem, MavMission
@@ -148,6 +148,7 @@ class VehicleController:
         self._lost_since: float | None = None
         self._check_mission_total = False
         self._uploaded: tuple[MavItem, ...] = ()  # the mission items last verified aboard
+        self._aboard: MavMission | None = None  # the whole mission (items, fence, rally) they came with
         self._verify_aboard = 0  # read-backs still to try after a link loss
         self.cameras: set[int] = set()
         self.captures = CaptureLedger()
@@ -382,6 +383,7 @@ class VehicleController:
                     self.mission_id = None
                     self.mission_items = len(aboard)
                     self._uploaded = ()
+                    self._aboard = None
                     more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
                     self.detail = (f"the mission aboard is not {mission_id} any more (changed while the link "
                                    f"was lost): {problems[0]}{more}; upload it again before starting")
@@ -593,49 +595,58 @@ class VehicleController:
             raise LinkError(f"vehicle {self.vehicle_id}: another upload, start or mission read-back is in "
                             "progress")
         try:
-            with self._lock:
-                self.check_upload(force=force)
-                self.mission_id = None  # from the first item sent the list aboard is not known any more
-                self.mission_items = 0
-                self._uploaded = ()
-            self._set_phase("uploading", f"uploading {len(mission.items)} items of {mission.mission_id}")
-            try:
-                took = upload_verified(self.link, mission.items, 0)
-                if mission.fence:
-                    took += upload_verified(self.link, mission.fence, 1)
-                if mission.rally:
-                    took += upload_verified(self.link, mission.rally, 2)
-            except LinkError as exc:
-                error = TransferError(f"vehicle {self.vehicle_id}: {exc}", getattr(exc, "code", None),
-                                      getattr(exc, "seq", None))
-                detail = f"upload of {mission.mission_id} failed: {exc}; no verified mission aboard"
-                with self._lock:
-                    if self.phase == "lost":  # the link went down under the transfer: idle once it is back
-                        self._phase_before_loss = "idle"
-                        self.detail = detail
-                        lost = True
-                    else:
-                        lost = False
-                if lost:
-                    self._publish_status()
-                else:
-                    self._set_phase("idle", detail)
-                raise error from exc
-            with self._lock:
-                self.mission_id = mission.mission_id
-                self.mission_items = len(mission.items)
-                self._uploaded = tuple(mission.items)
-                self.mission_finished = False
-                self.reached_seq = None
-                self._was_airborne = False
-                lost = self.phase == "lost"
-                if lost:
-                    self._phase_before_loss = "ready"
-            if not lost:
-                self._set_phase("ready", f"{len(mission.items)} items verified in {took:.2f} s")
-            return took
+            return self._upload(mission, force=force)
         finally:
             self._op_lock.release()
+
+    def _upload(self, mission: MavMission, *, force: bool = False, fresh: bool = False) -> float:
+        """:meth:`upload` under ``_op_lock``; ``fresh`` clears the list aboard first, so the vehicle
+        checks the upload afresh even when it is the list it already has (:func:`transfer.clear`)."""
+        with self._lock:
+            self.check_upload(force=force)
+            self.mission_id = None  # from the first item sent the list aboard is not known any more
+            self.mission_items = 0
+            self._uploaded = ()
+            self._aboard = None
+        self._set_phase("uploading", f"uploading {len(mission.items)} items of {mission.mission_id}")
+        try:
+            if fresh:
+                clear(self.link, 0)
+            took = upload_verified(self.link, mission.items, 0)
+            if mission.fence:
+                took += upload_verified(self.link, mission.fence, 1)
+            if mission.rally:
+                took += upload_verified(self.link, mission.rally, 2)
+        except LinkError as exc:
+            error = TransferError(f"vehicle {self.vehicle_id}: {exc}", getattr(exc, "code", None),
+                                  getattr(exc, "seq", None))
+            detail = f"upload of {mission.mission_id} failed: {exc}; no verified mission aboard"
+            with self._lock:
+                if self.phase == "lost":  # the link went down under the transfer: idle once it is back
+                    self._phase_before_loss = "idle"
+                    self.detail = detail
+                    lost = True
+                else:
+                    lost = False
+            if lost:
+                self._publish_status()
+            else:
+                self._set_phase("idle", detail)
+            raise error from exc
+        with self._lock:
+            self.mission_id = mission.mission_id
+            self.mission_items = len(mission.items)
+            self._uploaded = tuple(mission.items)
+            self._aboard = mission
+            self.mission_finished = False
+            self.reached_seq = None
+            self._was_airborne = False
+            lost = self.phase == "lost"
+            if lost:
+                self._phase_before_loss = "ready"
+        if not lost:
+            self._set_phase("ready", f"{len(mission.items)} items verified in {took:.2f} s")
+        return took
 
     def wait_ready(self, timeout_s: float | None = None) -> None:
         """Wait until the vehicle reported a home position and a 3D fix, asking for its home position
@@ -675,22 +686,39 @@ class VehicleController:
             self.wait_ready(ready_timeout_s)
             self.wait_mission_total()
             self._begin_flight_captures()
+            within_s = ready_timeout_s if ready_timeout_s is not None else self._ready_timeout_s
             try:
-                self._arm(ready_timeout_s if ready_timeout_s is not None else self._ready_timeout_s)
-            except CommandRefused:
-                raise  # the vehicle said no: it is not armed
-            except LinkError:
-                self._disarm_after_failed_start()  # the ack may be what got lost
-                raise
-            with self._lock:  # the ack says armed now; the next heartbeat may come a second later
-                self.armed = True
-            self._publish_status()
-            try:
-                self._start_mission(valid_within_s=5.0)
-            except LinkError:
-                self._disarm_after_failed_start()
-                raise
+                self._arm_and_start(within_s)
+            except CommandRefused as exc:
+                aboard = self._aboard
+                if "no valid mission" not in str(exc).lower() or aboard is None or self.armed:
+                    raise
+                # PX4 checks a list only when it changes; a check it lost (a dataman timeout under load:
+                # "mission check failed") never comes back for the same list: clear it and upload again
+                _log.warning("mission refused as invalid: uploading it afresh for a new check",
+                             extra={"vehicle": self.vehicle_id, "mission": mission_id})
+                self._upload(aboard, fresh=True)
+                self.wait_mission_total()
+                self._arm_and_start(within_s)
             self._set_phase("flying", f"mission {mission_id} started")
+
+    def _arm_and_start(self, within_s: float) -> None:
+        """Arm, then start the mission; a start the vehicle refuses disarms it again."""
+        try:
+            self._arm(within_s)
+        except CommandRefused:
+            raise  # the vehicle said no: it is not armed
+        except LinkError:
+            self._disarm_after_failed_start()  # the ack may be what got lost
+            raise
+        with self._lock:  # the ack says armed now; the next heartbeat may come a second later
+            self.armed = True
+        self._publish_status()
+        try:
+            self._start_mission(valid_within_s=5.0)
+        except LinkError:
+            self._disarm_after_failed_start()
+            raise
 
     def _disarm_after_failed_start(self) -> None:
         """Best effort: leave a vehicle still on the ground disarmed, as it was before the start."""

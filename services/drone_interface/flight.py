@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from services.drone_interface.controller import CommandRefused, VehicleController
+from services.drone_interface.controller import VehicleController
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.recording import FlightRecorder
 from shared.bus import keys
@@ -74,15 +74,7 @@ def fly_recorded(link_url: str, mission: MavMission, recording: Path, *, vehicle
         if controller.phase != "idle":
             raise LinkError(f"no heartbeat from {link_url} within {connect_timeout_s:g} s")
         controller.upload(mission)
-        try:
-            controller.start(mission.mission_id)
-        except CommandRefused as exc:
-            if "no valid mission" not in str(exc).lower():
-                raise
-            # PX4 SITL under load: its mission check can fail on a dataman timeout ("mission check
-            # failed"), leaving the upload invalid for good; a fresh upload is checked afresh
-            controller.upload(mission, force=True)
-            controller.start(mission.mission_id)
+        controller.start(mission.mission_id)
         deadline = time.monotonic() + flight_timeout_s
         while controller.phase != "landed" and time.monotonic() < deadline:
             time.sleep(0.2)

@@ -23,7 +23,7 @@ from services.drone_interface.px4 import MAV_MISSION_RESULT
 from shared.geodesy import deg_to_dege7, dege7_to_deg
 from shared.messages.mavlink import MavItem, canonical_frame
 
-__all__ = ["TransferError", "download", "items_differ", "upload", "upload_verified"]
+__all__ = ["TransferError", "clear", "download", "items_differ", "upload", "upload_verified"]
 
 _GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
 _RETRYABLE = {"OPERATION_CANCELLED"}
@@ -119,6 +119,32 @@ def upload(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0, *
             last = _encode(link, items[seq])
             link.send(last)
             timeout = item_timeout_s * 2  # the vehicle re-requests after its own item timeout
+    finally:
+        link.release(waiter)
+
+
+def clear(link: VehicleLink, mission_type: int = 0, *, timeout_s: float = 1.5, retries: int = 3) -> None:
+    """MISSION_CLEAR_ALL, answered by MISSION_ACK; :class:`TransferError` on refusal or silence.
+
+    PX4 checks a mission only when its list changes (its ``mission_id``, the CRC of the items): an
+    identical list uploaded again after a check that failed for want of time (a dataman timeout under
+    load) is never checked again. Clearing first makes the next upload a change."""
+    name = _MISSION_TYPE_NAMES.get(mission_type, str(mission_type))
+    waiter = link.expect({"MISSION_ACK"}, lambda m: getattr(m, "mission_type", 0) == mission_type)
+    try:
+        for _ in range(retries + 1):
+            link.send(link.mav.mission_clear_all_encode(link.target_system, link.target_component,
+                                                        mission_type))
+            msg = link.wait(waiter, timeout_s)
+            if msg is None:
+                continue
+            if msg.type != 0:
+                raise TransferError(f"{name} clear refused by the vehicle: "
+                                    f"{MAV_MISSION_RESULT.get(msg.type, str(msg.type))}",
+                                    code=MAV_MISSION_RESULT.get(msg.type, str(msg.type)))
+            return
+        raise TransferError(f"{name} clear: no answer to MISSION_CLEAR_ALL ({retries + 1} tries of "
+                            f"{timeout_s:g} s)")
     finally:
         link.release(waiter)
 

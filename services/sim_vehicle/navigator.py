@@ -227,6 +227,8 @@ class Navigator:
         self.mission: list[MissionItem] = []
         self.mission_valid = True
         self._mission_checked_s = 0.0
+        self._mission_id: int | None = 0
+        self.failing_checks = 0
         self.mission_invalid_reason = ""
         self.fence = _Fence()
         self.rally_ned_m: list[tuple[float, float, float]] = []
@@ -331,16 +333,29 @@ class Navigator:
         self.events.append(StatusText(severity, text[:50]))
 
     # ------------------------------------------------------------------ storage
-    def set_mission(self, items: list[MissionItem]) -> None:
-        """Replace the mission (after an upload or a clear) and check its feasibility."""
+    def set_mission(self, items: list[MissionItem], mission_id: int | None = None) -> None:
+        """Replace the mission (after an upload or a clear) and check its feasibility.
+
+        As PX4's navigator, only a list that differs from the one aboard (``mission_id``, the CRC of its
+        items) is checked: the same list stored again keeps the verdict it had. ``failing_checks`` > 0
+        makes the next checks fail for want of time, as PX4's does when its dataman times out under
+        load ("mission check failed"); such a list stays invalid until a different one arrives."""
+        changed = mission_id is None or mission_id != self._mission_id
+        self._mission_id = mission_id
         self.mission = list(items)
         self.current_seq = 0
         self.last_reached_seq = -1
         self.mission_finished = False
         self._jump_counts.clear()
         self._item = _ItemProgress()
-        self.mission_valid, self.mission_invalid_reason = self._feasible(self.mission)
+        if not changed:
+            return
         self._mission_checked_s = self.now_s + MISSION_CHECK_S
+        if self.failing_checks > 0 and self.mission:
+            self.failing_checks -= 1
+            self.mission_valid, self.mission_invalid_reason = False, "mission check failed"
+            return
+        self.mission_valid, self.mission_invalid_reason = self._feasible(self.mission)
         if not self.mission_valid:
             self._say(3, f"Mission rejected: {self.mission_invalid_reason}")
         if self.mode is FlightMode.MISSION and self.armed and not self.mission:
@@ -438,7 +453,8 @@ class Navigator:
 
     # ------------------------------------------------------------------ commands
     def prearm_failure(self) -> str | None:
-        """The first failing pre-arm check, as PX4 words it, or ``None`` if the vehicle may arm."""
+        """The first failing pre-arm check, as PX4 words it, or ``None`` if the vehicle may arm. An invalid
+        mission does not stop arming (PX4 v1.16: a mode requirement of Mission, refused at its start)."""
         if not self.home_set:
             return "Arming denied: home position not set"
         if self.gps_fix_type < 3:
@@ -446,8 +462,6 @@ class Navigator:
         bat_min = self.params["COM_ARM_BAT_MIN"] or self.params["BAT_LOW_THR"]
         if self.dyn.battery_remaining < bat_min:
             return "Arming denied: low battery"
-        if self.mission and not self.mission_valid:
-            return "Arming denied: mission invalid"
         if self.mode in (FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.STABILIZED):
             return "Arming denied: manual control lost"
         if self.mode is FlightMode.MISSION and not self.mission:
@@ -554,7 +568,7 @@ class Navigator:
     def mission_start(self, first: int, last: int | None) -> int:
         """``MAV_CMD_MISSION_START``: set the current item and switch to MISSION. As PX4's commander, it
         is denied until the navigator has checked the uploaded mission (MISSION_CHECK_S after it)."""
-        if not self.mission or self.now_s < self._mission_checked_s:
+        if not self.mission or not self.mission_valid or self.now_s < self._mission_checked_s:
             self._say(2, "Mission start denied! No valid mission")
             return ACK.DENIED
         if 0 <= first < len(self.mission):

@@ -39,7 +39,7 @@ from services.sim_vehicle.dynamics import (
 )
 from services.sim_vehicle.geo import ned_to_geodetic
 from services.sim_vehicle.mission_items import MISSION_TYPE, MissionItem
-from services.sim_vehicle.mission_protocol import MissionProtocol
+from services.sim_vehicle.mission_protocol import MissionProtocol, mission_crc32
 from services.sim_vehicle.navigator import (
     CameraAction,
     CurrentChanged,
@@ -114,6 +114,8 @@ class SimVehicleConfig(BaseModel):
     attitude_time_constant_s: float = Field(0.10, gt=0.0, description="first-order lag of the tilt")
     motor_time_constant_s: float = Field(0.04, gt=0.0, description="first-order lag of the thrust")
     hover_power_w: float = Field(180.0, gt=0.0)
+    mission_check_failures: int = Field(0, ge=0, description="the next N mission checks fail as PX4's do "
+                                        "when its dataman times out under load (fault injection)")
 
     @model_validator(mode="after")
     def _check(self) -> SimVehicleConfig:
@@ -208,6 +210,7 @@ class SimVehicle:
         self.params = ParamTable({"MAV_SYS_ID": self.system_id, **config.params})
         home = Home(config.home_latitude_deg, config.home_longitude_deg, config.home_altitude_amsl_m)
         self.nav = Navigator(self.dynamics, self.params, home)
+        self.nav.failing_checks = config.mission_check_failures
         self.camera = Camera()
         self.commands = CommandHandler(self.nav, self.camera, lambda: self.clock.now_s)
         self.mission = MissionProtocol(
@@ -229,7 +232,7 @@ class SimVehicle:
     def store(self, mission_type: int, items: list[MissionItem]) -> None:
         """Take a completed upload of ``mission_type`` (mission, fence or rally) as the vehicle's own."""
         if mission_type == MISSION_TYPE.MISSION:
-            self.nav.set_mission(items)
+            self.nav.set_mission(items, mission_crc32(items))
         elif mission_type == MISSION_TYPE.FENCE:
             self.nav.set_fence(items)
         elif mission_type == MISSION_TYPE.RALLY:

@@ -53,7 +53,7 @@ class Vehicle:
 @contextmanager
 def vehicle(
     instance: int, loss: float = 0.0, *, speed_factor: float = 1.0, link_timeout_s: float = 1.5,
-    gcs_port: int | None = None, params: dict[str, float] | None = None,
+    gcs_port: int | None = None, params: dict[str, float] | None = None, mission_check_failures: int = 0,
 ) -> Iterator[Vehicle]:
     relay_port, ground_port = free_udp_port(), free_udp_port()
     stop = threading.Event()
@@ -68,6 +68,7 @@ def vehicle(
         home_longitude_deg=HOME[1],
         home_altitude_amsl_m=HOME[2],
         params=params or {},
+        mission_check_failures=mission_check_failures,
     )
     # the ground side listens before the vehicle boots, so its first heartbeat is heard (under a low
     # speed factor the next one is seconds of wall time later)
@@ -344,3 +345,24 @@ def test_a_start_right_after_the_upload_waits_for_the_vehicle_to_check_the_missi
         # arm, then at least one denied start and the accepted one
         assert v.relay.frames(COMMAND_LONG, TO_VEHICLE) - starts_before >= 3
         assert controller.armed
+
+
+MISSION_CLEAR_ALL = 45
+
+
+def test_a_mission_whose_check_the_vehicle_lost_is_uploaded_afresh_and_flown() -> None:
+    """PX4 under load can lose its check of an upload to a dataman timeout ("mission check failed"); it
+    checks a list again only when the list changes, so the same mission stays invalid however often it is
+    uploaded. The start that PX4 then refuses ("No valid mission") makes the controller clear the list and
+    upload it again, which PX4 does check, and fly."""
+    with vehicle(91, mission_check_failures=1) as v:
+        controller = v.controller
+        mission = small_mission("m-lost-check", 5)
+        controller.upload(mission)
+        controller.upload(mission)  # the same list again: no new check, still invalid
+        clears_before = v.relay.frames(MISSION_CLEAR_ALL, TO_VEHICLE)
+        controller.start("m-lost-check")
+        assert controller.phase == "flying" and controller.mission_id == "m-lost-check"
+        assert v.relay.frames(MISSION_CLEAR_ALL, TO_VEHICLE) - clears_before == 1
+        wait_for(lambda: v.truth.latest is not None and v.truth.latest.mode == "MISSION", 10,
+                 "the vehicle flying its mission", lambda: v.truth.latest)

@@ -80,13 +80,32 @@ def test_prearm_battery_threshold_both_sides() -> None:
     assert nav.arm() == ACK.ACCEPTED
 
 
-def test_invalid_mission_blocks_arming() -> None:
+def test_an_invalid_mission_arms_but_does_not_start() -> None:
+    """PX4 v1.16: a valid mission is a requirement of the Mission mode, not of arming; MISSION_START is
+    what it refuses ("Mission start denied! No valid mission", as the e2e PX4 test sees)."""
     nav = _nav(GF_MAX_HOR_DIST=100.0)
     nav.set_mission([_wp(0, 500.0, 0.0, 10.0)])
-    assert not nav.mission_valid
-    assert nav.arm() == ACK.DENIED and "mission" in _texts(nav)[-1]
+    assert not nav.mission_valid and "Mission rejected" in _texts(nav)[-1]
+    nav.now_s += 1.0
+    assert nav.arm() == ACK.ACCEPTED
+    assert nav.mission_start(0, None) == ACK.DENIED and "No valid mission" in _texts(nav)[-1]
     nav.set_mission([_wp(0, 90.0, 0.0, 10.0)])
-    assert nav.mission_valid and nav.arm() == ACK.ACCEPTED
+    nav.now_s += 1.0
+    assert nav.mission_valid and nav.mission_start(0, None) == ACK.ACCEPTED
+
+
+def test_the_same_list_stored_again_keeps_its_verdict() -> None:
+    """PX4 checks a list only when its CRC changes: a check lost under load stays lost for that list."""
+    nav = _nav()
+    nav.failing_checks = 1
+    items = [_wp(0, 90.0, 0.0, 10.0)]
+    nav.set_mission(items, mission_id=1234)
+    assert not nav.mission_valid
+    nav.set_mission(items, mission_id=1234)
+    assert not nav.mission_valid
+    nav.set_mission([], mission_id=0)  # cleared
+    nav.set_mission(items, mission_id=1234)
+    assert nav.mission_valid
 
 
 def test_mission_runs_items_in_order_with_hold_time_camera_gimbal_and_lands() -> None:
