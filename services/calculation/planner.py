@@ -165,7 +165,7 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
     report("sampling", 0.1)
     batches: list[_Batch] = []
     cols: dict[str, list[FloatArray]] = {
-        k: [] for k in ("pos", "smp", "nrm", "yaw", "tilt", "own", "dmin", "tmin", "tmax")
+        k: [] for k in ("pos", "smp", "nrm", "yaw", "tilt", "own", "dmin", "tmin", "tmax", "std")
     }
     failures: list[NDArray[np.object_]] = []
     offset = 0
@@ -182,11 +182,14 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
             sensor = sensors[process.sensor_id]
             for sub in process.subfigures or (type(insp.shape).SUBFIGURES[0],):
                 for ss in g.samples(sub, steps):
-                    res = apply_strategy(ss, insp.strategy, insp.standoff.med_m)
+                    band = (insp.standoff.min_m, insp.standoff.max_m)
+                    res = apply_strategy(ss, insp.strategy, insp.standoff.med_m, band)
                     n = len(ss)
                     batches.append(_Batch(i, k, ss, offset))
                     offset += n
                     cols["pos"].append(res.positions_enu_m)
+                    assert res.standoff_m is not None  # every geometry gives its sub-figures' distance
+                    cols["std"].append(res.standoff_m)
                     cols["smp"].append(ss.points_enu_m)
                     cols["nrm"].append(
                         ss.normals_enu if ss.normals_enu is not None else np.full((n, 3), np.nan)
@@ -200,7 +203,9 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
                     failures.append(res.failure)
         report("sampling", 0.1 + 0.3 * (i + 1) / len(mission.inspections))
     pos, smp, nrm = (np.vstack(cols[c]) for c in ("pos", "smp", "nrm"))
-    yaw, tilt, dmin, tmin, tmax = (np.concatenate(cols[c]) for c in ("yaw", "tilt", "dmin", "tmin", "tmax"))
+    yaw, tilt, dmin, tmin, tmax, std = (
+        np.concatenate(cols[c]) for c in ("yaw", "tilt", "dmin", "tmin", "tmax", "std")
+    )
     own = np.concatenate(cols["own"]).astype(np.intp)
     failure = np.concatenate(failures)
     n_all = len(pos)
@@ -327,7 +332,8 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
     gc.disable()
     try:
         flight, measurement = _build_messages(
-            mission, frame, rows, leg_issues, members, batches, smp, nrm, reasons, pos, yaw, tilt, warnings
+            mission, frame, rows, leg_issues, members, batches, smp, nrm, std, reasons, pos, yaw, tilt,
+            warnings,
         )
     finally:
         if collecting:
@@ -547,6 +553,7 @@ def _build_messages(
     batches: list[_Batch],
     smp: FloatArray,
     nrm: FloatArray,
+    std: FloatArray,
     reasons: list[list[tuple[str, str, str | None]]],
     pos: FloatArray,
     yaw: FloatArray,
@@ -593,9 +600,7 @@ def _build_messages(
     geo = frame.enu_to_geodetic(positions + np.array([0.0, 0.0, frame.altitude_m])).tolist()
     yaw_w = wrap_deg_360(np.array([r[1] for r in rows], dtype=float))
     tilt_w = np.clip(np.array([r[2] for r in rows], dtype=float), -90.0, 90.0)
-    standoffs = np.where(
-        cand >= 0, np.linalg.norm(positions - smp[np.maximum(cand, 0)], axis=1), np.nan
-    ).tolist()
+    standoffs = np.where(cand >= 0, std[np.maximum(cand, 0)], np.nan).tolist()
     pos_l, yaw_l, tilt_l = positions.tolist(), yaw_w.tolist(), tilt_w.tolist()
     waypoints: list[p.Waypoint] = []
     items: list[p.WaypointMeasurements] = []

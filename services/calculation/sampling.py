@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.calculation.geometry import ConicalQuadric, plane_basis, polygon_sdf_2d
+from services.calculation.subfigures import SubfigureDistance
 
 __all__ = [
     "ConicalSurface",
@@ -121,6 +122,8 @@ class SampleSet:
     surface : the cylinder / cone for those elements.
     runs : the visit pattern: index arrays of consecutive sweeps (generators of a wall, rows of a face,
         rings of a disc); the pattern visits them in order, reversing every other one.
+    distance : the distance field of the whole sub-figure as it is (bounded, with its ends, edges and
+        curvature; :mod:`~services.calculation.subfigures`), against which the standoff band is held.
     """
 
     subfigure: str
@@ -130,6 +133,7 @@ class SampleSet:
     tangents_enu: FloatArray | None = None
     surface: ConicalSurface | None = None
     runs: tuple[IntArray, ...] = field(default=())
+    distance: SubfigureDistance | None = None
 
     def __post_init__(self) -> None:
         if not self.runs:

@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,6 +76,14 @@ from services.calculation.sampling import (
     face_grid,
     segment_count,
     segment_samples,
+)
+from services.calculation.subfigures import (
+    CURVE_SEGMENTS,
+    WALL_GENERATORS,
+    PlanarRegionDistance,
+    PointDistance,
+    SegmentsDistance,
+    SubfigureDistance,
 )
 from shared.errors import InputError
 from shared.messages import mission as m
@@ -131,9 +139,18 @@ class ShapeGeometry(ABC):
     normals_defined: bool = True
     """False for points and free curves, where normal illumination is ambiguous."""
 
-    @abstractmethod
     def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
-        """Sample sets of a sub-figure (a group such as ``lateral_faces`` yields one per face)."""
+        """Sample sets of a sub-figure (a group such as ``lateral_faces`` yields one per face), each with
+        the distance field of its own sub-figure."""
+        return [replace(ss, distance=self.distance(ss.subfigure)) for ss in self._samples(subfigure, steps)]
+
+    @abstractmethod
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+        """The sample sets, without their distance fields."""
+
+    @abstractmethod
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        """The distance field of one sub-figure (one face or edge of a group) as it is."""
 
     @abstractmethod
     def collider(self, id: str) -> Collider:
@@ -150,8 +167,11 @@ class PointGeometry(ShapeGeometry):
     def __init__(self, point: FloatArray) -> None:
         self.point = point
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         return [SampleSet(subfigure, self.point[None, :].copy(), None, "point")]
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        return PointDistance(self.point)
 
     def collider(self, id: str) -> Collider:
         return PointCollider.build(id, self.point)
@@ -176,7 +196,7 @@ class PolylineGeometry(ShapeGeometry):
             raise InputError(f"{field}.{name}: coincides with the previous point (a zero-length segment)")
         self.vertices = vertices
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         step = steps.linear(subfigure)
         pts, tans = [], []
         for k, (a, b) in enumerate(zip(self.vertices[:-1], self.vertices[1:], strict=True)):
@@ -185,6 +205,9 @@ class PolylineGeometry(ShapeGeometry):
             pts.append(seg)
             tans.append(np.broadcast_to(b - a, seg.shape))
         return [_curve_set(subfigure, np.vstack(pts), np.vstack(tans), None)]
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        return SegmentsDistance.chain(self.vertices)
 
     def collider(self, id: str) -> Collider:
         return PolylineCollider.build(id, self.vertices)
@@ -237,7 +260,7 @@ class CatenaryGeometry(ShapeGeometry):
         a, x0 = self.a_m, self.x0_m
         return a * (np.sinh((x - x0) / a) + math.sinh(x0 / a))
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         a, x0 = self.a_m, self.x0_m
         total = float(self.arc_length(np.array([self.span_m]))[0])
         s = np.linspace(0.0, total, segment_count(total, steps.linear(subfigure)))
@@ -245,6 +268,9 @@ class CatenaryGeometry(ShapeGeometry):
         x[-1] = self.span_m
         tangent = self.direction + np.sinh((x - x0) / a)[:, None] * np.array([0.0, 0.0, 1.0])
         return [_curve_set(subfigure, self.point_at(x), tangent, None)]
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        return SegmentsDistance.chain(self.point_at(np.linspace(0.0, self.span_m, CURVE_SEGMENTS + 1)))
 
     def collider(self, id: str) -> Collider:
         chain = self.point_at(np.linspace(0.0, self.span_m, 49))
@@ -316,7 +342,7 @@ class PolygonGeometry(ShapeGeometry):
         t = np.roll(self.vertices, -1, axis=0) - self.vertices
         return unit(np.cross(t, self.normal))
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         if subfigure == "surface":
             pts, runs = face_grid(self.vertices, self.normal, steps.linear(subfigure))
             return [
@@ -325,6 +351,11 @@ class PolygonGeometry(ShapeGeometry):
         nxt = np.roll(self.vertices, -1, axis=0)
         loops = list(zip(self.vertices, nxt, self.edge_normals(), strict=True))
         return [_edges_set(subfigure, loops, steps.linear(subfigure))]
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        if subfigure == "surface":
+            return PlanarRegionDistance.of(self.vertices, self.normal)
+        return SegmentsDistance.chain(self.vertices, closed=True)
 
     def collider(self, id: str) -> Collider:
         return PlateCollider.build(id, self.vertices, self.normal)
@@ -341,7 +372,7 @@ class CircleGeometry(ShapeGeometry):
         self.center, self.radius_m, self.normal = center, radius_m, unit(normal)
         self.rotation = axis_rotation(self.normal)
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         n_theta = angle_count(steps.angular(subfigure))
         theta = np.arange(n_theta) * (2.0 * np.pi / n_theta)
         radial = np.cos(theta)[:, None] * self.rotation[:, 0] + np.sin(theta)[:, None] * self.rotation[:, 1]
@@ -351,6 +382,15 @@ class CircleGeometry(ShapeGeometry):
         rim = self.center + self.radius_m * radial
         pts, runs = _polar_section(self.center, rim, steps.linear(subfigure))
         return [SampleSet(subfigure, pts, np.broadcast_to(self.normal, pts.shape).copy(), "plane", runs=runs)]
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        theta = np.arange(CURVE_SEGMENTS, dtype=np.float64) * (2.0 * np.pi / CURVE_SEGMENTS)
+        rim = self.center + self.radius_m * (
+            np.cos(theta)[:, None] * self.rotation[:, 0] + np.sin(theta)[:, None] * self.rotation[:, 1]
+        )
+        if subfigure == "circumference":
+            return SegmentsDistance.chain(rim, closed=True)
+        return PlanarRegionDistance.of(rim, self.normal)
 
     def collider(self, id: str) -> Collider:
         return DiscCollider(
@@ -550,7 +590,7 @@ class ConicalGeometry(ShapeGeometry):
             face_n = -self.base_normal if which == "bottom" else self.base_normal
         return pts, face_n
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         if subfigure == "wall":
             return [self._wall(subfigure, steps)]
         if subfigure == "apex":
@@ -574,6 +614,20 @@ class ConicalGeometry(ShapeGeometry):
             center = self.base + self.axis_vector * float(((point - self.base) @ n) / (self.axis_vector @ n))
         pts, runs = _polar_section(center, rim, steps.linear(subfigure))
         return [SampleSet(subfigure, pts, np.broadcast_to(face_n, pts.shape).copy(), "plane", runs=runs)]
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        if subfigure == "apex":
+            return PointDistance(self.base + self.axis_vector)
+        if subfigure == "wall":
+            theta = np.arange(WALL_GENERATORS, dtype=np.float64) * (2.0 * np.pi / WALL_GENERATORS)
+            b, d, _ = self._generators(theta)
+            tb, tt = self._t_range(theta)
+            return SegmentsDistance(b + tb[:, None] * d, b + tt[:, None] * d)
+        theta = np.arange(CURVE_SEGMENTS, dtype=np.float64) * (2.0 * np.pi / CURVE_SEGMENTS)
+        rim, face_n = self._rim(theta, "top" if subfigure.startswith("top") else "bottom")
+        if subfigure.endswith("circumference"):
+            return SegmentsDistance.chain(rim, closed=True)
+        return PlanarRegionDistance.of(rim, face_n)
 
     def apex_normal(self) -> FloatArray:
         """Unit normal of a cone's apex sample: the axis of a right cone; for an oblique one the mean of
@@ -663,7 +717,7 @@ class PolyhedronGeometry(ShapeGeometry):
         family = subfigure.removesuffix("s") + "_"
         return [n for n in self.edges if n.startswith(family)]
 
-    def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
+    def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         if subfigure == "apex":
             assert self.apex is not None
             lat = [f.normal for n, f in self.faces.items() if n.startswith("lateral_face_")]
@@ -686,6 +740,16 @@ class PolyhedronGeometry(ShapeGeometry):
                     )
                 )
         return out
+
+    def distance(self, subfigure: str) -> SubfigureDistance:
+        if subfigure == "apex":
+            assert self.apex is not None
+            return PointDistance(self.apex)
+        if subfigure in self.faces:
+            face = self.faces[subfigure]
+            return PlanarRegionDistance.of(face.vertices, face.normal)
+        a, b, _ = self.edges[subfigure]
+        return SegmentsDistance.chain(np.array([a, b]))
 
     def collider(self, id: str) -> Collider:
         if self.top is not None:

@@ -39,7 +39,7 @@ from services.calculation.sampling import ConicalSurface, SampleSet
 from shared.geodesy import direction_enu_to_yaw_tilt_deg, yaw_tilt_deg_to_direction_enu
 from shared.messages import mission as m
 
-__all__ = ["StrategyResult", "apply_strategy", "constant_direction_standoff"]
+__all__ = ["BAND_TOLERANCE_M", "StrategyResult", "apply_strategy", "constant_direction_standoff", "hold_band"]
 
 FloatArray = NDArray[np.float64]
 _EPS = 1e-9
@@ -54,12 +54,15 @@ class StrategyResult:
     positions_enu_m : (N, 3) waypoints; rows of unsolved samples are NaN.
     yaw_deg, tilt_deg : (N,) compass yaw and tilt of the line of sight (NaN where unsolved).
     failure : (N,) object array: ``None`` or ``(code, detail)`` for samples with no waypoint.
+    standoff_m : (N,) distance from each waypoint to the nearest point of its sub-figure (NaN where
+        unsolved), or ``None`` where the band was not held (:func:`hold_band`).
     """
 
     positions_enu_m: FloatArray
     yaw_deg: FloatArray
     tilt_deg: FloatArray
     failure: NDArray[np.object_]
+    standoff_m: FloatArray | None = None
 
 
 def _mark(failure: NDArray[np.object_], mask: NDArray[np.bool_], value: tuple[str, str]) -> None:
@@ -179,7 +182,9 @@ def constant_direction_standoff(
     return lam, failure
 
 
-def apply_strategy(sample_set: SampleSet, strategy: m.Strategy, standoff_m: float) -> StrategyResult:
+def apply_strategy(
+    sample_set: SampleSet, strategy: m.Strategy, standoff_m: float, band_m: tuple[float, float] | None = None
+) -> StrategyResult:
     """Candidate waypoints for every sample of ``sample_set`` (vectorised).
 
     Parameters
@@ -187,12 +192,21 @@ def apply_strategy(sample_set: SampleSet, strategy: m.Strategy, standoff_m: floa
     sample_set : the samples (with normals unless the strategy is constant tilt and yaw).
     strategy : one of the mission strategies.
     standoff_m : ``d_med`` (m).
+    band_m : ``(d_min, d_max)``: held against the sample set's ``distance`` field (:func:`hold_band`);
+        ``None`` leaves the element solution as it is.
 
     Notes
     -----
     Normal illumination (paper eq. 4-5): ``w = s + d_med n``; the line of sight is ``-n``. Callers
     refuse it (and the normal-yaw strategy) beforehand where normals are undefined.
     """
+    result = _element_solution(sample_set, strategy, standoff_m)
+    if band_m is None or sample_set.distance is None:
+        return result
+    return hold_band(sample_set, result, standoff_m, band_m)
+
+
+def _element_solution(sample_set: SampleSet, strategy: m.Strategy, standoff_m: float) -> StrategyResult:
     s = sample_set.points_enu_m
     n_pts = len(s)
     failure = np.full(n_pts, None, dtype=object)
@@ -228,3 +242,74 @@ def apply_strategy(sample_set: SampleSet, strategy: m.Strategy, standoff_m: floa
     yaw = np.where(solved, yaw, np.nan)
     tilt = np.where(solved, tilt, np.nan)
     return StrategyResult(positions, yaw, tilt, failure)
+
+
+BAND_TOLERANCE_M = 1e-6
+"""Slack on the band's ends (m): the re-solved standoff converges to within a tenth of it."""
+_MARCH_STEPS = 400
+
+
+def hold_band(
+    sample_set: SampleSet, result: StrategyResult, standoff_m: float, band_m: tuple[float, float]
+) -> StrategyResult:
+    """Keep every waypoint inside the standoff band of its whole sub-figure, or reject it with a reason.
+
+    A waypoint is inside when the nearest point of the sub-figure (``sample_set.distance``, not the
+    local element) is at least ``d_min`` away and the sample it looks at is at most ``d_max`` away
+    (so ``d_min <= distance <= range <= d_max``: the distance never exceeds the range). Waypoints the
+    element solution puts outside are solved again on their own line of sight, yaw and tilt unchanged:
+    the first point of the ray from the sample at ``d_med`` from the sub-figure (marched from the
+    sample with steps ``d_med - distance``, which never pass the first root because a distance field
+    is 1-Lipschitz), else, where that lies beyond ``d_max``, the band's far edge if the sub-figure is
+    no nearer than ``d_min`` there; otherwise the sample is rejected with ``outside_standoff_band``.
+    """
+    distance = sample_set.distance
+    assert distance is not None
+    d_min, d_max = band_m
+    s = sample_set.points_enu_m
+    positions = result.positions_enu_m.copy()
+    failure = result.failure.copy()
+    solved = np.isfinite(positions[:, 0])
+    tol = BAND_TOLERANCE_M
+    reach = np.linalg.norm(positions - s, axis=1)
+    nearest = np.full(len(s), np.nan)
+    nearest[solved] = distance(positions[solved])
+    outside = solved & ((nearest < d_min - tol) | (reach > d_max + tol))
+    if outside.any():
+        k = np.flatnonzero(outside)
+        ray = (positions[k] - s[k]) / reach[k, None]
+        lam = np.zeros(len(k))
+        f = np.zeros(len(k))
+        active = np.ones(len(k), dtype=bool)
+        for _ in range(_MARCH_STEPS):
+            lam = np.where(active, lam + (standoff_m - f), lam)
+            active &= lam <= d_max + tol
+            if not active.any():
+                break
+            f[active] = distance(s[k[active]] + lam[active, None] * ray[active])
+            active &= standoff_m - f > 0.1 * tol
+        found = (lam <= d_max + tol) & (f >= standoff_m - tol)
+        far = ~found
+        if far.any():  # the band's far edge, if the sub-figure is no nearer than d_min there
+            lam[far] = d_max
+            f[far] = distance(s[k[far]] + d_max * ray[far])
+        ok = found | (f >= d_min - tol)
+        positions[k] = s[k] + lam[:, None] * ray
+        nearest[k] = f
+        for j in np.flatnonzero(~ok):
+            failure[k[j]] = (
+                "outside_standoff_band",
+                f"on this line of sight the {sample_set.subfigure} is {f[j]:.2f} m from the waypoint even at"
+                f" the band's far edge ({d_max:g} m from the sample), nearer than its {d_min:g} m minimum",
+            )
+        bad = k[~ok]
+        positions[bad] = np.nan
+        nearest[bad] = np.nan
+    rejected = ~np.isfinite(positions[:, 0])
+    return StrategyResult(
+        positions,
+        np.where(rejected, np.nan, result.yaw_deg),
+        np.where(rejected, np.nan, result.tilt_deg),
+        failure,
+        nearest,
+    )

@@ -46,6 +46,7 @@ ReasonCode = Literal[
     "inside_solid",  # the waypoint lies inside an inspected shape, obstacle or no-fly volume
     "too_close",  # the waypoint is closer than the safety margin to a solid
     "below_min_standoff",  # the waypoint is nearer its own shape than the inspection's min standoff
+    "outside_standoff_band",  # along its line of sight no waypoint keeps the sub-figure inside the band
     "below_min_height",  # the waypoint is below the vehicle's minimum height above take-off
     "occluded",  # the line of sight to the sampling point crosses a shape or obstacle
     "self_occluded",  # the sensor looks up from below: the airframe is in its own line of sight
@@ -98,7 +99,11 @@ class Waypoint(MdsMessage):
     inspection_id: str | None = None
     targets: tuple[SamplingTarget, ...] = ()
     process_ids: tuple[str, ...] = ()
-    standoff_m: float | None = Field(default=None, description="distance to the first target (m)")
+    standoff_m: float | None = Field(
+        default=None,
+        description="distance from the waypoint to the nearest point of its first target's sub-figure (m), "
+        "inside the inspection's standoff band",
+    )
 
 
 class Leg(MdsMessage):

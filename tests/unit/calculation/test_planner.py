@@ -45,22 +45,49 @@ def test_all_five_examples_exist() -> None:
     }
 
 
-_OUT_OF_BAND = pytest.mark.xfail(strict=True, reason="issue 15: constant-tilt strategies on curves and rims "
-                                 "leave the standoff band (each sample solved against its local tangent)")
+_CLOUD_STEP_M = 0.05
+_CLOUD_STEP_DEG = 0.2
+_CLOUD_SLACK_M = 0.05
+"""A dense cloud of the sub-figure's own samples is at most this much farther than the sub-figure (half
+a 5 cm grid cell's diagonal, or a 0.2 deg arc of a radius under 14 m)."""
 
 
-@pytest.mark.parametrize("name", [
-    "hv_tower", "cell_tower", "complex", "solar_field",
-    pytest.param("oblique_cylinder", marks=_OUT_OF_BAND), pytest.param("oblique_stack", marks=_OUT_OF_BAND),
-])
+@pytest.mark.parametrize("name", ["hv_tower", "cell_tower", "complex", "solar_field", "oblique_cylinder",
+                                  "oblique_stack"])
 def test_every_waypoint_is_inside_its_band(plans, name: str) -> None:
-    """The standoff the plan records for each inspection waypoint lies in its inspection's band."""
+    """Every inspection waypoint keeps its whole sub-figure inside the band: nothing of it nearer than the
+    minimum, the sample it looks at no farther than the maximum. Measured independently of the planner's
+    distance fields: against a 5 cm cloud of the sub-figure's own sampling points (a k-d tree)."""
+    from scipy.spatial import cKDTree
+
+    from services.calculation.planner import _projector
+
     mission, flight, _ = plans[name]
-    band = {i.id: i.standoff for i in mission.inspections}
-    outside = [(w.index, w.inspection_id, round(w.standoff_m, 2)) for w in flight.waypoints
-               if w.role == "inspection"
-               and not band[w.inspection_id].min_m - 1e-6 <= w.standoff_m <= band[w.inspection_id].max_m + 1e-6]
+    to_enu = _projector(mission_frame(mission))
+    fine = SamplingSteps(_CLOUD_STEP_M, np.radians(_CLOUD_STEP_DEG), "test")
+    trees: dict[tuple[str, str], cKDTree] = {}
+    by_id = {insp.id: (i, insp) for i, insp in enumerate(mission.inspections)}
+    outside, misreported = [], []
+    for w in flight.waypoints:
+        if w.role != "inspection":
+            continue
+        target = w.targets[0]
+        i, insp = by_id[target.inspection_id]
+        key = (insp.id, target.subfigure)
+        if key not in trees:
+            geometry = build_geometry(insp.shape, to_enu, f"inspections[{i}].shape")
+            cloud = [ss.points_enu_m for ss in geometry.samples(target.subfigure, fine)]
+            trees[key] = cKDTree(np.vstack(cloud))
+        nearest = float(trees[key].query(w.position_enu_m)[0])
+        sight = float(np.linalg.norm(np.subtract(target.point_enu_m, w.position_enu_m)))
+        band = insp.standoff
+        near, far = nearest - _CLOUD_SLACK_M < band.min_m, nearest > band.max_m + _CLOUD_SLACK_M
+        if near or far or sight > band.max_m + 1e-6:
+            outside.append((w.index, key, round(nearest, 2), round(sight, 2)))
+        if w.standoff_m is None or abs(w.standoff_m - nearest) > _CLOUD_SLACK_M:
+            misreported.append((w.index, key, w.standoff_m, round(nearest, 2)))
     assert outside == []
+    assert misreported == []  # the plan records the distance to the sub-figure
 
 
 def test_plans_start_at_takeoff_end_at_landing_and_are_consistent(plans) -> None:
@@ -235,7 +262,9 @@ def test_a_base_normal_far_from_the_axis_is_refused(tmp_path: Path) -> None:
 
 def test_the_oblique_example_is_planned_on_its_oblique_surfaces(plans) -> None:
     """The leaning stack (normal) and the oblique hopper (constant tilt, normal yaw) are attained in
-    full, d_med from the real surfaces; only the far side of the pipe, seen at a constant yaw, is not."""
+    full, d_med from the real surfaces; only the pipe, seen at a constant yaw, is not: its far side faces
+    away, and where the wall is seen at a grazing angle the sample lies beyond the band's far edge before
+    the wall is the minimum away."""
     mission, flight, _ = plans["oblique_stack"]
     frame = mission_frame(mission)
 
@@ -246,7 +275,7 @@ def test_the_oblique_example_is_planned_on_its_oblique_surfaces(plans) -> None:
         return frame.geodetic_to_enu(np.array(rows))
 
     rejected = {(r.target.inspection_id, reason.code) for r in flight.rejected for reason in r.reasons}
-    assert rejected == {("pipe", "no_solution")}
+    assert rejected == {("pipe", "no_solution"), ("pipe", "outside_standoff_band")}
     for k, insp in enumerate(mission.inspections):
         g = build_geometry(insp.shape, to_enu, f"inspections[{k}].shape")
         assert g.oblique  # type: ignore[attr-defined]

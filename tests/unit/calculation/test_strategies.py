@@ -453,3 +453,78 @@ def test_truncated_solids_normal_waypoints_are_d_med_from_the_solid(
         res = apply_strategy(ss, m.NormalStrategy(), d)
         assert_allclose(np.abs(solid.distance(ss.points_enu_m)), 0.0, atol=1e-7)
         assert_allclose(solid.distance(res.positions_enu_m), d, atol=1e-7 * (1 + d), err_msg=sub)
+
+
+_BAND_CLOUD_M = 0.04
+_BAND_CLOUD_DEG = 0.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    kind=st.sampled_from(["polyline", "circle", "polygon", "prism", "cylinder", "cone", "leaning cylinder"]),
+    direction=vec,
+    spin=st.floats(0.0, 360.0),
+    k=st.integers(3, 5),
+    size=st.floats(1.0, 4.0),
+    height=st.floats(1.0, 5.0),
+    bend=st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6),
+    strategy=st.sampled_from(["normal", "tilt yaw", "tilt normal yaw"]),
+    yaw=st.floats(0.0, 359.0),
+    tilt=st.floats(-80.0, 60.0),
+    low=st.floats(0.5, 6.0),
+    width=st.floats(0.2, 4.0),
+)
+def test_every_waypoint_keeps_its_sub_figure_inside_the_band(
+    kind, direction, spin, k, size, height, bend, strategy, yaw, tilt, low, width
+) -> None:
+    """Issue 15: whatever the primitive, orientation and strategy, a waypoint the strategy keeps has the
+    nearest point of its whole sub-figure (not the sample's local tangent line or plane) at least the
+    band's minimum away and looks at a sample no farther than its maximum; any other sample is rejected
+    with a reason. The distance is measured on a dense cloud of the sub-figure's own sampling points (a
+    k-d tree), independently of the planner's distance fields."""
+    from scipy.spatial import cKDTree
+
+    rot = _rotation(direction, spin)
+    origin = np.zeros(3)
+    to_enu = lambda local: origin + local @ rot.T  # noqa: E731
+    if kind == "polyline":  # a bent line in 3-D: consecutive segments at any angle
+        local = np.array([[0.0, 0.0, 0.0], [size, bend[0], bend[1]], [size + bend[2], 2 * size, bend[3]],
+                          [bend[4], 2 * size + bend[5], height]])
+        g = PolylineGeometry("polyline", to_enu(local), "v")
+    elif kind == "circle":
+        g = CircleGeometry(origin, size, rot[:, 2], "c")
+    elif kind == "polygon":
+        g = PolygonGeometry(to_enu(_convex_base(k, size)), "v")
+    elif kind == "prism":
+        base = to_enu(_convex_base(k, size))
+        g = PolyhedronGeometry("prism", base, base + rot @ np.array([bend[0], bend[1], height]), None, "s")
+    else:
+        top = 0.0 if kind == "cone" else size
+        normal = rot @ np.array([0.4, 0.0, 1.0]) if kind == "leaning cylinder" else None
+        g = ConicalGeometry(kind, origin, rot[:, 2] * height, size, top, None, "s", base_normal=normal)
+    if strategy == "normal" and not g.normals_defined:
+        strategy = "tilt yaw"
+    chosen = {"normal": m.NormalStrategy(), "tilt yaw": m.ConstantTiltYawStrategy(tilt_deg=tilt, yaw_deg=yaw),
+              "tilt normal yaw": m.ConstantTiltNormalYawStrategy(tilt_deg=tilt)}[strategy]
+    if strategy != "tilt yaw" and not g.normals_defined:
+        chosen = m.ConstantTiltYawStrategy(tilt_deg=tilt, yaw_deg=yaw)
+    band = (low, low + width)
+    step = SamplingSteps(size / 2.0, math.radians(45.0), "p")
+    fine = SamplingSteps(_BAND_CLOUD_M, math.radians(_BAND_CLOUD_DEG), "p")
+    names = {"polyline": ("polyline",), "circle": ("circumference", "disc"), "polygon": ("surface", "edges"),
+             "prism": m.PrismShape.SUBFIGURES}.get(kind, ("wall", "bottom_circumference", "bottom_base"))
+    for name in names:
+        for ss, cloud in zip(g.samples(name, step), g.samples(name, fine), strict=True):
+            res = apply_strategy(ss, chosen, 0.5 * (band[0] + band[1]), band)
+            kept = np.isfinite(res.positions_enu_m[:, 0])
+            assert all(res.failure[j] is not None for j in np.flatnonzero(~kept)), name
+            if not kept.any():
+                continue
+            nearest = cKDTree(cloud.points_enu_m).query(res.positions_enu_m[kept])[0]
+            sight = np.linalg.norm(res.positions_enu_m[kept] - ss.points_enu_m[kept], axis=1)
+            slack = _BAND_CLOUD_M + size * math.radians(_BAND_CLOUD_DEG)  # the cloud's own spacing
+            assert np.all(nearest >= band[0] - 1e-6), (name, nearest.min(), band)
+            assert np.all(nearest <= band[1] + slack), (name, nearest.max(), band)
+            assert np.all(sight <= band[1] + 1e-6), (name, sight.max(), band)
+            assert res.standoff_m is not None
+            assert_allclose(res.standoff_m[kept], nearest, atol=slack)
