@@ -106,6 +106,8 @@ FloatArray = NDArray[np.float64]
 ToEnu = Callable[[Sequence[m.GeoPoint]], FloatArray]
 
 _PLANAR_TOLERANCE_M = 0.01
+_MIN_POLYGON_AREA_M2 = 0.01
+"""The smallest polygon (a face, a plate, a prism's base) taken as one: 10 x 10 cm, as no-fly footprints."""
 MAX_BASE_LEAN_DEG = 80.0
 """Largest angle (deg) between a cylinder's or cone's base normal and its axis."""
 
@@ -300,6 +302,13 @@ def _planar_polygon(vertices: FloatArray, field: str) -> tuple[FloatArray, Float
     flat = (vertices - vertices[0]) @ basis.T
     if not polygon_is_simple(flat):
         raise InputError(f"{field}: the polygon is self-intersecting (or has repeated vertices)")
+    area = 0.5 * abs(float(np.sum(flat[:, 0] * np.roll(flat[:, 1], -1)
+                                 - np.roll(flat[:, 0], -1) * flat[:, 1])))
+    if area < _MIN_POLYGON_AREA_M2:  # collinear vertices projected from degrees are a hair off a line
+        raise InputError(
+            f"{field}: the polygon has no area ({area:.2g} m^2, under {_MIN_POLYGON_AREA_M2:g} m^2: collinear"
+            " or coincident vertices)"
+        )
     if float(newell_normal(vertices) @ n) < 0.0:  # right-hand rule
         n = -n
         basis = plane_basis(n)

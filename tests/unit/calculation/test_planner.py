@@ -494,3 +494,17 @@ def test_a_footprint_without_area_is_refused(tmp_path: Path) -> None:
     data["no_fly_volumes"][0]["footprint"] = foot[:3]  # three points on a line
     with pytest.raises(InputError, match=r"no_fly_volumes\[0\]\.footprint: the polygon has no area"):
         _plan_and_write(data, tmp_path)
+
+
+@pytest.mark.parametrize("sag_deg", [0.0, 1e-8])
+def test_a_polygon_with_no_area_is_refused_naming_it(tmp_path: Path, sag_deg: float) -> None:
+    """Issue 15: three vertices along a parallel (collinear in degrees, a hair off a line once projected)
+    or 1 mm off it: refused as having no area, not sampled with an arbitrary normal."""
+    data = _mission_dict()
+    a = data["inspections"][0]["shape"]["vertices"][0]
+    data["inspections"][0]["shape"]["vertices"] = [
+        dict(a), dict(a, longitude_deg=a["longitude_deg"] + 1e-4, latitude_deg=a["latitude_deg"] + sag_deg),
+        dict(a, longitude_deg=a["longitude_deg"] + 2e-4),
+    ]
+    with pytest.raises(InputError, match=r"inspections\[0\]\.shape\.vertices: the polygon has no area"):
+        _plan_and_write(data, tmp_path)
