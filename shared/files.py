@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 __all__ = ["write_files_atomically"]
 
 
-def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str]) -> list[Path]:
+def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str], *,
+                           prune: Sequence[str] = ()) -> list[Path]:
     """Write ``{file name: content}`` into ``out_dir`` (created if needed) and return the paths.
 
     Every file is written and flushed to a temporary file in ``out_dir`` before any is renamed into
     place, so a failure while writing (disk full, bad content) leaves no new file at all. Each rename is
-    atomic; a crash between two renames can leave some files new and the rest as they were.
+    atomic; a crash between two renames can leave some files new and the rest as they were. Once all
+    are in place, files matching a ``prune`` glob that this write did not produce are removed (the
+    outputs of an earlier write that this one no longer describes).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -32,9 +35,14 @@ def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str]
                 os.fsync(handle.fileno())
             staged.append((Path(tmp), out / name))
     except BaseException:
-        for tmp, _ in staged:
-            tmp.unlink(missing_ok=True)
+        for temporary, _ in staged:
+            temporary.unlink(missing_ok=True)
         raise
-    for tmp, final in staged:
-        os.replace(tmp, final)
+    for temporary, final in staged:
+        os.replace(temporary, final)
+    written = {final.name for _, final in staged}
+    for pattern in prune:
+        for stale in out.glob(pattern):
+            if stale.name not in written and stale.is_file():
+                stale.unlink()
     return [final for _, final in staged]

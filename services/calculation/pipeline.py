@@ -15,11 +15,15 @@ from services.calculation.outputs import plan_files
 from services.calculation.planner import PlanResult, plan_mission
 from services.calculation.prediction import GuidanceParams, Prediction, WeatherModel, predict
 from services.calculation.prediction.outputs import prediction_files
+from shared.errors import InputError
 from shared.files import write_files_atomically
 from shared.mavlink import export_files, translate
+from shared.mavlink.exports import EXPORT_PATTERNS
 from shared.mavlink.translation import ACCEPTANCE_RADIUS_M, PROFILES, SETTLE_S
 from shared.messages.mavlink import MavMission
 from shared.messages.mission import MissionSpec
+from shared.messages.plan import FlightPlan, MeasurementPlan
+from shared.messages.trajectory import PredictionSummary
 
 __all__ = [
     "DEFAULT_GUIDANCE_SOURCE", "CalcProducts", "Progress", "calculate", "flown_guidance", "write_outputs",
@@ -145,15 +149,10 @@ def calculate(
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
         segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
     report("mavlink", 0.85)
-    holds: float | dict[int, float] = SETTLE_S
-    if prediction is not None:
-        holds = {w.index: settle for w, settle in
-                 zip(plan.flight_plan.waypoints, prediction.instructions.settle_s, strict=True)}
-    if camera_items is None:
-        camera_items = mission.vehicle.measurement_trigger == "autopilot"
-    missions = translate(plan.flight_plan, plan.measurement_plan, mission, profile=profile,
-                         max_items=max_items, camera_items=camera_items, segments=segments,
-                         acceptance_radius_m=acceptance_radius_m, settle_s=holds)
+    missions = flight_missions(plan.flight_plan, plan.measurement_plan, mission,
+                               prediction.summary if prediction is not None else None, profile=profile,
+                               max_items=max_items, camera_items=camera_items,
+                               acceptance_radius_m=acceptance_radius_m)
     report("files", 0.9)
     files: dict[str, bytes | str] = dict(plan_files(plan))
     if prediction is not None:
@@ -176,6 +175,38 @@ def calculate(
                         guidance_source=guidance_source)
 
 
+def flight_missions(
+    flight_plan: FlightPlan,
+    measurement_plan: MeasurementPlan,
+    mission: MissionSpec,
+    summary: PredictionSummary | None,
+    *,
+    profile: str = "px4",
+    max_items: int | None = None,
+    camera_items: bool | None = None,
+    acceptance_radius_m: float = ACCEPTANCE_RADIUS_M,
+) -> list[MavMission]:
+    """The uploadable missions of a plan: one per battery flight of the prediction ``summary`` (each
+    split again where it exceeds the vehicle's capacity), with the holds it predicted; without a
+    prediction, one flight and SETTLE_S holds. ``mds calc`` and ``mds export`` both translate here."""
+    segments = None
+    holds: float | dict[int, float] = SETTLE_S
+    if summary is not None:
+        segments = [(f.first_waypoint, f.last_waypoint) for f in summary.flights]
+        if summary.settle_s:
+            if len(summary.settle_s) != len(flight_plan.waypoints):
+                raise InputError(f"prediction summary: {len(summary.settle_s)} holds for a plan of "
+                                 f"{len(flight_plan.waypoints)} waypoints (not this plan's prediction)")
+            holds = {w.index: settle
+                     for w, settle in zip(flight_plan.waypoints, summary.settle_s, strict=True)}
+    if camera_items is None:
+        camera_items = mission.vehicle.measurement_trigger == "autopilot"
+    return translate(flight_plan, measurement_plan, mission, profile=profile, max_items=max_items,
+                     camera_items=camera_items, segments=segments, acceptance_radius_m=acceptance_radius_m,
+                     settle_s=holds)
+
+
 def write_outputs(products: CalcProducts, out_dir: Path | str) -> list[Path]:
-    """Write every product file into ``out_dir``, all or nothing."""
-    return write_files_atomically(out_dir, products.files)
+    """Write every product file into ``out_dir``, all or nothing, and remove the MAVLink exports of an
+    earlier calculation that this one no longer has (another battery split)."""
+    return write_files_atomically(out_dir, products.files, prune=EXPORT_PATTERNS)

@@ -251,6 +251,10 @@ def kml(plan: FlightPlan, spec: MissionSpec, trajectory_lla: NDArray[np.float64]
     )
 
 
+EXPORT_PATTERNS = ("mission.waypoints", "mission.plan", "mission.flight*.waypoints", "mission.flight*.plan")
+"""The MAVLink files :func:`export_files` may write: one flight's, or flight k's of several."""
+
+
 def export_files(
     missions: Sequence[MavMission],
     plan: FlightPlan,

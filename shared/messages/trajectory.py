@@ -43,4 +43,8 @@ class PredictionSummary(MdsMessage):
     samples: int = Field(ge=1)
     limit_flagged_samples: int = Field(ge=0, description="samples beyond the rotor-speed or tilt limit")
     flights: tuple[FlightSegment, ...] = Field(min_length=1)
+    settle_s: tuple[float, ...] = Field(
+        default=(),
+        description="per flight-plan waypoint, the hold before its captures (s) the uploaded mission carries",
+    )
     warnings: tuple[str, ...] = ()

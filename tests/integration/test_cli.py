@@ -100,3 +100,53 @@ def test_demo_on_px4_names_what_is_missing_and_starts_nothing(tmp_path: Path) ->
     wrong = demo("--px4", str(tmp_path / "no-run-px4"))
     assert wrong.returncode != 0 and f"no PX4 SITL launcher at {tmp_path / 'no-run-px4'}" in wrong.stderr
     assert not (tmp_path / "s" / "logs").exists()  # nothing was brought up
+
+
+def test_export_follows_the_battery_split_and_removes_what_it_no_longer_describes(tmp_path: Path) -> None:
+    """Issue 15: `mds export` translates a calculation folder exactly as `mds calc` did (one mission per
+    battery flight, the predicted holds, the predicted track in GeoJSON/KML), and a later calculation or
+    export leaves no file of an earlier split behind."""
+    out = tmp_path / "tower"
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(out), "-q", "--reserve", "0.6")
+    assert result.returncode == 0, result.stderr
+    assert "2 battery flight(s)" in result.stdout
+    calc_files = {p.name: p.read_bytes() for p in out.glob("mission.*")}
+    assert {"mission.flight1.plan", "mission.flight2.plan"} <= set(calc_files)
+    again = tmp_path / "again"
+    result = mds("export", str(out), "--mission", "examples/hv_tower.yaml", "-o", str(again))
+    assert result.returncode == 0, result.stderr
+    exported = {p.name: p.read_bytes() for p in again.glob("mission.*")}
+    assert set(exported) == set(calc_files)
+    missions = [n for n in calc_files if n.endswith((".plan", ".waypoints"))]
+    assert all(exported[n] == calc_files[n] for n in missions)  # item for item, holds included
+    # the GeoJSON draws the same predicted track (from trajectory.csv, to its 8 decimals)
+    kinds = [[(f["properties"].get("kind"), f["geometry"]["type"])
+              for f in json.loads(files["mission.geojson"])["features"]] for files in (exported, calc_files)]
+    assert kinds[0] == kinds[1] and ("predicted_trajectory", "LineString") in kinds[0]
+    # a capacity of 100 items splits each battery flight again, as `mds calc --max-items 100` does
+    result = mds("export", str(out), "--mission", "examples/hv_tower.yaml", "--max-items", "100",
+                 "-o", str(again))
+    assert result.returncode == 0, result.stderr
+    small = tmp_path / "small"
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(small), "-q", "--reserve", "0.6",
+                 "--max-items", "100")
+    assert result.returncode == 0, result.stderr
+    split = sorted(p.name for p in small.glob("mission.flight*.plan"))
+    assert len(split) > 2 and sorted(p.name for p in again.glob("mission.flight*.plan")) == split
+    assert all((again / n).read_bytes() == (small / n).read_bytes() for n in split)
+    assert not (again / "mission.plan").exists()
+    # one flight (the default reserve) into the same folder: the two-battery files are gone
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(out), "-q")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.glob("mission.*")) == ["mission.geojson", "mission.kml", "mission.plan",
+                                                              "mission.waypoints"]
+
+
+def test_a_reserve_that_leaves_no_battery_flight_possible_is_refused_by_name(tmp_path: Path) -> None:
+    """With 95 % kept in reserve no battery reaches the tower's first waypoint and comes back: the error
+    says so (it named the MAVLink split's segments before), and nothing is written."""
+    out = tmp_path / "out"
+    result = mds("calc", "examples/hv_tower.yaml", "-o", str(out), "-q", "--reserve", "0.95")
+    assert result.returncode == 2
+    assert "reserve_fraction: a battery keeps" in result.stderr and "waypoint 1" in result.stderr
+    assert not out.exists()

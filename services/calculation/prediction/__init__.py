@@ -213,6 +213,7 @@ def predict(plan: FlightPlan, measurements: MeasurementPlan | None = None, *, ve
         samples=len(s.t_s),
         limit_flagged_samples=flagged,
         flights=flights,
+        settle_s=tuple(float(x) for x in ins.settle_s),
         warnings=tuple(warnings),
     )
     if progress is not None:

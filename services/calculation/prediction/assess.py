@@ -7,6 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from services.calculation.prediction.integrate import Samples
+from shared.errors import InputError
 from shared.messages.trajectory import FlightSegment
 
 __all__ = ["path_length_m", "split_flights"]
@@ -35,6 +36,11 @@ def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[fl
     ferry
         ``ferry(first, last) -> (out_s, out_wh, back_s, back_wh)``: the take-off and transit to waypoint
         ``first`` and the return from waypoint ``last`` to touch-down.
+
+    Raises
+    ------
+    InputError
+        A waypoint that no battery can fly out to, leave and come back from (``reserve_fraction``).
     """
     t, e = samples.t_s, samples.energy_wh
     total = float(e[-1])
@@ -67,18 +73,15 @@ def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[fl
                 break
             best = (last, dur, wh)
         if best is None:
-            warnings.append(f"waypoint {first} cannot be reached and left within one battery "
-                            f"({usable_wh:.1f} Wh usable): the split stops there")
-            break
+            raise InputError(f"reserve_fraction: a battery keeps {usable_wh:.1f} Wh usable, too little to fly "
+                             f"out to waypoint {first}, leave it and come back: no split into battery flights "
+                             "covers the mission (keep a smaller reserve or fly a larger battery)")
         last, dur, wh = best
         flights.append(FlightSegment(index=len(flights), first_waypoint=first, last_waypoint=last,
                                      duration_s=dur, energy_wh=wh))
         if last >= n - 1:
             break
         first = last + 1
-    if not flights:
-        flights.append(FlightSegment(index=0, first_waypoint=0, last_waypoint=n - 1, duration_s=float(t[-1]),
-                                     energy_wh=total))
     warnings.append(f"the mission needs {total:.1f} Wh, more than the {usable_wh:.1f} Wh usable per battery: "
                     f"split into {len(flights)} flights")
     return tuple(flights)
