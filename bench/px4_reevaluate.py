@@ -1,0 +1,86 @@
+"""Diagnostic: predict PX4 flights kept by ``bench/prediction.py --keep`` again with the current model.
+
+Usage: python bench/px4_reevaluate.py DIR [DIR ...]
+
+A change to the prediction is judged on PX4's flights without flying them again (an hour of PX4 at 5x
+for the six examples twice; this takes about a minute). For each kept flight (``DIR/run<k>/<mission>/``:
+its ``flight.mcap`` and the ``prediction/`` folder it was flown from), the flight plan and measurement
+plan it was flown with are predicted again with the parameters read from that PX4 (``guidance.json``)
+and the holds its mission carried (NAV_WAYPOINT param 1 of ``mission.plan``), and the recording is
+evaluated against that prediction as ``bench/prediction.py`` evaluates it. Prints one row per flight and
+the mean RMS; never fails on a figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from services.calculation.prediction import GuidanceParams, predict
+from services.calculation.prediction.outputs import prediction_files
+from services.drone_interface.evaluation import evaluate
+from shared.errors import InputError
+from shared.files import write_files_atomically
+from shared.mavlink.translation import Cmd
+from shared.messages.plan import FlightPlan, MeasurementPlan
+
+LIFTOFF_M = 1.0  # as bench/prediction.py
+
+
+def reevaluate(flight: Path) -> tuple[float, float, float] | str:
+    """(duration error %, 3-D RMS m, alignment offset s) of one kept flight, or why it cannot be."""
+    source = flight / "prediction"
+    plan = FlightPlan.model_validate_json((source / "flight_plan.json").read_text())
+    measurements = MeasurementPlan.model_validate_json((source / "measurement_plan.json").read_text())
+    guidance = GuidanceParams.from_px4_params(json.loads((source / "guidance.json").read_text())["parameters"])
+    items = json.loads((source / "mission.plan").read_text())["mission"]["items"]
+    holds = [float(item["params"][0] or 0.0) for item in items if item.get("command") == Cmd.NAV_WAYPOINT]
+    middle = plan.waypoints[1:-1]
+    if len(holds) != len(middle):
+        return f"{len(holds)} NAV_WAYPOINT items for {len(middle)} waypoints: not one flight of the plan"
+    settle = [0.0] * len(plan.waypoints)
+    for waypoint, hold in zip(middle, holds, strict=True):
+        settle[waypoint.index] = hold
+    prediction = predict(plan, measurements, vehicle="px4_sih_quadx", guidance=guidance, settle_s=settle)
+    with tempfile.TemporaryDirectory() as tmp:
+        again = Path(tmp) / "prediction"
+        shutil.copytree(source, again)
+        write_files_atomically(again, prediction_files(prediction))
+        try:
+            report = evaluate(flight / "flight.mcap", again, Path(tmp) / "evaluation", liftoff_threshold_m=LIFTOFF_M)
+        except InputError as exc:
+            return str(exc)
+    assert report.duration.error_percent is not None
+    return report.duration.error_percent, report.position.rms_3d_m, report.alignment.time_offset_s
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", help="folders written by bench/prediction.py --keep")
+    args = parser.parse_args()
+    print(f"  {'mission':18s} {'run':5s} {'dur_err':>8s} {'rms_3d':>7s} {'offset':>7s}", flush=True)
+    rms = []
+    for folder in map(Path, args.folders):
+        for flight in sorted(folder.glob("run*/*/flight.mcap")):
+            row = reevaluate(flight.parent)
+            name, run = flight.parent.name, flight.parent.parent.name
+            if isinstance(row, str):
+                print(f"  {name:18s} {run:5s} skipped: {row}", flush=True)
+                continue
+            rms.append(row[1])
+            print(f"  {name:18s} {run:5s} {row[0]:+7.2f}% {row[1]:6.2f}m {row[2]:+6.2f}s", flush=True)
+    if rms:
+        print(f"  {len(rms)} flights: mean 3-D RMS {np.mean(rms):.2f} m, median {np.median(rms):.2f} m")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
