@@ -40,7 +40,8 @@ def reevaluate(flight: Path) -> tuple[float, float, float] | str:
     source = flight / "prediction"
     plan = FlightPlan.model_validate_json((source / "flight_plan.json").read_text())
     measurements = MeasurementPlan.model_validate_json((source / "measurement_plan.json").read_text())
-    guidance = GuidanceParams.from_px4_params(json.loads((source / "guidance.json").read_text())["parameters"])
+    read = json.loads((source / "guidance.json").read_text())["parameters"]
+    guidance = GuidanceParams.from_px4_params(read)
     items = json.loads((source / "mission.plan").read_text())["mission"]["items"]
     holds = [float(item["params"][0] or 0.0) for item in items if item.get("command") == Cmd.NAV_WAYPOINT]
     middle = plan.waypoints[1:-1]
@@ -55,7 +56,8 @@ def reevaluate(flight: Path) -> tuple[float, float, float] | str:
         shutil.copytree(source, again)
         write_files_atomically(again, prediction_files(prediction))
         try:
-            report = evaluate(flight / "flight.mcap", again, Path(tmp) / "evaluation", liftoff_threshold_m=LIFTOFF_M)
+            report = evaluate(flight / "flight.mcap", again, Path(tmp) / "evaluation",
+                              liftoff_threshold_m=LIFTOFF_M)
         except InputError as exc:
             return str(exc)
     assert report.duration.error_percent is not None
