@@ -50,6 +50,7 @@ from shared.netem import free_udp_port
 from shared.px4_sitl import Px4Sitl, px4_sitl_path
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLE_NAMES = ("hv_tower", "oblique_cylinder", "oblique_stack", "cell_tower", "solar_field", "complex")
 LIFTOFF_M = 1.0
 """Lift-off and touch-down threshold: PX4's altitude above home drifts 0.3-0.8 m on the ground."""
 
@@ -144,7 +145,7 @@ def main() -> int:
     parser.add_argument("--speed-factor", type=float, default=None, help="default 20 (sim), 5 (px4)")
     parser.add_argument("--repeat", type=int, default=None,
                         help="flights per mission (default 1 on the sim, 2 on PX4: its run-to-run spread)")
-    parser.add_argument("--missions", default="hv_tower,complex,cell_tower,oblique_cylinder,solar_field")
+    parser.add_argument("--missions", default=",".join(EXAMPLE_NAMES), help="default: all six examples")
     parser.add_argument("--keep", default=None, help="keep the recordings and reports in this folder")
     parser.add_argument("--wind", default="0,0", help="steady wind east,north (m/s), predicted and flown")
     parser.add_argument("--px4-param", action="append", default=[], metavar="NAME=VALUE",
