@@ -56,6 +56,9 @@ def encode_wire(value: float, param_type: int) -> float:
     return float(struct.unpack("<f", raw)[0])
 
 
+_FLOAT32_MAX = struct.unpack("<f", struct.pack("<I", 0x7F7FFFFF))[0]
+
+
 def _shortest_float32(value: float) -> float:
     """The shortest decimal that is the same float32 as ``value`` (a REAL32 0.95 arrives as
     0.949999988..., and is 0.95 to its sender and to QGroundControl)."""
@@ -64,6 +67,8 @@ def _shortest_float32(value: float) -> float:
     exact = struct.unpack("<f", struct.pack("<f", value))[0]
     for digits in range(1, 10):
         candidate = float(f"{exact:.{digits}g}")
+        if abs(candidate) > _FLOAT32_MAX:
+            continue  # rounded past the largest float32 (3.4025e38 to 2 digits is 3.4e38, to 3 3.40e38...)
         if struct.unpack("<f", struct.pack("<f", candidate))[0] == exact:
             return candidate
     return float(exact)

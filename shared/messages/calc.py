@@ -47,7 +47,7 @@ class CalcReply(MdsMessage):
     first flight); ``missions`` holds every upload (version 2 added it).
     """
 
-    SCHEMA = "mds.CalcReply/2"
+    SCHEMA = "mds.CalcReply/3"
 
     request_id: str = Field(min_length=1)
     flight_plan: FlightPlan

@@ -139,7 +139,7 @@ class RejectedSample(MdsMessage):
 class FlightPlan(MdsMessage):
     """Ordered waypoints from take-off to landing and the legs joining them."""
 
-    SCHEMA = "mds.FlightPlan/1"
+    SCHEMA = "mds.FlightPlan/2"
 
     mission_id: str
     vehicle_id: str

@@ -27,7 +27,7 @@ class FlightSegment(MdsMessage):
 class PredictionSummary(MdsMessage):
     """Duration, path, energy and battery split of a predicted mission."""
 
-    SCHEMA = "mds.PredictionSummary/1"
+    SCHEMA = "mds.PredictionSummary/2"
 
     mission_id: str
     vehicle_id: str

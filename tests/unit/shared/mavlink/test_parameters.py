@@ -5,7 +5,7 @@ from __future__ import annotations
 import struct
 
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from shared.errors import InputError
@@ -72,5 +72,7 @@ def test_every_int32_survives_the_wire(value: int) -> None:
 
 
 @given(st.floats(width=32, allow_nan=False, allow_infinity=False))
+@example(3.4025001647762064e38)  # its 2-digit decimal, 3.4e38, is fine; 3.403e38 is past the float32 range
+@example(-3.4028234663852886e38)  # the largest float32: every shorter decimal rounds past it
 def test_every_float32_survives_the_wire(value: float) -> None:
     assert struct.pack("<f", decode_wire(value, MAV_PARAM_TYPE_REAL32)) == struct.pack("<f", value)
