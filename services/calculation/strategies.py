@@ -203,7 +203,11 @@ def apply_strategy(
     result = _element_solution(sample_set, strategy, standoff_m)
     if band_m is None or sample_set.distance is None:
         return result
-    return hold_band(sample_set, result, standoff_m, band_m)
+    # d_med along the outward normal of a face, a cylinder or a cone wall: the sample itself is the
+    # nearest point of the sub-figure (the foot of the perpendicular on a plane; on a convex surface, the
+    # point whose normal passes through the waypoint), so the element solution is already exact
+    exact = isinstance(strategy, m.NormalStrategy) and sample_set.element in ("plane", "cylinder", "cone")
+    return hold_band(sample_set, result, standoff_m, band_m, exact=exact)
 
 
 def _element_solution(sample_set: SampleSet, strategy: m.Strategy, standoff_m: float) -> StrategyResult:
@@ -250,7 +254,8 @@ _MARCH_STEPS = 400
 
 
 def hold_band(
-    sample_set: SampleSet, result: StrategyResult, standoff_m: float, band_m: tuple[float, float]
+    sample_set: SampleSet, result: StrategyResult, standoff_m: float, band_m: tuple[float, float], *,
+    exact: bool = False,
 ) -> StrategyResult:
     """Keep every waypoint inside the standoff band of its whole sub-figure, or reject it with a reason.
 
@@ -262,6 +267,8 @@ def hold_band(
     sample with steps ``d_med - distance``, which never pass the first root because a distance field
     is 1-Lipschitz), else, where that lies beyond ``d_max``, the band's far edge if the sub-figure is
     no nearer than ``d_min`` there; otherwise the sample is rejected with ``outside_standoff_band``.
+    ``exact``: the caller knows each sample is its waypoint's nearest point of the sub-figure (the
+    distance is the range; nothing is evaluated).
     """
     distance = sample_set.distance
     assert distance is not None
@@ -273,7 +280,7 @@ def hold_band(
     tol = BAND_TOLERANCE_M
     reach = np.linalg.norm(positions - s, axis=1)
     nearest = np.full(len(s), np.nan)
-    nearest[solved] = distance(positions[solved])
+    nearest[solved] = reach[solved] if exact else distance(positions[solved])
     outside = solved & ((nearest < d_min - tol) | (reach > d_max + tol))
     if outside.any():
         k = np.flatnonzero(outside)
