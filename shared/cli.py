@@ -354,12 +354,13 @@ def cmd_export(args: argparse.Namespace, settings: MdsSettings) -> int:
 
     from services.calculation.outputs import FLIGHT_PLAN_FILE, MEASUREMENT_PLAN_FILE, load_mission
     from services.calculation.pipeline import flight_missions
-    from services.calculation.prediction.outputs import CSV_COLUMNS, SUMMARY_FILE, TRAJECTORY_FILE
+    from services.calculation.prediction.outputs import TRAJECTORY_FILE
+    from services.drone_interface.evaluation import load_prediction
     from shared.files import write_files_atomically
+    from shared.geodesy import LocalFrame
     from shared.mavlink import export_files
     from shared.mavlink.exports import EXPORT_PATTERNS
     from shared.messages.plan import FlightPlan, MeasurementPlan
-    from shared.messages.trajectory import PredictionSummary
 
     source = Path(args.dir)
     mission = load_mission(args.mission)
@@ -376,22 +377,17 @@ def cmd_export(args: argparse.Namespace, settings: MdsSettings) -> int:
         raise InputError(
             f"--mission: {args.mission} is mission {mission.id!r}, the plan is of {plan.mission_id!r}"
         )
-    summary = None  # the calculation's battery split and holds, as `mds calc` translated them
-    if (source / SUMMARY_FILE).exists():
-        try:
-            summary = PredictionSummary.model_validate_json((source / SUMMARY_FILE).read_text())
-        except ValidationError as exc:
-            raise InputError(f"{source / SUMMARY_FILE}: invalid prediction summary: "
-                             f"{exc.errors()[0]['loc']}: {exc.errors()[0]['msg']}") from None
+    # the calculation's battery split and holds (summary.json) and the predicted track drawn in the
+    # GeoJSON and KML, as `mds calc` used them; none for a calculation without a prediction
+    summary, trajectory = None, None
+    if (source / TRAJECTORY_FILE).exists():
+        predicted = load_prediction(source)
+        summary = predicted.summary
+        origin = plan.origin
+        frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
+        trajectory = frame.enu_to_geodetic(predicted.position_enu_m)
     missions = flight_missions(plan, meas, mission, summary, profile=args.profile, max_items=args.max_items,
                                camera_items=False if args.no_camera_items else None)
-    import numpy as np
-
-    trajectory = None  # the predicted track drawn in the GeoJSON and KML, as `mds calc` draws it
-    if (source / TRAJECTORY_FILE).exists():
-        lla = [CSV_COLUMNS.index((name, fmt)) for name, fmt in CSV_COLUMNS
-               if name in ("latitude_deg", "longitude_deg", "altitude_amsl_m")]
-        trajectory = np.loadtxt(source / TRAJECTORY_FILE, delimiter=",", skiprows=1, usecols=lla, ndmin=2)
     written = write_files_atomically(args.out or source, export_files(missions, plan, mission, trajectory),
                                      prune=EXPORT_PATTERNS)
     print(f"wrote {', '.join(p.name for p in written)} to {args.out or source}")

@@ -141,13 +141,11 @@ def calculate(
         mission, progress=lambda stage, f: report("planned" if stage == "done" else stage, 0.3 * f)
     )
     prediction = None
-    segments = None
     if predict_trajectory:
         prediction = predict(plan.flight_plan, plan.measurement_plan, vehicle=mission.vehicle.model,
                              weather=weather, guidance=flown, reserve_fraction=reserve_fraction,
                              acceptance_radius_m=acceptance_radius_m,
                              progress=lambda f, _msg: report("trajectory", 0.3 + 0.5 * f))
-        segments = [(f.first_waypoint, f.last_waypoint) for f in prediction.summary.flights]
     report("mavlink", 0.85)
     missions = flight_missions(plan.flight_plan, plan.measurement_plan, mission,
                                prediction.summary if prediction is not None else None, profile=profile,
@@ -167,7 +165,7 @@ def calculate(
         if len(prediction.summary.flights) > 1:
             warnings.append(f"the mission needs {len(prediction.summary.flights)} batteries "
                             f"(reserve {reserve_fraction:.0%})")
-    if len(missions) > (len(segments) if segments else 1):
+    if len(missions) > (len(prediction.summary.flights) if prediction is not None else 1):
         warnings.append(f"{len(missions)} uploads: a flight exceeds the vehicle's mission capacity")
     report("done", 1.0)
     return CalcProducts(mission=mission, plan=plan, missions=tuple(missions), prediction=prediction,

@@ -139,9 +139,8 @@ def clear(link: VehicleLink, mission_type: int = 0, *, timeout_s: float = 1.5, r
             if msg is None:
                 continue
             if msg.type != 0:
-                raise TransferError(f"{name} clear refused by the vehicle: "
-                                    f"{MAV_MISSION_RESULT.get(msg.type, str(msg.type))}",
-                                    code=MAV_MISSION_RESULT.get(msg.type, str(msg.type)))
+                code = MAV_MISSION_RESULT.get(msg.type, str(msg.type))
+                raise TransferError(f"{name} clear refused by the vehicle: {code}", code=code)
             return
         raise TransferError(f"{name} clear: no answer to MISSION_CLEAR_ALL ({retries + 1} tries of "
                             f"{timeout_s:g} s)")
