@@ -130,6 +130,8 @@ class SimVehicleSettings(_Section):
     motor_time_constant_s: float = Field(default=0.04, gt=0.0)
     battery_capacity_wh: float = Field(default=80.0, gt=0.0)
     hover_power_w: float = Field(default=180.0, gt=0.0)
+    distance_sensor: bool = False
+    """A downward distance sensor (as PX4's SIH has): the landing crawls its last MPC_LAND_ALT3."""
 
 
 class DroneInterfaceSettings(_Section):

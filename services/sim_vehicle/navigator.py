@@ -216,8 +216,9 @@ class Navigator:
         Home position; local NED is centred on it.
     """
 
-    def __init__(self, dynamics: Dynamics, params: ParamTable, home: Home) -> None:
+    def __init__(self, dynamics: Dynamics, params: ParamTable, home: Home, *, distance_sensor: bool = False) -> None:
         self.dyn = dynamics
+        self.distance_sensor = distance_sensor
         self.params = params
         self.home = home
         self.origin = home  # local NED origin; fixed at boot (EKF origin)
@@ -771,7 +772,8 @@ class Navigator:
         return Setpoint(target, speed_up_m_s=speed, acc_up_m_s2=acc, z_at_vehicle=low, **kw)
 
     def _land_setpoint(self, north_m: float, east_m: float) -> Setpoint:
-        """Descend at MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2."""
+        """Descend at MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2 and, with a
+        distance sensor, MPC_LAND_CRWL below MPC_LAND_ALT3 (FlightTaskAuto::_prepareLandSetpoints)."""
         _, _, home_d = self.home_ned_m()
         height = home_d - float(self.dyn.position_ned_m[2])
         p = self.params
@@ -783,6 +785,8 @@ class Navigator:
             speed = fast
         else:
             speed = slow + (fast - slow) * (height - alt2) / max(alt1 - alt2, 1e-3)
+        if self.distance_sensor and height <= p["MPC_LAND_ALT3"]:
+            speed = min(p["MPC_LAND_CRWL"], fast)
         return Setpoint((north_m, east_m, home_d + 50.0), speed_down_m_s=speed)
 
     def _step_land(self) -> Setpoint:

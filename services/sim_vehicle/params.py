@@ -65,6 +65,8 @@ PX4_PARAMETERS: tuple[ParamSpec, ...] = (
     _f("MPC_LAND_SPEED", 0.7, 0.6, 4.0, "landing descent rate, m/s"),
     _f("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "altitude to start slowing down for landing, m"),
     _f("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "altitude below which to descend at land speed, m"),
+    _f("MPC_LAND_ALT3", 1.0, 0.0, 122.0, "height below which to crawl, with a distance sensor, m"),
+    _f("MPC_LAND_CRWL", 0.3, 0.1, 122.0, "landing crawl descent rate below MPC_LAND_ALT3, m/s"),
     _f("MPC_XY_P", 0.95, 0.0, 2.0, "horizontal position gain, 1/s"),
     _f("MPC_Z_P", 1.0, 0.0, 1.5, "vertical position gain, 1/s"),
     _f("MPC_XY_VEL_P_ACC", 1.8, 1.2, 5.0, "horizontal velocity P gain, 1/s"),

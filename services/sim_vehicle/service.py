@@ -79,6 +79,7 @@ def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | No
         "motor_time_constant_s": defaults.motor_time_constant_s,
         "battery_capacity_wh": defaults.battery_capacity_wh,
         "hover_power_w": defaults.hover_power_w,
+        "distance_sensor": defaults.distance_sensor,
     }
     home = tuple(_floats(args.home, 3, "--home")) if args.home else defaults.home
     if home is not None:

@@ -114,6 +114,8 @@ class SimVehicleConfig(BaseModel):
     attitude_time_constant_s: float = Field(0.10, gt=0.0, description="first-order lag of the tilt")
     motor_time_constant_s: float = Field(0.04, gt=0.0, description="first-order lag of the thrust")
     hover_power_w: float = Field(180.0, gt=0.0)
+    distance_sensor: bool = Field(False, description="a downward distance sensor measures the height above "
+                                  "ground: PX4 lands its last MPC_LAND_ALT3 at MPC_LAND_CRWL")
     mission_check_failures: int = Field(0, ge=0, description="the next N mission checks fail as PX4's do "
                                         "when its dataman times out under load (fault injection)")
 
@@ -209,7 +211,7 @@ class SimVehicle:
         )
         self.params = ParamTable({"MAV_SYS_ID": self.system_id, **config.params})
         home = Home(config.home_latitude_deg, config.home_longitude_deg, config.home_altitude_amsl_m)
-        self.nav = Navigator(self.dynamics, self.params, home)
+        self.nav = Navigator(self.dynamics, self.params, home, distance_sensor=config.distance_sensor)
         self.nav.failing_checks = config.mission_check_failures
         self.camera = Camera()
         self.commands = CommandHandler(self.nav, self.camera, lambda: self.clock.now_s)

@@ -66,10 +66,17 @@ class ApmModel:
     model's own tracking error only)."""
     estimate_noise_still_xy_m: float = 0.0
     """The same while the trajectory is still horizontally (hovering, climbing, descending)."""
+    distance_sensor: bool = False
+    """A downward distance sensor measures the height above the ground: PX4 then lands its last
+    MPC_LAND_ALT3 at MPC_LAND_CRWL (without one it lands at MPC_LAND_SPEED to the ground)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             if f.name in ("name", "source"):
+                continue
+            if f.name == "distance_sensor":
+                if not isinstance(self.distance_sensor, bool):
+                    raise InputError(f"vehicle {self.name!r}: distance_sensor must be true or false")
                 continue
             if f.name in ("estimate_noise_xy_m", "estimate_noise_still_xy_m"):
                 if not math.isfinite(getattr(self, f.name)) or getattr(self, f.name) < 0:
@@ -109,14 +116,15 @@ class ApmModel:
         """Nominal battery energy (Wh)."""
         return self.battery_capacity_mah * 1e-3 * self.battery_voltage_v
 
-    def airframe(self) -> dict[str, float]:
+    def airframe(self) -> dict[str, float | bool]:
         """What a simulated vehicle needs to fly like this one: the ``[sim_vehicle]`` settings by name
         (linear drag only: the APM's friction is linear)."""
         return {"mass_kg": self.mass_kg, "drag_linear_n_s_m": self.k_s_n_s_m,
                 "drag_vertical_n_s_m": self.k_u_n_s_m, "drag_quadratic_n_s2_m2": 0.0,
                 "attitude_time_constant_s": self.attitude_time_constant_s,
                 "motor_time_constant_s": self.motor_time_constant_s,
-                "battery_capacity_wh": self.battery_energy_wh, "hover_power_w": self.hover_power_w()}
+                "battery_capacity_wh": self.battery_energy_wh, "hover_power_w": self.hover_power_w(),
+                "distance_sensor": self.distance_sensor}
 
     def hover_power_w(self, air_density_kg_m3: float = 1.225) -> float:
         """Electrical power in still-air hover (W)."""
@@ -250,7 +258,9 @@ CATALOG: dict[str, ApmModel] = {
             "(about 1 / MC_ROLL_P). Estimate scatter, measured in PX4's logs of oblique_cylinder and "
             "hv_tower: its horizontal estimate about its trajectory setpoint 0.27 m per axis (SD, zero "
             "mean) while the trajectory moves horizontally (mean distance 0.33-0.35 m), 0.085 m while it "
-            "does not (mean distance 0.09-0.12 m: take-off, vertical legs, landing)."
+            "does not (mean distance 0.09-0.12 m: take-off, vertical legs, landing). SIH's downward distance sensor "
+            "(50 Hz, SIH_DISTSNSR_MAX 100 m) gives PX4 the height above ground: it lands the last "
+            "MPC_LAND_ALT3 at MPC_LAND_CRWL."
         ),
         mass_kg=1.0,
         rotor_count=4,
@@ -273,6 +283,7 @@ CATALOG: dict[str, ApmModel] = {
         motor_time_constant_s=0.05,
         estimate_noise_xy_m=0.27,
         estimate_noise_still_xy_m=0.085,
+        distance_sensor=True,
     ),
 }
 

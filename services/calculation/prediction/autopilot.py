@@ -194,6 +194,10 @@ class AutopilotLimits:
     land_speed_m_s: float
     land_alt1_m: float
     land_alt2_m: float
+    land_alt3_m: float
+    land_crawl_m_s: float
+    """Below ``land_alt3_m`` above the ground PX4 descends at MPC_LAND_CRWL when a distance sensor measures
+    the height (FlightTaskAuto::_prepareLandSetpoints); 0: no distance sensor, no crawl."""
     nav_acc_rad_m: float
     nav_mc_alt_rad_m: float
     mis_yaw_err_deg: float
@@ -825,6 +829,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         while m.vehicle()[2] > land[2] + 1e-6 and m.t < deadline:
             height = m.vehicle()[2] - land[2]
             down = _gradual(height, lim.land_alt2_m, lim.land_alt1_m, lim.land_speed_m_s, lim.down_m_s)
+            if lim.land_crawl_m_s > 0.0 and height <= lim.land_alt3_m:
+                down = lim.land_crawl_m_s
             m.cycle((land[0], land[1], land[2] - 50.0), None, None, None, n - 2, "land", down=down)
         _touch_down(m, land[2])
         out.arrival_s.append(m.t)

@@ -77,6 +77,8 @@ class GuidanceParams:
     mpc_land_speed_m_s: float = 0.7
     mpc_land_alt1_m: float = 10.0
     mpc_land_alt2_m: float = 5.0
+    mpc_land_alt3_m: float = 1.0
+    mpc_land_crwl_m_s: float = 0.3
     mpc_yawrauto_max_deg_s: float = 45.0
     mpc_yawrauto_acc_deg_s2: float = 60.0
     mpc_xy_traj_p: float = 0.5
@@ -122,4 +124,4 @@ PX4_NAMES["mpc_xy_traj_p"] = "MPC_XY_TRAJ_P"
 PX4_NAMES.update({name: name.upper() for name in (
     "mpc_z_vel_p_acc", "mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_p", "mpc_z_p", "mpc_xy_vel_p_acc",
     "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc")})
-_MAY_BE_ZERO = frozenset({"mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc"})
+_MAY_BE_ZERO = frozenset({"mpc_land_alt3_m", "mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc"})

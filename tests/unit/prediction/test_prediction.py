@@ -183,6 +183,30 @@ def test_landing_touches_down_at_land_speed() -> None:
     assert_allclose(s.velocity_enu_m_s[high, 2].min(), -G.mpc_z_v_auto_dn_m_s, rtol=0.03)
 
 
+def _time_between_heights(s, upper_m: float, lower_m: float) -> float:
+    z = s.position_enu_m[:, 2]
+    last_above = np.flatnonzero(z > upper_m)[-1]
+    below = np.flatnonzero((z <= lower_m) & (np.arange(len(z)) > last_above))[0]
+    return float(s.t_s[below] - s.t_s[last_above])
+
+
+def test_a_vehicle_with_a_distance_sensor_crawls_the_last_metre_of_its_landing() -> None:
+    """PX4 (FlightTaskAuto::_prepareLandSetpoints) descends at MPC_LAND_CRWL below MPC_LAND_ALT3 when a
+    distance sensor measures the height, as SIH's does: PX4 v1.16 SITL's logged trajectory setpoint
+    drops from -0.70 to -0.30 m/s a metre above the ground. Without one, MPC_LAND_SPEED to the ground."""
+    landing = route([[0, 0, 8], [0, 0, 0]], roles=("inspection", "landing"))
+    sih = CATALOG["px4_sih_quadx"]
+    assert sih.distance_sensor and not QUAD.distance_sensor
+    _, crawl, _ = run(landing, apm=sih)
+    _, plain, _ = run(landing, apm=dataclasses.replace(sih, distance_sensor=False))
+    # the last half metre at the crawl speed, or at the land speed (within the integrator's lag on the drag)
+    assert_allclose(_time_between_heights(crawl, 0.6, 0.1), 0.5 / G.mpc_land_crwl_m_s, rtol=0.1)
+    assert_allclose(_time_between_heights(plain, 0.6, 0.1), 0.5 / G.mpc_land_speed_m_s, rtol=0.1)
+    assert_allclose(crawl.velocity_enu_m_s[-1, 2], -G.mpc_land_crwl_m_s, atol=0.05)
+    # above MPC_LAND_ALT3 the two land alike
+    assert_allclose(_time_between_heights(crawl, 4.0, 1.5), _time_between_heights(plain, 4.0, 1.5), atol=0.02)
+
+
 @settings(max_examples=15, deadline=None)
 @given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(3, 40)), min_size=2, max_size=5),
        st.lists(st.floats(0, 359), min_size=5, max_size=5), st.floats(0, 3))
@@ -340,7 +364,7 @@ def test_a_waypoint_the_vehicle_cannot_get_into_is_named_not_flown_for_ever() ->
     lim = AutopilotLimits(cruise_m_s=5, vel_max_xy_m_s=12, acc_xy_m_s2=3, jerk_m_s3=4, up_m_s=3, down_m_s=1.5,
                           acc_up_m_s2=4, acc_down_m_s2=3, yaw_rate_deg_s=60, yaw_acc_deg_s2=20, tko_speed_m_s=1.5,
                           tko_ramp_s=3, tko_ramp_start_m_s=-2.4, land_speed_m_s=0.7, land_alt1_m=10,
-                          land_alt2_m=5, nav_acc_rad_m=2, nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)
+                          land_alt2_m=5, land_alt3_m=1, land_crawl_m_s=0, nav_acc_rad_m=2, nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)
     # an integrator allowed almost nothing (1 deg of tilt) cannot hold the drag of 3 m/s of head wind:
     # the vehicle settles short of the target, outside the 0.3 m radius
     weak = VehicleTracking(drag_xy_per_s=0.4, wind_enu_m_s=(-3.0, 0.0, 0.0), tilt_max_deg=1.0)

@@ -274,3 +274,19 @@ def test_commands_in_the_wrong_state_are_refused_not_stuck() -> None:
     assert nav.land() == ACK.ACCEPTED
     _run(nav, 20.0)
     assert not nav.armed
+
+
+@pytest.mark.parametrize(("distance_sensor", "speed"), [(True, 0.3), (False, 0.7)])
+def test_with_a_distance_sensor_the_landing_crawls_its_last_metre(distance_sensor: bool, speed: float) -> None:
+    """PX4 lands its last MPC_LAND_ALT3 (1 m) at MPC_LAND_CRWL (0.3 m/s) when a distance sensor measures
+    the height (FlightTaskAuto::_prepareLandSetpoints; SIH has one), else at MPC_LAND_SPEED (0.7 m/s)."""
+    nav = Navigator(Dynamics(np.random.default_rng(0)), ParamTable({}), HOME, distance_sensor=distance_sensor)
+    nav.home_set = True
+    nav.set_mission([_wp(0, 0.0, 0.0, 6.0, CMD.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 0.0, CMD.NAV_LAND)])
+    assert nav.arm() == ACK.ACCEPTED
+    assert nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
+    _run(nav, 60.0, until=lambda: -nav.dyn.position_ned_m[2] > 4.5)  # the take-off is accepted at 5.2 m
+    height = lambda: -float(nav.dyn.position_ned_m[2])  # noqa: E731
+    _run(nav, 60.0, until=lambda: height() < 0.6)
+    took = _run(nav, 60.0, until=lambda: height() < 0.1)
+    assert took == pytest.approx(0.5 / speed, rel=0.1)
