@@ -31,14 +31,14 @@ from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate
 from services.calculation.prediction import WeatherModel, resolve_vehicle
 from services.drone_interface.evaluation import detect_liftoff, detect_touchdown
-from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.offline import fly_offline
 from services.sim_vehicle.vehicle import SimVehicleConfig
 from shared.geodesy import LocalFrame
+from shared.mavlink.commands import MavCmd
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 LIFTOFF_M = 0.3
-POSITION = (CMD.NAV_WAYPOINT, CMD.NAV_TAKEOFF, CMD.NAV_LAND)
+POSITION = (MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND)
 
 
 def _items(mission) -> tuple[dict[int, int], dict[int, int]]:
@@ -49,7 +49,7 @@ def _items(mission) -> tuple[dict[int, int], dict[int, int]]:
         if it.waypoint_index is not None:
             if it.command in POSITION:
                 goto[it.waypoint_index] = it.seq
-            if it.command in (*POSITION, CMD.NAV_DELAY):
+            if it.command in (*POSITION, MavCmd.NAV_DELAY):
                 last_item[it.waypoint_index] = it.seq
     return goto, last_item
 

@@ -29,6 +29,7 @@ from services.calculation.prediction import predict, resolve_vehicle  # noqa: E4
 from services.sim_vehicle.offline import fly_offline  # noqa: E402
 from services.sim_vehicle.vehicle import SimVehicleConfig  # noqa: E402
 from shared.geodesy import LocalFrame  # noqa: E402
+from shared.mavlink.commands import MavCmd  # noqa: E402
 
 
 def _kind(golden: Golden, wp: int) -> str:
@@ -67,7 +68,7 @@ def main() -> int:
     px4 = item_durations(golden)
     dep = prediction.instructions.departure_s
     sim_start = {i.waypoint_index: flight.completed.get(i.seq - 1) for i in golden.mission.items
-                 if i.command == 16}
+                 if i.command == MavCmd.NAV_WAYPOINT}
     order = sorted(sim_start)
     sim = {a: sim_start[b] - sim_start[a] for a, b in zip(order, order[1:], strict=False)
            if sim_start[a] is not None and sim_start[b] is not None}

@@ -29,7 +29,7 @@ from services.calculation.prediction.outputs import prediction_files
 from services.drone_interface.evaluation import evaluate
 from shared.errors import InputError
 from shared.files import write_files_atomically
-from shared.mavlink.translation import Cmd
+from shared.mavlink.commands import MavCmd
 from shared.messages.plan import FlightPlan, MeasurementPlan
 
 LIFTOFF_M = 1.0  # as bench/prediction.py
@@ -43,7 +43,7 @@ def reevaluate(flight: Path) -> tuple[float, float, float] | str:
     read = json.loads((source / "guidance.json").read_text())["parameters"]
     guidance = GuidanceParams.from_px4_params(read)
     items = json.loads((source / "mission.plan").read_text())["mission"]["items"]
-    holds = [float(item["params"][0] or 0.0) for item in items if item.get("command") == Cmd.NAV_WAYPOINT]
+    holds = [float(item["params"][0] or 0.0) for item in items if item.get("command") == MavCmd.NAV_WAYPOINT]
     middle = plan.waypoints[1:-1]
     if len(holds) != len(middle):
         return f"{len(holds)} NAV_WAYPOINT items for {len(middle)} waypoints: not one flight of the plan"

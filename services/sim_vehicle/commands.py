@@ -13,10 +13,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.navigator import ACK, FlightMode, Navigator, camera_id
 from services.sim_vehicle.telemetry import MSG_ID, StreamScheduler
 from shared.mavlink.camera import VIDEO_COMMANDS, Camera, capture_command
+from shared.mavlink.commands import MavCmd
 
 __all__ = [
     "AUTOPILOT_COMPONENT_ID",
@@ -35,20 +35,20 @@ DO_SET_MISSION_CURRENT = 224
 
 _CAMERA_COMMANDS = frozenset(
     {
-        CMD.IMAGE_START_CAPTURE,
-        CMD.IMAGE_STOP_CAPTURE,
-        CMD.VIDEO_START_CAPTURE,
-        CMD.VIDEO_STOP_CAPTURE,
-        CMD.REQUEST_CAMERA_INFORMATION,
-        CMD.REQUEST_CAMERA_SETTINGS,
-        CMD.REQUEST_STORAGE_INFORMATION,
-        CMD.REQUEST_CAMERA_CAPTURE_STATUS,
-        CMD.SET_CAMERA_MODE,
-        CMD.SET_CAMERA_ZOOM,
-        CMD.SET_CAMERA_FOCUS,
-        CMD.DO_DIGICAM_CONTROL,
-        CMD.DO_SET_CAM_TRIGG_DIST,
-        CMD.DO_SET_CAM_TRIGG_INTERVAL,
+        MavCmd.IMAGE_START_CAPTURE,
+        MavCmd.IMAGE_STOP_CAPTURE,
+        MavCmd.VIDEO_START_CAPTURE,
+        MavCmd.VIDEO_STOP_CAPTURE,
+        MavCmd.REQUEST_CAMERA_INFORMATION,
+        MavCmd.REQUEST_CAMERA_SETTINGS,
+        MavCmd.REQUEST_STORAGE_INFORMATION,
+        MavCmd.REQUEST_CAMERA_CAPTURE_STATUS,
+        MavCmd.SET_CAMERA_MODE,
+        MavCmd.SET_CAMERA_ZOOM,
+        MavCmd.SET_CAMERA_FOCUS,
+        MavCmd.DO_DIGICAM_CONTROL,
+        MavCmd.DO_SET_CAM_TRIGG_DIST,
+        MavCmd.DO_SET_CAM_TRIGG_INTERVAL,
     }
 )
 
@@ -122,23 +122,23 @@ class CommandHandler:
     ) -> CommandOutcome:
         nav = self.nav
         me = AUTOPILOT_COMPONENT_ID
-        if command == CMD.COMPONENT_ARM_DISARM:
+        if command == MavCmd.COMPONENT_ARM_DISARM:
             force = p[1] == FORCE_MAGIC
             if p[0] == 1.0:
                 return CommandOutcome(nav.arm(force))
             if p[0] == 0.0:
                 return CommandOutcome(nav.disarm(force))
             return CommandOutcome(ACK.DENIED)
-        if command == CMD.NAV_TAKEOFF:
+        if command == MavCmd.NAV_TAKEOFF:
             return CommandOutcome(nav.takeoff(p[6] if _finite(p[6]) else None))
-        if command == CMD.NAV_LAND:
+        if command == MavCmd.NAV_LAND:
             return CommandOutcome(nav.land())
-        if command == CMD.NAV_RETURN_TO_LAUNCH:
+        if command == MavCmd.NAV_RETURN_TO_LAUNCH:
             return CommandOutcome(nav.return_to_launch())
-        if command == CMD.MISSION_START:
+        if command == MavCmd.MISSION_START:
             first = int(p[0]) if _finite(p[0]) else 0
             return CommandOutcome(nav.mission_start(first, None))
-        if command == CMD.DO_SET_MODE:
+        if command == MavCmd.DO_SET_MODE:
             if not (_finite(p[0]) and int(p[0]) & 1):  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
                 return CommandOutcome(ACK.UNSUPPORTED)
             mode = FlightMode.from_main_sub(
@@ -147,7 +147,7 @@ class CommandHandler:
             if mode is None:
                 return CommandOutcome(ACK.UNSUPPORTED)
             return CommandOutcome(nav.set_mode(mode))
-        if command == CMD.DO_PAUSE_CONTINUE:
+        if command == MavCmd.DO_PAUSE_CONTINUE:
             if p[0] == 0.0:
                 return CommandOutcome(nav.set_mode(FlightMode.HOLD))
             return CommandOutcome(nav.set_mode(FlightMode.MISSION))
@@ -156,17 +156,17 @@ class CommandHandler:
             return CommandOutcome(
                 ACK.ACCEPTED if ok else ACK.DENIED, (MessageRequest(me, MSG_ID.MISSION_CURRENT),)
             )
-        if command == CMD.DO_CHANGE_SPEED:
+        if command == MavCmd.DO_CHANGE_SPEED:
             return CommandOutcome(nav.change_speed(p[1]))
-        if command == CMD.CONDITION_YAW:
+        if command == MavCmd.CONDITION_YAW:
             return CommandOutcome(nav.condition_yaw(p[0], p[2], bool(p[3])))
-        if command == CMD.DO_MOUNT_CONTROL:
+        if command == MavCmd.DO_MOUNT_CONTROL:
             return CommandOutcome(nav.gimbal(p[0], p[2]))
-        if command == CMD.DO_GIMBAL_MANAGER_PITCHYAW:
+        if command == MavCmd.DO_GIMBAL_MANAGER_PITCHYAW:
             return CommandOutcome(nav.gimbal(p[0], p[1]))
-        if command in (CMD.DO_GIMBAL_MANAGER_CONFIGURE, CMD.DO_MOUNT_CONFIGURE):
+        if command in (MavCmd.DO_GIMBAL_MANAGER_CONFIGURE, MavCmd.DO_MOUNT_CONFIGURE):
             return CommandOutcome(ACK.ACCEPTED)
-        if command == CMD.SET_MESSAGE_INTERVAL:
+        if command == MavCmd.SET_MESSAGE_INTERVAL:
             if not _finite(p[0]) or not _finite(p[1]):
                 return CommandOutcome(ACK.DENIED)
             ok = streams.set_interval(int(p[0]), p[1])
@@ -175,22 +175,22 @@ class CommandHandler:
             if not _finite(p[0]):
                 return CommandOutcome(ACK.DENIED)
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, -1, p[0]),))
-        if command == CMD.REQUEST_MESSAGE:
+        if command == MavCmd.REQUEST_MESSAGE:
             if not _finite(p[0]):
                 return CommandOutcome(ACK.DENIED)
             msg_id = int(p[0])
             if msg_id not in _REQUESTABLE:
                 return CommandOutcome(ACK.DENIED)
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, msg_id),))
-        if command == CMD.REQUEST_AUTOPILOT_CAPABILITIES:
+        if command == MavCmd.REQUEST_AUTOPILOT_CAPABILITIES:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.AUTOPILOT_VERSION),))
         if command == REQUEST_PROTOCOL_VERSION:
             return CommandOutcome(ACK.UNSUPPORTED)  # PROTOCOL_VERSION is not in the common dialect we build
-        if command == CMD.GET_HOME_POSITION:
+        if command == MavCmd.GET_HOME_POSITION:
             if not nav.home_set:
                 return CommandOutcome(ACK.TEMPORARILY_REJECTED)
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.HOME_POSITION),))
-        if command == CMD.PREFLIGHT_REBOOT_SHUTDOWN:
+        if command == MavCmd.PREFLIGHT_REBOOT_SHUTDOWN:
             return CommandOutcome(ACK.DENIED if nav.armed else ACK.UNSUPPORTED)
         return CommandOutcome(ACK.UNSUPPORTED)
 
@@ -208,12 +208,12 @@ class CommandHandler:
         if done is not None:
             status = (MessageRequest(me, MSG_ID.CAMERA_CAPTURE_STATUS),) if command in VIDEO_COMMANDS else ()
             return CommandOutcome(ACK.ACCEPTED if done else ACK.DENIED, status)
-        if command == CMD.DO_SET_CAM_TRIGG_DIST:
+        if command == MavCmd.DO_SET_CAM_TRIGG_DIST:
             if not _finite(p[0]) or p[0] < 0:
                 return CommandOutcome(ACK.DENIED)
             cam.set_trigger_distance(p[0])
             return CommandOutcome(ACK.ACCEPTED)
-        if command == CMD.DO_SET_CAM_TRIGG_INTERVAL:
+        if command == MavCmd.DO_SET_CAM_TRIGG_INTERVAL:
             if not _finite(p[0]) or p[0] < 0:
                 return CommandOutcome(ACK.DENIED)
             if p[0] == 0:
@@ -221,17 +221,17 @@ class CommandHandler:
             else:
                 cam.start_images(now, p[0] / 1000.0, 0)
             return CommandOutcome(ACK.ACCEPTED)
-        if command == CMD.REQUEST_CAMERA_INFORMATION:
+        if command == MavCmd.REQUEST_CAMERA_INFORMATION:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.CAMERA_INFORMATION),))
-        if command == CMD.REQUEST_CAMERA_SETTINGS:
+        if command == MavCmd.REQUEST_CAMERA_SETTINGS:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.CAMERA_SETTINGS),))
-        if command == CMD.REQUEST_STORAGE_INFORMATION:
+        if command == MavCmd.REQUEST_STORAGE_INFORMATION:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.STORAGE_INFORMATION),))
-        if command == CMD.REQUEST_CAMERA_CAPTURE_STATUS:
+        if command == MavCmd.REQUEST_CAMERA_CAPTURE_STATUS:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, MSG_ID.CAMERA_CAPTURE_STATUS),))
-        if command in (CMD.SET_CAMERA_MODE, CMD.SET_CAMERA_ZOOM, CMD.SET_CAMERA_FOCUS):
+        if command in (MavCmd.SET_CAMERA_MODE, MavCmd.SET_CAMERA_ZOOM, MavCmd.SET_CAMERA_FOCUS):
             return CommandOutcome(ACK.ACCEPTED)
-        if command == CMD.REQUEST_MESSAGE and _finite(p[0]) and int(p[0]) == MSG_ID.CAMERA_IMAGE_CAPTURED:
+        if command == MavCmd.REQUEST_MESSAGE and _finite(p[0]) and int(p[0]) == MSG_ID.CAMERA_IMAGE_CAPTURED:
             # a ground station re-requests captures it missed: param2 first index, param3 range
             captures = cam.recall(p[1], p[2])
             if captures is None:
@@ -240,7 +240,7 @@ class CommandHandler:
                 ACK.ACCEPTED,
                 tuple(MessageRequest(me, MSG_ID.CAMERA_IMAGE_CAPTURED, c.image_index) for c in captures),
             )
-        if command == CMD.REQUEST_MESSAGE and _finite(p[0]) and int(p[0]) in _CAMERA_REQUESTABLE:
+        if command == MavCmd.REQUEST_MESSAGE and _finite(p[0]) and int(p[0]) in _CAMERA_REQUESTABLE:
             return CommandOutcome(ACK.ACCEPTED, (MessageRequest(me, int(p[0])),))
         return None
 

@@ -15,8 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from shared.mavlink.commands import MavCmd
+
 __all__ = [
-    "CMD",
     "FENCE_COMMANDS",
     "FRAME",
     "GLOBAL_FRAMES",
@@ -27,59 +28,6 @@ __all__ = [
     "MissionItem",
     "check_item",
 ]
-
-
-class CMD:
-    """``MAV_CMD`` values used by the vehicle."""
-
-    NAV_WAYPOINT = 16
-    NAV_LOITER_UNLIM = 17
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    NAV_DELAY = 93
-    CONDITION_DELAY = 112
-    CONDITION_YAW = 115
-    DO_SET_MODE = 176
-    DO_JUMP = 177
-    DO_CHANGE_SPEED = 178
-    DO_SET_HOME = 179
-    DO_SET_ROI_LOCATION = 195
-    DO_SET_ROI_NONE = 197
-    DO_DIGICAM_CONTROL = 203
-    DO_MOUNT_CONFIGURE = 204
-    DO_MOUNT_CONTROL = 205
-    DO_SET_CAM_TRIGG_DIST = 206
-    DO_REPOSITION = 192
-    DO_PAUSE_CONTINUE = 193
-    DO_SET_CAM_TRIGG_INTERVAL = 214
-    COMPONENT_ARM_DISARM = 400
-    GET_HOME_POSITION = 410
-    SET_MESSAGE_INTERVAL = 511
-    REQUEST_MESSAGE = 512
-    REQUEST_AUTOPILOT_CAPABILITIES = 520
-    REQUEST_CAMERA_INFORMATION = 521
-    REQUEST_CAMERA_SETTINGS = 522
-    REQUEST_STORAGE_INFORMATION = 525
-    REQUEST_CAMERA_CAPTURE_STATUS = 527
-    MISSION_START = 300
-    PREFLIGHT_REBOOT_SHUTDOWN = 246
-    DO_GIMBAL_MANAGER_PITCHYAW = 1000
-    DO_GIMBAL_MANAGER_CONFIGURE = 1001
-    IMAGE_START_CAPTURE = 2000
-    IMAGE_STOP_CAPTURE = 2001
-    VIDEO_START_CAPTURE = 2500
-    VIDEO_STOP_CAPTURE = 2501
-    SET_CAMERA_MODE = 530
-    SET_CAMERA_ZOOM = 531
-    SET_CAMERA_FOCUS = 532
-    NAV_FENCE_RETURN_POINT = 5000
-    NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
-    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
-    NAV_FENCE_CIRCLE_INCLUSION = 5003
-    NAV_FENCE_CIRCLE_EXCLUSION = 5004
-    NAV_RALLY_POINT = 5100
 
 
 class FRAME:
@@ -140,47 +88,47 @@ GLOBAL_FRAMES = frozenset(
 #: Commands PX4 accepts in a mission with a global frame (they carry a position).
 MISSION_POSITION_COMMANDS = frozenset(
     {
-        CMD.NAV_WAYPOINT,
-        CMD.NAV_LOITER_UNLIM,
-        CMD.NAV_LOITER_TIME,
-        CMD.NAV_LAND,
-        CMD.NAV_TAKEOFF,
-        CMD.DO_SET_ROI_LOCATION,
+        MavCmd.NAV_WAYPOINT,
+        MavCmd.NAV_LOITER_UNLIM,
+        MavCmd.NAV_LOITER_TIME,
+        MavCmd.NAV_LAND,
+        MavCmd.NAV_TAKEOFF,
+        MavCmd.DO_SET_ROI_LOCATION,
     }
 )
 
 #: Commands PX4 accepts in a mission only with ``MAV_FRAME_MISSION``; the subset the vehicle executes.
 MISSION_DO_COMMANDS = frozenset(
     {
-        CMD.NAV_RETURN_TO_LAUNCH,
-        CMD.NAV_DELAY,
-        CMD.DO_JUMP,
-        CMD.DO_CHANGE_SPEED,
-        CMD.DO_SET_ROI_NONE,
-        CMD.DO_DIGICAM_CONTROL,
-        CMD.DO_MOUNT_CONFIGURE,
-        CMD.DO_MOUNT_CONTROL,
-        CMD.DO_SET_CAM_TRIGG_DIST,
-        CMD.DO_SET_CAM_TRIGG_INTERVAL,
-        CMD.DO_GIMBAL_MANAGER_PITCHYAW,
-        CMD.DO_GIMBAL_MANAGER_CONFIGURE,
-        CMD.IMAGE_START_CAPTURE,
-        CMD.IMAGE_STOP_CAPTURE,
-        CMD.VIDEO_START_CAPTURE,
-        CMD.VIDEO_STOP_CAPTURE,
-        CMD.SET_CAMERA_MODE,
-        CMD.SET_CAMERA_ZOOM,
-        CMD.SET_CAMERA_FOCUS,
+        MavCmd.NAV_RETURN_TO_LAUNCH,
+        MavCmd.NAV_DELAY,
+        MavCmd.DO_JUMP,
+        MavCmd.DO_CHANGE_SPEED,
+        MavCmd.DO_SET_ROI_NONE,
+        MavCmd.DO_DIGICAM_CONTROL,
+        MavCmd.DO_MOUNT_CONFIGURE,
+        MavCmd.DO_MOUNT_CONTROL,
+        MavCmd.DO_SET_CAM_TRIGG_DIST,
+        MavCmd.DO_SET_CAM_TRIGG_INTERVAL,
+        MavCmd.DO_GIMBAL_MANAGER_PITCHYAW,
+        MavCmd.DO_GIMBAL_MANAGER_CONFIGURE,
+        MavCmd.IMAGE_START_CAPTURE,
+        MavCmd.IMAGE_STOP_CAPTURE,
+        MavCmd.VIDEO_START_CAPTURE,
+        MavCmd.VIDEO_STOP_CAPTURE,
+        MavCmd.SET_CAMERA_MODE,
+        MavCmd.SET_CAMERA_ZOOM,
+        MavCmd.SET_CAMERA_FOCUS,
     }
 )
 
 FENCE_COMMANDS = frozenset(
     {
-        CMD.NAV_FENCE_RETURN_POINT,
-        CMD.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-        CMD.NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-        CMD.NAV_FENCE_CIRCLE_INCLUSION,
-        CMD.NAV_FENCE_CIRCLE_EXCLUSION,
+        MavCmd.NAV_FENCE_RETURN_POINT,
+        MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        MavCmd.NAV_FENCE_CIRCLE_INCLUSION,
+        MavCmd.NAV_FENCE_CIRCLE_EXCLUSION,
     }
 )
 
@@ -224,7 +172,7 @@ def _command_supported(item: MissionItem) -> bool:
     if item.mission_type == MISSION_TYPE.FENCE:
         return item.command in FENCE_COMMANDS and item.frame in GLOBAL_FRAMES
     if item.mission_type == MISSION_TYPE.RALLY:
-        return item.command == CMD.NAV_RALLY_POINT and item.frame in GLOBAL_FRAMES
+        return item.command == MavCmd.NAV_RALLY_POINT and item.frame in GLOBAL_FRAMES
     if item.frame in GLOBAL_FRAMES:
         return item.command in MISSION_POSITION_COMMANDS
     return item.command in MISSION_DO_COMMANDS
@@ -243,29 +191,29 @@ def _altitude_valid(item: MissionItem) -> bool:
 
 
 def _param1_valid(item: MissionItem) -> bool:
-    if item.command in (CMD.NAV_LOITER_TIME, CMD.NAV_DELAY, CMD.NAV_WAYPOINT):
+    if item.command in (MavCmd.NAV_LOITER_TIME, MavCmd.NAV_DELAY, MavCmd.NAV_WAYPOINT):
         return (
             (math.isfinite(item.param1)
             and item.param1 >= 0.0)
-            or (item.command == CMD.NAV_DELAY and item.param1 == -1.0)
+            or (item.command == MavCmd.NAV_DELAY and item.param1 == -1.0)
         )
-    if item.command == CMD.DO_JUMP:
+    if item.command == MavCmd.DO_JUMP:
         return math.isfinite(item.param1) and item.param1 >= 0.0
     return True
 
 
 def _param2_valid(item: MissionItem) -> bool:
-    if item.command == CMD.NAV_WAYPOINT:
+    if item.command == MavCmd.NAV_WAYPOINT:
         return not math.isfinite(item.param2) or item.param2 >= 0.0  # acceptance radius
-    if item.command == CMD.DO_JUMP:
+    if item.command == MavCmd.DO_JUMP:
         return math.isfinite(item.param2)
-    if item.command == CMD.IMAGE_START_CAPTURE:
+    if item.command == MavCmd.IMAGE_START_CAPTURE:
         return math.isfinite(item.param2) and item.param2 >= 0.0  # interval, s
     return True
 
 
 def _param3_valid(item: MissionItem) -> bool:
-    if item.command == CMD.IMAGE_START_CAPTURE:
+    if item.command == MavCmd.IMAGE_START_CAPTURE:
         return math.isfinite(item.param3) and item.param3 >= 0.0  # total images
     return True
 

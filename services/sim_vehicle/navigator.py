@@ -33,9 +33,10 @@ import numpy as np
 
 from services.sim_vehicle.dynamics import GRAVITY_M_S2, Dynamics, GuidanceLimits, Setpoint
 from services.sim_vehicle.geo import geodetic_to_ned, ned_to_geodetic
-from services.sim_vehicle.mission_items import CMD, FRAME, MissionItem
+from services.sim_vehicle.mission_items import FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
 from shared.mavlink.camera import camera_number
+from shared.mavlink.commands import MavCmd
 
 MISSION_CHECK_S = 0.1
 """PX4 checks an uploaded mission a little after the upload: measured on v1.16 SITL, 0.1 s for 527 items,
@@ -368,15 +369,15 @@ class Navigator:
         max_dist = self.params["GF_MAX_HOR_DIST"]
         max_alt = self.params["GF_MAX_VER_DIST"]
         for i, it in enumerate(items):
-            if it.command == CMD.DO_JUMP and not 0 <= int(it.param1) < len(items):
+            if it.command == MavCmd.DO_JUMP and not 0 <= int(it.param1) < len(items):
                 return False, f"item {i} jumps to missing item {int(it.param1)}"
             if (
-                it.command == CMD.NAV_TAKEOFF
+                it.command == MavCmd.NAV_TAKEOFF
                 and i > 0
-                and any(x.is_position_item and x.command != CMD.NAV_TAKEOFF for x in items[:i])
+                and any(x.is_position_item and x.command != MavCmd.NAV_TAKEOFF for x in items[:i])
             ):
                 return False, "takeoff not first position item"
-            if it.command == CMD.NAV_LAND and any(x.is_position_item for x in items[i + 1 :]):
+            if it.command == MavCmd.NAV_LAND and any(x.is_position_item for x in items[i + 1 :]):
                 return False, "waypoints after landing"
             if it.is_position_item and not (it.x == 0 and it.y == 0):
                 n, e, d = self.item_ned_m(it)
@@ -388,7 +389,7 @@ class Navigator:
                 if self.fence_violated(n, e):
                     return False, f"item {i} outside geofence"
             relative = it.frame in (FRAME.GLOBAL_RELATIVE_ALT, FRAME.GLOBAL_RELATIVE_ALT_INT)
-            if it.command == CMD.NAV_TAKEOFF and relative and it.z <= 0.0:
+            if it.command == MavCmd.NAV_TAKEOFF and relative and it.z <= 0.0:
                 return False, "takeoff altitude below home"
         return True, ""
 
@@ -407,7 +408,7 @@ class Navigator:
                 o.longitude_deg,
                 o.altitude_amsl_m,
             )
-            if it.command in (CMD.NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD.NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            if it.command in (MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
                 count = max(3, int(it.param1))
                 verts = []
                 for v in items[i : i + count]:
@@ -421,15 +422,15 @@ class Navigator:
                     )
                     verts.append((vn, ve))
                 poly = np.array(verts)
-                if it.command == CMD.NAV_FENCE_POLYGON_VERTEX_INCLUSION:
+                if it.command == MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION:
                     fence.inclusion_polygons.append(poly)
                 else:
                     fence.exclusion_polygons.append(poly)
                 i += count
                 continue
-            if it.command == CMD.NAV_FENCE_CIRCLE_INCLUSION:
+            if it.command == MavCmd.NAV_FENCE_CIRCLE_INCLUSION:
                 fence.inclusion_circles.append((n, e, it.param1))
-            elif it.command == CMD.NAV_FENCE_CIRCLE_EXCLUSION:
+            elif it.command == MavCmd.NAV_FENCE_CIRCLE_EXCLUSION:
                 fence.exclusion_circles.append((n, e, it.param1))
             i += 1
         self.fence = fence
@@ -648,7 +649,7 @@ class Navigator:
         self._mission_takeoff_pending = self.landed
         if self.landed:
             first = self.mission[self.current_seq] if self.current_seq < len(self.mission) else None
-            if first is not None and first.command == CMD.NAV_TAKEOFF:
+            if first is not None and first.command == MavCmd.NAV_TAKEOFF:
                 self._mission_takeoff_pending = False  # the item itself takes off
             else:
                 # PX4 inserts a takeoff to the first waypoint's altitude, at least MIS_TAKEOFF_ALT
@@ -864,7 +865,7 @@ class Navigator:
         if self.current_seq + 1 >= len(self.mission):
             self.mission_finished = True
             self.events.append(MissionFinished(item.seq))
-            if item.command not in (CMD.NAV_LAND, CMD.NAV_RETURN_TO_LAUNCH):
+            if item.command not in (MavCmd.NAV_LAND, MavCmd.NAV_RETURN_TO_LAUNCH):
                 self._enter_hold_keep_mode()
             self._say(6, "Mission finished" + (", landed" if self.landed else ", loitering"))
             return
@@ -880,9 +881,9 @@ class Navigator:
         """Run one item; returns a setpoint while it takes time, ``None`` after completing it at once."""
         c = item.command
         st = self._item
-        if c in (CMD.NAV_WAYPOINT, CMD.NAV_LOITER_TIME, CMD.NAV_LOITER_UNLIM, CMD.NAV_TAKEOFF):
+        if c in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_TIME, MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_TAKEOFF):
             return self._execute_position(item)
-        if c == CMD.NAV_LAND:
+        if c == MavCmd.NAV_LAND:
             if st.target_ned_m is None:
                 n, e, _ = (
                     self.item_ned_m(item) if item.frame != FRAME.MISSION else (*self.dyn.position_ned_m,)
@@ -898,11 +899,11 @@ class Navigator:
                 self._advance(item)
                 return self._land_setpoint(tn, te)
             return self._land_setpoint(tn, te)
-        if c == CMD.NAV_RETURN_TO_LAUNCH:
+        if c == MavCmd.NAV_RETURN_TO_LAUNCH:
             self._advance(item)
             self._enter_rtl()
             return self._step_rtl()
-        if c == CMD.NAV_DELAY:
+        if c == MavCmd.NAV_DELAY:
             if st.phase == "fly":
                 st.phase = "hold"
                 # the delay starts a navigator cycle after the item before it completed
@@ -915,7 +916,7 @@ class Navigator:
                 self._advance(item)
                 return None
             return Setpoint(self._hold_ned_m, yaw_rad=self._hold_yaw)
-        if c == CMD.DO_JUMP:
+        if c == MavCmd.DO_JUMP:
             target, repeat = int(item.param1), int(item.param2)
             done = self._jump_counts.get(item.seq, 0)
             if repeat < 0 or done < repeat:
@@ -932,25 +933,25 @@ class Navigator:
 
     def _execute_do(self, item: MissionItem) -> None:
         c = item.command
-        if c == CMD.DO_CHANGE_SPEED:
+        if c == MavCmd.DO_CHANGE_SPEED:
             if item.param2 > 0:
                 self.change_speed(item.param2)
-        elif c == CMD.DO_MOUNT_CONTROL:
+        elif c == MavCmd.DO_MOUNT_CONTROL:
             self.gimbal(item.param1, item.param3)
-        elif c == CMD.DO_GIMBAL_MANAGER_PITCHYAW:
+        elif c == MavCmd.DO_GIMBAL_MANAGER_PITCHYAW:
             self.gimbal(item.param1, item.param2)
-        elif c == CMD.IMAGE_START_CAPTURE:
+        elif c == MavCmd.IMAGE_START_CAPTURE:
             self.events.append(CameraAction("image_start", interval_s=item.param2, count=int(item.param3),
                                             camera_id=camera_id(item.param1)))
-        elif c == CMD.IMAGE_STOP_CAPTURE:
+        elif c == MavCmd.IMAGE_STOP_CAPTURE:
             self.events.append(CameraAction("image_stop", camera_id=camera_id(item.param1)))
-        elif c == CMD.VIDEO_START_CAPTURE:
+        elif c == MavCmd.VIDEO_START_CAPTURE:
             self.events.append(CameraAction("video_start"))
-        elif c == CMD.VIDEO_STOP_CAPTURE:
+        elif c == MavCmd.VIDEO_STOP_CAPTURE:
             self.events.append(CameraAction("video_stop"))
-        elif c == CMD.DO_DIGICAM_CONTROL:
+        elif c == MavCmd.DO_DIGICAM_CONTROL:
             self.events.append(CameraAction("image_start", interval_s=0.0, count=1))
-        elif c == CMD.DO_SET_CAM_TRIGG_DIST:
+        elif c == MavCmd.DO_SET_CAM_TRIGG_DIST:
             self.events.append(CameraAction("trigger_distance", distance_m=max(item.param1, 0.0)))
         # other accepted DO items (ROI, camera mode/zoom/focus, mount configure) have no effect here
 
@@ -959,16 +960,16 @@ class Navigator:
         p = self.dyn.position_ned_m
         if st.target_ned_m is None:
             st.target_ned_m = self.item_ned_m(item)
-            if item.command == CMD.NAV_TAKEOFF:
+            if item.command == MavCmd.NAV_TAKEOFF:
                 st.target_ned_m = (float(p[0]), float(p[1]), st.target_ned_m[2])
             yaw = item.param4
-            if item.command in (CMD.NAV_LOITER_UNLIM, CMD.NAV_LOITER_TIME):
+            if item.command in (MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_LOITER_TIME):
                 yaw = float("nan")
             st.yaw_rad = math.radians(yaw) if math.isfinite(yaw) else None
         tn, te, td = st.target_ned_m
         if st.phase == "fly":
             radius = self.params["NAV_ACC_RAD"]
-            if item.command == CMD.NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0:
+            if item.command == MavCmd.NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0:
                 radius = item.param2
             horizontal = math.hypot(tn - p[0], te - p[1])
             vertical = abs(td - p[2])
@@ -977,7 +978,7 @@ class Navigator:
                 yaw_sp = self._yaw_override
             if horizontal <= radius and vertical <= self.params["NAV_MC_ALT_RAD"]:
                 st.phase = "yaw" if st.yaw_rad is not None and not self._yaw_accepted(st.yaw_rad) else "hold"
-                st.hold_until_s = self.now_s + (item.param1 if item.command != CMD.NAV_TAKEOFF else 0.0)
+                st.hold_until_s = self.now_s + (item.param1 if item.command != MavCmd.NAV_TAKEOFF else 0.0)
                 self._hold_ned_m = (tn, te, td)
                 self._hold_yaw = st.yaw_rad
                 self._previous_target_ned_m = (tn, te, td)
@@ -986,7 +987,7 @@ class Navigator:
                     return Setpoint((tn, te, td), yaw_rad=yaw_sp, previous_ned_m=self._previous_target_ned_m,
                                     next_ned_m=self._next_target_ned_m())
             else:
-                if item.command == CMD.NAV_TAKEOFF:
+                if item.command == MavCmd.NAV_TAKEOFF:
                     return self._takeoff_setpoint((tn, te, td), yaw_rad=yaw_sp)
                 nxt = self._next_target_ned_m() if self._passes_through(item) else None
                 return Setpoint((tn, te, td), yaw_rad=yaw_sp, previous_ned_m=self._previous_target_ned_m,
@@ -997,7 +998,7 @@ class Navigator:
                 st.phase = "hold"  # the hold was timed from reaching the position (mission_block.cpp)
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
         if st.phase == "hold":
-            if item.command == CMD.NAV_LOITER_UNLIM:
+            if item.command == MavCmd.NAV_LOITER_UNLIM:
                 return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
             if self.now_s >= st.hold_until_s - 1e-6:
                 self._advance(item)
@@ -1012,14 +1013,14 @@ class Navigator:
     def _passes_through(self, item: MissionItem) -> bool:
         """Whether PX4 gives the navigator's next waypoint to the trajectory while flying *item*: a plain
         waypoint without hold time whose next position item is a waypoint too (otherwise it stops)."""
-        if item.command != CMD.NAV_WAYPOINT or item.param1 > 0.0:
+        if item.command != MavCmd.NAV_WAYPOINT or item.param1 > 0.0:
             return False
         nxt = self._next_position_item()
-        return nxt is not None and nxt.command == CMD.NAV_WAYPOINT
+        return nxt is not None and nxt.command == MavCmd.NAV_WAYPOINT
 
     def _next_position_item(self) -> MissionItem | None:
         for it in self.mission[self.current_seq + 1 :]:
-            if it.command in (CMD.DO_JUMP, CMD.NAV_DELAY):
+            if it.command in (MavCmd.DO_JUMP, MavCmd.NAV_DELAY):
                 return None  # a delay stops the vehicle at the waypoint before it
             if it.is_position_item:
                 return it

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 from shared.errors import InputError
 from shared.mavlink.camera import CAMERA_COMPONENTS, camera_component
+from shared.mavlink.commands import MavCmd
 from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.mission import MissionSpec
 from shared.messages.plan import FlightPlan, MeasurementPlan, Waypoint, WaypointMeasurements
@@ -38,7 +39,6 @@ __all__ = [
     "CAPTURE_TOLERANCE_M",
     "PROFILES",
     "SETTLE_S",
-    "Cmd",
     "Frame",
     "Profile",
     "inspection_acceptance_radius_m",
@@ -85,25 +85,6 @@ def inspection_acceptance_radius_m(leg_horizontal_m: float, radius_m: float = AC
     return radius_m
 
 
-class Cmd:
-    """MAV_CMD values used by the translation (MAVLink common.xml)."""
-
-    NAV_WAYPOINT = 16
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    NAV_DELAY = 93
-    CONDITION_YAW = 115
-    DO_CHANGE_SPEED = 178
-    DO_MOUNT_CONTROL = 205
-    DO_GIMBAL_MANAGER_PITCHYAW = 1000
-    IMAGE_START_CAPTURE = 2000
-    IMAGE_STOP_CAPTURE = 2001
-    VIDEO_START_CAPTURE = 2500
-    VIDEO_STOP_CAPTURE = 2501
-    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
-    NAV_RALLY_POINT = 5100
-
-
 class Frame:
     """MAV_FRAME values used here."""
 
@@ -142,10 +123,10 @@ class Profile:
 
 
 PROFILES: dict[str, Profile] = {
-    "px4": Profile("px4", 2000, 12, True, Cmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,),
+    "px4": Profile("px4", 2000, 12, True, MavCmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,),
                    CAMERA_COMPONENTS[0]),
     # ArduPilot keeps missions in storage sized per board; ~700 items is common on 2 MB boards.
-    "generic": Profile("generic", 700, 3, False, Cmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT, (1, 2, 3)),
+    "generic": Profile("generic", 700, 3, False, MavCmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT, (1, 2, 3)),
 }
 
 
@@ -268,11 +249,11 @@ def translate(
         first_height = flight_wps[0].height_above_takeoff_m if flight_wps else takeoff_min_alt_m
         items: list[_Item] = []
         if uses_video:
-            items.append(_Item(Cmd.VIDEO_START_CAPTURE, prof.do_frame, (0.0, 1.0, 0.0, 0.0)))
+            items.append(_Item(MavCmd.VIDEO_START_CAPTURE, prof.do_frame, (0.0, 1.0, 0.0, 0.0)))
         yaw0 = flight_wps[0].yaw_deg if flight_wps else wps[0].yaw_deg
         items.append(
             _Item(
-                Cmd.NAV_TAKEOFF,
+                MavCmd.NAV_TAKEOFF,
                 Frame.GLOBAL_RELATIVE_ALT,
                 (0.0, 0.0, 0.0, yaw0),
                 wps[0].latitude_deg,
@@ -285,11 +266,11 @@ def translate(
         for block in blocks[first:last]:
             items.extend(block)
         if uses_video:
-            items.append(_Item(Cmd.VIDEO_STOP_CAPTURE, prof.do_frame, (0.0, 0.0, 0.0, 0.0)))
+            items.append(_Item(MavCmd.VIDEO_STOP_CAPTURE, prof.do_frame, (0.0, 0.0, 0.0, 0.0)))
         land = wps[-1]
         items.append(
             _Item(
-                Cmd.NAV_LAND,
+                MavCmd.NAV_LAND,
                 Frame.GLOBAL_RELATIVE_ALT,
                 (0.0, 0.0, 0.0, None),
                 land.latitude_deg,
@@ -327,7 +308,7 @@ def _speed_items(mission: MissionSpec, prof: Profile) -> list[_Item]:
     """The mission's speeds as DO_CHANGE_SPEED items (speed type, speed, throttle unchanged, absolute)."""
     v = mission.vehicle
     speeds = {1: v.cruise_speed_m_s, 2: v.vertical_speed_m_s, 3: v.vertical_speed_m_s}
-    return [_Item(Cmd.DO_CHANGE_SPEED, prof.do_frame, (float(kind), speeds[kind], -1.0, 0.0))
+    return [_Item(MavCmd.DO_CHANGE_SPEED, prof.do_frame, (float(kind), speeds[kind], -1.0, 0.0))
             for kind in prof.speed_types]
 
 
@@ -347,11 +328,11 @@ def _waypoint_block(
     block: list[_Item] = []
     do = prof.do_frame
     if set_tilt:
-        if prof.gimbal_command == Cmd.DO_GIMBAL_MANAGER_PITCHYAW:
+        if prof.gimbal_command == MavCmd.DO_GIMBAL_MANAGER_PITCHYAW:
             # pitch, yaw relative to the vehicle (pan fixed at zero), rates unset, flags 0, gimbal 0 (all)
             block.append(
                 _Item(
-                    Cmd.DO_GIMBAL_MANAGER_PITCHYAW,
+                    MavCmd.DO_GIMBAL_MANAGER_PITCHYAW,
                     do,
                     (wp.tilt_deg, 0.0, None, None),
                     0.0,
@@ -362,14 +343,14 @@ def _waypoint_block(
             )
         else:
             block.append(
-                _Item(Cmd.DO_MOUNT_CONTROL, do, (wp.tilt_deg, 0.0, 0.0, 0.0), 0.0, 0.0, 2.0, wp.index)
+                _Item(MavCmd.DO_MOUNT_CONTROL, do, (wp.tilt_deg, 0.0, 0.0, 0.0), 0.0, 0.0, 2.0, wp.index)
             )
     inspection = wp.role == "inspection"
     radius, hold = (acceptance_radius_m, settle_s) if inspection else (0.0, 0.0)
     yaw_param: float | None = wp.yaw_deg if prof.yaw_in_waypoint else None
     block.append(
         _Item(
-            Cmd.NAV_WAYPOINT,
+            MavCmd.NAV_WAYPOINT,
             Frame.GLOBAL_RELATIVE_ALT,
             (hold, radius, 0.0, yaw_param),
             wp.latitude_deg,
@@ -379,7 +360,7 @@ def _waypoint_block(
         )
     )
     if not prof.yaw_in_waypoint:
-        block.append(_Item(Cmd.CONDITION_YAW, do, (wp.yaw_deg, 0.0, 0.0, 0.0), waypoint=wp.index))
+        block.append(_Item(MavCmd.CONDITION_YAW, do, (wp.yaw_deg, 0.0, 0.0, 0.0), waypoint=wp.index))
     hover_s = meas.hover_s if meas is not None else wp.hover_s
     started: list[int] = []  # cameras shooting several frames: stopped after the hold, as in Figure 6
     if meas is not None and camera_items:
@@ -394,7 +375,7 @@ def _waypoint_block(
                 count, interval = 0, hover_s + SINGLE_SHOT_GUARD_S
             block.append(
                 _Item(
-                    Cmd.IMAGE_START_CAPTURE,
+                    MavCmd.IMAGE_START_CAPTURE,
                     do,
                     (float(camera), interval, float(count), 0.0),
                     waypoint=wp.index,
@@ -403,9 +384,9 @@ def _waypoint_block(
             if count != 1:
                 started.append(camera)
     if hover_s > 0:
-        block.append(_Item(Cmd.NAV_DELAY, do, (hover_s, -1.0, -1.0, -1.0), waypoint=wp.index))
+        block.append(_Item(MavCmd.NAV_DELAY, do, (hover_s, -1.0, -1.0, -1.0), waypoint=wp.index))
     for camera in started:
-        block.append(_Item(Cmd.IMAGE_STOP_CAPTURE, do, (float(camera), 0.0, 0.0, 0.0), waypoint=wp.index))
+        block.append(_Item(MavCmd.IMAGE_STOP_CAPTURE, do, (float(camera), 0.0, 0.0, 0.0), waypoint=wp.index))
     return block
 
 
@@ -463,7 +444,7 @@ def _fence(mission: MissionSpec) -> list[MavItem]:
         for vertex in volume.footprint:
             items.append(
                 _Item(
-                    Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                    MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
                     Frame.GLOBAL,
                     (count, 0.0, 0.0, 0.0),
                     vertex.latitude_deg,
@@ -485,7 +466,7 @@ def _rally(plan: FlightPlan) -> list[MavItem]:
     ):
         points.append((wps[-1].latitude_deg, wps[-1].longitude_deg))
     items = [
-        _Item(Cmd.NAV_RALLY_POINT, Frame.GLOBAL_RELATIVE_ALT, (0.0, 0.0, 0.0, 0.0), lat, lon, height)
+        _Item(MavCmd.NAV_RALLY_POINT, Frame.GLOBAL_RELATIVE_ALT, (0.0, 0.0, 0.0, 0.0), lat, lon, height)
         for lat, lon in points
     ]
     return _number(items, 2)

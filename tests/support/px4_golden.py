@@ -19,12 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.drone_interface.evaluation import detect_liftoff, detect_touchdown, search_time_offset
+from shared.mavlink.commands import MavCmd
 from shared.messages.mavlink import MavMission
 from shared.messages.plan import FlightPlan, MeasurementPlan
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "px4"
 THRESHOLD_M = 1.0  # PX4's height estimate drifts 0.3-0.8 m on the ground
-NAV_WAYPOINT = 16
+NAV_WAYPOINT = MavCmd.NAV_WAYPOINT
 
 FloatArray = NDArray[np.float64]
 

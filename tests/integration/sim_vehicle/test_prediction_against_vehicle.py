@@ -17,9 +17,9 @@ from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate
 from services.calculation.prediction import WeatherModel, resolve_vehicle
 from services.calculation.prediction.autopilot import CYCLE_S
-from services.sim_vehicle.mission_items import CMD
 from services.sim_vehicle.offline import fly_offline
 from services.sim_vehicle.vehicle import SimVehicleConfig
+from shared.mavlink.commands import MavCmd
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 
@@ -37,7 +37,7 @@ def test_every_waypoint_is_reached_when_predicted(wind_en_m_s: tuple[float, floa
                               wind_east_m_s=wind_en_m_s[0], wind_north_m_s=wind_en_m_s[1],
                               **resolve_vehicle(spec.vehicle.model).airframe())
     flight = fly_offline(config, mission)
-    goto = {it.waypoint_index: it.seq for it in mission.items if it.command == CMD.NAV_WAYPOINT}
+    goto = {it.waypoint_index: it.seq for it in mission.items if it.command == MavCmd.NAV_WAYPOINT}
     predicted = products.prediction.instructions.arrival_s
     inspection = [w for w, wp in enumerate(products.plan.flight_plan.waypoints) if wp.role == "inspection"]
     assert len(inspection) > 80

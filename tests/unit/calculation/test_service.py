@@ -11,6 +11,7 @@ from services.calculation.service import handle_request
 from shared.bus import keys
 from shared.bus.memory import InMemoryBus
 from shared.errors import RemoteError
+from shared.mavlink.commands import MavCmd
 from shared.messages import CalcReply, CalcRequest
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
@@ -96,5 +97,5 @@ def test_the_missions_cruise_speed_is_flown_and_what_px4_cannot_be_told_is_said(
     assert "yaw_rate_deg_s 30 deg/s is not flown" in text
     assert reply.prediction is not None
     assert reply.prediction["summary"]["max_speed_m_s"] > 6.0  # faster than PX4's own 5 m/s cruise
-    speed = next(i for i in reply.missions[0].items if i.command == 178)
+    speed = next(i for i in reply.missions[0].items if i.command == MavCmd.DO_CHANGE_SPEED)
     assert (speed.param1, speed.param2) == (1.0, 14.0)

@@ -8,8 +8,9 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from services.sim_vehicle.mission_items import CMD, FRAME, MISSION_RESULT, MISSION_TYPE, MissionItem
+from services.sim_vehicle.mission_items import FRAME, MISSION_RESULT, MISSION_TYPE, MissionItem
 from services.sim_vehicle.mission_protocol import ITEM_TIMEOUT_S, RETRIES, TRANSFER_TIMEOUT_S, MissionProtocol
+from shared.mavlink.commands import MavCmd
 
 LAT, LON = 473977420, 85455940
 
@@ -37,7 +38,7 @@ def proto() -> tuple[MissionProtocol, Store]:
 
 
 def _wp(
-    seq: int, mtype: int = 0, command: int = CMD.NAV_WAYPOINT, frame: int = FRAME.GLOBAL_RELATIVE_ALT_INT
+    seq: int, mtype: int = 0, command: int = MavCmd.NAV_WAYPOINT, frame: int = FRAME.GLOBAL_RELATIVE_ALT_INT
 ) -> Any:
     return mavlink.MAVLink_mission_item_int_message(
         1, 1, seq, frame, command, 0, 1, 0, 0, 0, float("nan"), LAT + seq * 100, LON, 10.0, mtype
@@ -79,7 +80,7 @@ def test_unsupported_item_refused_with_code_and_old_mission_kept(
     before = len(store.stored)
     p.handle(received(mavlink.MAVLink_mission_count_message(1, 1, 2, 0)), 1.0)
     p.handle(received(_wp(0)), 1.0)
-    out = p.handle(received(_wp(1, command=CMD.CONDITION_YAW, frame=FRAME.MISSION)), 1.0)
+    out = p.handle(received(_wp(1, command=MavCmd.CONDITION_YAW, frame=FRAME.MISSION)), 1.0)
     assert _types(out) == ["MISSION_ACK"] and out[0].type == MISSION_RESULT.UNSUPPORTED
     assert len(store.stored) == before and len(p.lists[0]) == 1
     assert p.transfer is None  # not stuck: a new upload starts cleanly
@@ -149,7 +150,7 @@ def test_clear_set_current_and_no_space(proto: Any, received: Callable[..., Any]
 def test_fence_and_rally_are_separate_lists(proto: Any, received: Callable[..., Any]) -> None:
     p, store = proto
     p.handle(received(mavlink.MAVLink_mission_count_message(1, 1, 1, MISSION_TYPE.RALLY)), 0.0)
-    out = p.handle(received(_wp(0, MISSION_TYPE.RALLY, command=CMD.NAV_RALLY_POINT)), 0.0)
+    out = p.handle(received(_wp(0, MISSION_TYPE.RALLY, command=MavCmd.NAV_RALLY_POINT)), 0.0)
     assert out[0].type == MISSION_RESULT.ACCEPTED and out[0].mission_type == MISSION_TYPE.RALLY
     p.handle(received(mavlink.MAVLink_mission_count_message(1, 1, 1, MISSION_TYPE.FENCE)), 0.0)
     out = p.handle(received(_wp(0, MISSION_TYPE.FENCE)), 0.0)  # a waypoint is not a fence item

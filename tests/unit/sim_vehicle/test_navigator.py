@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from services.sim_vehicle.dynamics import Dynamics
-from services.sim_vehicle.mission_items import CMD, FRAME, MISSION_TYPE, MissionItem
+from services.sim_vehicle.mission_items import FRAME, MISSION_TYPE, MissionItem
 from services.sim_vehicle.navigator import (
     ACK,
     CameraAction,
@@ -20,6 +20,7 @@ from services.sim_vehicle.navigator import (
     StatusText,
 )
 from services.sim_vehicle.params import ParamTable
+from shared.mavlink.commands import MavCmd
 
 HOME = Home(47.397742, 8.545594, 488.0)
 LAT, LON = int(HOME.latitude_deg * 1e7), int(HOME.longitude_deg * 1e7)
@@ -44,7 +45,7 @@ def _run(nav: Navigator, seconds: float, until: object = None) -> float:
 
 
 def _wp(
-    seq: int, north_m: float, east_m: float, alt_m: float, command: int = CMD.NAV_WAYPOINT, **kw: float
+    seq: int, north_m: float, east_m: float, alt_m: float, command: int = MavCmd.NAV_WAYPOINT, **kw: float
 ) -> MissionItem:
     dlat = north_m / 6_371_000.0 * 180 / math.pi
     dlon = east_m / (6_371_000.0 * math.cos(math.radians(HOME.latitude_deg))) * 180 / math.pi
@@ -111,13 +112,13 @@ def test_the_same_list_stored_again_keeps_its_verdict() -> None:
 def test_mission_runs_items_in_order_with_hold_time_camera_gimbal_and_lands() -> None:
     nav = _nav()
     mission = [
-        _wp(0, 0.0, 0.0, 10.0, CMD.NAV_TAKEOFF),
+        _wp(0, 0.0, 0.0, 10.0, MavCmd.NAV_TAKEOFF),
         _wp(1, 30.0, 0.0, 10.0, param1=3.0),  # hold 3 s
-        _do(2, CMD.DO_MOUNT_CONTROL, param1=-45.0),
-        _do(3, CMD.IMAGE_START_CAPTURE, param2=1.0),
+        _do(2, MavCmd.DO_MOUNT_CONTROL, param1=-45.0),
+        _do(3, MavCmd.IMAGE_START_CAPTURE, param2=1.0),
         _wp(4, 30.0, 30.0, 15.0),
-        _do(5, CMD.IMAGE_STOP_CAPTURE),
-        _wp(6, 0.0, 0.0, 0.0, CMD.NAV_LAND),
+        _do(5, MavCmd.IMAGE_STOP_CAPTURE),
+        _wp(6, 0.0, 0.0, 0.0, MavCmd.NAV_LAND),
     ]
     nav.set_mission(mission)
     assert nav.arm() == ACK.ACCEPTED
@@ -144,7 +145,7 @@ def test_mission_runs_items_in_order_with_hold_time_camera_gimbal_and_lands() ->
 def test_waypoint_hold_time_is_honoured() -> None:
     nav = _nav()
     nav.set_mission(
-        [_wp(0, 0.0, 0.0, 5.0, CMD.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 5.0, param1=4.0), _wp(2, 10.0, 0, 5.0)]
+        [_wp(0, 0.0, 0.0, 5.0, MavCmd.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 5.0, param1=4.0), _wp(2, 10.0, 0, 5.0)]
     )
     nav.arm()
     nav.set_mode(FlightMode.MISSION)
@@ -219,12 +220,12 @@ def test_low_battery_rtl_at_critical_then_land_at_emergency() -> None:
 )
 def test_geofence_breach_runs_the_configured_action(action: int, mode: FlightMode) -> None:
     nav = _nav(GF_ACTION=action, GF_MAX_HOR_DIST=40.0)
-    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, CMD.NAV_TAKEOFF), _wp(1, 35.0, 0.0, 10.0)])
+    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, MavCmd.NAV_TAKEOFF), _wp(1, 35.0, 0.0, 10.0)])
     nav.arm()
     nav.set_mode(FlightMode.MISSION)
     _run(nav, 40.0)
     assert nav.mode is FlightMode.MISSION  # 35 m is inside
-    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, CMD.NAV_TAKEOFF), _wp(1, 35.0, 0.0, 10.0)])
+    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, MavCmd.NAV_TAKEOFF), _wp(1, 35.0, 0.0, 10.0)])
     nav.dyn.position_ned_m[0] = 41.0  # pushed out by a gust
     _run(nav, 0.1)
     assert nav.mode is mode
@@ -237,7 +238,7 @@ def test_fence_polygon_inclusion_and_exclusion() -> None:
         MissionItem(
             i,
             REL,
-            CMD.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
             param1=4,
             x=x,
             y=y,
@@ -253,7 +254,7 @@ def test_fence_polygon_inclusion_and_exclusion() -> None:
         )
     ]
     nav.set_fence(
-        [*square, MissionItem(4, REL, CMD.NAV_FENCE_CIRCLE_EXCLUSION, param1=3.0, x=LAT, y=LON + 500)]
+        [*square, MissionItem(4, REL, MavCmd.NAV_FENCE_CIRCLE_EXCLUSION, param1=3.0, x=LAT, y=LON + 500)]
     )
     assert not nav.fence_violated(0.0, 0.0)
     assert nav.fence_violated(12.0, 0.0)  # 1000e-7 deg ~ 11.1 m
@@ -282,7 +283,7 @@ def test_with_a_distance_sensor_the_landing_crawls_its_last_metre(distance_senso
     the height (FlightTaskAuto::_prepareLandSetpoints; SIH has one), else at MPC_LAND_SPEED (0.7 m/s)."""
     nav = Navigator(Dynamics(np.random.default_rng(0)), ParamTable({}), HOME, distance_sensor=distance_sensor)
     nav.home_set = True
-    nav.set_mission([_wp(0, 0.0, 0.0, 6.0, CMD.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 0.0, CMD.NAV_LAND)])
+    nav.set_mission([_wp(0, 0.0, 0.0, 6.0, MavCmd.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 0.0, MavCmd.NAV_LAND)])
     assert nav.arm() == ACK.ACCEPTED
     assert nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
     _run(nav, 60.0, until=lambda: -nav.dyn.position_ned_m[2] > 4.5)  # the take-off is accepted at 5.2 m

@@ -7,9 +7,10 @@ import math
 import pytest
 
 from shared.errors import InputError
-from shared.mavlink.translation import Cmd, Frame, translate
+from shared.mavlink.commands import MavCmd
+from shared.mavlink.translation import Frame, translate
 
-NAV = {Cmd.NAV_WAYPOINT, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}
+NAV = {MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND}
 
 
 @pytest.mark.parametrize("name", ["hv_tower", "complex"])
@@ -19,16 +20,16 @@ def test_px4_items_follow_figure_6_and_px4_rules(planned, name: str) -> None:
     assert len(missions) == 1
     items = missions[0].items
     commands = [i.command for i in items]
-    assert Cmd.NAV_TAKEOFF in commands[:2] and commands[-1] == Cmd.NAV_LAND
+    assert MavCmd.NAV_TAKEOFF in commands[:2] and commands[-1] == MavCmd.NAV_LAND
     assert [i.seq for i in items] == list(range(len(items)))
-    assert Cmd.CONDITION_YAW not in commands, "PX4 refuses CONDITION_YAW as a mission item"
+    assert MavCmd.CONDITION_YAW not in commands, "PX4 refuses CONDITION_YAW as a mission item"
     for item in items:
         if item.command in NAV:
             assert item.frame == Frame.GLOBAL_RELATIVE_ALT
         else:
             assert item.frame == Frame.MISSION, f"PX4 needs MAV_FRAME_MISSION for command {item.command}"
     # every flight-plan waypoint is flown in order, with its own yaw and height
-    goto = [i for i in items if i.command == Cmd.NAV_WAYPOINT]
+    goto = [i for i in items if i.command == MavCmd.NAV_WAYPOINT]
     assert [i.waypoint_index for i in goto] == [w.index for w in plan.waypoints[1:-1]]
     for item in goto:
         wp = plan.waypoints[item.waypoint_index]
@@ -40,8 +41,8 @@ def test_px4_items_follow_figure_6_and_px4_rules(planned, name: str) -> None:
     still = {s.id for s in mission.vehicle.sensors if s.kind != "video"}
     planned_captures = sum(a.captures for m in meas.items for a in m.actions if a.sensor_id in still)
     # an open sequence (count 0) is a single shot whose interval outlasts its hover (see below)
-    assert sum(int(i.param3) or 1 for i in items if i.command == Cmd.IMAGE_START_CAPTURE) == planned_captures
-    holds = {i.waypoint_index: i.param1 for i in items if i.command == Cmd.NAV_DELAY}
+    assert sum(int(i.param3) or 1 for i in items if i.command == MavCmd.IMAGE_START_CAPTURE) == planned_captures
+    holds = {i.waypoint_index: i.param1 for i in items if i.command == MavCmd.NAV_DELAY}
     for m in meas.items:
         assert holds[m.waypoint_index] == pytest.approx(m.hover_s)
         assert m.hover_s >= max((a.captures - 1) * a.period_s for a in m.actions) - 1e-9
@@ -52,12 +53,12 @@ def test_gimbal_is_set_before_the_waypoint_and_only_when_the_tilt_changes(planne
     items = translate(plan, meas, mission, max_items=100_000)[0].items
     tilt = None
     for k, item in enumerate(items):
-        if item.command == Cmd.DO_GIMBAL_MANAGER_PITCHYAW:
-            following = next(i for i in items[k:] if i.command == Cmd.NAV_WAYPOINT)
+        if item.command == MavCmd.DO_GIMBAL_MANAGER_PITCHYAW:
+            following = next(i for i in items[k:] if i.command == MavCmd.NAV_WAYPOINT)
             assert item.param1 == pytest.approx(plan.waypoints[following.waypoint_index].tilt_deg)
             assert item.param1 != tilt
             tilt = item.param1
-        elif item.command == Cmd.NAV_WAYPOINT and plan.waypoints[item.waypoint_index].role == "inspection":
+        elif item.command == MavCmd.NAV_WAYPOINT and plan.waypoints[item.waypoint_index].role == "inspection":
             assert plan.waypoints[item.waypoint_index].tilt_deg == pytest.approx(tilt)
 
 
@@ -65,11 +66,11 @@ def test_generic_profile_uses_condition_yaw_and_mount_control(planned) -> None:
     mission, plan, meas = planned("hv_tower")
     items = translate(plan, meas, mission, profile="generic", max_items=100_000)[0].items
     commands = [i.command for i in items]
-    assert Cmd.DO_GIMBAL_MANAGER_PITCHYAW not in commands and Cmd.DO_MOUNT_CONTROL in commands
+    assert MavCmd.DO_GIMBAL_MANAGER_PITCHYAW not in commands and MavCmd.DO_MOUNT_CONTROL in commands
     for k, item in enumerate(items):
-        if item.command == Cmd.NAV_WAYPOINT:
+        if item.command == MavCmd.NAV_WAYPOINT:
             assert item.param4 is None
-            assert items[k + 1].command == Cmd.CONDITION_YAW
+            assert items[k + 1].command == MavCmd.CONDITION_YAW
             assert items[k + 1].param1 == pytest.approx(plan.waypoints[item.waypoint_index].yaw_deg)
 
 
@@ -77,8 +78,8 @@ def test_autopilot_triggering_can_be_left_to_the_onboard_controller(planned) -> 
     mission, plan, meas = planned("hv_tower")
     items = translate(plan, meas, mission, camera_items=False, max_items=100_000)[0].items
     commands = {i.command for i in items}
-    assert not commands & {Cmd.IMAGE_START_CAPTURE, Cmd.IMAGE_STOP_CAPTURE, Cmd.VIDEO_START_CAPTURE}
-    assert Cmd.NAV_DELAY in commands  # the vehicle still holds still while the controller measures
+    assert not commands & {MavCmd.IMAGE_START_CAPTURE, MavCmd.IMAGE_STOP_CAPTURE, MavCmd.VIDEO_START_CAPTURE}
+    assert MavCmd.NAV_DELAY in commands  # the vehicle still holds still while the controller measures
 
 
 @pytest.mark.parametrize("capacity", [12, 40, 333])
@@ -91,8 +92,8 @@ def test_a_plan_beyond_capacity_is_split_never_truncated(planned, capacity: int)
         assert (m.flight_index, m.flight_count) == (k, len(missions))
         assert len(m.items) <= capacity
         commands = [i.command for i in m.items]
-        assert commands[0] == Cmd.NAV_TAKEOFF and commands[-1] == Cmd.NAV_LAND
-        flown += [i.waypoint_index for i in m.items if i.command == Cmd.NAV_WAYPOINT]
+        assert commands[0] == MavCmd.NAV_TAKEOFF and commands[-1] == MavCmd.NAV_LAND
+        flown += [i.waypoint_index for i in m.items if i.command == MavCmd.NAV_WAYPOINT]
     assert flown == [w.index for w in plan.waypoints[1:-1]], "every waypoint once, in order"
 
 
@@ -116,7 +117,7 @@ def test_the_fence_keeps_each_no_fly_footprint_as_an_exclusion_polygon(planned) 
     for flight in translate(plan, meas, mission, max_items=100_000):
         fence = flight.fence
         assert [(i.x, i.y) for i in fence] == [(v.latitude_deg, v.longitude_deg) for v in volume.footprint]
-        assert all(i.command == Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION for i in fence)
+        assert all(i.command == MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION for i in fence)
         assert all(i.param1 == len(volume.footprint) and i.mission_type == 1 for i in fence)
         assert [i.seq for i in fence] == list(range(len(fence)))
 
@@ -126,7 +127,7 @@ def test_fence_and_rally(planned) -> None:
     m = translate(plan, meas, mission, max_items=100_000)[0]
     vertices = sum(len(v.footprint) for v in mission.no_fly_volumes)
     assert len(m.fence) == vertices
-    assert all(i.command == Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION and i.mission_type == 1 for i in m.fence)
+    assert all(i.command == MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION and i.mission_type == 1 for i in m.fence)
     assert m.rally and all(i.mission_type == 2 and not math.isnan(i.z) for i in m.rally)
 
 
@@ -142,7 +143,7 @@ def test_inspection_waypoints_are_accepted_at_once_or_at_speed_never_while_creep
     wps = plan.waypoints
     checked = 0
     for k, item in enumerate(items):
-        if item.command != Cmd.NAV_WAYPOINT or wps[item.waypoint_index].role != "inspection":
+        if item.command != MavCmd.NAV_WAYPOINT or wps[item.waypoint_index].role != "inspection":
             continue
         here, before = wps[item.waypoint_index].position_enu_m, wps[item.waypoint_index - 1].position_enu_m
         leg_h = math.hypot(here[0] - before[0], here[1] - before[1])
@@ -151,7 +152,7 @@ def test_inspection_waypoints_are_accepted_at_once_or_at_speed_never_while_creep
         assert radius >= 1.0  # never within reach of PX4's position noise
         assert item.param1 == pytest.approx(1.7)
         following = [i.command for i in items[k + 1:k + 4]]
-        assert Cmd.NAV_WAYPOINT not in following[:1]  # the captures / delay come after the hold
+        assert MavCmd.NAV_WAYPOINT not in following[:1]  # the captures / delay come after the hold
         checked += 1
     assert checked == sum(w.role == "inspection" for w in wps)
 
@@ -162,9 +163,9 @@ def test_the_holds_a_prediction_chose_are_the_ones_written(planned) -> None:
     chosen = {index: 0.5 + 0.1 * n for n, index in enumerate(inspection)}
     items = translate(plan, meas, mission, profile="px4", max_items=100_000, settle_s=chosen)[0].items
     written = {i.waypoint_index: i.param1 for i in items
-               if i.command == Cmd.NAV_WAYPOINT and i.waypoint_index in chosen}
+               if i.command == MavCmd.NAV_WAYPOINT and i.waypoint_index in chosen}
     assert written == pytest.approx(chosen)
-    transit = [i for i in items if i.command == Cmd.NAV_WAYPOINT and i.waypoint_index not in chosen]
+    transit = [i for i in items if i.command == MavCmd.NAV_WAYPOINT and i.waypoint_index not in chosen]
     assert transit and all(i.param1 == 0.0 and i.param2 == 0.0 for i in transit)  # NAV_ACC_RAD, pass through
 
 
@@ -176,8 +177,8 @@ def test_camera_items_address_each_still_camera_by_its_component_id(planned) -> 
     items = translate(plan, meas, mission, profile="px4", max_items=100_000)[0].items
     stills = [s.id for s in mission.vehicle.sensors if s.kind != "video"]
     assert len(stills) == 2
-    starts = [i for i in items if i.command == Cmd.IMAGE_START_CAPTURE]
-    stops = [i for i in items if i.command == Cmd.IMAGE_STOP_CAPTURE]
+    starts = [i for i in items if i.command == MavCmd.IMAGE_START_CAPTURE]
+    stops = [i for i in items if i.command == MavCmd.IMAGE_STOP_CAPTURE]
     assert {i.param1 for i in starts} == {100.0, 101.0}
     assert {i.param1 for i in stops} <= {100.0, 101.0}
     order = {sid: 100 + n for n, sid in enumerate(stills)}
@@ -213,13 +214,13 @@ def test_every_flight_sets_the_missions_speeds_right_after_its_take_off(planned,
     expected = [(1.0, 3.5)] if profile == "px4" else [(1.0, 3.5), (2.0, 1.2), (3.0, 1.2)]
     for flight in missions:
         items = flight.items
-        takeoff = next(k for k, i in enumerate(items) if i.command == Cmd.NAV_TAKEOFF)
+        takeoff = next(k for k, i in enumerate(items) if i.command == MavCmd.NAV_TAKEOFF)
         speeds = items[takeoff + 1: takeoff + 1 + len(expected)]
         assert [(i.command, i.param1, i.param2, i.param3) for i in speeds] == [
-            (Cmd.DO_CHANGE_SPEED, kind, speed, -1.0) for kind, speed in expected]
-        assert sum(i.command == Cmd.DO_CHANGE_SPEED for i in items) == len(expected)
+            (MavCmd.DO_CHANGE_SPEED, kind, speed, -1.0) for kind, speed in expected]
+        assert sum(i.command == MavCmd.DO_CHANGE_SPEED for i in items) == len(expected)
         assert len(items) <= 60
-        assert items[takeoff + 1 + len(expected)].command != Cmd.DO_CHANGE_SPEED
+        assert items[takeoff + 1 + len(expected)].command != MavCmd.DO_CHANGE_SPEED
 
 
 def test_a_second_cameras_single_shots_reach_it_on_px4(planned) -> None:
@@ -231,14 +232,14 @@ def test_a_second_cameras_single_shots_reach_it_on_px4(planned) -> None:
     assert any(a.captures == 1 and a.sensor_id == "ir" for m in meas.items for a in m.actions)
     items = translate(plan, meas, mission, profile="px4", max_items=100_000)[0].items
     for k, item in enumerate(items):
-        if item.command != Cmd.IMAGE_START_CAPTURE:
+        if item.command != MavCmd.IMAGE_START_CAPTURE:
             continue
         assert item.param3 != 1 or item.param1 == 100, "a count-1 capture would go to component 100"
         if item.param3 == 0:
-            hover = next(i.param1 for i in items[k:] if i.command == Cmd.NAV_DELAY)
-            stop = next(j for j in range(k, len(items)) if items[j].command == Cmd.IMAGE_STOP_CAPTURE
+            hover = next(i.param1 for i in items[k:] if i.command == MavCmd.NAV_DELAY)
+            stop = next(j for j in range(k, len(items)) if items[j].command == MavCmd.IMAGE_STOP_CAPTURE
                         and items[j].param1 == item.param1)
-            delay = next(j for j in range(k, len(items)) if items[j].command == Cmd.NAV_DELAY)
+            delay = next(j for j in range(k, len(items)) if items[j].command == MavCmd.NAV_DELAY)
             assert delay < stop and item.param2 > hover
     generic = translate(plan, meas, mission, profile="generic", max_items=100_000)[0].items
-    assert not any(i.command == Cmd.IMAGE_START_CAPTURE and i.param3 == 0 for i in generic)
+    assert not any(i.command == MavCmd.IMAGE_START_CAPTURE and i.param3 == 0 for i in generic)
