@@ -1,4 +1,5 @@
-"""Architecture rules held by walking the source: pure cores, one zenoh module, honest ``__all__``."""
+"""Architecture rules held by walking the source: layers, edge libraries in their edge modules, pure
+cores, honest ``__all__``."""
 
 from __future__ import annotations
 
@@ -37,16 +38,27 @@ def project_modules() -> dict[str, Path]:
     return found
 
 
-def imports_of(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(), filename=str(path))
+def imports_in(source: str, module: str, is_package: bool = False) -> set[str]:
+    """Every module (and ``module.name``) the source of ``module`` imports, relative imports resolved."""
     names: set[str] = set()
-    for node in ast.walk(tree):
+    package = module if is_package else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             names |= {alias.name for alias in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
-            names |= {f"{node.module}.{alias.name}" for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".")
+                base = parts[: len(parts) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            names.add(target)
+            names |= {f"{target}.{alias.name}" for alias in node.names}
     return names
+
+
+def imports_of(path: Path) -> set[str]:
+    return imports_in(path.read_text(), module_name(path), path.name == "__init__.py")
 
 
 def is_edge(name: str) -> bool:
@@ -107,3 +119,81 @@ def test_key_strings_appear_only_in_keys_module() -> None:
             ):
                 offenders.append(f"{name}: {node.value!r}")
     assert not offenders, offenders
+
+
+# --- layers -------------------------------------------------------------------------------------------
+# services.X imports only services.X and shared; shared never imports services; the libraries at the edge
+# of the system only in the modules that are that edge.
+EDGE_LIBRARY_MODULES = {
+    "zenoh": {"shared.bus.zenoh_bus", "shared.bus.router"},
+    "pymavlink": {"services.drone_interface.link", "services.measurement.mavlink_camera",
+                  "services.sim_vehicle.mavlink_link", "services.sim_vehicle.mission_protocol",
+                  "services.sim_vehicle.vehicle", "shared.mavlink.camera_messages", "shared.mavlink.commands"},
+    "mavsdk": set(),
+    "fastapi": {"services.definition.web.service"},
+    "uvicorn": {"services.definition.web.service"},
+    "starlette": {"services.definition.web.service"},
+}
+TOP_LAYER = {"shared.cli", "shared.demo"}
+"""The command line and the demo drive every service: the top floor, though they still live in shared/
+(issue 17 item 2 moves them out)."""
+KNOWN_CROSSINGS = {
+    # definition renders camera previews with the onboard controller's renderer (issue 17 item 2)
+    ("services.definition.web.preview", "services.measurement"),
+    # the onboard controller and its previews use the calculation's mission geometry and pipeline
+    ("services.measurement.controller", "services.calculation"),
+    ("services.measurement.preview", "services.calculation"),
+    ("services.measurement.scene", "services.calculation"),
+    ("services.measurement.sensors", "services.calculation"),
+    # measurements replayed from a recording read it with the drone interface's reader
+    ("services.measurement.from_recording", "services.drone_interface"),
+}
+"""Crossings that break the rules today, each named: the list may only shrink (a fixed one must go)."""
+
+
+def layer_violations(module: str, imported: set[str]) -> set[tuple[str, str]]:
+    """(module, what it may not import: a service package or an edge library) for one module's imports."""
+    found = set()
+    for name in imported:
+        top = name.split(".")[0]
+        if top in EDGE_LIBRARY_MODULES and module not in EDGE_LIBRARY_MODULES[top]:
+            found.add((module, top))
+        if not name.startswith("services.") or module in TOP_LAYER:
+            continue
+        target = ".".join(name.split(".")[:2])
+        if module.startswith("shared"):
+            found.add((module, target))
+        elif module.startswith("services.") and target != ".".join(module.split(".")[:2]):
+            found.add((module, target))
+    return found
+
+
+def test_the_layer_rules_catch_a_planted_violation() -> None:
+    """The rules themselves, on planted sources (so that an architecture test that guards nothing fails)."""
+    def check(module: str, source: str) -> set[tuple[str, str]]:
+        return layer_violations(module, imports_in(source, module))
+
+    assert check("services.sim_vehicle.geo", "import services.calculation.prediction.autopilot") == {
+        ("services.sim_vehicle.geo", "services.calculation")}
+    assert check("services.sim_vehicle.geo", "from services.definition import repository") == {
+        ("services.sim_vehicle.geo", "services.definition")}
+    assert check("services.calculation.geometry", "from pymavlink import mavutil") == {
+        ("services.calculation.geometry", "pymavlink")}
+    assert check("shared.geodesy", "from services.calculation import shapes") == {
+        ("shared.geodesy", "services.calculation")}
+    # relative imports resolve to what they name
+    assert check("services.sim_vehicle.geo", "from ..calculation import shapes") == {
+        ("services.sim_vehicle.geo", "services.calculation")}
+    assert check("services.sim_vehicle.geo", "from . import navigator") == set()
+    assert check("services.sim_vehicle.geo", "from shared.geodesy import LocalFrame") == set()
+
+
+def test_services_import_only_themselves_and_shared_and_edge_libraries_stay_at_the_edge() -> None:
+    found = set()
+    for name, path in MODULES.items():
+        found |= layer_violations(name, imports_of(path))
+    # a known crossing is recorded per module and target service (the target's modules may vary)
+    new = {(m, t) for m, t in found if (m, t) not in KNOWN_CROSSINGS}
+    assert not new, f"imports across the layers: {sorted(new)}"
+    stale = KNOWN_CROSSINGS - found
+    assert not stale, f"fixed crossings still listed in KNOWN_CROSSINGS (remove them): {sorted(stale)}"
