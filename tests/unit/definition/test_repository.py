@@ -92,6 +92,39 @@ def test_every_action_is_an_edge_of_the_lifecycle() -> None:
     assert all(MissionState.CANCELLED in TRANSITIONS[s] for s in before_flying)
 
 
+# The lifecycle as the paper's use cases describe it (section 3: define, modify, approve to a pilot, accept or
+# decline, end), with a FLYING state between the pilot's start and the end, written out here rather than read
+# from services.definition.lifecycle: a row is the state a mission is in, a column the state asked for, and
+# "x" an allowed transition. Modify returns any mission not yet flying to DRAFT; cancel ends any of them; a
+# declined mission can be approved again (to another pilot); a flying one can only end.
+_LIFECYCLE = """
+              DRAFT CALCULATED APPROVED ACCEPTED DECLINED FLYING END CANCELLED
+  DRAFT         x       x         .        .        .       .     .      x
+  CALCULATED    x       .         x        .        .       .     .      x
+  APPROVED      x       .         .        x        x       .     .      x
+  ACCEPTED      x       .         .        .        .       x     .      x
+  DECLINED      x       .         x        .        .       .     .      x
+  FLYING        .       .         .        .        .       .     x      .
+  END           .       .         .        .        .       .     .      .
+  CANCELLED     .       .         .        .        .       .     .      .
+"""
+
+
+def _expected_lifecycle() -> dict[tuple[str, str], bool]:
+    header, *rows = [line.split() for line in _LIFECYCLE.strip().splitlines()]
+    return {(row[0], target): mark == "x" for row in rows for target, mark in zip(header, row[1:], strict=True)}
+
+
+@pytest.mark.parametrize(("start", "target"), sorted(_expected_lifecycle()))
+def test_the_lifecycle_allows_exactly_the_transitions_of_the_use_cases(start: str, target: str) -> None:
+    allowed = _expected_lifecycle()[(start, target)]
+    if allowed:
+        check_transition("m-1", MissionState(start), MissionState(target))
+    else:
+        with pytest.raises(TransitionError, match=f"cannot go from {start} to {target}"):
+            check_transition("m-1", MissionState(start), MissionState(target))
+
+
 def test_transition_error_is_stable() -> None:
     with pytest.raises(TransitionError) as info:
         check_transition("m-1", MissionState.END, MissionState.DRAFT)
