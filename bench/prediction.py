@@ -15,12 +15,14 @@ interface records it → `evaluate` aligns flown and predicted at lift-off, on t
 (duration and 3-D RMS between the two flights), predicted with the parameters read from that PX4 over
 MAVLink (``--px4-param NAME=VALUE`` boots it with other values). Still air unless ``--wind E,N`` (m/s,
 steady; the sim only). Prints one row per flight with the targets beside them (duration within 3 %; RMS under 1 m on the
-sim, 1.5 m on PX4); never fails on a figure.
+sim, 1.5 m on PX4) and the host's mean load average during the flight (run PX4 on an otherwise idle
+machine: see :class:`HostLoad`); never fails on a figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import tempfile
@@ -53,6 +55,33 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE_NAMES = ("hv_tower", "oblique_cylinder", "oblique_stack", "cell_tower", "solar_field", "complex")
 LIFTOFF_M = 1.0
 """Lift-off and touch-down threshold: PX4's altitude above home drifts 0.3-0.8 m on the ground."""
+
+
+class HostLoad:
+    """The host's 1-minute load average, sampled every 2 s while a flight runs: PX4 SITL's modules are not
+    all held by its lockstep clock, so on a busy machine they may run late on it (see the README's PX4
+    figures for what load did to them)."""
+
+    def __init__(self) -> None:
+        self.samples: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(2.0):
+            self.samples.append(os.getloadavg()[0])
+
+    def __enter__(self) -> HostLoad:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.samples)) if self.samples else os.getloadavg()[0]
 
 
 def fly(name: str, speed_factor: float, work: Path, instance: int,
@@ -97,8 +126,9 @@ def fly(name: str, speed_factor: float, work: Path, instance: int,
             link_url = f"udpin:127.0.0.1:{api_port}"
         recording = work / name / "flight.mcap"
         predicted = products.prediction.summary.duration_s if products.prediction else 0.0
-        result = fly_recorded(link_url, products.missions[0], recording,
-                              flight_timeout_s=3 * predicted / max(speed_factor, 1.0) + 60)
+        with HostLoad() as load:
+            result = fly_recorded(link_url, products.missions[0], recording,
+                                  flight_timeout_s=3 * predicted / max(speed_factor, 1.0) + 60)
     finally:
         stop.set()
         if px4 is not None:
@@ -116,6 +146,7 @@ def fly(name: str, speed_factor: float, work: Path, instance: int,
         "offset_s": report.alignment.time_offset_s,
         "captures": f"{report.measurements.camera_captures}/{report.measurements.planned_captures}",
         "wall_s": result.wall_s,
+        "host_load": load.mean,
     }
 
 
@@ -163,7 +194,7 @@ def main() -> int:
           f"wind {wind[0]:g} m/s east {wind[1]:g} m/s north (targets: duration within 3 %, position RMS under "
           f"{'1.5' if args.vehicle == 'px4' else '1'} m)", flush=True)
     print(f"  {'mission':18s} {'run':>3s} {'predicted_s':>11s} {'flown_s':>8s} {'dur_err':>8s} {'rms_3d':>7s} "
-          f"{'rms_h':>6s} {'offset':>7s} {'captures':>9s}", flush=True)
+          f"{'rms_h':>6s} {'offset':>7s} {'captures':>9s} {'load':>5s}", flush=True)
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(args.keep or tmp_dir)
         for k, name in enumerate(args.missions.split(",")):
@@ -180,7 +211,8 @@ def main() -> int:
                 recordings.append(work / name / "flight.mcap")
                 print(f"  {row['mission']:18s} {run:3d} {row['predicted_s']:11.1f} {row['flown_s']:8.1f} "
                       f"{row['duration_error_percent']:+7.2f}% {row['rms_3d_m']:6.2f}m "
-                      f"{row['rms_horizontal_m']:5.2f}m {row['offset_s']:+6.2f}s {row['captures']:>9s}", flush=True)
+                      f"{row['rms_horizontal_m']:5.2f}m {row['offset_s']:+6.2f}s {row['captures']:>9s} "
+                      f"{row['host_load']:5.2f}", flush=True)
             if len(recordings) >= 2:
                 spread_pct, spread_m = run_spread(recordings[0], recordings[1], tmp / "run0" / name / "prediction")
                 print(f"  {name:18s} run-to-run spread: duration {spread_pct:.2f} %, 3-D RMS {spread_m:.2f} m",
