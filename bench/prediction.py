@@ -2,7 +2,7 @@
 
 Usage: python bench/prediction.py [--vehicle sim|px4] [--speed-factor F] [--repeat N]
                                   [--missions hv_tower,complex,...] [--wind E,N] [--keep DIR]
-                                  [--px4-param NAME=VALUE ...]
+                                  [--px4-param NAME=VALUE ...] [--px4-full-log]
 
 For each mission: `calculate` (plans, PX4-guided prediction, MAVLink upload) → a vehicle booted at the
 take-off point → the drone interface's controller uploads, verifies, arms and starts it
@@ -49,7 +49,7 @@ from services.drone_interface.parameters import fetch_parameters
 from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
 from shared.geodesy import LocalFrame
 from shared.netem import free_udp_port
-from shared.px4_sitl import Px4Sitl, px4_sitl_path
+from shared.px4_sitl import GUIDANCE_TOPICS, Px4Sitl, px4_sitl_path
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE_NAMES = ("hv_tower", "oblique_cylinder", "oblique_stack", "cell_tower", "solar_field", "complex")
@@ -59,8 +59,7 @@ LIFTOFF_M = 1.0
 
 class HostLoad:
     """The host's 1-minute load average, sampled every 2 s while a flight runs: PX4 SITL's modules are not
-    all held by its lockstep clock, so on a busy machine they may run late on it (see the README's PX4
-    figures for what load did to them)."""
+    all held by its lockstep clock (its navigator is not), so on a busy machine they may run late on it."""
 
     def __init__(self) -> None:
         self.samples: list[float] = []
@@ -86,7 +85,7 @@ class HostLoad:
 
 def fly(name: str, speed_factor: float, work: Path, instance: int,
         wind_en_m_s: tuple[float, float] = (0.0, 0.0), vehicle: str = "sim",
-        px4_params: dict[str, float] | None = None) -> dict[str, object]:
+        px4_params: dict[str, float] | None = None, px4_full_log: bool = False) -> dict[str, object]:
     spec = load_mission(EXAMPLES / f"{name}.yaml")
     vehicle_update: dict[str, object] = {"id": "1"}
     if vehicle == "px4":  # predicted for the airframe that flies: PX4 SITL's own quadrotor
@@ -102,7 +101,8 @@ def fly(name: str, speed_factor: float, work: Path, instance: int,
         if run_px4 is None:
             raise SystemExit(f"--vehicle px4: {why}")
         px4 = Px4Sitl(run_px4, instance=instance, home_deg_m=home, speed=speed_factor,
-                      workdir=work / name / "px4", params=px4_params).start()
+                      workdir=work / name / "px4", params=px4_params,
+                      logged_topics=GUIDANCE_TOPICS if px4_full_log else None).start()
         # predicted with the vehicle's own parameters, as the calculation service does for a vehicle
         guidance = GuidanceParams.from_px4_params(fetch_parameters(f"udpin:127.0.0.1:{px4.api_port}").values())
     try:
@@ -181,6 +181,8 @@ def main() -> int:
     parser.add_argument("--wind", default="0,0", help="steady wind east,north (m/s), predicted and flown")
     parser.add_argument("--px4-param", action="append", default=[], metavar="NAME=VALUE",
                         help="boot PX4 with this parameter (repeatable); the prediction reads PX4's over MAVLink")
+    parser.add_argument("--px4-full-log", action="store_true",
+                        help="PX4 logs every publication of the guidance topics (GUIDANCE_TOPICS), not 5 Hz")
     args = parser.parse_args()
     px4_params = {}
     for text in args.px4_param:
@@ -204,7 +206,7 @@ def main() -> int:
                 work = tmp / f"run{run}"
                 instance = k if args.vehicle == "px4" else 90 + k
                 row = fly(name, speed, work, instance=instance, wind_en_m_s=wind,  # type: ignore[arg-type]
-                          vehicle=args.vehicle, px4_params=px4_params)
+                          vehicle=args.vehicle, px4_params=px4_params, px4_full_log=args.px4_full_log)
                 if "note" in row:
                     print(f"  {row['mission']:18s} {run:3d} {row['note']}", flush=True)
                     continue

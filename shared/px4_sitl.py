@@ -20,14 +20,26 @@ import signal
 import subprocess
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
 
 from shared.errors import ProcessError
 
-__all__ = ["ENV_VAR", "Px4Sitl", "Px4SitlError", "api_port", "camera_port", "px4_sitl_path"]
+__all__ = ["ENV_VAR", "GUIDANCE_TOPICS", "Px4Sitl", "Px4SitlError", "api_port", "camera_port",
+           "px4_sitl_path"]
 
 ENV_VAR = "MDS_PX4_SITL"
+
+GUIDANCE_TOPICS: dict[str, int] = {name: 0 for name in (
+    "trajectory_setpoint", "vehicle_local_position", "vehicle_local_position_groundtruth",
+    "vehicle_local_position_setpoint", "vehicle_attitude", "vehicle_attitude_setpoint",
+    "vehicle_attitude_groundtruth", "vehicle_thrust_setpoint", "vehicle_rates_setpoint",
+    "vehicle_angular_velocity", "actuator_motors", "hover_thrust_estimate", "position_setpoint_triplet",
+    "mission_result", "vehicle_status", "vehicle_global_position", "home_position", "vehicle_land_detected",
+    "navigator_mission_item", "vehicle_command", "vehicle_command_ack", "camera_capture")}
+"""Every publication of what decides a mission's flight (for ``Px4Sitl(logged_topics=...)``): the
+guidance chain from the navigator to the motors, PX4's estimate and SIH's truth."""
 
 
 class Px4SitlError(ProcessError):
@@ -73,11 +85,18 @@ class Px4Sitl:
     workdir
         Where PX4 keeps its parameters, mission store and logs (``workdir/log/*/*.ulg``); a fresh
         temporary folder, removed on stop, when None.
+    logged_topics
+        ``{"trajectory_setpoint": 0, ...}``: log exactly these uORB topics at these intervals (ms, 0: every
+        publication) instead of PX4's default set, which logs the guidance topics at 5 Hz in SITL. PX4's
+        logger reads them from ``etc/logging/logger_topics.txt`` under its working folder; ``run-px4``
+        links ``etc`` to the build's, so the working folder gets its own ``etc`` (links to the build's
+        start-up files beside that one file).
     """
 
     def __init__(self, run_px4: Path, *, instance: int = 0,
                  home_deg_m: tuple[float, float, float] = (40.453, -3.727, 655.0), speed: float = 1.0,
-                 params: dict[str, float] | None = None, workdir: Path | None = None) -> None:
+                 params: dict[str, float] | None = None, workdir: Path | None = None,
+                 logged_topics: Mapping[str, int] | None = None) -> None:
         if not 1.0 <= speed <= 10.0:
             raise Px4SitlError(f"PX4 SITL speed factor {speed:g} is outside 1..10")
         self.run_px4 = run_px4
@@ -85,6 +104,11 @@ class Px4Sitl:
         self.home_deg_m = home_deg_m
         self.speed = speed
         self.params = dict(params or {})
+        self.logged_topics = dict(logged_topics or {})
+        for topic, interval in self.logged_topics.items():
+            if not topic.replace("_", "").isalnum() or not isinstance(interval, int) or interval < 0:
+                raise Px4SitlError(
+                    f"logged topic {topic!r}: a uORB topic name and an interval in whole ms >= 0")
         self._own_workdir = workdir is None
         self.workdir = Path(tempfile.mkdtemp(prefix="mds-px4-")) if workdir is None else workdir
         self._process: subprocess.Popen[bytes] | None = None
@@ -113,6 +137,8 @@ class Px4Sitl:
         for name, value in self.params.items():
             argv += ["--param", f"{name}={value:g}"]
         self.workdir.mkdir(parents=True, exist_ok=True)
+        if self.logged_topics:
+            self._write_logged_topics()
         with self._console.open("wb") as console:
             self._process = subprocess.Popen(argv, stdout=console, stderr=subprocess.STDOUT,
                                              stdin=subprocess.DEVNULL, start_new_session=True)
@@ -120,6 +146,19 @@ class Px4Sitl:
         if self._process.poll() is not None:
             raise Px4SitlError(f"PX4 SITL exited at once (code {self._process.returncode}): {self.console_tail()}")
         return self
+
+    def _write_logged_topics(self) -> None:
+        build_etc = Path(self.run_px4).resolve().parent / "etc"
+        etc = self.workdir / "etc"
+        if etc.is_symlink():
+            etc.unlink()
+        (etc / "logging").mkdir(parents=True, exist_ok=True)
+        for entry in build_etc.iterdir():
+            link = etc / entry.name
+            if entry.name != "logging" and not link.exists():
+                link.symlink_to(entry)
+        lines = [f"{topic} {interval}" for topic, interval in self.logged_topics.items()]
+        (etc / "logging" / "logger_topics.txt").write_text("\n".join(lines) + "\n")
 
     def console_tail(self, lines: int = 15) -> str:
         """The last lines PX4 printed (its console goes to ``workdir/console.log``)."""
