@@ -37,6 +37,7 @@ from services.drone_interface.px4 import MAV_RESULT, mode_name
 from services.drone_interface.readiness import MAV_SYS_STATUS_PREARM_CHECK, VehicleReadiness, not_ready
 from services.drone_interface.transfer import TransferError, clear, download, items_differ, upload_verified
 from shared.geodesy import wrap_deg_360
+from shared.mavlink.commands import MavCmd
 from shared.messages.base import MdsMessage
 from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.telemetry import VehiclePosition
@@ -55,12 +56,6 @@ _log = logging.getLogger(__name__)
 Publish = Callable[[str, MdsMessage], None]
 """``publish(kind, message)``: kind is ``status``, ``position``, ``attitude`` or ``camera``."""
 
-_CMD_COMPONENT_ARM_DISARM = 400
-_CMD_MISSION_START = 300
-_CMD_DO_SET_MODE = 176
-_CMD_NAV_RETURN_TO_LAUNCH = 20
-_CMD_NAV_LAND = 21
-_CMD_REQUEST_MESSAGE = 512
 _MSG_HOME_POSITION = 242
 _MSG_MISSION_CURRENT = 42
 _MAV_SEVERITY_WARNING = 4
@@ -498,7 +493,7 @@ class VehicleController:
         waiter = self.link.expect({"CAMERA_CAPTURE_STATUS"}, lambda m: m.get_srcComponent() == component)
         try:
             for _ in range(3):
-                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_CAMERA_CAPTURE_STATUS)], component)
+                self._send_command(MavCmd.REQUEST_MESSAGE, [float(_MSG_CAMERA_CAPTURE_STATUS)], component)
                 status = self.link.wait(waiter, timeout_s)
                 if status is not None:
                     return int(status.image_count)
@@ -528,7 +523,7 @@ class VehicleController:
             for component, first, last in requests:
                 params = [float(_MSG_CAMERA_IMAGE_CAPTURED), float(first), float(last if last > first else 0)]
                 try:
-                    self.command_long(_CMD_REQUEST_MESSAGE, params, target_component=component, timeout_s=0.5,
+                    self.command_long(MavCmd.REQUEST_MESSAGE, params, target_component=component, timeout_s=0.5,
                                       retries=1)
                 except LinkError as exc:
                     if isinstance(exc, CommandRefused):
@@ -668,7 +663,7 @@ class VehicleController:
                 raise LinkError(f"vehicle {self.vehicle_id} not ready to arm within {timeout_s:g} s: "
                                 + "; ".join(p.text for p in problems) + quote)
             if now >= next_request and any(p.code == "no_home_position" for p in problems):
-                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_HOME_POSITION)], _AUTOPILOT)
+                self._send_command(MavCmd.REQUEST_MESSAGE, [float(_MSG_HOME_POSITION)], _AUTOPILOT)
                 next_request = now + 1.0
             time.sleep(0.05)
 
@@ -725,7 +720,7 @@ class VehicleController:
         if self.landed is not True:
             return  # never disarm what may be in the air (autopilots refuse it without force anyway)
         try:
-            self.command_long(_CMD_COMPONENT_ARM_DISARM, [0.0], retries=1)
+            self.command_long(MavCmd.COMPONENT_ARM_DISARM, [0.0], retries=1)
             with self._lock:
                 self.armed = False
         except LinkError as exc:
@@ -734,17 +729,17 @@ class VehicleController:
         self._publish_status()
 
     def rtl(self) -> None:
-        self.command_long(_CMD_NAV_RETURN_TO_LAUNCH, [])
+        self.command_long(MavCmd.NAV_RETURN_TO_LAUNCH, [])
 
     def land(self) -> None:
         nan = float("nan")
-        self.command_long(_CMD_NAV_LAND, [0.0, 0.0, 0.0, nan, nan, nan, nan])
+        self.command_long(MavCmd.NAV_LAND, [0.0, 0.0, 0.0, nan, nan, nan, nan])
 
     def pause(self) -> None:
-        self.command_long(_CMD_DO_SET_MODE, [1.0, 4.0, 3.0])  # custom mode: AUTO.LOITER (hold)
+        self.command_long(MavCmd.DO_SET_MODE, [1.0, 4.0, 3.0])  # custom mode: AUTO.LOITER (hold)
 
     def resume(self) -> None:
-        self.command_long(_CMD_DO_SET_MODE, [1.0, 4.0, 4.0])  # custom mode: AUTO.MISSION
+        self.command_long(MavCmd.DO_SET_MODE, [1.0, 4.0, 4.0])  # custom mode: AUTO.MISSION
 
     def _send_command(self, command: int, params: list[float], target_component: int,
                       confirmation: int = 0) -> None:
@@ -818,7 +813,7 @@ class VehicleController:
                 raise LinkError(f"vehicle {self.vehicle_id} reports {total} mission items within {timeout_s:g} s, "
                                 f"{self.mission_items} were uploaded")
             if now >= next_request:
-                self._send_command(_CMD_REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
+                self._send_command(MavCmd.REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
                 next_request = now + 0.3
             time.sleep(0.02)
 
@@ -828,7 +823,7 @@ class VehicleController:
         deadline = time.monotonic() + within_s
         while True:
             try:
-                self.command_long(_CMD_COMPONENT_ARM_DISARM, [1.0])
+                self.command_long(MavCmd.COMPONENT_ARM_DISARM, [1.0])
                 return
             except CommandRefused as exc:
                 if exc.result != _MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() >= deadline:
@@ -846,7 +841,7 @@ class VehicleController:
         deadline = time.monotonic() + valid_within_s
         while True:
             try:
-                self.command_long(_CMD_MISSION_START, [0.0, 0.0])
+                self.command_long(MavCmd.MISSION_START, [0.0, 0.0])
                 return
             except CommandRefused as exc:
                 if "no valid mission" not in str(exc).lower() or time.monotonic() >= deadline:

@@ -40,6 +40,7 @@ from shared.mavlink.camera import (
     CameraPose,
     capture_command,
 )
+from shared.mavlink.commands import MavCmd
 
 __all__ = ["CAMERA_COMMANDS", "CameraComponents", "MavlinkCamera"]
 
@@ -47,8 +48,8 @@ _log = logging.getLogger(__name__)
 
 _AUTOPILOT_COMPONENT = 1
 _MAV_TYPE_GCS, _MAV_TYPE_CAMERA = 6, 30
-_TRIGGER_CONTROL = 2003
-_REQUEST_MESSAGE = 512
+_TRIGGER_CONTROL = MavCmd.DO_TRIGGER_CONTROL
+_REQUEST_MESSAGE = MavCmd.REQUEST_MESSAGE
 _INFO, _SETTINGS, _STORAGE, _STATUS, _CAPTURED = 259, 260, 261, 262, 263
 # REQUEST_CAMERA_INFORMATION, _SETTINGS, REQUEST_STORAGE_INFORMATION, REQUEST_CAMERA_CAPTURE_STATUS
 _LEGACY_REQUESTS = {521: _INFO, 522: _SETTINGS, 525: _STORAGE, 527: _STATUS}

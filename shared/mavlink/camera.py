@@ -16,6 +16,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from shared.mavlink.commands import MavCmd
+
 __all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "VIDEO_COMMANDS", "Camera", "CameraPose", "Capture",
            "camera_component", "camera_number", "capture_command", "requested_indices"]
 
@@ -24,8 +26,9 @@ CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
 """MAV_COMP_ID_CAMERA .. MAV_COMP_ID_CAMERA6: the component ids MAVLink reserves for cameras."""
 
 
-IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL = 2000, 2001, 203
-VIDEO_START_CAPTURE, VIDEO_STOP_CAPTURE = 2500, 2501
+IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE = MavCmd.IMAGE_START_CAPTURE, MavCmd.IMAGE_STOP_CAPTURE
+DO_DIGICAM_CONTROL = MavCmd.DO_DIGICAM_CONTROL
+VIDEO_START_CAPTURE, VIDEO_STOP_CAPTURE = MavCmd.VIDEO_START_CAPTURE, MavCmd.VIDEO_STOP_CAPTURE
 VIDEO_COMMANDS = frozenset({VIDEO_START_CAPTURE, VIDEO_STOP_CAPTURE})
 """Commands a camera answers with its CAMERA_CAPTURE_STATUS after the ack."""
 
