@@ -27,6 +27,8 @@ from pydantic import Field, field_validator, model_validator
 from shared.messages.base import MdsMessage
 
 __all__ = [
+    "HEIGHT_LIMITS_M",
+    "MAX_OPERATING_RADIUS_M",
     "STRATEGY_KINDS",
     "CatenaryShape",
     "CircleShape",
@@ -71,10 +73,20 @@ class LatLon(MdsMessage):
     longitude_deg: float = Field(ge=-180.0, le=180.0)
 
 
+MAX_OPERATING_RADIUS_M = 10_000.0
+"""How far from its take-off a mission's landing and inspected shapes may lie (horizontally, m): a
+multirotor inspection flies a few kilometres on a battery (a mission needing more is split into
+flights, each from the same take-off); a point hundreds of kilometres away is a typing error, and the
+planner's routing would search all of the space between."""
+HEIGHT_LIMITS_M = (-1_000.0, 2_000.0)
+"""Heights above the take-off point a mission may use (m): below, a valley or a quarry floor under the
+take-off; above, the tallest structures built and more."""
+
+
 class GeoPoint(LatLon):
     """A WGS-84 position with its height in metres above the take-off point."""
 
-    height_above_takeoff_m: float = 0.0
+    height_above_takeoff_m: float = Field(default=0.0, ge=HEIGHT_LIMITS_M[0], le=HEIGHT_LIMITS_M[1])
 
 
 class TakeoffPoint(LatLon):
@@ -482,12 +494,12 @@ class NoFlyVolume(MdsMessage):
 class MissionSpec(MdsMessage):
     """A mission: where to take off and land, what flies, what to avoid and what to inspect."""
 
-    SCHEMA = "mds.MissionSpec/2"
+    SCHEMA = "mds.MissionSpec/3"
 
     id: str = Field(min_length=1)
     description: str = ""
     takeoff: TakeoffPoint
-    landing: GeoPoint
+    landing: GeoPoint = Field(description="within 10 km of the take-off, as every inspected shape's points")
     vehicle: VehicleSpec
     obstacles: tuple[Obstacle, ...] = ()
     no_fly_volumes: tuple[NoFlyVolume, ...] = ()
@@ -507,6 +519,18 @@ class MissionSpec(MdsMessage):
         return inspections
 
     @model_validator(mode="after")
+    def _within_operating_radius(self) -> MissionSpec:
+        t = self.takeoff
+        for path, point in [("landing", self.landing), *_geo_points(self.inspections, "inspections")]:
+            d = _ground_distance_m(t.latitude_deg, t.longitude_deg, point.latitude_deg, point.longitude_deg)
+            if d > MAX_OPERATING_RADIUS_M:
+                raise ValueError(
+                    f"{path}: {d / 1000.0:,.1f} km from the take-off point; a mission's landing and inspected "
+                    f"shapes must lie within {MAX_OPERATING_RADIUS_M / 1000.0:g} km of it"
+                )
+        return self
+
+    @model_validator(mode="after")
     def _known_sensors(self) -> MissionSpec:
         sensors = {s.id for s in self.vehicle.sensors}
         for i, inspection in enumerate(self.inspections):
@@ -517,3 +541,21 @@ class MissionSpec(MdsMessage):
                         f" (vehicle has {', '.join(sorted(sensors))})"
                     )
         return self
+
+
+def _geo_points(value: object, path: str) -> list[tuple[str, GeoPoint]]:
+    """Every GeoPoint inside ``value`` (models and tuples, walked in field order) with its field path."""
+    if isinstance(value, GeoPoint):
+        return [(path, value)]
+    if isinstance(value, tuple | list):
+        return [p for k, item in enumerate(value) for p in _geo_points(item, f"{path}[{k}]")]
+    if isinstance(value, MdsMessage):
+        return [p for name in type(value).model_fields for p in _geo_points(getattr(value, name), f"{path}.{name}")]
+    return []
+
+
+def _ground_distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: float) -> float:
+    """Great-circle distance on the mean Earth sphere (haversine, m): ample to bound an operating radius."""
+    p1, p2 = math.radians(lat1_deg), math.radians(lat2_deg)
+    h = math.sin((p2 - p1) / 2.0) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon2_deg - lon1_deg) / 2.0) ** 2
+    return 2.0 * 6_371_008.8 * math.asin(min(1.0, math.sqrt(h)))

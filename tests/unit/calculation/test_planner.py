@@ -217,6 +217,13 @@ def _edit(path: str, value) -> dict:
             -95.0,
             r"inspections\[0\]\.shape\.vertices\[0\]\.latitude_deg",
         ),
+        # issue 14: a landing 4,500 km away was accepted (the error came later, naming waypoint 219), and a
+        # shape 320 km away hung the planner's routing; 1 degree of latitude is 111.2 km on the mean sphere
+        ("landing.latitude_deg", 41.453, r"landing: 111\.2 km from the take-off point.*within 10 km"),
+        ("inspections.0.shape.vertices.0.latitude_deg", 43.34, r"inspections\[0\]\.shape\.vertices\[0\]: 32\d\.\d km"),
+        # heights of 1e30 m reached numpy ("maximum allowed size")
+        ("inspections.0.shape.vertices.0.height_above_takeoff_m", 1e30,
+         r"inspections\[0\]\.shape\.vertices\[0\]\.height_above_takeoff_m.*less than or equal to 2000"),
     ],
 )
 def test_bad_fields_are_refused_by_the_loader(tmp_path: Path, path: str, value, expected: str) -> None:
@@ -349,7 +356,7 @@ def test_the_shortest_order_is_collision_free_and_not_longer_than_the_pattern(pl
 
 
 def test_schema_ids() -> None:
-    assert MissionSpec.SCHEMA == "mds.MissionSpec/2"
+    assert MissionSpec.SCHEMA == "mds.MissionSpec/3"
     assert FlightPlan.SCHEMA == "mds.FlightPlan/2"
     assert MeasurementPlan.SCHEMA == "mds.MeasurementPlan/1"
 
