@@ -26,11 +26,15 @@ from numpy.typing import NDArray
 
 from services.calculation.geometry import ConicalQuadric, plane_basis, polygon_sdf_2d
 from services.calculation.subfigures import SubfigureDistance
+from shared.errors import InputError
 
 __all__ = [
+    "MAX_SAMPLES",
     "ConicalSurface",
     "SampleSet",
+    "TooManySamples",
     "angle_count",
+    "check_samples",
     "face_grid",
     "segment_count",
     "segment_samples",
@@ -41,16 +45,37 @@ IntArray = NDArray[np.intp]
 Element = Literal["point", "curve", "plane", "cylinder", "cone"]
 
 
+MAX_SAMPLES = 100_000
+"""Samples one sample set may have, counted before any is made: a mission flies a few thousand
+waypoints at most, and a sampling distance that asks for more than this is a typing error (0.001 m on a
+100 m face would be 10^10 grid nodes)."""
+
+
+class TooManySamples(InputError):
+    """A sampling distance that would make more than :data:`MAX_SAMPLES` samples (``count``)."""
+
+    def __init__(self, count: float) -> None:
+        super().__init__(f"{count:,.0f} samples (at most {MAX_SAMPLES:,})")
+        self.count = count
+
+
+def check_samples(count: float) -> int:
+    """``count`` as an int, or :class:`TooManySamples` when it exceeds :data:`MAX_SAMPLES`."""
+    if not count <= MAX_SAMPLES:  # also NaN
+        raise TooManySamples(count)
+    return int(count)
+
+
 def segment_count(length_m: float, step_m: float) -> int:
     """Number of samples on a length ``length_m`` at spacing at most ``step_m`` (both ends included)."""
     if length_m <= 0.0:
         return 1
-    return max(1, math.ceil(length_m / step_m - 1e-9)) + 1
+    return check_samples(max(1.0, math.ceil(min(length_m / step_m, 1e18) - 1e-9)) + 1)
 
 
 def angle_count(step_rad: float) -> int:
     """Number of angles on a full turn at spacing at most ``step_rad``."""
-    return max(1, math.ceil(2.0 * math.pi / step_rad - 1e-9))
+    return check_samples(max(1.0, math.ceil(min(2.0 * math.pi / step_rad, 1e18) - 1e-9)))
 
 
 @dataclass(frozen=True)
@@ -196,6 +221,7 @@ def _grid(
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     nu = segment_count(float(hi[0] - lo[0]), step_m)
     nv = segment_count(float(hi[1] - lo[1]), step_m)
+    check_samples(nu * nv)
     gu = np.linspace(lo[0], hi[0], nu) if nu > 1 else np.array([0.5 * (lo[0] + hi[0])])
     gv = np.linspace(lo[1], hi[1], nv) if nv > 1 else np.array([0.5 * (lo[1] + hi[1])])
     uu, vv = np.meshgrid(gu, gv, indexing="ij")  # (nu, nv)

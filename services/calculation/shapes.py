@@ -72,7 +72,9 @@ from services.calculation.sampling import (
     ConicalSurface,
     Element,
     SampleSet,
+    TooManySamples,
     angle_count,
+    check_samples,
     face_grid,
     segment_count,
     segment_samples,
@@ -144,7 +146,14 @@ class ShapeGeometry(ABC):
     def samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         """Sample sets of a sub-figure (a group such as ``lateral_faces`` yields one per face), each with
         the distance field of its own sub-figure."""
-        return [replace(ss, distance=self.distance(ss.subfigure)) for ss in self._samples(subfigure, steps)]
+        try:
+            sets = self._samples(subfigure, steps)
+        except TooManySamples as exc:
+            raise InputError(
+                f"{steps.field}: sampling the {subfigure} at these sampling distances would take {exc}; "
+                "give larger linear_sampling_distance_m / angular_sampling_distance_deg"
+            ) from None
+        return [replace(ss, distance=self.distance(ss.subfigure)) for ss in sets]
 
     @abstractmethod
     def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
@@ -414,6 +423,7 @@ def _polar_section(
     ``s = k / (n - 1)`` with ``n = segment_count(max radius, step)``; each ring alternates direction."""
     radius = float(np.linalg.norm(rim - center, axis=1).max())
     n_rings = segment_count(radius, step)
+    check_samples(n_rings * len(rim))
     s = np.linspace(0.0, 1.0, n_rings)[1:]
     rings = center + s[:, None, None] * (rim - center)[None, :, :]  # (rings, angles, 3)
     pts = np.vstack([center[None, :], rings.reshape(-1, 3)])
@@ -572,6 +582,7 @@ class ConicalGeometry(ShapeGeometry):
         tb, tt = self._t_range(theta)
         slant = np.linalg.norm(d, axis=1) * (tt - tb)
         counts = np.array([segment_count(float(s), step) for s in slant])
+        check_samples(int(counts.sum()))
         if self.oblique and self.planes is None:  # sections parallel to the base: one count for all
             counts[:] = counts.max()
         apex_cut = self.is_cone and self.planes is None  # drop the apex: its normal is undefined

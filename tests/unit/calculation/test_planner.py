@@ -54,11 +54,15 @@ a 5 cm grid cell's diagonal, or a 0.2 deg arc of a radius under 14 m)."""
 
 @pytest.mark.parametrize("name", ["hv_tower", "cell_tower", "complex", "solar_field", "oblique_cylinder",
                                   "oblique_stack"])
-def test_every_waypoint_is_inside_its_band(plans, name: str) -> None:
+def test_every_waypoint_is_inside_its_band(plans, name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Every inspection waypoint keeps its whole sub-figure inside the band: nothing of it nearer than the
     minimum, the sample it looks at no farther than the maximum. Measured independently of the planner's
     distance fields: against a 5 cm cloud of the sub-figure's own sampling points (a k-d tree)."""
     from scipy.spatial import cKDTree
+
+    from services.calculation import sampling
+
+    monkeypatch.setattr(sampling, "MAX_SAMPLES", 10**8)  # the oracle's cloud is far denser than a mission
 
     from services.calculation.planner import _projector
 
@@ -248,6 +252,22 @@ def test_degenerate_axis_is_refused(tmp_path: Path) -> None:
         data["inspections"][1]["shape"]["bottom_center"]
     )
     with pytest.raises(InputError, match=r"inspections\[1\]\.shape\.top_center: coincides"):
+        _plan_and_write(data, tmp_path)
+
+
+@pytest.mark.parametrize(("process", "field", "value"), [
+    (1, "linear_sampling_distance_m", 0.001),  # the cylinder's wall: 10^7 samples and more
+    (1, "angular_sampling_distance_deg", 1e-6),
+    (0, "linear_sampling_distance_m", 0.0005),  # the polygon's face grid
+])
+def test_a_sampling_distance_asking_for_millions_of_samples_is_refused_before_any_is_made(
+        tmp_path: Path, process: int, field: str, value: float) -> None:
+    """Issue 14: a 0.001 m spacing grew past 6 GB with no message. Counted before sampling: refused,
+    naming the process, the sub-figure and the count."""
+    data = _mission_dict()
+    data["inspections"][process]["processes"][0][field] = value
+    with pytest.raises(InputError, match=(rf"inspections\[{process}\]\.processes\[0\]: sampling the \w+ at these "
+                                          r"sampling distances would take [\d,]+ samples \(at most 100,000\)")):
         _plan_and_write(data, tmp_path)
 
 
