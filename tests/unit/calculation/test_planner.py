@@ -224,7 +224,8 @@ def _edit(path: str, value) -> dict:
         # issue 14: a landing 4,500 km away was accepted (the error came later, naming waypoint 219), and a
         # shape 320 km away hung the planner's routing; 1 degree of latitude is 111.2 km on the mean sphere
         ("landing.latitude_deg", 41.453, r"landing: 111\.2 km from the take-off point.*within 10 km"),
-        ("inspections.0.shape.vertices.0.latitude_deg", 43.34, r"inspections\[0\]\.shape\.vertices\[0\]: 32\d\.\d km"),
+        ("inspections.0.shape.vertices.0.latitude_deg", 43.34,
+         r"inspections\[0\]\.shape\.vertices\[0\]: 32\d\.\d km"),
         # heights of 1e30 m reached numpy ("maximum allowed size")
         ("inspections.0.shape.vertices.0.height_above_takeoff_m", 1e30,
          r"inspections\[0\]\.shape\.vertices\[0\]\.height_above_takeoff_m.*less than or equal to 2000"),
@@ -266,8 +267,9 @@ def test_a_sampling_distance_asking_for_millions_of_samples_is_refused_before_an
     naming the process, the sub-figure and the count."""
     data = _mission_dict()
     data["inspections"][process]["processes"][0][field] = value
-    with pytest.raises(InputError, match=(rf"inspections\[{process}\]\.processes\[0\]: sampling the \w+ at these "
-                                          r"sampling distances would take [\d,]+ samples \(at most 100,000\)")):
+    expected = (rf"inspections\[{process}\]\.processes\[0\]: sampling the \w+ at these sampling distances "
+                r"would take [\d,]+ samples \(at most 100,000\)")
+    with pytest.raises(InputError, match=expected):
         _plan_and_write(data, tmp_path)
 
 
