@@ -209,6 +209,8 @@ class PolylineGeometry(ShapeGeometry):
 
     def _samples(self, subfigure: str, steps: SamplingSteps) -> list[SampleSet]:
         step = steps.linear(subfigure)
+        lengths = np.linalg.norm(np.diff(self.vertices, axis=0), axis=1)
+        check_samples(sum(segment_count(float(length), step) for length in lengths))
         pts, tans = [], []
         for k, (a, b) in enumerate(zip(self.vertices[:-1], self.vertices[1:], strict=True)):
             seg = segment_samples(a, b, step)
@@ -336,6 +338,7 @@ def _edges_set(
     subfigure: str, loops: list[tuple[FloatArray, FloatArray, FloatArray]], step: float
 ) -> SampleSet:
     """Samples of segments ``(a, b, normal)`` forming a closed loop (shared corners once)."""
+    check_samples(sum(segment_count(float(np.linalg.norm(b - a)), step) for a, b, _ in loops))
     pts, tans, nrms = [], [], []
     for a, b, n in loops:
         seg = segment_samples(a, b, step)[:-1]

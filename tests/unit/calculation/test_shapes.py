@@ -466,3 +466,18 @@ def test_a_slender_tilted_face_is_still_sampled() -> None:
     assert_allclose(rel @ g.normal, 0.0, atol=1e-9)
     x, y = rel @ along, rel @ across
     assert np.all((x > -1e-9) & (x < 10.0 + 1e-9) & (y > -1e-9) & (y < 0.4 + 1e-9))
+
+
+def test_a_polyline_of_many_segments_is_held_to_the_sample_cap_as_a_whole() -> None:
+    """Each of its 2,000 segments (50 m at 1 m) takes 52 samples, far under the cap; the polyline's one
+    sample set would take over 100,000: refused before any is made, as a single long segment is."""
+    from services.calculation.sampling import MAX_SAMPLES
+    from services.calculation.shapes import PolylineGeometry
+
+    zigzag = np.column_stack([np.arange(2001) * 1.0, np.zeros(2001), (np.arange(2001) % 2) * 50.0])
+    polyline = PolylineGeometry("polyline", zigzag, "inspections[0].shape")
+    length = float(np.linalg.norm(zigzag[1] - zigzag[0]))
+    assert segment_count(length, 1.0) * 2000 > MAX_SAMPLES >= segment_count(length, 1.0)
+    with pytest.raises(InputError, match=r"p: sampling the polyline .* \(at most 100,000\)"):
+        polyline.samples("polyline", steps(1.0))
+    assert len(polyline.samples("polyline", steps(2.0))[0].points_enu_m) < MAX_SAMPLES
