@@ -48,15 +48,16 @@ _log = logging.getLogger(__name__)
 
 _AUTOPILOT_COMPONENT = 1
 _MAV_TYPE_GCS, _MAV_TYPE_CAMERA = 6, 30
-_TRIGGER_CONTROL = MavCmd.DO_TRIGGER_CONTROL
-_REQUEST_MESSAGE = MavCmd.REQUEST_MESSAGE
 _INFO, _SETTINGS, _STORAGE, _STATUS, _CAPTURED = 259, 260, 261, 262, 263
-# REQUEST_CAMERA_INFORMATION, _SETTINGS, REQUEST_STORAGE_INFORMATION, REQUEST_CAMERA_CAPTURE_STATUS
-_LEGACY_REQUESTS = {521: _INFO, 522: _SETTINGS, 525: _STORAGE, 527: _STATUS}
+_LEGACY_REQUESTS = {
+    MavCmd.REQUEST_CAMERA_INFORMATION: _INFO, MavCmd.REQUEST_CAMERA_SETTINGS: _SETTINGS,
+    MavCmd.REQUEST_STORAGE_INFORMATION: _STORAGE, MavCmd.REQUEST_CAMERA_CAPTURE_STATUS: _STATUS,
+}
 _ACCEPTED, _DENIED, _UNSUPPORTED = 0, 2, 3
 
-CAMERA_COMMANDS = frozenset({IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL, _TRIGGER_CONTROL,
-                             *VIDEO_COMMANDS, _REQUEST_MESSAGE, *_LEGACY_REQUESTS})
+CAMERA_COMMANDS = frozenset({IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL,
+                             MavCmd.DO_TRIGGER_CONTROL, *VIDEO_COMMANDS, MavCmd.REQUEST_MESSAGE,
+                             *_LEGACY_REQUESTS})
 """Commands a camera answers when they are broadcast (target component 0)."""
 
 
@@ -149,11 +150,11 @@ class CameraComponents:
         if done is not None:
             status = [camera_messages.capture_status(cam, self._ms, now)] if command in VIDEO_COMMANDS else []
             return (_ACCEPTED if done else _DENIED), status
-        if command == _TRIGGER_CONTROL:
+        if command == MavCmd.DO_TRIGGER_CONTROL:
             return _ACCEPTED, []
         if command in _LEGACY_REQUESTS:
             return self._message(cam, _LEGACY_REQUESTS[command], p)
-        if command == _REQUEST_MESSAGE and math.isfinite(p[0]):
+        if command == MavCmd.REQUEST_MESSAGE and math.isfinite(p[0]):
             return self._message(cam, int(p[0]), p)
         return _UNSUPPORTED, []
 
