@@ -523,7 +523,8 @@ class VehicleController:
             for component, first, last in requests:
                 params = [float(_MSG_CAMERA_IMAGE_CAPTURED), float(first), float(last if last > first else 0)]
                 try:
-                    self.command_long(MavCmd.REQUEST_MESSAGE, params, target_component=component, timeout_s=0.5,
+                    self.command_long(MavCmd.REQUEST_MESSAGE, params, target_component=component,
+                                      timeout_s=0.5,
                                       retries=1)
                 except LinkError as exc:
                     if isinstance(exc, CommandRefused):

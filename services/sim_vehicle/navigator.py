@@ -217,7 +217,8 @@ class Navigator:
         Home position; local NED is centred on it.
     """
 
-    def __init__(self, dynamics: Dynamics, params: ParamTable, home: Home, *, distance_sensor: bool = False) -> None:
+    def __init__(self, dynamics: Dynamics, params: ParamTable, home: Home, *,
+                 distance_sensor: bool = False) -> None:
         self.dyn = dynamics
         self.distance_sensor = distance_sensor
         self.params = params
@@ -408,7 +409,8 @@ class Navigator:
                 o.longitude_deg,
                 o.altitude_amsl_m,
             )
-            if it.command in (MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            if it.command in (MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                              MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
                 count = max(3, int(it.param1))
                 verts = []
                 for v in items[i : i + count]:

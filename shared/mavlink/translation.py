@@ -126,7 +126,8 @@ PROFILES: dict[str, Profile] = {
     "px4": Profile("px4", 2000, 12, True, MavCmd.DO_GIMBAL_MANAGER_PITCHYAW, Frame.MISSION, (1,),
                    CAMERA_COMPONENTS[0]),
     # ArduPilot keeps missions in storage sized per board; ~700 items is common on 2 MB boards.
-    "generic": Profile("generic", 700, 3, False, MavCmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT, (1, 2, 3)),
+    "generic": Profile("generic", 700, 3, False, MavCmd.DO_MOUNT_CONTROL, Frame.GLOBAL_RELATIVE_ALT,
+                       (1, 2, 3)),
 }
 
 

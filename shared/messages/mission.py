@@ -525,8 +525,8 @@ class MissionSpec(MdsMessage):
             d = _ground_distance_m(t.latitude_deg, t.longitude_deg, point.latitude_deg, point.longitude_deg)
             if d > MAX_OPERATING_RADIUS_M:
                 raise ValueError(
-                    f"{path}: {d / 1000.0:,.1f} km from the take-off point; a mission's landing and inspected "
-                    f"shapes must lie within {MAX_OPERATING_RADIUS_M / 1000.0:g} km of it"
+                    f"{path}: {d / 1000.0:,.1f} km from the take-off point; a mission's landing and "
+                    f"inspected shapes must lie within {MAX_OPERATING_RADIUS_M / 1000.0:g} km of it"
                 )
         return self
 
@@ -550,12 +550,14 @@ def _geo_points(value: object, path: str) -> list[tuple[str, GeoPoint]]:
     if isinstance(value, tuple | list):
         return [p for k, item in enumerate(value) for p in _geo_points(item, f"{path}[{k}]")]
     if isinstance(value, MdsMessage):
-        return [p for name in type(value).model_fields for p in _geo_points(getattr(value, name), f"{path}.{name}")]
+        return [p for name in type(value).model_fields
+                for p in _geo_points(getattr(value, name), f"{path}.{name}")]
     return []
 
 
 def _ground_distance_m(lat1_deg: float, lon1_deg: float, lat2_deg: float, lon2_deg: float) -> float:
     """Great-circle distance on the mean Earth sphere (haversine, m): ample to bound an operating radius."""
     p1, p2 = math.radians(lat1_deg), math.radians(lat2_deg)
-    h = math.sin((p2 - p1) / 2.0) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon2_deg - lon1_deg) / 2.0) ** 2
+    dlon = math.radians(lon2_deg - lon1_deg)
+    h = math.sin((p2 - p1) / 2.0) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(dlon / 2.0) ** 2
     return 2.0 * 6_371_008.8 * math.asin(min(1.0, math.sqrt(h)))

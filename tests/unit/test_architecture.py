@@ -128,7 +128,8 @@ EDGE_LIBRARY_MODULES = {
     "zenoh": {"shared.bus.zenoh_bus", "shared.bus.router"},
     "pymavlink": {"services.drone_interface.link", "services.measurement.mavlink_camera",
                   "services.sim_vehicle.mavlink_link", "services.sim_vehicle.mission_protocol",
-                  "services.sim_vehicle.vehicle", "shared.mavlink.camera_messages", "shared.mavlink.commands"},
+                  "services.sim_vehicle.vehicle", "shared.mavlink.camera_messages",
+                  "shared.mavlink.commands"},
     "mavsdk": set(),
     "fastapi": {"services.definition.web.service"},
     "uvicorn": {"services.definition.web.service"},
@@ -161,9 +162,8 @@ def layer_violations(module: str, imported: set[str]) -> set[tuple[str, str]]:
         if not name.startswith("services.") or module in TOP_LAYER:
             continue
         target = ".".join(name.split(".")[:2])
-        if module.startswith("shared"):
-            found.add((module, target))
-        elif module.startswith("services.") and target != ".".join(module.split(".")[:2]):
+        own_service = ".".join(module.split(".")[:2])
+        if module.startswith("shared") or (module.startswith("services.") and target != own_service):
             found.add((module, target))
     return found
 

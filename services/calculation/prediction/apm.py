@@ -258,9 +258,9 @@ CATALOG: dict[str, ApmModel] = {
             "(about 1 / MC_ROLL_P). Estimate scatter, measured in PX4's logs of oblique_cylinder and "
             "hv_tower: its horizontal estimate about its trajectory setpoint 0.27 m per axis (SD, zero "
             "mean) while the trajectory moves horizontally (mean distance 0.33-0.35 m), 0.085 m while it "
-            "does not (mean distance 0.09-0.12 m: take-off, vertical legs, landing). SIH's downward distance sensor "
-            "(50 Hz, SIH_DISTSNSR_MAX 100 m) gives PX4 the height above ground: it lands the last "
-            "MPC_LAND_ALT3 at MPC_LAND_CRWL."
+            "does not (mean distance 0.09-0.12 m: take-off, vertical legs, landing). SIH's downward "
+            "distance sensor (50 Hz, SIH_DISTSNSR_MAX 100 m) gives PX4 the height above ground: it lands "
+            "the last MPC_LAND_ALT3 at MPC_LAND_CRWL."
         ),
         mass_kg=1.0,
         rotor_count=4,

@@ -124,4 +124,5 @@ PX4_NAMES["mpc_xy_traj_p"] = "MPC_XY_TRAJ_P"
 PX4_NAMES.update({name: name.upper() for name in (
     "mpc_z_vel_p_acc", "mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_p", "mpc_z_p", "mpc_xy_vel_p_acc",
     "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc")})
-_MAY_BE_ZERO = frozenset({"mpc_land_alt3_m", "mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc"})
+_MAY_BE_ZERO = frozenset(
+    {"mpc_land_alt3_m", "mpc_z_vel_i_acc", "mpc_z_vel_d_acc", "mpc_xy_vel_i_acc", "mpc_xy_vel_d_acc"})

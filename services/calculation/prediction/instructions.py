@@ -268,7 +268,8 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         yaw_rate_deg_s=lim.yaw_rate, yaw_acc_deg_s2=lim.yaw_acc, tko_speed_m_s=lim.tko_speed,
         tko_ramp_s=g.mpc_tko_ramp_t_s, tko_ramp_start_m_s=-GRAVITY_M_S2 / g.mpc_z_vel_p_acc, land_speed_m_s=lim.land_speed, land_alt1_m=g.mpc_land_alt1_m,
         land_alt2_m=g.mpc_land_alt2_m, land_alt3_m=g.mpc_land_alt3_m,
-        land_crawl_m_s=min(g.mpc_land_crwl_m_s, lim.down) if apm.distance_sensor else 0.0, nav_acc_rad_m=g.nav_acc_rad_m, nav_mc_alt_rad_m=g.nav_mc_alt_rad_m,
+        land_crawl_m_s=min(g.mpc_land_crwl_m_s, lim.down) if apm.distance_sensor else 0.0,
+        nav_acc_rad_m=g.nav_acc_rad_m, nav_mc_alt_rad_m=g.nav_mc_alt_rad_m,
         mis_yaw_err_deg=g.mis_yaw_err_deg, traj_p=g.mpc_xy_traj_p)
     radius = g.nav_acc_rad_m if acceptance_radius_m is None else acceptance_radius_m
     heights = np.asarray(route.positions_enu_m, float)[:, 2] - float(route.positions_enu_m[0][2])

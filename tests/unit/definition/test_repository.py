@@ -112,7 +112,8 @@ _LIFECYCLE = """
 
 def _expected_lifecycle() -> dict[tuple[str, str], bool]:
     header, *rows = [line.split() for line in _LIFECYCLE.strip().splitlines()]
-    return {(row[0], target): mark == "x" for row in rows for target, mark in zip(header, row[1:], strict=True)}
+    return {(row[0], target): mark == "x"
+            for row in rows for target, mark in zip(header, row[1:], strict=True)}
 
 
 @pytest.mark.parametrize(("start", "target"), sorted(_expected_lifecycle()))

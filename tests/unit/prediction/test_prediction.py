@@ -364,7 +364,8 @@ def test_a_waypoint_the_vehicle_cannot_get_into_is_named_not_flown_for_ever() ->
     lim = AutopilotLimits(cruise_m_s=5, vel_max_xy_m_s=12, acc_xy_m_s2=3, jerk_m_s3=4, up_m_s=3, down_m_s=1.5,
                           acc_up_m_s2=4, acc_down_m_s2=3, yaw_rate_deg_s=60, yaw_acc_deg_s2=20, tko_speed_m_s=1.5,
                           tko_ramp_s=3, tko_ramp_start_m_s=-2.4, land_speed_m_s=0.7, land_alt1_m=10,
-                          land_alt2_m=5, land_alt3_m=1, land_crawl_m_s=0, nav_acc_rad_m=2, nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)
+                          land_alt2_m=5, land_alt3_m=1, land_crawl_m_s=0, nav_acc_rad_m=2,
+                          nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)
     # an integrator allowed almost nothing (1 deg of tilt) cannot hold the drag of 3 m/s of head wind:
     # the vehicle settles short of the target, outside the 0.3 m radius
     weak = VehicleTracking(drag_xy_per_s=0.4, wind_enu_m_s=(-3.0, 0.0, 0.0), tilt_max_deg=1.0)

@@ -46,7 +46,8 @@ def _item(command: int, frame: int = FRAME.GLOBAL_RELATIVE_ALT_INT, **kw: object
         (_item(MavCmd.NAV_WAYPOINT, z=float("nan")), MISSION_RESULT.INVALID_PARAM7),
         (_item(MavCmd.NAV_LOITER_TIME, param1=-1.0), MISSION_RESULT.INVALID_PARAM1),
         (_item(MavCmd.NAV_LOITER_TIME, param1=0.0), MISSION_RESULT.ACCEPTED),
-        (_item(MavCmd.NAV_FENCE_CIRCLE_INCLUSION, param1=50.0), MISSION_RESULT.UNSUPPORTED),  # not in a mission
+        # not in a mission
+        (_item(MavCmd.NAV_FENCE_CIRCLE_INCLUSION, param1=50.0), MISSION_RESULT.UNSUPPORTED),
         (
             _item(MavCmd.NAV_FENCE_CIRCLE_INCLUSION, param1=50.0, mission_type=MISSION_TYPE.FENCE),
             MISSION_RESULT.ACCEPTED,

@@ -278,7 +278,8 @@ def test_commands_in_the_wrong_state_are_refused_not_stuck() -> None:
 
 
 @pytest.mark.parametrize(("distance_sensor", "speed"), [(True, 0.3), (False, 0.7)])
-def test_with_a_distance_sensor_the_landing_crawls_its_last_metre(distance_sensor: bool, speed: float) -> None:
+def test_with_a_distance_sensor_the_landing_crawls_its_last_metre(distance_sensor: bool,
+                                                                   speed: float) -> None:
     """PX4 lands its last MPC_LAND_ALT3 (1 m) at MPC_LAND_CRWL (0.3 m/s) when a distance sensor measures
     the height (FlightTaskAuto::_prepareLandSetpoints; SIH has one), else at MPC_LAND_SPEED (0.7 m/s)."""
     nav = Navigator(Dynamics(np.random.default_rng(0)), ParamTable({}), HOME, distance_sensor=distance_sensor)

@@ -41,7 +41,8 @@ def test_px4_items_follow_figure_6_and_px4_rules(planned, name: str) -> None:
     still = {s.id for s in mission.vehicle.sensors if s.kind != "video"}
     planned_captures = sum(a.captures for m in meas.items for a in m.actions if a.sensor_id in still)
     # an open sequence (count 0) is a single shot whose interval outlasts its hover (see below)
-    assert sum(int(i.param3) or 1 for i in items if i.command == MavCmd.IMAGE_START_CAPTURE) == planned_captures
+    starts = [i for i in items if i.command == MavCmd.IMAGE_START_CAPTURE]
+    assert sum(int(i.param3) or 1 for i in starts) == planned_captures
     holds = {i.waypoint_index: i.param1 for i in items if i.command == MavCmd.NAV_DELAY}
     for m in meas.items:
         assert holds[m.waypoint_index] == pytest.approx(m.hover_s)
@@ -127,7 +128,8 @@ def test_fence_and_rally(planned) -> None:
     m = translate(plan, meas, mission, max_items=100_000)[0]
     vertices = sum(len(v.footprint) for v in mission.no_fly_volumes)
     assert len(m.fence) == vertices
-    assert all(i.command == MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION and i.mission_type == 1 for i in m.fence)
+    assert all(i.command == MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION and i.mission_type == 1
+               for i in m.fence)
     assert m.rally and all(i.mission_type == 2 and not math.isnan(i.z) for i in m.rally)
 
 
