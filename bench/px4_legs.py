@@ -2,12 +2,13 @@
 
 Usage: python bench/px4_legs.py [--golden tests/data/px4/hv_tower] [--top 8]
 
-For each flight-plan waypoint of the golden mission: how long PX4 took from its NAV_WAYPOINT item becoming
-current to the next waypoint's (approach, hold, captures, delay; from PX4's ``mission_result``), against
-the prediction (its departures) and the simulated vehicle (its item completions), grouped by the kind of
-leg (take-off, short / long horizontal, vertical, oblique, with a yaw turn, landing). Then the whole
-flight as the tests compare it (duration, time-aligned RMS) and PX4's own spread between its two flights.
-Prints; never fails on a figure.
+For each flight-plan waypoint of the golden mission: how long PX4 took from taking it up to taking up the
+next (approach, hold, captures, delay; from PX4's ``mission_result``; the take-off from the lift-off, the
+landing to the touch-down), against the prediction (its departures) and the simulated vehicle (its item
+completions), grouped by manoeuvre (``services.drone_interface.legs``: take-off, leg, short leg, corner,
+yaw turn, vertical, landing) and PX4's second flight beside them. Then the whole flight as the tests
+compare it (duration, time-aligned RMS) and PX4's own spread between its two flights. Prints; never fails
+on a figure.
 """
 
 from __future__ import annotations
@@ -23,23 +24,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "support"))
 
-from px4_golden import Golden, compare, item_durations, load_golden  # noqa: E402
+from px4_golden import (  # noqa: E402
+    compare,
+    load_golden,
+    model_manoeuvre_durations,
+    px4_manoeuvre_durations,
+)
 
 from services.calculation.prediction import predict, resolve_vehicle  # noqa: E402
+from services.drone_interface.legs import manoeuvres, predicted_starts, waypoint_starts  # noqa: E402
 from services.sim_vehicle.offline import fly_offline  # noqa: E402
 from services.sim_vehicle.vehicle import SimVehicleConfig  # noqa: E402
 from shared.geodesy import LocalFrame  # noqa: E402
-from shared.mavlink.commands import MavCmd  # noqa: E402
-
-
-def _kind(golden: Golden, wp: int) -> str:
-    w, before = golden.plan.waypoints[wp], golden.plan.waypoints[wp - 1]
-    d = np.subtract(w.position_enu_m, before.position_enu_m)
-    h, v = float(np.hypot(d[0], d[1])), abs(float(d[2]))
-    turn = abs((w.yaw_deg - before.yaw_deg + 180.0) % 360.0 - 180.0) > 12.0
-    shape = "vertical" if h < 0.5 and v >= 0.5 else "oblique" if v >= 0.5 else "horizontal"
-    size = "short" if max(h, v) <= 4.0 else "long"
-    return f"{shape} {size}{' +yaw' if turn else ''} ({w.role})"
 
 
 def main() -> int:
@@ -65,30 +61,34 @@ def main() -> int:
                      ("PX4 flight 2 vs flight 1", golden.spread())):
         print(f"  {label:32s} duration {c.duration_error_percent:+6.2f} %  RMS {c.rms_3d_m:5.2f} m  "
               f"offset {c.offset_s:+5.2f} s")
-    px4 = item_durations(golden)
-    dep = prediction.instructions.departure_s
-    sim_start = {i.waypoint_index: flight.completed.get(i.seq - 1) for i in golden.mission.items
-                 if i.command == MavCmd.NAV_WAYPOINT}
-    order = sorted(sim_start)
-    sim = {a: sim_start[b] - sim_start[a] for a, b in zip(order, order[1:], strict=False)
-           if sim_start[a] is not None and sim_start[b] is not None}
-    groups: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    names = manoeuvres(golden.plan)
+    px4 = px4_manoeuvre_durations(golden)
+    px4_b = px4_manoeuvre_durations(golden, second=True) if golden.item_started_b_s is not None else {}
+    s = prediction.samples
+    pred = model_manoeuvre_durations(golden, s.t_s, s.position_enu_m,
+                                     predicted_starts(prediction.instructions.departure_s))
+    started = {0: float(flight.t_s[0])} | {seq + 1: t for seq, t in flight.completed.items()}
+    sim = model_manoeuvre_durations(golden, flight.t_s, frame.geodetic_to_enu(flight.geodetic),
+                                    waypoint_starts(golden.mission, started))
+    groups: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
     rows = []
     for wp, px4_s in sorted(px4.items()):
-        if wp not in sim:
+        if wp not in sim or wp not in pred:
             continue
-        e_pred, e_sim = dep[wp] - dep[wp - 1] - px4_s, sim[wp] - px4_s
-        groups[_kind(golden, wp)].append((e_pred, e_sim))
-        rows.append((abs(e_pred) + abs(e_sim), wp, px4_s, e_pred, e_sim))
-    print(f"  {'leg kind':34s} {'n':>4s} {'prediction - PX4 (median, worst) s':>36s} {'sim - PX4 s':>22s}")
+        e_pred, e_sim, e_b = pred[wp] - px4_s, sim[wp] - px4_s, px4_b.get(wp, np.nan) - px4_s
+        groups[names[wp]].append((e_pred, e_sim, e_b))
+        rows.append((abs(e_pred) + abs(e_sim), wp, px4_s, e_pred, e_sim, e_b))
+    print(f"  {'manoeuvre':10s} {'n':>4s} {'prediction - PX4 (median, worst) s':>36s} {'sim - PX4 s':>22s}"
+          f" {'PX4 2nd - 1st s':>22s}")
     for kind, errs in sorted(groups.items()):
         e = np.array(errs)
-        print(f"  {kind:34s} {len(e):4d} {np.median(e[:, 0]):+18.3f} {e[np.argmax(np.abs(e[:, 0])), 0]:+8.2f}"
-              f" {np.median(e[:, 1]):+14.3f} {e[np.argmax(np.abs(e[:, 1])), 1]:+8.2f}")
-    print(f"  the {args.top} legs furthest off:")
-    for _, wp, px4_s, e_pred, e_sim in sorted(rows, reverse=True)[: args.top]:
-        print(f"    waypoint {wp:4d} {_kind(golden, wp):34s} PX4 {px4_s:6.2f} s  prediction {e_pred:+.2f}  "
-              f"sim {e_sim:+.2f}")
+        cells = [f"{np.median(e[:, k]):+14.3f} {e[np.nanargmax(np.abs(e[:, k])), k]:+8.2f}"
+                 if np.isfinite(e[:, k]).any() else f"{'':>23s}" for k in range(3)]
+        print(f"  {kind:10s} {len(e):4d}     {cells[0]}  {cells[1]} {cells[2]}")
+    print(f"  the {args.top} waypoints furthest off:")
+    for _, wp, px4_s, e_pred, e_sim, e_b in sorted(rows, reverse=True)[: args.top]:
+        print(f"    waypoint {wp:4d} {names[wp]:10s} PX4 {px4_s:6.2f} s  prediction {e_pred:+.2f}  "
+              f"sim {e_sim:+.2f}  PX4's 2nd flight {e_b:+.2f}")
     return 0
 
 

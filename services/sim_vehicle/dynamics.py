@@ -77,7 +77,6 @@ class GuidanceLimits:
     accel_down_m_s2: float = 3.0  # MPC_ACC_DOWN_MAX
     jerk_m_s3: float = 4.0  # MPC_JERK_AUTO
     yaw_rate_rad_s: float = math.radians(45.0)  # MPC_YAWRAUTO_MAX (v1.16)
-    yaw_accel_rad_s2: float = math.radians(60.0)  # MPC_YAWRAUTO_ACC (v1.16)
     tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
     speed_xy_max_m_s: float = 12.0  # MPC_XY_VEL_MAX
     accept_xy_m: float = 2.0  # NAV_ACC_RAD
@@ -447,22 +446,12 @@ class Dynamics:
         self.battery_remaining = max(0.0, 1.0 - self.energy_used_wh / af.battery_capacity_wh)
 
     def _step_yaw(self, yaw_sp: float, dt_s: float) -> None:
-        """Turn towards ``yaw_sp`` within MPC_YAWRAUTO_MAX and MPC_YAWRAUTO_ACC, braking to stop on it."""
-        lim = self.limits
+        """Turn towards ``yaw_sp`` at up to MPC_YAWRAUTO_MAX: PX4's mission heading is rate-limited only
+        (``FlightTaskAuto::_limitYawRate``; MPC_YAWRAUTO_ACC shapes GotoControl's heading, not a
+        mission's)."""
         err = _wrap_pi(yaw_sp - self.yaw_rad)
-        acc = max(lim.yaw_accel_rad_s2, 1e-6)
-        rate = self.yaw_rate_rad_s
-        # brake so as to stop on the setpoint: the remaining error after this step must still hold the
-        # braking distance from the new rate (v^2 / 2a)
-        direction = 1.0 if err >= 0.0 else -1.0
-        remaining = abs(err) - direction * rate * dt_s
-        limit = math.sqrt(2.0 * acc * remaining) if remaining > 0.0 else 0.0
-        wanted = direction * min(lim.yaw_rate_rad_s, max(limit - acc * dt_s, 0.0))
-        new_rate = rate + min(max(wanted - rate, -acc * dt_s), acc * dt_s)
-        step = new_rate * dt_s
-        if abs(err) < 1e-6 or (step * err > 0.0 and abs(step) >= abs(err)):
-            step, new_rate = err, 0.0
-        self.yaw_rate_rad_s = new_rate
+        step = math.copysign(min(abs(err), self.limits.yaw_rate_rad_s * dt_s), err)
+        self.yaw_rate_rad_s = step / dt_s if dt_s > 0.0 else 0.0
         self.yaw_rad = _wrap_pi(self.yaw_rad + step)
 
     # ------------------------------------------------------------------ outputs

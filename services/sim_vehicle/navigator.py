@@ -290,7 +290,6 @@ class Navigator:
             accel_down_m_s2=p["MPC_ACC_DOWN_MAX"],
             jerk_m_s3=p["MPC_JERK_AUTO"],
             yaw_rate_rad_s=math.radians(p["MPC_YAWRAUTO_MAX"]),
-            yaw_accel_rad_s2=math.radians(p["MPC_YAWRAUTO_ACC"]),
             tilt_max_rad=math.radians(p["MPC_TILTMAX_AIR"]),
             speed_xy_max_m_s=p["MPC_XY_VEL_MAX"],
             accept_xy_m=p["NAV_ACC_RAD"],

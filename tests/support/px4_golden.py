@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.drone_interface.evaluation import detect_liftoff, detect_touchdown, search_time_offset
+from services.drone_interface.legs import manoeuvres, waypoint_durations, waypoint_starts
 from shared.mavlink.commands import MavCmd
 from shared.messages.mavlink import MavMission
 from shared.messages.plan import FlightPlan, MeasurementPlan
@@ -43,6 +44,7 @@ class Golden:
     t_b_s: FloatArray | None = None  # a second PX4 flight of the same mission
     enu_b_m: FloatArray | None = None
     true_enu_b_m: FloatArray | None = None
+    item_started_b_s: dict[int, float] | None = None
 
     def spread(self, *, truth: bool = False) -> Comparison:
         """PX4's own run-to-run spread: the second flight compared with the first as a model would be."""
@@ -68,11 +70,15 @@ class Golden:
         return [held.get(w.index, 0.0) for w in self.plan.waypoints]
 
 
+def _items(path: Path) -> dict[int, float]:
+    return {int(r["seq"]): float(r["started_s"]) for r in csv.DictReader(path.open())}
+
+
 def load_golden(name: str) -> Golden:
     folder = DATA / name
     rows = list(csv.DictReader((folder / "trace.csv").open()))
     col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    items = {int(r["seq"]): float(r["started_s"]) for r in csv.DictReader((folder / "items.csv").open())}
+    items = _items(folder / "items.csv")
     second: dict[str, FloatArray] = {}
     if (folder / "trace_b.csv").exists():
         rows_b = list(csv.DictReader((folder / "trace_b.csv").open()))
@@ -90,6 +96,7 @@ def load_golden(name: str) -> Golden:
         enu_b_m=np.column_stack([second["east_m"], second["north_m"], second["up_m"]]) if second else None,
         true_enu_b_m=(np.column_stack([second["true_east_m"], second["true_north_m"], second["true_up_m"]])
                       if second else None),
+        item_started_b_s=_items(folder / "items_b.csv") if (folder / "items_b.csv").exists() else None,
     )
 
 
@@ -129,13 +136,53 @@ def compare(golden: Golden, t_s: FloatArray, enu_m: FloatArray, *, truth: bool =
                       rms_3d_m=float(np.min(rms)), offset_s=offset, px4_liftoff_s=p_lift, model_liftoff_s=m_lift)
 
 
-def item_durations(golden: Golden) -> dict[int, float]:
-    """Per flight-plan waypoint: how long PX4 spent from its NAV_WAYPOINT item becoming current to the next
-    waypoint's (its approach, hold, captures and delay)."""
-    starts = [(i.waypoint_index, golden.item_started_s.get(i.seq)) for i in golden.mission.items
-              if i.command == NAV_WAYPOINT]
-    out = {}
-    for (wp, t0), (_, t1) in zip(starts, starts[1:], strict=False):
-        if t0 is not None and t1 is not None and wp is not None:
-            out[wp] = t1 - t0
-    return out
+def px4_manoeuvre_durations(golden: Golden, *, second: bool = False, truth: bool = False) -> dict[int, float]:
+    """Per flight-plan waypoint, how long PX4 spent on the leg ending there and at it
+    (:mod:`services.drone_interface.legs`), on its own clock, from its position estimate's lift-off to its
+    touch-down (``truth``: the airframe's); ``second``: the second flight (its run-to-run spread)."""
+    if second:
+        assert golden.t_b_s is not None and golden.enu_b_m is not None and golden.item_started_b_s is not None
+        assert golden.true_enu_b_m is not None
+        t, items = golden.t_b_s, golden.item_started_b_s
+        track = golden.true_enu_b_m if truth else golden.enu_b_m
+        armed = float(golden.meta["armed_time_b_s"])  # type: ignore[arg-type]
+    else:
+        t, items = golden.t_s, golden.item_started_s
+        track = golden.true_enu_m if truth else golden.enu_m
+        armed = float(golden.meta["armed_time_s"])  # type: ignore[arg-type]
+    ground = float(np.median(track[(t <= armed) & (t >= armed - 3.0), 2]))
+    lift, down = _airborne(t, track[:, 2] - ground, armed)
+    return waypoint_durations(waypoint_starts(golden.mission, items), lift, down, manoeuvres(golden.plan))
+
+
+def model_manoeuvre_durations(golden: Golden, t_s: FloatArray, enu_m: FloatArray,
+                              starts: dict[int, float]) -> dict[int, float]:
+    """The same for a model's flight of the golden mission: its track (for its lift-off and touch-down)
+    and when it took each waypoint up."""
+    lift, down = _airborne(t_s, enu_m[:, 2] - enu_m[0, 2], float(t_s[0]))
+    return waypoint_durations(starts, lift, down, manoeuvres(golden.plan))
+
+
+MANOEUVRE_TOLERANCE_S = {"take-off": 0.5}
+"""How far outside PX4's own two flights a model's time for one manoeuvre may fall: 0.25 s, and 0.5 s for
+the take-off, which PX4 accepts on its height estimate (NAV_MC_ALT_RAD below the target): that estimate
+sat 0.2-0.35 m off the airframe's true height in the golden flights while the vehicle closed in at
+0.5 m/s, which moves the acceptance 0.4-0.7 s either way and neither model (nor a second PX4 flight)
+can know which."""
+DEFAULT_MANOEUVRE_TOLERANCE_S = 0.25
+
+
+def manoeuvre_misses(golden: Golden, model: dict[int, float], *, truth: bool = False) -> list[str]:
+    """Every waypoint whose manoeuvre the model times more than its MANOEUVRE_TOLERANCE_S outside the
+    range of PX4's two flights (empty: every manoeuvre within PX4's own spread, widened by the tolerance)."""
+    a = px4_manoeuvre_durations(golden, truth=truth)
+    b = px4_manoeuvre_durations(golden, second=True, truth=truth)
+    names = manoeuvres(golden.plan)
+    misses = []
+    for w, px4_a in a.items():
+        low, high = min(px4_a, b.get(w, px4_a)), max(px4_a, b.get(w, px4_a))
+        got = model.get(w)
+        slack = MANOEUVRE_TOLERANCE_S.get(names[w], DEFAULT_MANOEUVRE_TOLERANCE_S)
+        if got is None or not low - slack <= got <= high + slack:
+            misses.append(f"waypoint {w} ({names[w]}): model {got} s, PX4 {low:.2f}-{high:.2f} s")
+    return misses

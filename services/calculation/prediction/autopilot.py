@@ -24,8 +24,11 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
   ``-g / MPC_Z_VEL_P_ACC`` (zero thrust) to MPC_TKO_SPEED: the vehicle lifts off where the ramp crosses
   zero, which is the model's time zero; descent at MPC_Z_V_AUTO_DN blended down to MPC_LAND_SPEED between
   MPC_LAND_ALT1 and MPC_LAND_ALT2.
-* **Heading**: towards the waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
-  acceleration ``MPC_YAWRAUTO_ACC``, braking to stop on it.
+* **Heading**: towards the waypoint's yaw from the start of the leg at ``MPC_YAWRAUTO_MAX``, stepping
+  straight to that rate and stopping on the yaw (``FlightTaskAuto::_limitYawRate`` limits the rate only;
+  ``MPC_YAWRAUTO_ACC`` is GotoControl's, not a mission's). PX4's airframe lags the setpoint a few tenths
+  of a second at first and overshoots it by about 15 degrees at the end (a 135 degree turn on SIH); the
+  heading the yaw acceptance sees crosses ``MIS_YAW_ERR`` within 0.1 s of the setpoint's.
 * **Vehicle** (:class:`VehicleTracking`): PX4's position and velocity controllers on the point mass, its
   drag unknown to them, its tilt and thrust following their setpoints through first-order lags (the APM's
   attitude and motor time constants), and PX4's time stretch while it lags behind the trajectory. The
@@ -186,7 +189,6 @@ class AutopilotLimits:
     acc_up_m_s2: float
     acc_down_m_s2: float
     yaw_rate_deg_s: float
-    yaw_acc_deg_s2: float
     tko_speed_m_s: float
     tko_ramp_s: float
     tko_ramp_start_m_s: float
@@ -631,23 +633,16 @@ class _Model:
         return (c[0] + ahead * u[0], c[1] + ahead * u[1], c[2] + ahead * u[2])
 
     def _turn(self, yaw_sp: float | None) -> None:
-        lim = self.lim
+        """One cycle of PX4's auto heading (``FlightTaskAuto::_limitYawRate``): the yaw setpoint steps
+        towards the waypoint's yaw by at most ``MPC_YAWRAUTO_MAX * dt``, with no acceleration limit
+        (``MPC_YAWRAUTO_ACC`` shapes only GotoControl's heading, never a mission's)."""
         if yaw_sp is None:
             yaw_sp = self.yaw
         err = (yaw_sp - self.yaw + 180.0) % 360.0 - 180.0
-        acc, h = lim.yaw_acc_deg_s2, CYCLE_S
+        step = min(abs(err), self.lim.yaw_rate_deg_s * CYCLE_S)
         sign = 1.0 if err >= 0.0 else -1.0
-        e, r0 = abs(err), sign * self.yaw_rate
-        # the fastest rate after this cycle from which a constant deceleration still stops on the
-        # setpoint: e - (r0 + r) h / 2 >= r^2 / (2 acc)  (trapezoidal steps are exact for it)
-        room = h * h / 4.0 + 2.0 * (e - r0 * h / 2.0) / acc
-        wanted = min(lim.yaw_rate_deg_s, acc * (-h / 2.0 + math.sqrt(room))) if room > 0.0 else 0.0
-        r = r0 + max(-acc * h, min(acc * h, wanted - r0))
-        step = 0.5 * (r0 + r) * h
-        if e <= 0.5 * acc * h * h or step >= e:  # the last few thousandths of a degree
-            step, r = e, 0.0
         self.yaw += sign * step
-        self.yaw_rate = sign * r
+        self.yaw_rate = sign * step / CYCLE_S
 
     def settle(self, target: tuple[float, float, float], until_s: float, leg: int) -> None:
         """Creeping within SETTLE_DISTANCE_M of ``target``: the rest of the asymptotic approach as one piece that ends on

@@ -14,8 +14,9 @@ What they drive (PX4 ``FlightTaskAuto`` and the navigator's ``MissionBlock``), a
 * A waypoint is *reached* inside ``NAV_ACC_RAD`` horizontally and ``NAV_MC_ALT_RAD`` vertically; its
   hold time (loiter time, mission item param 1) counts from then, and it is left only once the yaw
   error is below ``MIS_YAW_ERR`` (``MissionBlock::is_mission_item_reached_or_completed``).
-* Yaw moves to the target waypoint's yaw from the start of the leg, rate ``MPC_YAWRAUTO_MAX`` and
-  acceleration ``MPC_YAWRAUTO_ACC``.
+* Yaw moves to the target waypoint's yaw from the start of the leg at ``MPC_YAWRAUTO_MAX``, without an
+  acceleration limit: ``FlightTaskAuto::_limitYawRate`` limits the rate only (``MPC_YAWRAUTO_ACC`` is kept
+  as the vehicle reports it, for GotoControl, which a mission does not use).
 * Take-off climbs vertically at ``MPC_TKO_SPEED`` below ``MPC_LAND_ALT1``; the climb limit ramps over
   ``MPC_TKO_RAMP_T`` from ``-g / MPC_Z_VEL_P_ACC`` (the speed asking for zero thrust) to ``MPC_TKO_SPEED``,
   so the vehicle leaves the ground where it crosses zero and the limit then grows at

@@ -2,12 +2,13 @@
 
 The laws come from :mod:`.autopilot`, the model of how PX4 v1.16 flies the translated mission (its
 navigator and its jerk-limited trajectory generator, cycle by cycle). Each cycle of the model is one
-translation *piece* with constant jerk per axis (``p = p0 + v0 tau + a0 tau^2/2 + j tau^3/6``, the cubic through the
-cycle's end states) and one yaw piece of the same form; consecutive cycles of the same kind on the same leg make one
-:class:`Instruction`: the paper's horizontal / vertical / 3D speed laws (phases accelerate, cruise,
-decelerate), ``hover`` (hold), ``land_descent`` and the ``yaw`` law (turn, hold). Position and
-velocity are continuous across pieces (each ends in the state the next one starts from), and so are
-yaw and yaw rate; acceleration is continuous up to the cubic's fit inside one 20 ms cycle.
+translation *piece* with constant jerk per axis (``p = p0 + v0 tau + a0 tau^2/2 + j tau^3/6``, the cubic
+through the cycle's end states) and one yaw piece at a constant rate; consecutive cycles of the same kind on
+the same leg make one :class:`Instruction`: the paper's horizontal / vertical / 3D speed laws (phases
+accelerate, cruise, decelerate), ``hover`` (hold), ``land_descent`` and the ``yaw`` law (turn, hold).
+Position and velocity are continuous across pieces (each ends in the state the next one starts from),
+and so is the yaw (its rate steps from cycle to cycle, as PX4's rate-limited heading setpoint does);
+acceleration is continuous up to the cubic's fit inside one 20 ms cycle.
 
 Frames: a plan's route carries its waypoints as the autopilot will have them (:class:`VehicleFrame`:
 the uploaded degE7 coordinates in PX4's spherical map projection about home); the model flies those, so
@@ -128,7 +129,6 @@ class _Limits:
     acc_down: float
     jerk: float
     yaw_rate: float
-    yaw_acc: float
     tilt_rad: float
     tko_speed: float
     land_speed: float
@@ -152,7 +152,7 @@ def _limits(g: GuidanceParams, apm: ApmModel, warnings: list[str]) -> _Limits:
     tilt = min(g.mpc_tiltmax_air_deg, apm.max_tilt_deg)
     tko = min(g.mpc_tko_speed_m_s, up)
     return _Limits(cruise, up, down, acc_h, acc_up, acc_dn, g.mpc_jerk_auto_m_s3, yaw_rate,
-                   g.mpc_yawrauto_acc_deg_s2, math.radians(tilt), tko,
+                   math.radians(tilt), tko,
                    min(g.mpc_land_speed_m_s, down))
 
 
@@ -265,7 +265,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     model_limits = AutopilotLimits(
         cruise_m_s=lim.cruise, vel_max_xy_m_s=max(g.mpc_xy_vel_max_m_s, lim.cruise), acc_xy_m_s2=lim.acc_h,
         jerk_m_s3=lim.jerk, up_m_s=lim.up, down_m_s=lim.down, acc_up_m_s2=lim.acc_up, acc_down_m_s2=lim.acc_down,
-        yaw_rate_deg_s=lim.yaw_rate, yaw_acc_deg_s2=lim.yaw_acc, tko_speed_m_s=lim.tko_speed,
+        yaw_rate_deg_s=lim.yaw_rate, tko_speed_m_s=lim.tko_speed,
         tko_ramp_s=g.mpc_tko_ramp_t_s, tko_ramp_start_m_s=-GRAVITY_M_S2 / g.mpc_z_vel_p_acc, land_speed_m_s=lim.land_speed, land_alt1_m=g.mpc_land_alt1_m,
         land_alt2_m=g.mpc_land_alt2_m, land_alt3_m=g.mpc_land_alt3_m,
         land_crawl_m_s=min(g.mpc_land_crwl_m_s, lim.down) if apm.distance_sensor else 0.0,
@@ -305,10 +305,9 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     dv = vel[1:] - vel[:-1]
     jerk = np.where(moving[:, None], (6.0 * dv * h - 12.0 * dp) / h**3, 0.0)
     acc0 = np.where(moving[:, None], (dv - jerk * h**2 / 2.0) / h, acc[:-1])
-    yaw, rate = np.asarray(flown.yaw), np.asarray(flown.yaw_rate)
-    dyaw = yaw[1:] - yaw[:-1] - rate[:-1] * h[:, 0]
-    yjerk = np.where(moving, (6.0 * np.diff(rate) * h[:, 0] - 12.0 * dyaw) / h[:, 0] ** 3, 0.0)
-    yacc = np.where(moving, (np.diff(rate) - yjerk * h[:, 0] ** 2 / 2.0) / h[:, 0], 0.0)
+    # the heading is PX4's rate-limited setpoint: a constant rate within each cycle (piecewise linear)
+    yaw = np.asarray(flown.yaw)
+    cycle_rate = np.where(moving, np.diff(yaw) / h[:, 0], 0.0)
     # instructions: runs of cycles with the same leg, law and phase
     speed = np.linalg.norm(vel, axis=1)
     along = np.einsum("ij,ij->i", acc[:-1] + acc[1:], vel[:-1] + vel[1:]) / np.maximum(speed[:-1] + speed[1:], 1e-9)
@@ -338,7 +337,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         else:
             runs[run][4] = k
         idx[k] = run
-        ykey = (leg, "turn" if abs(rate[k]) > 1e-9 or abs(rate[k + 1]) > 1e-9 else "hold")
+        ykey = (leg, "turn" if abs(cycle_rate[k]) > 1e-9 else "hold")
         if ykey != ylast:
             runs.append(["yaw", ykey[1], leg, k, k])
             ylast, yrun = ykey, len(runs) - 1
@@ -353,9 +352,9 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     out.a0 = np.vstack([acc0, np.zeros((1, 3))])
     out.jerk = np.vstack([jerk, np.zeros((1, 3))])
     out.instr = np.append(idx, idx[-1] if len(idx) else 0)
-    out.yt0, out.y0, out.r0 = t, yaw, rate
-    out.yacc = np.append(yacc, 0.0)
-    out.yjerk = np.append(yjerk, 0.0)
+    out.yt0, out.y0, out.r0 = t, yaw, np.append(cycle_rate, 0.0)
+    out.yacc = np.zeros(len(t))
+    out.yjerk = np.zeros(len(t))
     out.yinstr = np.append(yidx, yidx[-1] if len(yidx) else 0)
     out.end_s = float(t[-1])
     out.arrival_s, out.departure_s, out.settle_s = flown.arrival_s, flown.departure_s, flown.settle_s

@@ -127,10 +127,11 @@ def test_continuity_across_instruction_boundaries() -> None:
     eps = 1e-7
     before = evaluate_kinematics(ins, bounds - eps)
     after = evaluate_kinematics(ins, bounds + eps)
-    # position, velocity, yaw, yaw rate; across 2 eps the yaw rate itself moves by 2 eps MPC_YAWRAUTO_ACC
-    yaw_rate_tol = 1e-5 + 2 * eps * G.mpc_yawrauto_acc_deg_s2
-    for k, tol in ((0, 1e-5), (1, 1e-5), (3, 1e-5), (4, yaw_rate_tol)):
-        assert_allclose(before[k], after[k], atol=tol)
+    # position, velocity and yaw are continuous; the yaw rate steps between 0 and MPC_YAWRAUTO_MAX, as
+    # PX4's rate-limited mission heading does (FlightTaskAuto::_limitYawRate), and never exceeds it
+    for k in (0, 1, 3):
+        assert_allclose(before[k], after[k], atol=1e-5)
+    assert np.max(np.abs(np.concatenate([before[4], after[4]]))) <= G.mpc_yawrauto_max_deg_s + 1e-6
     # sampled: no jump over one step (touch-down excluded); the vehicle's acceleration is the controllers'
     # answer to the trajectory's (per axis up to MPC_ACC_HOR, MPC_ACC_UP_MAX), at most about twice it
     dv = np.linalg.norm(np.diff(s.velocity_enu_m_s[:-1], axis=0), axis=1)
@@ -362,7 +363,7 @@ def test_a_waypoint_the_vehicle_cannot_get_into_is_named_not_flown_for_ever() ->
     from services.calculation.prediction.autopilot import AutopilotLimits, VehicleTracking, fly
 
     lim = AutopilotLimits(cruise_m_s=5, vel_max_xy_m_s=12, acc_xy_m_s2=3, jerk_m_s3=4, up_m_s=3, down_m_s=1.5,
-                          acc_up_m_s2=4, acc_down_m_s2=3, yaw_rate_deg_s=60, yaw_acc_deg_s2=20, tko_speed_m_s=1.5,
+                          acc_up_m_s2=4, acc_down_m_s2=3, yaw_rate_deg_s=60, tko_speed_m_s=1.5,
                           tko_ramp_s=3, tko_ramp_start_m_s=-2.4, land_speed_m_s=0.7, land_alt1_m=10,
                           land_alt2_m=5, land_alt3_m=1, land_crawl_m_s=0, nav_acc_rad_m=2,
                           nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)

@@ -11,8 +11,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from px4_golden import compare, item_durations, load_golden
+from px4_golden import (
+    compare,
+    load_golden,
+    manoeuvre_misses,
+    model_manoeuvre_durations,
+    px4_manoeuvre_durations,
+)
 from services.calculation.prediction import predict
+from services.drone_interface.legs import manoeuvres, predicted_starts
 
 
 def _predicted(name: str):  # type: ignore[no-untyped-def]
@@ -30,10 +37,10 @@ def golden_and_prediction():  # type: ignore[no-untyped-def]
 # NAV_MC_ALT_RAD, a crossing neither model predicts to better than a second; both stay within twice
 # PX4's own spread between its two flights there (measured 2.8-2.9 m against 1.9-2.2 m), which still
 # catches the errors of before (36.8 m).
-SLACK = {"hv_tower": 1.0, "oblique_cylinder": 2.0}
+SLACK = {"hv_tower": 1.0, "oblique_cylinder": 2.0, "manoeuvres": 1.0}
 
 
-@pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder"])
+@pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder", "manoeuvres"])
 def test_the_prediction_of_px4s_flight_meets_issue_13s_targets(name: str) -> None:
     golden, prediction = _predicted(name)
     s = prediction.samples
@@ -45,20 +52,36 @@ def test_the_prediction_of_px4s_flight_meets_issue_13s_targets(name: str) -> Non
 
 
 def test_leg_by_leg_the_prediction_keeps_px4s_pace(golden_and_prediction) -> None:
-    """From one waypoint item to the next, as PX4 logged it (mission_result.seq_current) against the
+    """From one waypoint's start to the next, as PX4 logged them (mission_result.seq_current) against the
     prediction's departures: the short inspection legs (accepted at once: all hold, no lottery) within
-    0.2 s each, and no leg off by more than 2.5 s."""
+    0.2 s each, and no leg off by more than 2.5 s (the take-off and landing aside: PX4's take-off race)."""
     golden, prediction = golden_and_prediction
-    flown = item_durations(golden)
-    dep = prediction.instructions.departure_s
-    wps = golden.plan.waypoints
+    s = prediction.samples
+    flown = px4_manoeuvre_durations(golden)
+    model = model_manoeuvre_durations(golden, s.t_s, s.position_enu_m,
+                                      predicted_starts(prediction.instructions.departure_s))
+    names = manoeuvres(golden.plan)
     short, errors = [], []
     for wp, px4_s in flown.items():
-        model_s = dep[wp] - dep[wp - 1]
-        errors.append(model_s - px4_s)
-        here, before = wps[wp].position_enu_m, wps[wp - 1].position_enu_m
-        if wps[wp].role == "inspection" and np.hypot(here[0] - before[0], here[1] - before[1]) < 3.0:
-            short.append(model_s - px4_s)
+        if names[wp] in ("take-off", "landing"):
+            continue
+        errors.append(model[wp] - px4_s)
+        if names[wp] == "short leg" and golden.plan.waypoints[wp].role == "inspection":
+            short.append(model[wp] - px4_s)
     assert len(errors) >= 80 and len(short) >= 60
     assert np.max(np.abs(short)) <= 0.2, sorted(short)[:3] + sorted(short)[-3:]
     assert np.max(np.abs(errors)) <= 2.5, sorted(errors)[:3] + sorted(errors)[-3:]
+
+
+def test_manoeuvre_by_manoeuvre_the_prediction_keeps_px4s_time() -> None:
+    """bench/missions/px4_manoeuvres.yaml flown twice on PX4 (tests/data/px4/manoeuvres): the take-off,
+    a 30 m leg, two corners flown through, a 135 degree yaw turn, a 12 m descent, the holds and captures
+    at each stop and the landing. Each takes the prediction within 0.25 s of PX4's own two flights (0.5 s
+    for the take-off, px4_golden.MANOEUVRE_TOLERANCE_S)."""
+    golden, prediction = _predicted("manoeuvres")
+    assert set(manoeuvres(golden.plan).values()) >= {"take-off", "leg", "corner", "yaw turn", "vertical",
+                                                     "landing"}
+    s = prediction.samples
+    model = model_manoeuvre_durations(golden, s.t_s, s.position_enu_m,
+                                      predicted_starts(prediction.instructions.departure_s))
+    assert manoeuvre_misses(golden, model) == []

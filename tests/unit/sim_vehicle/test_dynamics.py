@@ -72,21 +72,23 @@ def test_cruise_speed_reached_not_exceeded_and_stops_at_target() -> None:
     assert np.hypot(*dyn.velocity_ned_m_s[:2]) < 0.2
 
 
-def test_yaw_rate_and_acceleration_are_limited() -> None:
-    """MPC_YAWRAUTO_MAX 45 deg/s, MPC_YAWRAUTO_ACC 90 deg/s^2: a 90 deg turn takes 0.5 s to reach the rate,
-    1.5 s at it and 0.5 s to stop: 11.25 deg after 0.5 s, 33.75 deg after 1 s, done at 2.5 s."""
-    limits = GuidanceLimits(yaw_rate_rad_s=math.radians(45.0), yaw_accel_rad_s2=math.radians(90.0))
+def test_yaw_turns_at_the_auto_rate_from_the_first_step_and_stops_on_the_setpoint() -> None:
+    """PX4's mission heading is rate-limited only (FlightTaskAuto::_limitYawRate, no MPC_YAWRAUTO_ACC):
+    MPC_YAWRAUTO_MAX 45 deg/s turns 90 deg in exactly 2 s, 45 deg after 1 s, and stops on it."""
+    limits = GuidanceLimits(yaw_rate_rad_s=math.radians(45.0))
     dyn = _armed(limits=limits)
     _fly(dyn, Setpoint((0.0, 0.0, -5.0)), 5.0)
     rates = []
     for _ in range(50):
         _fly(dyn, Setpoint((0.0, 0.0, -5.0), yaw_rad=math.radians(90.0)), 0.02)
         rates.append(dyn.yaw_rate_rad_s)
-    assert_allclose(math.degrees(dyn.yaw_rad), 33.75, atol=1.5)
+    assert_allclose(math.degrees(dyn.yaw_rad), 45.0, atol=1.0)
     assert max(abs(math.degrees(r)) for r in rates) <= 45.0 + 1e-6
-    assert max(abs(math.degrees(b - a)) / 0.02 for a, b in zip(rates, rates[1:])) <= 90.0 + 1e-6
-    _fly(dyn, Setpoint((0.0, 0.0, -5.0), yaw_rad=math.radians(90.0)), 1.6)
-    assert_allclose(math.degrees(dyn.yaw_rad), 90.0, atol=0.5)
+    _fly(dyn, Setpoint((0.0, 0.0, -5.0), yaw_rad=math.radians(90.0)), 0.9)
+    assert math.degrees(dyn.yaw_rad) < 90.0 - 1.0  # not there before 2 s
+    _fly(dyn, Setpoint((0.0, 0.0, -5.0), yaw_rad=math.radians(90.0)), 0.2)
+    assert_allclose(math.degrees(dyn.yaw_rad), 90.0, atol=1e-6)
+    assert abs(dyn.yaw_rate_rad_s) < 1e-9
 
 
 def test_wind_is_rejected_by_the_integrator_and_runs_are_seeded() -> None:

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import pytest
 
-from px4_golden import compare, load_golden
+from px4_golden import compare, load_golden, manoeuvre_misses, model_manoeuvre_durations
 from services.calculation.prediction import resolve_vehicle
-from services.sim_vehicle.offline import fly_offline
+from services.drone_interface.legs import waypoint_starts
+from services.sim_vehicle.offline import OfflineFlight, fly_offline
 from services.sim_vehicle.vehicle import SimVehicleConfig
 from shared.geodesy import LocalFrame
 
@@ -20,21 +21,38 @@ from shared.geodesy import LocalFrame
 # NAV_MC_ALT_RAD, a crossing neither model predicts to better than a second; both stay within twice
 # PX4's own spread between its two flights there (measured 2.8-2.9 m against 1.9-2.2 m), which still
 # catches the errors of before (36.8 m).
-SLACK = {"hv_tower": 1.0, "oblique_cylinder": 2.0}
+SLACK = {"hv_tower": 1.0, "oblique_cylinder": 2.0, "manoeuvres": 1.0}
 
 
-@pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder"])
-def test_the_simulated_vehicle_flies_px4s_mission_as_px4_did(name: str) -> None:
-    golden = load_golden(name)
+def _flown(golden) -> tuple[OfflineFlight, LocalFrame]:  # type: ignore[no-untyped-def]
     origin = golden.plan.origin
     config = SimVehicleConfig(instance=0, gcs_port=None, api_port=None, speed_factor=1.0,
                               home_latitude_deg=origin.latitude_deg, home_longitude_deg=origin.longitude_deg,
                               home_altitude_amsl_m=origin.altitude_amsl_m,
                               **resolve_vehicle("px4_sih_quadx").airframe())
-    flight = fly_offline(config, golden.mission)
-    frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
+    return fly_offline(config, golden.mission), LocalFrame(origin.latitude_deg, origin.longitude_deg,
+                                                           origin.altitude_amsl_m)
+
+
+@pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder", "manoeuvres"])
+def test_the_simulated_vehicle_flies_px4s_mission_as_px4_did(name: str) -> None:
+    golden = load_golden(name)
+    flight, frame = _flown(golden)
     c = compare(golden, flight.t_s, frame.geodetic_to_enu(flight.geodetic), truth=True)
     duration_bound, rms_bound = golden.bound(truth=True)
     rms_bound *= SLACK[name]
     assert abs(c.duration_error_percent) <= duration_bound, (c, golden.spread(truth=True))
     assert c.rms_3d_m <= rms_bound, (c, golden.spread(truth=True))
+
+
+def test_manoeuvre_by_manoeuvre_the_simulated_vehicle_keeps_px4s_time() -> None:
+    """The manoeuvres PX4 flew twice (tests/data/px4/manoeuvres: take-off, a 30 m leg, corners flown
+    through, a 135 degree yaw turn, a 12 m descent, holds and captures, landing), timed from when the
+    simulated navigator took each waypoint up: each within 0.25 s of PX4's airframe in its two flights
+    (0.5 s for the take-off, px4_golden.MANOEUVRE_TOLERANCE_S)."""
+    golden = load_golden("manoeuvres")
+    flight, frame = _flown(golden)
+    started = {0: float(flight.t_s[0])} | {seq + 1: t for seq, t in flight.completed.items()}
+    model = model_manoeuvre_durations(golden, flight.t_s, frame.geodetic_to_enu(flight.geodetic),
+                                      waypoint_starts(golden.mission, started))
+    assert manoeuvre_misses(golden, model, truth=True) == []
