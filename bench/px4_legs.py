@@ -45,7 +45,8 @@ def main() -> int:
     args = parser.parse_args()
     golden = load_golden(Path(args.golden).name)
     origin = golden.plan.origin
-    prediction = predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx", settle_s=golden.settle_s())
+    prediction = predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx",
+                         settle_s=golden.settle_s())
     config = SimVehicleConfig(instance=0, gcs_port=None, api_port=None, speed_factor=1.0,
                               home_latitude_deg=origin.latitude_deg, home_longitude_deg=origin.longitude_deg,
                               home_altitude_amsl_m=origin.altitude_amsl_m,

@@ -66,7 +66,8 @@ class Golden:
 
     def settle_s(self) -> list[float]:
         """Per flight-plan waypoint, the hold PX4 was given before its captures (NAV_WAYPOINT param 1)."""
-        held = {i.waypoint_index: float(i.param1 or 0.0) for i in self.mission.items if i.command == NAV_WAYPOINT}
+        held = {i.waypoint_index: float(i.param1 or 0.0) for i in self.mission.items
+                if i.command == NAV_WAYPOINT}
         return [held.get(w.index, 0.0) for w in self.plan.waypoints]
 
 
@@ -130,10 +131,12 @@ def compare(golden: Golden, t_s: FloatArray, enu_m: FloatArray, *, truth: bool =
     flying = (golden.t_s >= p_lift) & (golden.t_s <= p_down)
     flown = px4[flying] - np.array([0.0, 0.0, ground])
     model = enu_m - np.array([0.0, 0.0, enu_m[0, 2]])
-    offset, _, rms = search_time_offset(golden.t_s[flying] - p_lift, flown, t_s - m_lift, model, max_offset_s=10.0)
+    offset, _, rms = search_time_offset(golden.t_s[flying] - p_lift, flown, t_s - m_lift, model,
+                                        max_offset_s=10.0)
     return Comparison(px4_s=p_down - p_lift, model_s=m_down - m_lift,
                       duration_error_percent=100.0 * ((m_down - m_lift) / (p_down - p_lift) - 1.0),
-                      rms_3d_m=float(np.min(rms)), offset_s=offset, px4_liftoff_s=p_lift, model_liftoff_s=m_lift)
+                      rms_3d_m=float(np.min(rms)), offset_s=offset, px4_liftoff_s=p_lift,
+                      model_liftoff_s=m_lift)
 
 
 def px4_manoeuvre_durations(golden: Golden, *, second: bool = False, truth: bool = False) -> dict[int, float]:

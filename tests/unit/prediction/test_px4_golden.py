@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from px4_golden import (
     compare,
     load_golden,
@@ -18,13 +17,15 @@ from px4_golden import (
     model_manoeuvre_durations,
     px4_manoeuvre_durations,
 )
+
 from services.calculation.prediction import predict
 from services.drone_interface.legs import manoeuvres, predicted_starts
 
 
 def _predicted(name: str):  # type: ignore[no-untyped-def]
     golden = load_golden(name)
-    return golden, predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx", settle_s=golden.settle_s())
+    return golden, predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx",
+                           settle_s=golden.settle_s())
 
 
 @pytest.fixture(scope="module")

@@ -7,14 +7,13 @@ or within PX4's own spread between two flights of the mission where that is larg
 from __future__ import annotations
 
 import pytest
-
 from px4_golden import compare, load_golden, manoeuvre_misses, model_manoeuvre_durations
+
 from services.calculation.prediction import resolve_vehicle
 from services.drone_interface.legs import waypoint_starts
 from services.sim_vehicle.offline import OfflineFlight, fly_offline
 from services.sim_vehicle.vehicle import SimVehicleConfig
 from shared.geodesy import LocalFrame
-
 
 # hv_tower meets issue 13's targets. oblique_cylinder does not yet: its 1.15 m vertical legs are accepted
 # when PX4's height estimate (which lags 0.3-0.4 m in a slow climb and wanders 0.33 m RMS) comes within
