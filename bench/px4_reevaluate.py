@@ -5,8 +5,9 @@ Usage: python bench/px4_reevaluate.py DIR [DIR ...]
 A change to the prediction is judged on PX4's flights without flying them again (an hour of PX4 at 5x
 for the six examples twice; this takes about a minute). For each kept flight (``DIR/run<k>/<mission>/``:
 its ``flight.mcap`` and the ``prediction/`` folder it was flown from), the flight plan and measurement
-plan it was flown with are predicted again with the parameters read from that PX4 (``guidance.json``)
-and the holds its mission carried (NAV_WAYPOINT param 1 of ``mission.plan``), and the recording is
+plan it was flown with are predicted again with the parameters read from that PX4 (``guidance.json``),
+the holds its mission carried (NAV_WAYPOINT param 1 of ``mission.plan``) and the heading PX4 stood at
+when it armed (from its ULog, when kept), and the recording is
 evaluated against that prediction as ``bench/prediction.py`` evaluates it. Prints one row per flight and
 the mean RMS; never fails on a figure.
 """
@@ -27,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from services.calculation.prediction import GuidanceParams, predict
 from services.calculation.prediction.outputs import prediction_files
 from services.drone_interface.evaluation import evaluate
+from services.drone_interface.ulog import read_ulog
 from shared.errors import InputError
 from shared.files import write_files_atomically
 from shared.mavlink.commands import MavCmd
@@ -50,6 +52,11 @@ def reevaluate(flight: Path) -> tuple[float, float, float] | str:
     settle = [0.0] * len(plan.waypoints)
     for waypoint, hold in zip(middle, holds, strict=True):
         settle[waypoint.index] = hold
+    logs = sorted((flight / "px4" / "log").glob("*/*.ulg"))
+    if logs:  # the heading PX4 stood at: it climbs at it and turns at the first waypoint
+        log = read_ulog(logs[-1])
+        if log.armed_time_s is not None:
+            plan = plan.standing_at(float(np.interp(log.armed_time_s, log.time_s, log.heading_deg)))
     prediction = predict(plan, measurements, vehicle="px4_sih_quadx", guidance=guidance, settle_s=settle)
     with tempfile.TemporaryDirectory() as tmp:
         again = Path(tmp) / "prediction"

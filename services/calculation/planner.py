@@ -286,7 +286,7 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
             climb = np.array([0.0, 0.0, min_h])
             descend = np.array([landing[0], landing[1], max(min_h, landing[2])])
         return [
-            (takeoff, float(y0), float(t0), "takeoff", -1, -1),
+            (takeoff, float(mission.takeoff.heading_deg), float(t0), "takeoff", -1, -1),  # as it stands
             (climb, float(y0), float(t0), "via", -1, -1),
             *((pos[c], float(yaw[c]), float(tilt[c]), "inspection", c, n_path) for c, n_path in sequence),
             (descend, float(y1), float(t1), "via", -1, -1),

@@ -27,13 +27,15 @@ from shared.messages.plan import FlightPlan
 
 __all__ = ["MANOEUVRES", "manoeuvres", "predicted_starts", "waypoint_durations", "waypoint_starts"]
 
-MANOEUVRES = ("take-off", "leg", "short leg", "corner", "yaw turn", "vertical", "landing")
+MANOEUVRES = ("take-off", "leg", "short leg", "corner", "yaw turn", "climb", "descent", "oblique", "landing")
 """The manoeuvres a waypoint is named by (:func:`manoeuvres`)."""
 
 SHORT_LEG_M = 3.0
 """A leg shorter than this horizontally is a short one (an inspection step, accepted at once)."""
 YAW_TURN_DEG = 45.0
 """A heading change from this on, over a short leg, makes the waypoint a yaw turn."""
+VERTICAL_M = 0.5
+"""A leg rising or falling this much or more is a climb or descent (under 1 m across) or oblique."""
 CORNER_DEG = 20.0
 """A waypoint flown through (no hold) where the path turns by this much or more is a corner."""
 
@@ -46,16 +48,16 @@ def _horizontal_deg(a: Sequence[float], b: Sequence[float]) -> float | None:
 def manoeuvres(plan: FlightPlan) -> dict[int, str]:
     """Per flight-plan waypoint from the second on: the manoeuvre of the leg that ends there (one of
     :data:`MANOEUVRES`), decided in this order: the take-off and landing legs; a yaw turn (a heading
-    change of YAW_TURN_DEG or more over a short leg); a vertical leg (3 m or more up or down, under
-    1 m across); a corner (a waypoint without hold that the path turns at by CORNER_DEG or more); a
-    short leg; a leg."""
+    change of YAW_TURN_DEG or more over a short leg); a climb or descent (VERTICAL_M or more up or
+    down, under 1 m across); an oblique leg (as much up or down, more across); a corner (a waypoint
+    without hold that the path turns at by CORNER_DEG or more); a short leg; a leg."""
     wps = plan.waypoints
     kinds = {leg.end: leg.kind for leg in plan.legs}
     out: dict[int, str] = {}
     for w in range(1, len(wps)):
         here, before = wps[w].position_enu_m, wps[w - 1].position_enu_m
         across = math.hypot(here[0] - before[0], here[1] - before[1])
-        up = abs(here[2] - before[2])
+        up = here[2] - before[2]
         turn = abs(wrap_deg_180(wps[w].yaw_deg - wps[w - 1].yaw_deg))
         course_in = _horizontal_deg(before, here)
         course_out = _horizontal_deg(here, wps[w + 1].position_enu_m) if w + 1 < len(wps) else None
@@ -66,8 +68,8 @@ def manoeuvres(plan: FlightPlan) -> dict[int, str]:
             out[w] = "landing"
         elif turn >= YAW_TURN_DEG and across < SHORT_LEG_M:
             out[w] = "yaw turn"
-        elif up >= 3.0 and across < 1.0:
-            out[w] = "vertical"
+        elif abs(up) >= VERTICAL_M:
+            out[w] = ("climb" if up > 0 else "descent") if across < 1.0 else "oblique"
         elif (flown_through and course_in is not None and course_out is not None
               and abs(wrap_deg_180(course_out - course_in)) >= CORNER_DEG):
             out[w] = "corner"

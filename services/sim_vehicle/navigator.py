@@ -964,7 +964,10 @@ class Navigator:
             if item.command == MavCmd.NAV_TAKEOFF:
                 st.target_ned_m = (float(p[0]), float(p[1]), st.target_ned_m[2])
             yaw = item.param4
-            if item.command in (MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_LOITER_TIME):
+            # loiters keep their heading, and so does the take-off: PX4 gives its setpoint no yaw
+            # (MissionBlock::mission_item_to_position_setpoint) and, straight above, FlightTaskAuto locks
+            # the current heading; the first waypoint's yaw comes with that waypoint
+            if item.command in (MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_LOITER_TIME, MavCmd.NAV_TAKEOFF):
                 yaw = float("nan")
             st.yaw_rad = math.radians(yaw) if math.isfinite(yaw) else None
         tn, te, td = st.target_ned_m

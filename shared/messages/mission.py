@@ -93,6 +93,12 @@ class TakeoffPoint(LatLon):
     """The take-off point: origin of the local ENU frame; its altitude is above mean sea level (m)."""
 
     altitude_amsl_m: float = 0.0
+    heading_deg: float = Field(
+        default=0.0, ge=0.0, lt=360.0,
+        description="compass heading the vehicle faces standing on the take-off point (deg): PX4 keeps it "
+        "while it climbs and turns to the first waypoint's yaw at the top; PX4 SITL and the simulated "
+        "vehicle stand facing north (0)",
+    )
 
 
 class TruncationPlane(MdsMessage):
@@ -494,7 +500,7 @@ class NoFlyVolume(MdsMessage):
 class MissionSpec(MdsMessage):
     """A mission: where to take off and land, what flies, what to avoid and what to inspect."""
 
-    SCHEMA = "mds.MissionSpec/3"
+    SCHEMA = "mds.MissionSpec/4"
 
     id: str = Field(min_length=1)
     description: str = ""

@@ -151,6 +151,13 @@ class FlightPlan(MdsMessage):
     total_hover_s: float = Field(ge=0.0)
     warnings: tuple[str, ...] = ()
 
+    def standing_at(self, heading_deg: float) -> FlightPlan:
+        """This plan for a vehicle standing at its take-off facing ``heading_deg`` (compass degrees; the
+        take-off waypoint's yaw, which the prediction starts from): what a flown vehicle's heading at
+        arming says where the mission's ``takeoff.heading_deg`` guessed."""
+        first = self.waypoints[0].model_copy(update={"yaw_deg": float(heading_deg) % 360.0})
+        return self.model_copy(update={"waypoints": (first, *self.waypoints[1:])})
+
 
 class SensorAction(MdsMessage):
     """One sensor's captures at a waypoint: ``captures`` shots every ``period_s`` from arrival."""

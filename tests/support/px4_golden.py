@@ -84,9 +84,12 @@ def load_golden(name: str) -> Golden:
     if (folder / "trace_b.csv").exists():
         rows_b = list(csv.DictReader((folder / "trace_b.csv").open()))
         second = {k: np.array([float(r[k]) for r in rows_b]) for k in rows_b[0]}
+    armed = float(json.loads((folder / "meta.json").read_text())["armed_time_s"])
+    heading = float(col["heading_deg"][np.searchsorted(col["t_s"], armed)])
     return Golden(
         meta=json.loads((folder / "meta.json").read_text()),
-        plan=FlightPlan.model_validate_json((folder / "flight_plan.json").read_text()),
+        # the plan for the vehicle as it stood: PX4 climbs at that heading and turns at the first waypoint
+        plan=FlightPlan.model_validate_json((folder / "flight_plan.json").read_text()).standing_at(heading),
         measurements=MeasurementPlan.model_validate_json((folder / "measurement_plan.json").read_text()),
         mission=MavMission.model_validate_json((folder / "mission.json").read_text()),
         t_s=col["t_s"],
@@ -139,10 +142,21 @@ def compare(golden: Golden, t_s: FloatArray, enu_m: FloatArray, *, truth: bool =
                       model_liftoff_s=m_lift)
 
 
+def flown_manoeuvre_durations(plan: FlightPlan, mission: MavMission, t_s: FloatArray, enu_m: FloatArray,
+                              item_started_s: dict[int, float], armed_s: float) -> dict[int, float]:
+    """Per flight-plan waypoint, how long a vehicle spent on the leg ending there and at it
+    (:mod:`services.drone_interface.legs`): its track ``t_s``, ``enu_m`` (the plan's frame) standing on its
+    ground level for the 3 s before arming at ``armed_s``, and when each item of ``mission`` became
+    current."""
+    ground = float(np.median(enu_m[(t_s <= armed_s) & (t_s >= armed_s - 3.0), 2]))
+    lift, down = _airborne(t_s, enu_m[:, 2] - ground, armed_s)
+    return waypoint_durations(waypoint_starts(mission, item_started_s), lift, down, manoeuvres(plan))
+
+
 def px4_manoeuvre_durations(golden: Golden, *, second: bool = False, truth: bool = False) -> dict[int, float]:
-    """Per flight-plan waypoint, how long PX4 spent on the leg ending there and at it
-    (:mod:`services.drone_interface.legs`), on its own clock, from its position estimate's lift-off to its
-    touch-down (``truth``: the airframe's); ``second``: the second flight (its run-to-run spread)."""
+    """:func:`flown_manoeuvre_durations` of a golden PX4 flight, on PX4's own clock, from its position
+    estimate's lift-off to its touch-down (``truth``: the airframe's); ``second``: the second flight
+    (PX4's run-to-run spread)."""
     if second:
         assert golden.t_b_s is not None and golden.enu_b_m is not None and golden.item_started_b_s is not None
         assert golden.true_enu_b_m is not None
@@ -153,17 +167,15 @@ def px4_manoeuvre_durations(golden: Golden, *, second: bool = False, truth: bool
         t, items = golden.t_s, golden.item_started_s
         track = golden.true_enu_m if truth else golden.enu_m
         armed = float(golden.meta["armed_time_s"])  # type: ignore[arg-type]
-    ground = float(np.median(track[(t <= armed) & (t >= armed - 3.0), 2]))
-    lift, down = _airborne(t, track[:, 2] - ground, armed)
-    return waypoint_durations(waypoint_starts(golden.mission, items), lift, down, manoeuvres(golden.plan))
+    return flown_manoeuvre_durations(golden.plan, golden.mission, t, track, items, armed)
 
 
-def model_manoeuvre_durations(golden: Golden, t_s: FloatArray, enu_m: FloatArray,
+def model_manoeuvre_durations(plan: FlightPlan, t_s: FloatArray, enu_m: FloatArray,
                               starts: dict[int, float]) -> dict[int, float]:
-    """The same for a model's flight of the golden mission: its track (for its lift-off and touch-down)
-    and when it took each waypoint up."""
+    """The same for a model's flight of a plan: its track (for its lift-off and touch-down; it starts on
+    the ground) and when it took each waypoint up."""
     lift, down = _airborne(t_s, enu_m[:, 2] - enu_m[0, 2], float(t_s[0]))
-    return waypoint_durations(starts, lift, down, manoeuvres(golden.plan))
+    return waypoint_durations(starts, lift, down, manoeuvres(plan))
 
 
 MANOEUVRE_TOLERANCE_S = {"take-off": 0.5}

@@ -5,7 +5,8 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
 ``FlightTaskAuto`` at the estimator rate; 50 Hz here):
 
 * **Navigator** (``Mission`` / ``MissionBlock``), over the items :mod:`shared.mavlink.translation` writes:
-  NAV_TAKEOFF to the first waypoint's height, NAV_WAYPOINT per flight-plan waypoint (acceptance radius in
+  NAV_TAKEOFF to the first waypoint's height (climbing at the heading the vehicle stood at, the take-off
+  waypoint's yaw), NAV_WAYPOINT per flight-plan waypoint (acceptance radius in
   param 2: ``acceptance_radius_m`` for inspection waypoints, ``NAV_ACC_RAD`` otherwise; yaw in param 4),
   NAV_DELAY for the hover, NAV_LAND. A waypoint is reached inside its acceptance radius horizontally and
   ``NAV_MC_ALT_RAD`` vertically; then the yaw must be within ``MIS_YAW_ERR``; then the delay runs while
@@ -693,7 +694,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     """
     p = [tuple(float(c) for c in row) for row in positions]
     n = len(p)
-    m = _Model(lim, positions[0], float(yaw_deg[1] if n > 1 else yaw_deg[0]), tracking)
+    m = _Model(lim, positions[0], float(yaw_deg[0]), tracking)  # the heading it stands at
     out = m.out
     out.arrival_s.append(0.0)
     out.departure_s.append(0.0)
@@ -741,8 +742,11 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
 
     previous: tuple[float, float, float] = p[0]
     if roles[0] == "takeoff":
-        # NAV_TAKEOFF to the first waypoint's height (at least 2.5 m), at the first waypoint's heading
-        yaw0 = float(yaw_deg[1]) if n > 2 else float(yaw_deg[0])
+        # NAV_TAKEOFF to the first waypoint's height (at least 2.5 m), keeping the heading it stood at:
+        # the take-off setpoint carries no yaw (MissionBlock::mission_item_to_position_setpoint) and
+        # FlightTaskAuto locks the current heading within the acceptance radius; the turn to the first
+        # waypoint's yaw comes on that waypoint, like any other
+        yaw0 = m.yaw
         first_h = max(p[1][2] - ground, 2.5) if n > 2 else 2.5
         tko = (p[0][0], p[0][1], ground + first_h)
         m.scale_v = leg_speed(0)
@@ -762,9 +766,6 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up, acc_up=acc, z_at_vehicle=low)
         while not reached(tko, lim.nav_acc_rad_m) and m.t < deadline:  # the take-off's waypoint phase
             m.cycle(tko, None, None, yaw0, 0, "takeoff")
-        if _yaw_error(m.yaw, yaw0) > lim.mis_yaw_err_deg:
-            settle_yaw(tko, yaw0, 0, lim.nav_acc_rad_m)
-            m.cycle(tko, None, None, yaw0, 0, "hold")
         previous = tko
     elif hold_s[0] > 0.0:
         hold(p[0], float(yaw_deg[0]), float(hold_s[0]), 0)

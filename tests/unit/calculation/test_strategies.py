@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from services.calculation import sampling
 from services.calculation.geometry import axis_rotation
 from services.calculation.sampling import SampleSet, angle_count, segment_count
 from services.calculation.shapes import (
@@ -514,7 +516,9 @@ def test_every_waypoint_keeps_its_sub_figure_inside_the_band(
     names = {"polyline": ("polyline",), "circle": ("circumference", "disc"), "polygon": ("surface", "edges"),
              "prism": m.PrismShape.SUBFIGURES}.get(kind, ("wall", "bottom_circumference", "bottom_base"))
     for name in names:
-        for ss, cloud in zip(g.samples(name, step), g.samples(name, fine), strict=True):
+        with mock.patch.object(sampling, "MAX_SAMPLES", 10**8):  # the oracle's cloud: denser than any mission
+            clouds = g.samples(name, fine)
+        for ss, cloud in zip(g.samples(name, step), clouds, strict=True):
             res = apply_strategy(ss, chosen, 0.5 * (band[0] + band[1]), band)
             kept = np.isfinite(res.positions_enu_m[:, 0])
             assert all(res.failure[j] is not None for j in np.flatnonzero(~kept)), name

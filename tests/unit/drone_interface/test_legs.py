@@ -24,7 +24,7 @@ def test_the_manoeuvre_mission_is_named_as_it_was_designed() -> None:
     """bench/missions/px4_manoeuvres.yaml's header says what the planner makes of it; the names follow."""
     plan = load_golden("manoeuvres").plan
     assert manoeuvres(plan) == {1: "take-off", 2: "leg", 3: "leg", 4: "corner", 5: "corner", 6: "leg",
-                                7: "yaw turn", 8: "vertical", 9: "short leg", 10: "landing"}
+                                7: "yaw turn", 8: "descent", 9: "short leg", 10: "landing"}
     assert set(manoeuvres(load_golden("hv_tower").plan).values()) <= set(MANOEUVRES)
 
 

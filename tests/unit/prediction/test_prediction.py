@@ -176,6 +176,20 @@ def test_every_waypoint_reached_and_limits_respected() -> None:
     assert all(d >= a - 1e-9 for a, d in zip(ins.arrival_s, ins.departure_s, strict=False))
 
 
+def test_the_take_off_climbs_at_the_heading_it_stood_at_and_turns_at_the_first_waypoint() -> None:
+    """The take-off waypoint's yaw is the heading the vehicle stands at; PX4 climbs at it (the take-off
+    setpoint has no yaw) and turns on the first waypoint at MPC_YAWRAUTO_MAX, leaving it once within
+    MIS_YAW_ERR: a 90 deg turn holds the vehicle above the take-off (90 - 12) / 45 s longer than none."""
+    pts = [[0, 0, 0], [0, 0, 10], [20, 0, 10], [20, 0, 0]]
+    roles = ("takeoff", "via", "inspection", "landing")
+    turning, s, _ = run(route(pts, yaws=[0, 90, 90, 90], roles=roles))
+    straight, _, _ = run(route(pts, yaws=[90, 90, 90, 90], roles=roles))
+    climbing = s.t_s <= turning.arrival_s[1]
+    assert np.ptp(s.position_enu_m[climbing, 2]) > 9.0 and np.max(np.abs(s.yaw_deg[climbing])) < 1e-6
+    extra = turning.departure_s[1] - straight.departure_s[1]
+    assert extra == pytest.approx((90.0 - G.mis_yaw_err_deg) / G.mpc_yawrauto_max_deg_s, abs=0.05)
+
+
 def test_landing_touches_down_at_land_speed() -> None:
     _, s, _ = run(route([[0, 0, 30], [0, 0, 0]], roles=("inspection", "landing")))
     assert_allclose(s.position_enu_m[-1], [0, 0, 0], atol=1e-9)

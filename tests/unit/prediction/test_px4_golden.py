@@ -59,7 +59,7 @@ def test_leg_by_leg_the_prediction_keeps_px4s_pace(golden_and_prediction) -> Non
     golden, prediction = golden_and_prediction
     s = prediction.samples
     flown = px4_manoeuvre_durations(golden)
-    model = model_manoeuvre_durations(golden, s.t_s, s.position_enu_m,
+    model = model_manoeuvre_durations(golden.plan, s.t_s, s.position_enu_m,
                                       predicted_starts(prediction.instructions.departure_s))
     names = manoeuvres(golden.plan)
     short, errors = [], []
@@ -80,9 +80,9 @@ def test_manoeuvre_by_manoeuvre_the_prediction_keeps_px4s_time() -> None:
     at each stop and the landing. Each takes the prediction within 0.25 s of PX4's own two flights (0.5 s
     for the take-off, px4_golden.MANOEUVRE_TOLERANCE_S)."""
     golden, prediction = _predicted("manoeuvres")
-    assert set(manoeuvres(golden.plan).values()) >= {"take-off", "leg", "corner", "yaw turn", "vertical",
+    assert set(manoeuvres(golden.plan).values()) >= {"take-off", "leg", "corner", "yaw turn", "descent",
                                                      "landing"}
     s = prediction.samples
-    model = model_manoeuvre_durations(golden, s.t_s, s.position_enu_m,
+    model = model_manoeuvre_durations(golden.plan, s.t_s, s.position_enu_m,
                                       predicted_starts(prediction.instructions.departure_s))
     assert manoeuvre_misses(golden, model) == []

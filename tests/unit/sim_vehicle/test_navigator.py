@@ -292,3 +292,18 @@ def test_with_a_distance_sensor_the_landing_crawls_its_last_metre(distance_senso
     _run(nav, 60.0, until=lambda: height() < 0.6)
     took = _run(nav, 60.0, until=lambda: height() < 0.1)
     assert took == pytest.approx(0.5 / speed, rel=0.1)
+
+
+def test_the_take_off_climbs_at_the_heading_it_stood_at_and_turns_at_the_first_waypoint() -> None:
+    """PX4 gives the take-off setpoint no yaw (MissionBlock::mission_item_to_position_setpoint) and locks
+    the current heading straight above the take-off point (FlightTaskAuto::_set_heading_from_mode): a
+    take-off item asking for 90 deg climbs facing north; the waypoint above it, asking 90 deg too, turns."""
+    nav = _nav()
+    nav.set_mission([_wp(0, 0.0, 0.0, 10.0, MavCmd.NAV_TAKEOFF, param4=90.0),
+                     _wp(1, 0.0, 0.0, 10.0, param4=90.0),
+                     _wp(2, 0.0, 0.0, 0.0, MavCmd.NAV_LAND)])
+    assert nav.arm() == ACK.ACCEPTED and nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
+    _run(nav, 60.0, until=lambda: -nav.dyn.position_ned_m[2] > 9.0)
+    assert nav.current_seq == 0 and abs(math.degrees(nav.dyn.yaw_rad)) < 1e-6  # up, still facing north
+    _run(nav, 10.0, until=lambda: nav.current_seq >= 2)
+    assert abs(math.degrees(nav.dyn.yaw_rad) - 90.0) <= 12.0  # MIS_YAW_ERR
