@@ -154,14 +154,22 @@ def run_spread(a: Path, b: Path, prediction_dir: Path) -> tuple[float, float]:
     """PX4's own run-to-run spread, measured as a prediction is: the flown durations' difference (% of
     the first) and the 3-D RMS of the second flight against the first, each on its own lift-off clock
     and then at the best shift within 10 s (``search_time_offset``, as the evaluation aligns)."""
-    origin = load_prediction(prediction_dir).plan.origin
+    prediction = load_prediction(prediction_dir)
+    origin = prediction.plan.origin
     frame = LocalFrame(origin.latitude_deg, origin.longitude_deg, origin.altitude_amsl_m)
     tracks = []
     for recording in (a, b):
         flown = load_flown(recording, frame)
-        t0 = detect_liftoff(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M,
-                            after_s=flown.armed_time_s or 0.0)
-        t1 = detect_touchdown(flown.time_s, flown.altitude_above_home_m, LIFTOFF_M, after_s=t0)
+        # heights over the ground level it stood at before arming, as the evaluation takes them: PX4's
+        # altitude above home sits 0.3-0.5 m off zero on the ground, and the home it re-sets after landing
+        # drops it by as much (cell_tower, session 9: a touch-down 6 s late, the spread 0.05 % for 0.76 %)
+        armed = flown.armed_time_s or float(flown.time_s[0])
+        before = (flown.time_s <= armed) & (flown.time_s >= armed - 5.0)
+        h = flown.altitude_above_home_m
+        ground = float(np.median(h[before])) if before.any() else float(h[0])
+        t0 = detect_liftoff(flown.time_s, h - ground, LIFTOFF_M, after_s=armed)
+        landing = ground + float(prediction.position_enu_m[-1, 2])
+        t1 = detect_touchdown(flown.time_s, h - landing, LIFTOFF_M, after_s=t0)
         tracks.append((flown.time_s - t0, flown.position_enu_m, t1 - t0))
     (ta, pa, da), (tb, pb, db) = tracks
     keep = (ta >= 0) & (ta <= da)
