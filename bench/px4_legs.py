@@ -65,9 +65,8 @@ def _sim(plan: FlightPlan, mission: MavMission) -> tuple[OfflineFlight, dict[int
                               home_altitude_amsl_m=o.altitude_amsl_m,
                               **resolve_vehicle("px4_sih_quadx").airframe())
     flight = fly_offline(config, mission)
-    started = {0: float(flight.t_s[0])} | {seq + 1: t for seq, t in flight.completed.items()}
     return flight, model_manoeuvre_durations(plan, flight.t_s, _frame(plan).geodetic_to_enu(flight.geodetic),
-                                             waypoint_starts(mission, started))
+                                             waypoint_starts(mission, flight.item_started_s()))
 
 
 def _table(plan: FlightPlan, px4: dict[int, float], pred: dict[int, float], sim: dict[int, float],

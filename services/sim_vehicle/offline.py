@@ -35,6 +35,11 @@ class OfflineFlight:
     completed: dict[int, float] = field(default_factory=dict)
     arrived: dict[int, float] = field(default_factory=dict)
 
+    def item_started_s(self) -> dict[int, float]:
+        """Per mission item, when it became current (as PX4's ``mission_result.seq_current`` reports it):
+        the first at the start of the flight, each later one when the one before it completed."""
+        return {0: float(self.t_s[0])} | {seq + 1: t for seq, t in self.completed.items()}
+
 
 def _param(value: float | None) -> float:
     return math.nan if value is None else float(value)

@@ -84,10 +84,10 @@ def load_golden(name: str) -> Golden:
     if (folder / "trace_b.csv").exists():
         rows_b = list(csv.DictReader((folder / "trace_b.csv").open()))
         second = {k: np.array([float(r[k]) for r in rows_b]) for k in rows_b[0]}
-    armed = float(json.loads((folder / "meta.json").read_text())["armed_time_s"])
-    heading = float(col["heading_deg"][np.searchsorted(col["t_s"], armed)])
+    meta = json.loads((folder / "meta.json").read_text())
+    heading = float(col["heading_deg"][np.searchsorted(col["t_s"], float(meta["armed_time_s"]))])
     return Golden(
-        meta=json.loads((folder / "meta.json").read_text()),
+        meta=meta,
         # the plan for the vehicle as it stood: PX4 climbs at that heading and turns at the first waypoint
         plan=FlightPlan.model_validate_json((folder / "flight_plan.json").read_text()).standing_at(heading),
         measurements=MeasurementPlan.model_validate_json((folder / "measurement_plan.json").read_text()),

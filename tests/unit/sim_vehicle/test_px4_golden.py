@@ -51,7 +51,6 @@ def test_manoeuvre_by_manoeuvre_the_simulated_vehicle_keeps_px4s_time() -> None:
     (0.5 s for the take-off, px4_golden.MANOEUVRE_TOLERANCE_S)."""
     golden = load_golden("manoeuvres")
     flight, frame = _flown(golden)
-    started = {0: float(flight.t_s[0])} | {seq + 1: t for seq, t in flight.completed.items()}
     model = model_manoeuvre_durations(golden.plan, flight.t_s, frame.geodetic_to_enu(flight.geodetic),
-                                      waypoint_starts(golden.mission, started))
+                                      waypoint_starts(golden.mission, flight.item_started_s()))
     assert manoeuvre_misses(golden, model, truth=True) == []
