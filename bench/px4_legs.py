@@ -96,7 +96,7 @@ def _table(plan: FlightPlan, px4: dict[int, float], pred: dict[int, float], sim:
 def golden_report(folder: Path, top: int) -> None:
     golden = load_golden(folder.name)
     prediction = predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx",
-                         settle_s=golden.settle_s())
+                         guidance=golden.guidance(), settle_s=golden.settle_s())
     flight, sim = _sim(golden.plan, golden.mission)
     frame = _frame(golden.plan)
     print(f"golden {folder}: {golden.meta.get('px4')}, {golden.meta.get('px4_sitl')}, "

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from services.sim_vehicle.trajectory import PositionSmoothing, TrajectoryConstraints
+from shared.px4_math import constrain_xy
 
 __all__ = [
     "GRAVITY_M_S2",
@@ -78,7 +79,9 @@ class GuidanceLimits:
     jerk_m_s3: float = 4.0  # MPC_JERK_AUTO
     yaw_rate_rad_s: float = math.radians(45.0)  # MPC_YAWRAUTO_MAX (v1.16)
     tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
-    speed_xy_max_m_s: float = 12.0  # MPC_XY_VEL_MAX
+    speed_xy_max_m_s: float = 12.0  # MPC_XY_VEL_MAX (also the velocity setpoint's horizontal bound)
+    vel_up_max_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP: the velocity setpoint's climb bound
+    vel_down_max_m_s: float = 1.8  # max(MPC_Z_VEL_MAX_DN, 1.2 MPC_Z_V_AUTO_DN): its descent bound
     accept_xy_m: float = 2.0  # NAV_ACC_RAD
     accept_z_m: float = 0.8  # NAV_MC_ALT_RAD
     traj_p: float = 0.5  # MPC_XY_TRAJ_P
@@ -346,16 +349,15 @@ class Dynamics:
         lim = self.limits
         ref = self.guidance
         ref.step(setpoint, dt_s, self.position_ned_m)
-        # position P with velocity feed-forward
+        # position P with velocity feed-forward, bounded as PositionControl::_positionControl bounds it:
+        # horizontally the correction before the feed-forward, vertically by the controller's limits
+        # (MulticopterPositionControl::setVelocityLimits, FlightTaskAuto::_updateTrajConstraints)
         pos_err = ref.position_ned_m - self.position_ned_m
-        v_sp = ref.velocity_ned_m_s + np.array(
-            [g.pos_xy_p * pos_err[0], g.pos_xy_p * pos_err[1], g.pos_z_p * pos_err[2]]
-        )
-        vxy = math.hypot(v_sp[0], v_sp[1])
-        vxy_max = max(lim.speed_xy_m_s, setpoint.speed_xy_m_s or 0.0) * 1.2 + 0.5
-        if vxy > vxy_max:
-            v_sp[0:2] *= vxy_max / vxy
-        v_sp[2] = min(max(v_sp[2], -lim.speed_up_m_s * 1.2 - 0.3), lim.speed_down_m_s * 1.2 + 0.3)
+        corr = (g.pos_xy_p * pos_err[0], g.pos_xy_p * pos_err[1])
+        ff = ref.velocity_ned_m_s
+        vx, vy = constrain_xy(corr, (float(ff[0]), float(ff[1])), lim.speed_xy_max_m_s)
+        vz = float(ff[2]) + g.pos_z_p * pos_err[2]
+        v_sp = np.array([vx, vy, min(max(vz, -lim.vel_up_max_m_s), lim.vel_down_max_m_s)])
         # velocity PID with acceleration feed-forward
         vel_err = v_sp - self.velocity_ned_m_s
         d_err = (vel_err - self._prev_vel_err) / dt_s

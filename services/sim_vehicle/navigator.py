@@ -292,6 +292,8 @@ class Navigator:
             yaw_rate_rad_s=math.radians(p["MPC_YAWRAUTO_MAX"]),
             tilt_max_rad=math.radians(p["MPC_TILTMAX_AIR"]),
             speed_xy_max_m_s=p["MPC_XY_VEL_MAX"],
+            vel_up_max_m_s=p["MPC_Z_VEL_MAX_UP"],
+            vel_down_max_m_s=max(p["MPC_Z_VEL_MAX_DN"], 1.2 * p["MPC_Z_V_AUTO_DN"]),
             accept_xy_m=p["NAV_ACC_RAD"],
             accept_z_m=p["NAV_MC_ALT_RAD"],
             traj_p=p["MPC_XY_TRAJ_P"],

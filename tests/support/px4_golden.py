@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from services.calculation.prediction import GuidanceParams
 from services.drone_interface.evaluation import detect_liftoff, detect_touchdown, search_time_offset
 from services.drone_interface.legs import manoeuvres, waypoint_durations, waypoint_starts
 from shared.mavlink.commands import MavCmd
@@ -63,6 +64,13 @@ class Golden:
         1.5 m) or PX4's own spread between its two flights, where that is larger."""
         s = self.spread(truth=truth)
         return max(3.0, abs(s.duration_error_percent)), max(1.5, s.rms_3d_m)
+
+    def guidance(self) -> GuidanceParams:
+        """PX4 v1.16.0's defaults (what the golden flights ran with) with the cruise speed the mission's
+        DO_CHANGE_SPEED sets (PX4 v1.16 takes param 2 of any as its horizontal speed)."""
+        speeds = [float(i.param2) for i in self.mission.items if i.command == MavCmd.DO_CHANGE_SPEED
+                  and i.param2 is not None and i.param2 > 0.0]
+        return GuidanceParams(mpc_xy_cruise_m_s=speeds[-1]) if speeds else GuidanceParams()
 
     def settle_s(self) -> list[float]:
         """Per flight-plan waypoint, the hold PX4 was given before its captures (NAV_WAYPOINT param 1)."""

@@ -60,12 +60,13 @@ class ApmModel:
     motor_time_constant_s: float = 0.04
     """How fast the collective thrust follows its setpoint: a first-order lag (rotor spin-up)."""
     estimate_noise_xy_m: float = 0.0
-    """Standard deviation (m, per horizontal axis) of the autopilot's position estimate about the
-    trajectory while the trajectory moves horizontally: PX4 slows its trajectory by the estimate's
-    distance behind it (the time stretch), so this scatter slows it on average. 0: not known (the
-    model's own tracking error only)."""
-    estimate_noise_still_xy_m: float = 0.0
-    """The same while the trajectory is still horizontally (hovering, climbing, descending)."""
+    """Standard deviation (m, per horizontal axis) of the autopilot's position estimate about its
+    trajectory: PX4 slows its trajectory by the estimate's horizontal distance behind it (the time
+    stretch; on a trajectory still horizontally, a climb, a descent or a hover, by the whole distance),
+    so this scatter slows it on average. 0: not known (the model's own tracking error only)."""
+    estimate_noise_settled_xy_m: float = 0.0
+    """The same on a landing straight down from a hover the vehicle has settled in (no transit to the
+    landing point first), where the estimate keeps close to its trajectory."""
     distance_sensor: bool = False
     """A downward distance sensor measures the height above the ground: PX4 then lands its last
     MPC_LAND_ALT3 at MPC_LAND_CRWL (without one it lands at MPC_LAND_SPEED to the ground)."""
@@ -78,7 +79,7 @@ class ApmModel:
                 if not isinstance(self.distance_sensor, bool):
                     raise InputError(f"vehicle {self.name!r}: distance_sensor must be true or false")
                 continue
-            if f.name in ("estimate_noise_xy_m", "estimate_noise_still_xy_m"):
+            if f.name in ("estimate_noise_xy_m", "estimate_noise_settled_xy_m"):
                 if not math.isfinite(getattr(self, f.name)) or getattr(self, f.name) < 0:
                     raise InputError(f"vehicle {self.name!r}: {f.name} must be zero or positive")
                 continue
@@ -255,10 +256,13 @@ CATALOG: dict[str, ApmModel] = {
             "(the same on every axis), SIH_T_TAU 0.05 s motor lag, MPC_TILTMAX_AIR 45 deg. Assumed: rotor "
             "speed 1000 rad/s at full thrust (b only scales rotor speed), 10 in (0.254 m) propellers and a "
             "4S 5000 mAh battery with hover efficiency 0.6 (SIH has no power model), attitude lag 0.15 s "
-            "(about 1 / MC_ROLL_P). Estimate scatter, measured in PX4's logs of oblique_cylinder and "
-            "hv_tower: its horizontal estimate about its trajectory setpoint 0.27 m per axis (SD, zero "
-            "mean) while the trajectory moves horizontally (mean distance 0.33-0.35 m), 0.085 m while it "
-            "does not (mean distance 0.09-0.12 m: take-off, vertical legs, landing). SIH's downward "
+            "(about 1 / MC_ROLL_P). Estimate scatter: PX4's horizontal estimate about its trajectory "
+            "setpoint (trajectory_setpoint against vehicle_local_position in full-rate ULogs of hv_tower, "
+            "oblique_cylinder, cell_tower and solar_field) 0.27 m per axis (SD 0.19-0.31 m, zero mean, "
+            "about 1.5 s correlation time) whether the trajectory moves horizontally or not (mean "
+            "distance 0.31-0.42 m on climbs, descents and hovers, 0.31-0.33 m on horizontal legs), the "
+            "vehicle drifting up to 2 m and back while it climbs; 0.085 m on a landing straight down from "
+            "a settled hover (the manoeuvre golden's four PX4 landings). SIH's downward "
             "distance sensor (50 Hz, SIH_DISTSNSR_MAX 100 m) gives PX4 the height above ground: it lands "
             "the last MPC_LAND_ALT3 at MPC_LAND_CRWL."
         ),
@@ -282,7 +286,7 @@ CATALOG: dict[str, ApmModel] = {
         attitude_time_constant_s=0.15,
         motor_time_constant_s=0.05,
         estimate_noise_xy_m=0.27,
-        estimate_noise_still_xy_m=0.085,
+        estimate_noise_settled_xy_m=0.085,
         distance_sensor=True,
     ),
 }

@@ -54,6 +54,7 @@ import numpy as np
 from services.calculation.prediction.apm import GRAVITY_M_S2
 from shared.errors import InputError
 from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
+from shared.px4_math import constrain_xy
 
 __all__ = ["CYCLE_S", "NAVIGATOR_CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
@@ -228,12 +229,13 @@ class VehicleTracking:
     attitude_time_constant_s: float = 0.0  # the tilt's lag behind the controller's thrust direction
     motor_time_constant_s: float = 0.0  # the thrust's lag behind the controller's collective
     tilt_max_deg: float = 45.0  # MPC_TILTMAX_AIR: bounds the horizontal integrator (PX4's anti-windup)
-    estimate_noise_xy_m: float = 0.0  # SD of PX4's horizontal estimate about a moving trajectory
-    estimate_noise_still_xy_m: float = 0.0  # ... about a trajectory still horizontally
+    estimate_noise_xy_m: float = 0.0  # SD of PX4's horizontal estimate about its trajectory, per axis
+    estimate_noise_settled_xy_m: float = 0.0  # ... on a landing straight down from a hold it settled in
+    vel_xy_max_m_s: float = math.inf  # MPC_XY_VEL_MAX: the velocity setpoint's horizontal bound
+    vel_up_max_m_s: float = math.inf  # MPC_Z_VEL_MAX_UP: its climb bound (the trajectory may climb as fast)
+    vel_down_max_m_s: float = math.inf  # max(MPC_Z_VEL_MAX_DN, 1.2 MPC_Z_V_AUTO_DN): its descent bound
 
 
-_MOVING_XY_M_S = 0.1
-"""Above this horizontal trajectory speed the estimate scatters as about a moving trajectory."""
 _GRID = 5.0  # noise-table extent, in standard deviations
 _STEP = 0.125  # noise-table step, in standard deviations
 
@@ -289,6 +291,21 @@ def expected_lag_behind(ex: float, ey: float, vx: float, vy: float, sigma: float
     return sigma * _interp_grid(behind, (a + _GRID) / _STEP, c / _STEP)
 
 
+def _velocity_setpoint(c: VehicleTracking, ref_p: tuple[float, float, float], ref_v: tuple[float, float, float],
+                       p: list[float]) -> tuple[float, float, float]:
+    """PositionControl::_positionControl: the trajectory's velocity plus the position error times the P
+    gains, bounded by the controller's velocity limits. The climb bound is MPC_Z_VEL_MAX_UP, as fast as a
+    mission climbs by default, so a vehicle that fell behind on a climb cannot catch up before the
+    trajectory brakes (the descent bound leaves 20 % of MPC_Z_V_AUTO_DN)."""
+    cx, cy = c.xy_p * (ref_p[0] - p[0]), c.xy_p * (ref_p[1] - p[1])
+    vx, vy = ref_v[0] + cx, ref_v[1] + cy
+    if vx * vx + vy * vy > c.vel_xy_max_m_s * c.vel_xy_max_m_s:
+        vx, vy = constrain_xy((cx, cy), (ref_v[0], ref_v[1]), c.vel_xy_max_m_s)
+    vz = ref_v[2] + c.z_p * (ref_p[2] - p[2])
+    vz = c.vel_up_max_m_s if vz > c.vel_up_max_m_s else -c.vel_down_max_m_s if vz < -c.vel_down_max_m_s else vz
+    return vx, vy, vz
+
+
 def _lag(time_constant_s: float) -> float:
     """The share of the way to its setpoint a first-order lag goes in a cycle (1: no lag)."""
     return 1.0 - math.exp(-CYCLE_S / time_constant_s) if time_constant_s > 0.0 else 1.0
@@ -330,8 +347,9 @@ class _Tracker:
         """One position-control cycle of ``h`` (the lags are those of CYCLE_S)."""
         p, v, i, err, wind, i_max = self.p, self.v, self.i, self.err, self.wind, self.i_max
         f = [0.0, 0.0, GRAVITY_M_S2]  # the specific thrust the controller asks for
-        for k, (kp, kv, ki, kd, _) in enumerate(self.gains):
-            e = ref_v[k] + kp * (ref_p[k] - p[k]) - v[k]
+        v_sp = _velocity_setpoint(self.c, ref_p, ref_v, p)
+        for k, (_, kv, ki, kd, _) in enumerate(self.gains):
+            e = v_sp[k] - v[k]
             f[k] += ref_a[k] + kv * e + ki * i[k] + kd * (e - err[k]) / h
             err[k] = e
             ik, lim = i[k] + e * h, i_max[k]
@@ -408,6 +426,7 @@ class _Model:
         self.kept_speed = 0.0
         self.out = Flown()
         self.scale_v = 1.0
+        self.settled_landing = False  # landing straight down from a hold: the estimate's scatter is calm
         self.tracker = None if tracking is None else _Tracker(tracking, tuple(float(x) for x in start))
         if self.tracker is not None:
             self.tracker.place(self.tracker.p)  # at rest, integrators holding the wind
@@ -539,8 +558,8 @@ class _Model:
         tr = self.tracker
         if tr is not None and tr.c.xy_err_max_m > 0.0:
             # on the estimate, which wanders about the trajectory: on average further behind than the model
-            moving = vx * vx + vy * vy > _MOVING_XY_M_S ** 2
-            sigma = tr.c.estimate_noise_xy_m if moving else tr.c.estimate_noise_still_xy_m
+            calm = activity == "land" and self.settled_landing
+            sigma = tr.c.estimate_noise_settled_xy_m if calm else tr.c.estimate_noise_xy_m
             lag = expected_lag_behind(px - tr.p[0], py - tr.p[1], vx, vy, sigma)
             stretch = 1.0 - min(lag / tr.c.xy_err_max_m, 1.0)
         for ax in self.axes:  # all three axes, z included (PositionSmoothing::_generateTrajectory)
@@ -820,6 +839,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         land = p[-1]
         above = (land[0], land[1], m.vehicle()[2])
         m.scale_v = leg_speed(n - 2)
+        m.settled_landing = m.at_rest() and reached(above, lim.nav_acc_rad_m)
         while not reached(above, lim.nav_acc_rad_m) and m.t < deadline:
             m.cycle(above, previous, None, None, n - 2, "fly")
         while m.vehicle()[2] > land[2] + 1e-6 and m.t < deadline:

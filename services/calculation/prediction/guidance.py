@@ -26,7 +26,10 @@ What they drive (PX4 ``FlightTaskAuto`` and the navigator's ``MissionBlock``), a
 
 * The vehicle follows the trajectory through PX4's position controller (``MPC_XY_P``, ``MPC_Z_P``) and
   velocity PID (``MPC_XY_VEL_P/I/D_ACC``, ``MPC_Z_VEL_P/I/D_ACC``); the trajectory waits for a vehicle that
-  lags behind it (``MPC_XY_ERR_MAX``).
+  lags behind it (``MPC_XY_ERR_MAX``). The controller's velocity setpoint is bounded by ``MPC_XY_VEL_MAX``,
+  ``MPC_Z_VEL_MAX_UP`` and ``max(MPC_Z_VEL_MAX_DN, 1.2 MPC_Z_V_AUTO_DN)`` (``MulticopterPositionControl``
+  with ``FlightTaskAuto::_updateTrajConstraints``): with the defaults a mission climbs as fast as the
+  controller may, so a vehicle behind a climbing trajectory stays behind until it brakes.
 
 Sources of the defaults: PX4-Autopilot ``src/modules/mc_pos_control/multicopter_autonomous_params.yaml``,
 ``multicopter_takeoff_land_params.yaml``, ``multicopter_position_control_limits_params.yaml``,
@@ -64,6 +67,8 @@ class GuidanceParams:
     mpc_z_v_auto_dn_m_s: float = 1.5
     mpc_acc_up_max_m_s2: float = 4.0
     mpc_acc_down_max_m_s2: float = 3.0
+    mpc_z_vel_max_up_m_s: float = 3.0
+    mpc_z_vel_max_dn_m_s: float = 1.5
     mpc_tko_speed_m_s: float = 1.5
     mpc_tko_ramp_t_s: float = 3.0
     mpc_z_vel_p_acc: float = 4.0

@@ -285,7 +285,10 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         drag_z_per_s=apm.k_u_n_s_m / apm.mass_kg, xy_err_max_m=g.mpc_xy_err_max_m,
         attitude_time_constant_s=apm.attitude_time_constant_s, motor_time_constant_s=apm.motor_time_constant_s,
         tilt_max_deg=math.degrees(lim.tilt_rad), estimate_noise_xy_m=apm.estimate_noise_xy_m,
-        estimate_noise_still_xy_m=apm.estimate_noise_still_xy_m,
+        estimate_noise_settled_xy_m=apm.estimate_noise_settled_xy_m,
+        vel_xy_max_m_s=g.mpc_xy_vel_max_m_s,
+        vel_up_max_m_s=g.mpc_z_vel_max_up_m_s,
+        vel_down_max_m_s=max(g.mpc_z_vel_max_dn_m_s, 1.2 * g.mpc_z_v_auto_dn_m_s),
         wind_enu_m_s=(float(wind[0]), float(wind[1]), float(wind[2])))
     vf = route.vehicle
     flown = fly(np.asarray(route.positions_enu_m if vf is None else vf.positions_m, float),

@@ -210,7 +210,8 @@ def test_a_vehicle_with_a_distance_sensor_crawls_the_last_metre_of_its_landing()
     distance sensor measures the height, as SIH's does: PX4 v1.16 SITL's logged trajectory setpoint
     drops from -0.70 to -0.30 m/s a metre above the ground. Without one, MPC_LAND_SPEED to the ground."""
     landing = route([[0, 0, 8], [0, 0, 0]], roles=("inspection", "landing"))
-    sih = CATALOG["px4_sih_quadx"]
+    # without the estimate's scatter, which slows every landing by PX4's time stretch (the law is the crawl)
+    sih = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=0.0, estimate_noise_settled_xy_m=0.0)
     assert sih.distance_sensor and not QUAD.distance_sensor
     _, crawl, _ = run(landing, apm=sih)
     _, plain, _ = run(landing, apm=dataclasses.replace(sih, distance_sensor=False))
@@ -387,3 +388,39 @@ def test_a_waypoint_the_vehicle_cannot_get_into_is_named_not_flown_for_ever() ->
     with pytest.raises(InputError, match=r"waypoint 1: the vehicle comes to rest 0\.\d+ m from it"):
         fly(np.array([[0.0, 0.0, 10.0], [5.0, 0.0, 10.0]]), np.zeros(2), np.array([0.0, 1.0]),
             ("inspection", "inspection"), lim, 0.3, lambda leg: 1.0, tracking=weak)
+
+
+def test_a_climbing_vehicle_never_outruns_px4s_climb_limit() -> None:
+    """PositionControl::_positionControl bounds the velocity setpoint by the controller's limits: up
+    MPC_Z_VEL_MAX_UP (3 m/s), which a mission climb at MPC_Z_V_AUTO_UP (3 m/s) already flies, so a
+    vehicle that fell behind while the climb accelerated stays behind instead of catching up faster
+    than 3 m/s; down max(MPC_Z_VEL_MAX_DN, 1.2 MPC_Z_V_AUTO_DN) = 1.8 m/s, 20 % of room."""
+    sih = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=0.0, estimate_noise_settled_xy_m=0.0)
+    _, up, _ = run(route([[0, 0, 10], [0, 0, 70]]), apm=sih)
+    vz = up.velocity_enu_m_s[:, 2]
+    assert vz.max() <= G.mpc_z_vel_max_up_m_s + 0.005  # the velocity loop's own overshoot
+    assert vz.max() >= G.mpc_z_vel_max_up_m_s - 0.01  # it does climb at the limit
+    _, down, _ = run(route([[0, 0, 70], [0, 0, 10]]), apm=sih)
+    bound = max(G.mpc_z_vel_max_dn_m_s, 1.2 * G.mpc_z_v_auto_dn_m_s)
+    assert -down.velocity_enu_m_s[:, 2].max() <= 0.01 and -down.velocity_enu_m_s[:, 2].min() <= bound + 0.005
+
+
+def test_the_estimates_scatter_slows_a_vertical_climb_as_px4s_time_stretch_does() -> None:
+    """PX4 slows its trajectory, all three axes, by ``1 - |e| / MPC_XY_ERR_MAX`` with ``e`` its horizontal
+    estimate's distance from the trajectory, on a vertical leg too (the trajectory's xy velocity is zero,
+    so PX4's "ahead of it" test never exempts it). With the estimate scattering N(0, sigma^2) per axis about
+    a still trajectory, E|e| = sigma sqrt(pi / 2) (a Rayleigh mean): the climb's cruise is that much slower."""
+    sigma = CATALOG["px4_sih_quadx"].estimate_noise_xy_m
+    sih = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=sigma)
+    calm = dataclasses.replace(sih, estimate_noise_xy_m=0.0, estimate_noise_settled_xy_m=0.0)
+    climb = route([[0, 0, 10], [0, 0, 110]])
+    _, scattered, _ = run(climb, apm=sih)
+    _, still, _ = run(climb, apm=calm)
+
+    def rate(s) -> float:  # the climb rate through the middle of the climb
+        z, t = s.position_enu_m[:, 2], s.t_s
+        return 40.0 / float(np.interp(80.0, z, t) - np.interp(40.0, z, t))
+
+    stretch = 1.0 - sigma * math.sqrt(math.pi / 2.0) / G.mpc_xy_err_max_m
+    assert rate(still) == pytest.approx(G.mpc_z_v_auto_up_m_s, rel=0.01)
+    assert rate(scattered) == pytest.approx(G.mpc_z_v_auto_up_m_s * stretch, rel=0.01)

@@ -25,7 +25,7 @@ from services.drone_interface.legs import manoeuvres, predicted_starts
 def _predicted(name: str):  # type: ignore[no-untyped-def]
     golden = load_golden(name)
     return golden, predict(golden.plan, golden.measurements, vehicle="px4_sih_quadx",
-                           settle_s=golden.settle_s())
+                           guidance=golden.guidance(), settle_s=golden.settle_s())
 
 
 @pytest.fixture(scope="module")

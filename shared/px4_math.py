@@ -1,0 +1,26 @@
+"""Small laws of PX4's own control math that both models of PX4 (the predictor and the simulated vehicle)
+apply the same way, kept once here."""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["constrain_xy"]
+
+
+def constrain_xy(v0: tuple[float, float], v1: tuple[float, float], limit: float) -> tuple[float, float]:
+    """PX4's ``ControlMath::constrainXY``: ``v0 + v1`` bounded to ``limit``, keeping as much of ``v0`` (the
+    position controller's correction) as the bound allows before any of ``v1`` (the feed-forward)."""
+    sx, sy = v0[0] + v1[0], v0[1] + v1[1]
+    if math.hypot(sx, sy) <= limit:
+        return sx, sy
+    n0 = math.hypot(v0[0], v0[1])
+    if n0 >= limit or math.hypot(v1[0] - v0[0], v1[1] - v0[1]) < 1e-3:
+        return v0[0] / n0 * limit, v0[1] / n0 * limit
+    n1 = math.hypot(v1[0], v1[1])
+    if n0 < 1e-3:
+        return v1[0] / n1 * limit, v1[1] / n1 * limit
+    ux, uy = v1[0] / n1, v1[1] / n1
+    m = ux * v0[0] + uy * v0[1]
+    s = -m + math.sqrt(m * m - (n0 * n0 - limit * limit))
+    return v0[0] + ux * s, v0[1] + uy * s
