@@ -5,7 +5,15 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["constrain_xy"]
+__all__ = ["MAG_ALIGN_HEIGHT_M", "MAG_ALIGN_SETTLE_S", "constrain_xy"]
+
+MAG_ALIGN_HEIGHT_M = 1.5
+"""EKF2 resets its heading from the magnetometer once the vehicle is this far above the ground after a
+take-off (``Ekf::checkHaglYawResetReq``, ``mag_anomalies_max_hagl``); before that its heading is not good
+for control, and PX4's navigator then accepts any yaw at a waypoint."""
+MAG_ALIGN_SETTLE_S = 1.0
+"""... and the heading is good for control this long after that reset (``Ekf::isYawFinalAlignComplete``).
+Measured on PX4 v1.16 SITL: the reset at 1.51-1.55 m of distance sensor, good 1.01 s later, in four flights."""
 
 
 def constrain_xy(v0: tuple[float, float], v1: tuple[float, float], limit: float) -> tuple[float, float]:

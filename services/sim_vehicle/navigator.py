@@ -37,6 +37,7 @@ from services.sim_vehicle.mission_items import FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
 from shared.mavlink.camera import camera_number
 from shared.mavlink.commands import MavCmd
+from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S
 
 MISSION_CHECK_S = 0.1
 """PX4 checks an uploaded mission a little after the upload: measured on v1.16 SITL, 0.1 s for 527 items,
@@ -261,6 +262,7 @@ class Navigator:
         self._rtl_climb_down = 0.0
         self.gps_fix_type = 3
         self._takeoff_started_s: float | None = None
+        self._heading_good_s = math.inf  # when the estimator's heading is good for control (see _yaw_accepted)
         self._previous_target_ned_m: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ state
@@ -704,6 +706,7 @@ class Navigator:
         self._auto_disarm()
         if not self.armed:
             return None
+        self._align_heading()
         mode = self.mode
         if mode is FlightMode.TAKEOFF:
             return self._step_takeoff()
@@ -1012,7 +1015,23 @@ class Navigator:
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
         return Setpoint((tn, te, td))
 
+    def _align_heading(self) -> None:
+        """EKF2's in-flight heading alignment: on the ground and below MAG_ALIGN_HEIGHT_M its heading is
+        not good for control; once the vehicle is that high (checkHaglYawResetReq) the magnetometer resets
+        the yaw, and the heading is good for control MAG_ALIGN_SETTLE_S later (isYawFinalAlignComplete)."""
+        if self.landed:
+            self._heading_good_s = math.inf
+        elif math.isinf(self._heading_good_s):
+            _, _, home_d = self.home_ned_m()
+            if home_d - float(self.dyn.position_ned_m[2]) > MAG_ALIGN_HEIGHT_M:
+                self._heading_good_s = self.now_s + MAG_ALIGN_SETTLE_S
+
     def _yaw_accepted(self, yaw_rad: float) -> bool:
+        """Within MIS_YAW_ERR of ``yaw_rad``, or any heading while the estimator's is not good for control
+        (MissionBlock::is_mission_item_reached_or_completed asks heading_good_for_control first): the
+        waypoints just after a take-off do not wait for their yaw before EKF2's in-flight alignment."""
+        if self.now_s < self._heading_good_s:
+            return True
         err = abs((yaw_rad - self.dyn.yaw_rad + math.pi) % (2 * math.pi) - math.pi)
         return err <= math.radians(self.params["MIS_YAW_ERR"])
 

@@ -54,7 +54,7 @@ import numpy as np
 from services.calculation.prediction.apm import GRAVITY_M_S2
 from shared.errors import InputError
 from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
-from shared.px4_math import constrain_xy
+from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, constrain_xy
 
 __all__ = ["CYCLE_S", "NAVIGATOR_CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
@@ -427,6 +427,10 @@ class _Model:
         self.out = Flown()
         self.scale_v = 1.0
         self.settled_landing = False  # landing straight down from a hold: the estimate's scatter is calm
+        self.ground_z = float(start[2])
+        self.heading_good_s = -math.inf
+        """When PX4's heading estimate is good for control (-inf: from the start; a take-off sets inf and
+        EKF2's in-flight alignment a time, see :meth:`_record`); until then no waypoint waits for its yaw."""
         self.tracker = None if tracking is None else _Tracker(tracking, tuple(float(x) for x in start))
         if self.tracker is not None:
             self.tracker.place(self.tracker.p)  # at rest, integrators holding the wind
@@ -452,6 +456,9 @@ class _Model:
                 and abs(self.yaw_rate) < 1e-9)
 
     def _record(self, leg: int, activity: str) -> None:
+        if math.isinf(self.heading_good_s) and self.heading_good_s > 0.0 \
+                and self.vehicle()[2] - self.ground_z > MAG_ALIGN_HEIGHT_M:
+            self.heading_good_s = self.t + MAG_ALIGN_SETTLE_S  # EKF2's in-flight heading reset, then 1 s
         o = self.out
         o.t.append(self.t)
         ref_p = (self.axes[0].x, self.axes[1].x, self.axes[2].x)
@@ -766,6 +773,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         # FlightTaskAuto locks the current heading within the acceptance radius; the turn to the first
         # waypoint's yaw comes on that waypoint, like any other
         yaw0 = m.yaw
+        m.heading_good_s = math.inf  # on the ground EKF2's heading is not good for control
         first_h = max(p[1][2] - ground, 2.5) if n > 2 else 2.5
         tko = (p[0][0], p[0][1], ground + first_h)
         m.scale_v = leg_speed(0)
@@ -823,7 +831,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 settle = converge(target, yaw, i - 1)
             hold(target, yaw, out.arrival_s[-1] + settle, i - 1)
             out.settle_s[i] = settle
-        if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg:
+        if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t >= m.heading_good_s:
+            # (before EKF2's in-flight heading alignment PX4 accepts any yaw: the turn goes on meanwhile)
             settle_yaw(target, yaw, i - 1, radius)
             passes = False
         if not passes and hold_s[i] > 0.0:

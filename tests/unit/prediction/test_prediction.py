@@ -424,3 +424,21 @@ def test_the_estimates_scatter_slows_a_vertical_climb_as_px4s_time_stretch_does(
     stretch = 1.0 - sigma * math.sqrt(math.pi / 2.0) / G.mpc_xy_err_max_m
     assert rate(still) == pytest.approx(G.mpc_z_v_auto_up_m_s, rel=0.01)
     assert rate(scattered) == pytest.approx(G.mpc_z_v_auto_up_m_s * stretch, rel=0.01)
+
+
+def test_before_ekf2s_in_flight_heading_alignment_no_waypoint_waits_for_its_yaw() -> None:
+    """PX4's navigator accepts any yaw while the estimator's heading is not good for control
+    (MissionBlock::is_mission_item_reached_or_completed), which EKF2's is not on the ground nor until 1 s
+    after its in-flight magnetometer reset 1.5 m above it (Ekf::isYawFinalAlignComplete). On PX4 v1.16
+    SITL a waypoint 3 m above the take-off point at a 173.5 degree turn was passed at once (oblique_cylinder,
+    three flights) and one at 3.6 m waited 0.96 s for a 45 degree turn (cell_tower): the 2.2 m crossing
+    comes 0.5 s after the 1.5 m one, the 2.84 m crossing about 1 s after it."""
+    def via_wait(height_m: float, yaw_deg: float) -> float:
+        r = Route(np.array([[0, 0, 0], [0, 0, height_m], [0, 0, height_m], [20, 0, height_m]], float),
+                  np.array([0.0, 0.0, yaw_deg, yaw_deg]), np.zeros(4), ("takeoff", "via", "via", "inspection"))
+        ins, _, _ = pred.predict_route(r, vehicle="px4_sih_quadx", track=True)
+        return ins.departure_s[2] - ins.arrival_s[2]
+
+    turn = (180.0 - G.mis_yaw_err_deg) / G.mpc_yawrauto_max_deg_s
+    assert via_wait(3.0, 175.0) < 0.1  # passed before the heading is good: no wait
+    assert via_wait(30.0, 175.0) == pytest.approx(turn - 5.0 / G.mpc_yawrauto_max_deg_s, abs=0.3)

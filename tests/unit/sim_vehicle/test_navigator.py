@@ -307,3 +307,22 @@ def test_the_take_off_climbs_at_the_heading_it_stood_at_and_turns_at_the_first_w
     assert nav.current_seq == 0 and abs(math.degrees(nav.dyn.yaw_rad)) < 1e-6  # up, still facing north
     _run(nav, 10.0, until=lambda: nav.current_seq >= 2)
     assert abs(math.degrees(nav.dyn.yaw_rad) - 90.0) <= 12.0  # MIS_YAW_ERR
+
+
+@pytest.mark.parametrize(("height_m", "waits"), [(3.0, False), (20.0, True)])
+def test_before_ekf2s_in_flight_heading_alignment_a_waypoint_does_not_wait_for_its_yaw(height_m: float,
+                                                                                       waits: bool) -> None:
+    """PX4's navigator accepts any yaw while EKF2's heading is not good for control: on the ground, and
+    until 1 s after its in-flight magnetometer reset 1.5 m above it (Ekf::isYawFinalAlignComplete). A
+    waypoint above a 3 m take-off asking a 175 deg turn is passed at once (PX4 v1.16 SITL did so on
+    oblique_cylinder), one above a 20 m take-off waits until the heading is within MIS_YAW_ERR."""
+    nav = _nav()
+    nav.set_mission([_wp(0, 0.0, 0.0, height_m, MavCmd.NAV_TAKEOFF),
+                     _wp(1, 0.0, 0.0, height_m, param4=175.0),
+                     _wp(2, 20.0, 0.0, height_m, param4=175.0),
+                     _wp(3, 20.0, 0.0, 0.0, MavCmd.NAV_LAND)])
+    assert nav.arm() == ACK.ACCEPTED and nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
+    _run(nav, 60.0, until=lambda: nav.current_seq >= 1)
+    _run(nav, 10.0, until=lambda: nav.current_seq >= 2)
+    error = abs((math.degrees(nav.dyn.yaw_rad) - 175.0 + 180.0) % 360.0 - 180.0)
+    assert (error <= 12.0) is waits, error
