@@ -132,6 +132,10 @@ class SimVehicleSettings(_Section):
     hover_power_w: float = Field(default=180.0, gt=0.0)
     distance_sensor: bool = False
     """A downward distance sensor (as PX4's SIH has): the landing crawls its last MPC_LAND_ALT3."""
+    estimate_scatter_xy_m: float = Field(default=0.0, ge=0.0)
+    """SD per axis of the horizontal estimate about the trajectory, which PX4's time stretch slows it by."""
+    estimate_scatter_settled_xy_m: float = Field(default=0.0, ge=0.0)
+    """The same on a landing straight down from a settled hover."""
 
 
 class DroneInterfaceSettings(_Section):

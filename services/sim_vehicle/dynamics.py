@@ -45,6 +45,9 @@ __all__ = [
 ]
 
 GRAVITY_M_S2 = 9.80665
+ESTIMATE_SCATTER_TIME_CONSTANT_S = 1.5
+"""Correlation time of PX4's estimate about its trajectory (SIH's full-rate ULogs: autocorrelation 0.4-0.9 at
+1 s, 0.1-0.7 at 2 s)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +67,12 @@ class Airframe:
     battery_cells: int = 4
     hover_power_w: float = 180.0
     idle_power_w: float = 3.0
+    estimate_scatter_xy_m: float = 0.0
+    """SD per horizontal axis of the autopilot's position estimate about its trajectory, as PX4's time stretch
+    sees it (a Gauss-Markov error with ESTIMATE_SCATTER_TIME_CONSTANT_S added to the vehicle's position for
+    the trajectory generator only); 0: the vehicle's own position (the apm catalog's estimate_noise_xy_m)."""
+    estimate_scatter_settled_xy_m: float = 0.0
+    """The same on a landing straight down from a settled hover (``Setpoint.settled_estimate``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +141,8 @@ class Setpoint:
     """A lower climb acceleration than the guidance's (PX4's take-off below MPC_LAND_ALT1)."""
     z_at_vehicle: bool = False
     """Keep the reference's height on the vehicle's (PX4's take-off below MPC_LAND_ALT1)."""
+    settled_estimate: bool = False
+    """The estimate scatters as about a settled hover (a landing straight down from one)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -327,6 +338,11 @@ class Dynamics:
         self._prev_vel_err = np.zeros(3)
         self._gps_err = np.zeros(3)
         self._baro_err = 0.0
+        self._scatter = np.zeros(3)
+        self._was_settled: bool | None = None
+        # its own stream (drawn from only when the airframe has a scatter: other noise stays as it was)
+        self._scatter_rng = (np.random.default_rng(int(rng.integers(0, 2**32)))
+                             if af.estimate_scatter_xy_m > 0.0 else None)
 
     # ------------------------------------------------------------------ control
     @property
@@ -348,7 +364,7 @@ class Dynamics:
         g = self.gains
         lim = self.limits
         ref = self.guidance
-        ref.step(setpoint, dt_s, self.position_ned_m)
+        ref.step(setpoint, dt_s, self.position_ned_m + self._estimate_scatter(dt_s, setpoint.settled_estimate))
         # position P with velocity feed-forward, bounded as PositionControl::_positionControl bounds it:
         # horizontally the correction before the feed-forward, vertically by the controller's limits
         # (MulticopterPositionControl::setVelocityLimits, FlightTaskAuto::_updateTrajConstraints)
@@ -387,6 +403,20 @@ class Dynamics:
         body_z_sp = -f / float(np.linalg.norm(f))
         yaw_sp = self.yaw_rad if setpoint.yaw_rad is None else setpoint.yaw_rad
         return body_z_sp, thrust_sp, yaw_sp
+
+    def _estimate_scatter(self, dt_s: float, settled: bool) -> np.ndarray:
+        """The estimate's horizontal error about the vehicle that PX4's time stretch sees (NED, m): a
+        Gauss-Markov process of the airframe's scatter (its settled one on a landing from a hover)."""
+        if self._scatter_rng is None:
+            return self._scatter
+        af = self.airframe
+        phi = math.exp(-dt_s / ESTIMATE_SCATTER_TIME_CONSTANT_S)
+        sd = af.estimate_scatter_settled_xy_m if settled else af.estimate_scatter_xy_m
+        if settled and self._was_settled is not True:  # a calm estimate from the landing's start
+            self._scatter[0:2] *= sd / max(af.estimate_scatter_xy_m, 1e-9)
+        self._was_settled = settled
+        self._scatter[0:2] = phi * self._scatter[0:2] + self._scatter_rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), 2)
+        return self._scatter
 
     # ------------------------------------------------------------------ physics
     def step(self, setpoint: Setpoint | None, dt_s: float) -> None:

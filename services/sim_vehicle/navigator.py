@@ -174,6 +174,7 @@ class _ItemProgress:
     hold_until_s: float = 0.0
     target_ned_m: tuple[float, float, float] | None = None
     yaw_rad: float | None = None
+    settled: bool = False  # a landing begun at rest above its point: the estimate keeps close (see Setpoint)
 
 
 @dataclass(slots=True)
@@ -778,7 +779,7 @@ class Navigator:
             speed = min(speed, max(start + (top - start) * progress, 0.0))
         return Setpoint(target, speed_up_m_s=speed, acc_up_m_s2=acc, z_at_vehicle=low, **kw)
 
-    def _land_setpoint(self, north_m: float, east_m: float) -> Setpoint:
+    def _land_setpoint(self, north_m: float, east_m: float, *, settled: bool = False) -> Setpoint:
         """Descend at MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2 and, with a
         distance sensor, MPC_LAND_CRWL below MPC_LAND_ALT3 (FlightTaskAuto::_prepareLandSetpoints)."""
         _, _, home_d = self.home_ned_m()
@@ -794,7 +795,7 @@ class Navigator:
             speed = slow + (fast - slow) * (height - alt2) / max(alt1 - alt2, 1e-3)
         if self.distance_sensor and height <= p["MPC_LAND_ALT3"]:
             speed = min(p["MPC_LAND_CRWL"], fast)
-        return Setpoint((north_m, east_m, home_d + 50.0), speed_down_m_s=speed)
+        return Setpoint((north_m, east_m, home_d + 50.0), speed_down_m_s=speed, settled_estimate=settled)
 
     def _step_land(self) -> Setpoint:
         if self._land_xy is None:
@@ -895,6 +896,9 @@ class Navigator:
                     self.item_ned_m(item) if item.frame != FRAME.MISSION else (*self.dyn.position_ned_m,)
                 )
                 st.target_ned_m = (float(n), float(e), float(self.dyn.position_ned_m[2]))
+                here = self.dyn.position_ned_m
+                st.settled = (math.hypot(float(n) - here[0], float(e) - here[1]) < self.params["NAV_ACC_RAD"]
+                              and float(np.linalg.norm(self.dyn.velocity_ned_m_s)) < 0.1)
             tn, te, td = st.target_ned_m
             p = self.dyn.position_ned_m
             if st.phase == "fly":
@@ -903,8 +907,8 @@ class Navigator:
                 return Setpoint((tn, te, td), yaw_rad=self._yaw_to(tn, te))
             if self.landed:
                 self._advance(item)
-                return self._land_setpoint(tn, te)
-            return self._land_setpoint(tn, te)
+                return self._land_setpoint(tn, te, settled=st.settled)
+            return self._land_setpoint(tn, te, settled=st.settled)
         if c == MavCmd.NAV_RETURN_TO_LAUNCH:
             self._advance(item)
             self._enter_rtl()

@@ -80,6 +80,8 @@ def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | No
         "battery_capacity_wh": defaults.battery_capacity_wh,
         "hover_power_w": defaults.hover_power_w,
         "distance_sensor": defaults.distance_sensor,
+        "estimate_scatter_xy_m": defaults.estimate_scatter_xy_m,
+        "estimate_scatter_settled_xy_m": defaults.estimate_scatter_settled_xy_m,
     }
     home = tuple(_floats(args.home, 3, "--home")) if args.home else defaults.home
     if home is not None:

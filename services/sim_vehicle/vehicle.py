@@ -114,6 +114,11 @@ class SimVehicleConfig(BaseModel):
     attitude_time_constant_s: float = Field(0.10, gt=0.0, description="first-order lag of the tilt")
     motor_time_constant_s: float = Field(0.04, gt=0.0, description="first-order lag of the thrust")
     hover_power_w: float = Field(180.0, gt=0.0)
+    estimate_scatter_xy_m: float = Field(0.0, ge=0.0, description="SD per axis of the autopilot's horizontal "
+                                         "estimate about its trajectory, which slows the trajectory (PX4's "
+                                         "time stretch)")
+    estimate_scatter_settled_xy_m: float = Field(0.0, ge=0.0, description="the same on a landing straight "
+                                                 "down from a settled hover")
     distance_sensor: bool = Field(False, description="a downward distance sensor measures the height above "
                                   "ground: PX4 lands its last MPC_LAND_ALT3 at MPC_LAND_CRWL")
     mission_check_failures: int = Field(0, ge=0, description="the next N mission checks fail as PX4's do "
@@ -205,7 +210,8 @@ class SimVehicle:
                 drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2, drag_vertical_n_s_m=config.drag_vertical_n_s_m,
                 attitude_time_constant_s=config.attitude_time_constant_s,
                 motor_time_constant_s=config.motor_time_constant_s, battery_capacity_wh=config.battery_capacity_wh,
-                hover_power_w=config.hover_power_w,
+                hover_power_w=config.hover_power_w, estimate_scatter_xy_m=config.estimate_scatter_xy_m,
+                estimate_scatter_settled_xy_m=config.estimate_scatter_settled_xy_m,
             ),
             wind=wind,
         )

@@ -119,13 +119,18 @@ class ApmModel:
 
     def airframe(self) -> dict[str, float | bool]:
         """What a simulated vehicle needs to fly like this one: the ``[sim_vehicle]`` settings by name
-        (linear drag only: the APM's friction is linear)."""
+        (linear drag only: the APM's friction is linear; the estimate's scatter, which the simulated
+        vehicle draws as a random process where the prediction takes its expected effect)."""
         return {"mass_kg": self.mass_kg, "drag_linear_n_s_m": self.k_s_n_s_m,
                 "drag_vertical_n_s_m": self.k_u_n_s_m, "drag_quadratic_n_s2_m2": 0.0,
                 "attitude_time_constant_s": self.attitude_time_constant_s,
                 "motor_time_constant_s": self.motor_time_constant_s,
                 "battery_capacity_wh": self.battery_energy_wh, "hover_power_w": self.hover_power_w(),
-                "distance_sensor": self.distance_sensor}
+                "distance_sensor": self.distance_sensor, "estimate_scatter_xy_m": self.estimate_noise_xy_m,
+                # a landing from a settled hover: none. The simulated vehicle is held to SIH's true track,
+                # whose two landings in the manoeuvre golden took 8.97-9.25 s (its estimate's 8.84-9.57 s);
+                # with the predictor's 0.085 m the sim takes 9.69 s, without 9.3 s
+                "estimate_scatter_settled_xy_m": 0.0}
 
     def hover_power_w(self, air_density_kg_m3: float = 1.225) -> float:
         """Electrical power in still-air hover (W)."""

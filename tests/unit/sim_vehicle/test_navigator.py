@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from services.sim_vehicle.dynamics import Dynamics
+from services.sim_vehicle.dynamics import Airframe, Dynamics
 from services.sim_vehicle.mission_items import FRAME, MISSION_TYPE, MissionItem
 from services.sim_vehicle.navigator import (
     ACK,
@@ -326,3 +326,25 @@ def test_before_ekf2s_in_flight_heading_alignment_a_waypoint_does_not_wait_for_i
     _run(nav, 10.0, until=lambda: nav.current_seq >= 2)
     error = abs((math.degrees(nav.dyn.yaw_rad) - 175.0 + 180.0) % 360.0 - 180.0)
     assert (error <= 12.0) is waits, error
+
+
+def test_the_estimates_scatter_slows_a_climb_as_px4s_time_stretch_does() -> None:
+    """PX4 slows its trajectory by ``1 - |e| / MPC_XY_ERR_MAX``, ``e`` the horizontal distance of its estimate
+    from it, on a vertical leg too. An estimate scattering N(0, sigma^2) per axis about the vehicle has
+    E|e| = sigma sqrt(pi / 2): the climb's cruise is that much slower (a random process here: within 3 %)."""
+    sigma = 0.27
+
+    def climb_rate(scatter: float) -> float:
+        nav = Navigator(Dynamics(np.random.default_rng(1), airframe=Airframe(estimate_scatter_xy_m=scatter)),
+                        ParamTable({}), HOME)
+        nav.home_set = True
+        nav.set_mission([_wp(0, 0.0, 0.0, 5.0, MavCmd.NAV_TAKEOFF), _wp(1, 0.0, 0.0, 120.0),
+                         _wp(2, 0.0, 0.0, 0.0, MavCmd.NAV_LAND)])
+        assert nav.arm() == ACK.ACCEPTED and nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
+        _run(nav, 60.0, until=lambda: -nav.dyn.position_ned_m[2] > 40.0)
+        took = _run(nav, 60.0, until=lambda: -nav.dyn.position_ned_m[2] > 100.0)
+        return 60.0 / took
+
+    stretch = 1.0 - sigma * math.sqrt(math.pi / 2.0) / 2.0  # MPC_XY_ERR_MAX 2 m
+    assert climb_rate(0.0) == pytest.approx(3.0, rel=0.01)  # MPC_Z_V_AUTO_UP
+    assert climb_rate(sigma) == pytest.approx(3.0 * stretch, rel=0.03)
