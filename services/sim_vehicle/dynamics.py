@@ -340,7 +340,8 @@ class Dynamics:
         self._baro_err = 0.0
         self._scatter = np.zeros(3)
         self._was_settled: bool | None = None
-        # its own stream (drawn from only when the airframe has a scatter: other noise stays as it was)
+        # its own stream, seeded from the vehicle's generator only when the airframe has a scatter (without
+        # one every other noise draw is as it was)
         self._scatter_rng = (np.random.default_rng(int(rng.integers(0, 2**32)))
                              if af.estimate_scatter_xy_m > 0.0 else None)
 
