@@ -36,16 +36,16 @@ from px4_golden import (  # noqa: E402
     flown_manoeuvre_durations,
     load_golden,
     model_manoeuvre_durations,
+    sih_flight,
     px4_manoeuvre_durations,
 )
 
 from services.calculation.outputs import load_mission  # noqa: E402
 from services.calculation.pipeline import flight_missions  # noqa: E402
-from services.calculation.prediction import GuidanceParams, predict, resolve_vehicle  # noqa: E402
+from services.calculation.prediction import GuidanceParams, predict  # noqa: E402
 from services.drone_interface.legs import manoeuvres, predicted_starts, waypoint_starts  # noqa: E402
 from services.drone_interface.ulog import read_ulog  # noqa: E402
-from services.sim_vehicle.offline import OfflineFlight, fly_offline  # noqa: E402
-from services.sim_vehicle.vehicle import SimVehicleConfig  # noqa: E402
+from services.sim_vehicle.offline import OfflineFlight  # noqa: E402
 from shared.geodesy import LocalFrame  # noqa: E402
 from shared.messages.mavlink import MavMission  # noqa: E402
 from shared.messages.plan import FlightPlan, MeasurementPlan  # noqa: E402
@@ -59,12 +59,7 @@ def _frame(plan: FlightPlan) -> LocalFrame:
 
 def _sim(plan: FlightPlan, mission: MavMission) -> tuple[OfflineFlight, dict[int, float]]:
     """The simulated vehicle (SIH's airframe) flying ``mission``, and its per-manoeuvre times."""
-    o = plan.origin
-    config = SimVehicleConfig(instance=0, gcs_port=None, api_port=None, speed_factor=1.0,
-                              home_latitude_deg=o.latitude_deg, home_longitude_deg=o.longitude_deg,
-                              home_altitude_amsl_m=o.altitude_amsl_m,
-                              **resolve_vehicle("px4_sih_quadx").airframe())
-    flight = fly_offline(config, mission)
+    flight = sih_flight(plan, mission)
     return flight, model_manoeuvre_durations(plan, flight.t_s, _frame(plan).geodetic_to_enu(flight.geodetic),
                                              waypoint_starts(mission, flight.item_started_s()))
 

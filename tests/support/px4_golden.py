@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from services.calculation.prediction import GuidanceParams
+from services.calculation.prediction import GuidanceParams, resolve_vehicle
 from services.drone_interface.evaluation import detect_liftoff, detect_touchdown, search_time_offset
 from services.drone_interface.legs import manoeuvres, waypoint_durations, waypoint_starts
+from services.sim_vehicle.offline import OfflineFlight, fly_offline
+from services.sim_vehicle.vehicle import SimVehicleConfig
 from shared.mavlink.commands import MavCmd
 from shared.messages.mavlink import MavMission
 from shared.messages.plan import FlightPlan, MeasurementPlan
@@ -77,6 +79,16 @@ class Golden:
         held = {i.waypoint_index: float(i.param1 or 0.0) for i in self.mission.items
                 if i.command == NAV_WAYPOINT}
         return [held.get(w.index, 0.0) for w in self.plan.waypoints]
+
+
+def sih_flight(plan: FlightPlan, mission: MavMission) -> OfflineFlight:
+    """The simulated vehicle as PX4 SITL's SIH quadrotor (the catalog's ``px4_sih_quadx`` airframe), standing
+    at the plan's origin, flying ``mission`` offline."""
+    o = plan.origin
+    config = SimVehicleConfig(instance=0, gcs_port=None, api_port=None, speed_factor=1.0,
+                              home_latitude_deg=o.latitude_deg, home_longitude_deg=o.longitude_deg,
+                              home_altitude_amsl_m=o.altitude_amsl_m, **resolve_vehicle("px4_sih_quadx").airframe())
+    return fly_offline(config, mission)
 
 
 def _items(path: Path) -> dict[int, float]:

@@ -7,12 +7,10 @@ or within PX4's own spread between two flights of the mission where that is larg
 from __future__ import annotations
 
 import pytest
-from px4_golden import compare, load_golden, manoeuvre_misses, model_manoeuvre_durations
+from px4_golden import compare, load_golden, manoeuvre_misses, model_manoeuvre_durations, sih_flight
 
-from services.calculation.prediction import resolve_vehicle
 from services.drone_interface.legs import waypoint_starts
-from services.sim_vehicle.offline import OfflineFlight, fly_offline
-from services.sim_vehicle.vehicle import SimVehicleConfig
+from services.sim_vehicle.offline import OfflineFlight
 from shared.geodesy import LocalFrame
 
 # hv_tower meets issue 13's targets. oblique_cylinder does not yet: its 1.15 m vertical legs are accepted
@@ -25,12 +23,8 @@ SLACK = {"hv_tower": 1.0, "oblique_cylinder": 2.0, "manoeuvres": 1.0}
 
 def _flown(golden) -> tuple[OfflineFlight, LocalFrame]:  # type: ignore[no-untyped-def]
     origin = golden.plan.origin
-    config = SimVehicleConfig(instance=0, gcs_port=None, api_port=None, speed_factor=1.0,
-                              home_latitude_deg=origin.latitude_deg, home_longitude_deg=origin.longitude_deg,
-                              home_altitude_amsl_m=origin.altitude_amsl_m,
-                              **resolve_vehicle("px4_sih_quadx").airframe())
-    return fly_offline(config, golden.mission), LocalFrame(origin.latitude_deg, origin.longitude_deg,
-                                                           origin.altitude_amsl_m)
+    return sih_flight(golden.plan, golden.mission), LocalFrame(origin.latitude_deg, origin.longitude_deg,
+                                                               origin.altitude_amsl_m)
 
 
 @pytest.mark.parametrize("name", ["hv_tower", "oblique_cylinder", "manoeuvres"])
