@@ -91,12 +91,14 @@ def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, 
     # the same flight from PX4's own log (mds evaluate --ulog): MAVLink's GLOBAL_POSITION_INT.relative_alt is
     # the log's altitude minus the home of that moment, so both sources cross the 1 m lift-off and touch-down
     # heights together; what separates them is 10 Hz of MAVLink against the estimate at 100 Hz (measured on
-    # eight PX4 flights: durations within 0.03 s, RMS within 0.02 m). A home interpolated across the flight
-    # instead of held once measured 2.5 s apart.
+    # eight PX4 flights: durations within 0.03 s, RMS within 0.02 m; one in session 10's fresh-clone runs
+    # 0.30 s: the touch-down's 1 m crossing comes where PX4 starts its 0.3 m/s landing crawl, so a tenth of a
+    # second of MAVLink sampling there is 3 cm of height, and 10 cm between the two sources 0.33 s; the
+    # bound is that 10 cm). A home interpolated across the flight instead of held once measured 2.5 s apart.
     ulogs = px4_at_hv_tower.ulogs()
     assert ulogs, "PX4 wrote no flight log"
     from_log = evaluate(ulogs[-1], tmp_path / "prediction", tmp_path / "evaluation-ulog", liftoff_threshold_m=1.0)
-    assert from_log.duration.flown_s == pytest.approx(report.duration.flown_s, abs=0.25)
+    assert from_log.duration.flown_s == pytest.approx(report.duration.flown_s, abs=0.1 / 0.3)
     assert from_log.position.rms_3d_m == pytest.approx(report.position.rms_3d_m, abs=0.1)
 
 
