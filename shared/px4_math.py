@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["MAG_ALIGN_HEIGHT_M", "MAG_ALIGN_SETTLE_S", "constrain_xy"]
+__all__ = ["MAG_ALIGN_HEIGHT_M", "MAG_ALIGN_SETTLE_S", "constrain_xy", "descent_velocity_bound"]
 
 MAG_ALIGN_HEIGHT_M = 1.5
 """EKF2 resets its heading from the magnetometer once the vehicle is this far above the ground after a
@@ -13,7 +13,16 @@ take-off (``Ekf::checkHaglYawResetReq``, ``mag_anomalies_max_hagl``); before tha
 for control, and PX4's navigator then accepts any yaw at a waypoint."""
 MAG_ALIGN_SETTLE_S = 1.0
 """... and the heading is good for control this long after that reset (``Ekf::isYawFinalAlignComplete``).
-Measured on PX4 v1.16 SITL: the reset at 1.51-1.55 m of distance sensor, good 1.01 s later, in four flights."""
+Measured on PX4 v1.16 SITL: the reset at 1.51-1.55 m of distance sensor, good 1.01 s later, in four
+flights."""
+
+
+def descent_velocity_bound(mpc_z_vel_max_dn: float, mpc_z_v_auto_dn: float) -> float:
+    """How fast PX4's position controller may ask to descend in a mission (m/s): FlightTaskAuto widens
+    MPC_Z_VEL_MAX_DN to 1.2 MPC_Z_V_AUTO_DN (``_updateTrajConstraints``) to leave the height controller room
+    beyond the trajectory's descent. (The climb bound is MPC_Z_VEL_MAX_UP itself:
+    MulticopterPositionControl caps the widened climb constraint back to it.)"""
+    return max(mpc_z_vel_max_dn, 1.2 * mpc_z_v_auto_dn)
 
 
 def constrain_xy(v0: tuple[float, float], v1: tuple[float, float], limit: float) -> tuple[float, float]:

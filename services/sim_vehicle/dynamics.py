@@ -339,7 +339,7 @@ class Dynamics:
         self._gps_err = np.zeros(3)
         self._baro_err = 0.0
         self._scatter = np.zeros(3)
-        self._was_settled: bool | None = None
+        self._was_settled = False
         # its own stream, seeded from the vehicle's generator only when the airframe has a scatter (without
         # one every other noise draw is as it was)
         self._scatter_rng = (np.random.default_rng(int(rng.integers(0, 2**32)))
@@ -365,7 +365,8 @@ class Dynamics:
         g = self.gains
         lim = self.limits
         ref = self.guidance
-        ref.step(setpoint, dt_s, self.position_ned_m + self._estimate_scatter(dt_s, setpoint.settled_estimate))
+        estimate = self.position_ned_m + self._estimate_scatter(dt_s, setpoint.settled_estimate)
+        ref.step(setpoint, dt_s, estimate)
         # position P with velocity feed-forward, bounded as PositionControl::_positionControl bounds it:
         # horizontally the correction before the feed-forward, vertically by the controller's limits
         # (MulticopterPositionControl::setVelocityLimits, FlightTaskAuto::_updateTrajConstraints)
@@ -413,10 +414,11 @@ class Dynamics:
         af = self.airframe
         phi = math.exp(-dt_s / ESTIMATE_SCATTER_TIME_CONSTANT_S)
         sd = af.estimate_scatter_settled_xy_m if settled else af.estimate_scatter_xy_m
-        if settled and self._was_settled is not True:  # a calm estimate from the landing's start
+        if settled and not self._was_settled:  # a calm estimate from the landing's start
             self._scatter[0:2] *= sd / max(af.estimate_scatter_xy_m, 1e-9)
         self._was_settled = settled
-        self._scatter[0:2] = phi * self._scatter[0:2] + self._scatter_rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), 2)
+        noise = self._scatter_rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), 2)
+        self._scatter[0:2] = phi * self._scatter[0:2] + noise
         return self._scatter
 
     # ------------------------------------------------------------------ physics

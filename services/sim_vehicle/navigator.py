@@ -37,7 +37,7 @@ from services.sim_vehicle.mission_items import FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
 from shared.mavlink.camera import camera_number
 from shared.mavlink.commands import MavCmd
-from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S
+from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, descent_velocity_bound
 
 MISSION_CHECK_S = 0.1
 """PX4 checks an uploaded mission a little after the upload: measured on v1.16 SITL, 0.1 s for 527 items,
@@ -263,7 +263,7 @@ class Navigator:
         self._rtl_climb_down = 0.0
         self.gps_fix_type = 3
         self._takeoff_started_s: float | None = None
-        self._heading_good_s = math.inf  # when the estimator's heading is good for control (see _yaw_accepted)
+        self._heading_good_s = math.inf  # when the estimator's heading is good for control (_yaw_accepted)
         self._previous_target_ned_m: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ state
@@ -296,7 +296,7 @@ class Navigator:
             tilt_max_rad=math.radians(p["MPC_TILTMAX_AIR"]),
             speed_xy_max_m_s=p["MPC_XY_VEL_MAX"],
             vel_up_max_m_s=p["MPC_Z_VEL_MAX_UP"],
-            vel_down_max_m_s=max(p["MPC_Z_VEL_MAX_DN"], 1.2 * p["MPC_Z_V_AUTO_DN"]),
+            vel_down_max_m_s=descent_velocity_bound(p["MPC_Z_VEL_MAX_DN"], p["MPC_Z_V_AUTO_DN"]),
             accept_xy_m=p["NAV_ACC_RAD"],
             accept_z_m=p["NAV_MC_ALT_RAD"],
             traj_p=p["MPC_XY_TRAJ_P"],

@@ -87,7 +87,8 @@ def sih_flight(plan: FlightPlan, mission: MavMission) -> OfflineFlight:
     o = plan.origin
     config = SimVehicleConfig(instance=0, gcs_port=None, api_port=None, speed_factor=1.0,
                               home_latitude_deg=o.latitude_deg, home_longitude_deg=o.longitude_deg,
-                              home_altitude_amsl_m=o.altitude_amsl_m, **resolve_vehicle("px4_sih_quadx").airframe())
+                              home_altitude_amsl_m=o.altitude_amsl_m,
+                              **resolve_vehicle("px4_sih_quadx").airframe())
     return fly_offline(config, mission)
 
 

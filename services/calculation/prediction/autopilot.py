@@ -291,8 +291,8 @@ def expected_lag_behind(ex: float, ey: float, vx: float, vy: float, sigma: float
     return sigma * _interp_grid(behind, (a + _GRID) / _STEP, c / _STEP)
 
 
-def _velocity_setpoint(c: VehicleTracking, ref_p: tuple[float, float, float], ref_v: tuple[float, float, float],
-                       p: list[float]) -> tuple[float, float, float]:
+def _velocity_setpoint(c: VehicleTracking, ref_p: tuple[float, float, float],
+                       ref_v: tuple[float, float, float], p: list[float]) -> tuple[float, float, float]:
     """PositionControl::_positionControl: the trajectory's velocity plus the position error times the P
     gains, bounded by the controller's velocity limits. The climb bound is MPC_Z_VEL_MAX_UP, as fast as a
     mission climbs by default, so a vehicle that fell behind on a climb cannot catch up before the
@@ -302,7 +302,10 @@ def _velocity_setpoint(c: VehicleTracking, ref_p: tuple[float, float, float], re
     if vx * vx + vy * vy > c.vel_xy_max_m_s * c.vel_xy_max_m_s:
         vx, vy = constrain_xy((cx, cy), (ref_v[0], ref_v[1]), c.vel_xy_max_m_s)
     vz = ref_v[2] + c.z_p * (ref_p[2] - p[2])
-    vz = c.vel_up_max_m_s if vz > c.vel_up_max_m_s else -c.vel_down_max_m_s if vz < -c.vel_down_max_m_s else vz
+    if vz > c.vel_up_max_m_s:  # conditionals, not min/max: once per cycle of every prediction
+        vz = c.vel_up_max_m_s
+    elif vz < -c.vel_down_max_m_s:
+        vz = -c.vel_down_max_m_s
     return vx, vy, vz
 
 
@@ -456,8 +459,7 @@ class _Model:
                 and abs(self.yaw_rate) < 1e-9)
 
     def _record(self, leg: int, activity: str) -> None:
-        if math.isinf(self.heading_good_s) and self.heading_good_s > 0.0 \
-                and self.vehicle()[2] - self.ground_z > MAG_ALIGN_HEIGHT_M:
+        if self.heading_good_s == math.inf and self.vehicle()[2] - self.ground_z > MAG_ALIGN_HEIGHT_M:
             self.heading_good_s = self.t + MAG_ALIGN_SETTLE_S  # EKF2's in-flight heading reset, then 1 s
         o = self.out
         o.t.append(self.t)

@@ -38,6 +38,7 @@ from services.calculation.prediction.apm import GRAVITY_M_S2, ApmModel
 from services.calculation.prediction.autopilot import AutopilotLimits, VehicleTracking, brake_speed, fly
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.weather import WeatherModel
+from shared.px4_math import descent_velocity_bound
 
 __all__ = [
     "THRUST_RESERVE_FRACTION",
@@ -288,7 +289,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         estimate_noise_settled_xy_m=apm.estimate_noise_settled_xy_m,
         vel_xy_max_m_s=g.mpc_xy_vel_max_m_s,
         vel_up_max_m_s=g.mpc_z_vel_max_up_m_s,
-        vel_down_max_m_s=max(g.mpc_z_vel_max_dn_m_s, 1.2 * g.mpc_z_v_auto_dn_m_s),
+        vel_down_max_m_s=descent_velocity_bound(g.mpc_z_vel_max_dn_m_s, g.mpc_z_v_auto_dn_m_s),
         wind_enu_m_s=(float(wind[0]), float(wind[1]), float(wind[2])))
     vf = route.vehicle
     flown = fly(np.asarray(route.positions_enu_m if vf is None else vf.positions_m, float),

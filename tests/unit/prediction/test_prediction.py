@@ -25,6 +25,9 @@ from shared.messages import plan as p
 
 QUAD = CATALOG["generic_quad_5kg"]
 G = GuidanceParams()
+CALM_SIH = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=0.0,
+                               estimate_noise_settled_xy_m=0.0)
+"""PX4 SITL's quadrotor without the estimate's scatter: the laws themselves, not slowed by the stretch."""
 
 
 def route(points, yaws=None, holds=None, roles=None) -> Route:
@@ -210,8 +213,7 @@ def test_a_vehicle_with_a_distance_sensor_crawls_the_last_metre_of_its_landing()
     distance sensor measures the height, as SIH's does: PX4 v1.16 SITL's logged trajectory setpoint
     drops from -0.70 to -0.30 m/s a metre above the ground. Without one, MPC_LAND_SPEED to the ground."""
     landing = route([[0, 0, 8], [0, 0, 0]], roles=("inspection", "landing"))
-    # without the estimate's scatter, which slows every landing by PX4's time stretch (the law is the crawl)
-    sih = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=0.0, estimate_noise_settled_xy_m=0.0)
+    sih = CALM_SIH  # the scatter slows every landing by PX4's time stretch; the law here is the crawl
     assert sih.distance_sensor and not QUAD.distance_sensor
     _, crawl, _ = run(landing, apm=sih)
     _, plain, _ = run(landing, apm=dataclasses.replace(sih, distance_sensor=False))
@@ -395,7 +397,7 @@ def test_a_climbing_vehicle_never_outruns_px4s_climb_limit() -> None:
     MPC_Z_VEL_MAX_UP (3 m/s), which a mission climb at MPC_Z_V_AUTO_UP (3 m/s) already flies, so a
     vehicle that fell behind while the climb accelerated stays behind instead of catching up faster
     than 3 m/s; down max(MPC_Z_VEL_MAX_DN, 1.2 MPC_Z_V_AUTO_DN) = 1.8 m/s, 20 % of room."""
-    sih = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=0.0, estimate_noise_settled_xy_m=0.0)
+    sih = CALM_SIH
     _, up, _ = run(route([[0, 0, 10], [0, 0, 70]]), apm=sih)
     vz = up.velocity_enu_m_s[:, 2]
     assert vz.max() <= G.mpc_z_vel_max_up_m_s + 0.005  # the velocity loop's own overshoot
@@ -409,10 +411,11 @@ def test_the_estimates_scatter_slows_a_vertical_climb_as_px4s_time_stretch_does(
     """PX4 slows its trajectory, all three axes, by ``1 - |e| / MPC_XY_ERR_MAX`` with ``e`` its horizontal
     estimate's distance from the trajectory, on a vertical leg too (the trajectory's xy velocity is zero,
     so PX4's "ahead of it" test never exempts it). With the estimate scattering N(0, sigma^2) per axis about
-    a still trajectory, E|e| = sigma sqrt(pi / 2) (a Rayleigh mean): the climb's cruise is that much slower."""
+    a still trajectory, E|e| = sigma sqrt(pi / 2) (a Rayleigh mean): the climb's cruise is that much
+    slower."""
     sigma = CATALOG["px4_sih_quadx"].estimate_noise_xy_m
-    sih = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=sigma)
-    calm = dataclasses.replace(sih, estimate_noise_xy_m=0.0, estimate_noise_settled_xy_m=0.0)
+    sih = CATALOG["px4_sih_quadx"]
+    calm = CALM_SIH
     climb = route([[0, 0, 10], [0, 0, 110]])
     _, scattered, _ = run(climb, apm=sih)
     _, still, _ = run(climb, apm=calm)
@@ -435,7 +438,8 @@ def test_before_ekf2s_in_flight_heading_alignment_no_waypoint_waits_for_its_yaw(
     comes 0.5 s after the 1.5 m one, the 2.84 m crossing about 1 s after it."""
     def via_wait(height_m: float, yaw_deg: float) -> float:
         r = Route(np.array([[0, 0, 0], [0, 0, height_m], [0, 0, height_m], [20, 0, height_m]], float),
-                  np.array([0.0, 0.0, yaw_deg, yaw_deg]), np.zeros(4), ("takeoff", "via", "via", "inspection"))
+                  np.array([0.0, 0.0, yaw_deg, yaw_deg]), np.zeros(4),
+                  ("takeoff", "via", "via", "inspection"))
         ins, _, _ = pred.predict_route(r, vehicle="px4_sih_quadx", track=True)
         return ins.departure_s[2] - ins.arrival_s[2]
 
