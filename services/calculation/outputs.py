@@ -21,32 +21,31 @@ FLIGHT_PLAN_FILE = "flight_plan.json"
 MEASUREMENT_PLAN_FILE = "measurement_plan.json"
 
 
+_UNION_FIELDS = frozenset({"shape", "strategy"})
+"""Fields holding a discriminated union: pydantic puts the member's ``kind`` tag after them in a location."""
+
+
 def _loc(loc: tuple[int | str, ...]) -> str:
     out = ""
+    previous: int | str | None = None
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in {
-            "point",
-            "line",
-            "polyline",
-            "catenary",
-            "polygon",
-            "circle",
-            "cylinder",
-            "truncated_cylinder",
-            "cone",
-            "truncated_cone",
-            "prism",
-            "pyramid",
-            "normal",
-            "constant_tilt_yaw",
-            "constant_tilt_normal_yaw",
-        }:
-            continue  # the discriminator tag pydantic inserts for union members
+        elif previous in _UNION_FIELDS:
+            pass  # the discriminator tag of the union member (``shape.cylinder.radius_m``)
         else:
             out += f".{part}" if out else str(part)
+        previous = part
     return out or "(mission)"
+
+
+def _validation_message(exc: ValidationError, shown: int = 3) -> str:
+    """The first few errors, unknown keys first (a misspelt key is also reported as the missing one it
+    was meant to be: the misspelling is the one that names the fix)."""
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    parts = [f"{_loc(e['loc'])}: {e['msg']}" for e in errors[:shown]]
+    more = f" (and {len(errors) - shown} more)" if len(errors) > shown else ""
+    return "; ".join(parts) + more
 
 
 def load_mission(path: Path | str) -> MissionSpec:
@@ -74,9 +73,7 @@ def load_mission(path: Path | str) -> MissionSpec:
     try:
         return MissionSpec.model_validate(data)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        more = f" (and {exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
-        raise InputError(f"{path}: {_loc(first['loc'])}: {first['msg']}{more}") from exc
+        raise InputError(f"{path}: {_validation_message(exc)}") from exc
 
 
 def _dump(message: MdsMessage) -> bytes:

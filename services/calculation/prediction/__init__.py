@@ -5,6 +5,8 @@ Entry points: :func:`predict` and :func:`write_prediction_outputs`. Pure: no bus
 
 from __future__ import annotations
 
+import functools
+
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -181,19 +183,27 @@ def predict(plan: FlightPlan, measurements: MeasurementPlan | None = None, *, ve
                         f"first at t = {s.t_s[np.argmax(s.flags & FLAG_TILT > 0)]:.2f} s")
     usable = apm.battery_energy_wh * (1.0 - reserve_fraction)
 
-    def ferry(first: int, last: int) -> tuple[float, float, float, float]:
+    @functools.cache
+    def ferry_out(first: int) -> tuple[float, float]:
         pts = route.positions_enu_m
         out = Route(np.array([pts[0], pts[first]]), np.array([route.yaw_deg[0], route.yaw_deg[first]]),
                     np.zeros(2), ("takeoff", "inspection"))
-        back = Route(np.array([pts[last], pts[-1]]), np.array([route.yaw_deg[last], route.yaw_deg[-1]]),
-                     np.zeros(2), ("inspection", "landing"))
         io, so, _ = predict_route(out, vehicle=apm, weather=weather, guidance=guidance, dt_s=0.05,
                                   acceptance_radius_m=acceptance_radius_m)
+        reach = io.arrival_s[1]  # the flight goes on with the mission from there
+        return float(reach), float(np.interp(reach, so.t_s, so.energy_wh))
+
+    @functools.cache
+    def ferry_back(last: int) -> tuple[float, float]:
+        pts = route.positions_enu_m
+        back = Route(np.array([pts[last], pts[-1]]), np.array([route.yaw_deg[last], route.yaw_deg[-1]]),
+                     np.zeros(2), ("inspection", "landing"))
         _, sb, _ = predict_route(back, vehicle=apm, weather=weather, guidance=guidance, dt_s=0.05,
                                  acceptance_radius_m=acceptance_radius_m)
-        reach = io.arrival_s[1]  # the flight goes on with the mission from there
-        return (float(reach), float(np.interp(reach, so.t_s, so.energy_wh)), float(sb.t_s[-1]),
-                float(sb.energy_wh[-1]))
+        return float(sb.t_s[-1]), float(sb.energy_wh[-1])
+
+    def ferry(first: int, last: int) -> tuple[float, float, float, float]:
+        return ferry_out(first) + ferry_back(last)
 
     flights = split_flights(s, ins.arrival_s, ins.departure_s, usable, ferry, warnings)
     cruise = min(guidance.mpc_xy_cruise_m_s, apm.max_speed_h_m_s)

@@ -60,18 +60,16 @@ def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[fl
         else:
             out_s, out_wh, _, _ = ferry(first, first)
             t_from = arrival_s[first]
-        best: tuple[int, float, float] | None = None
-        for last in range(first, n):
+
+        def flight(last: int) -> tuple[float, float]:
+            """Duration and energy of the flight from ``first`` that returns from ``last``."""
             if last == n - 1:
-                dur = out_s + t[-1] - t_from
-                wh = out_wh + total - e_at(t_from)
-            else:
-                _, _, back_s, back_wh = ferry(first, last)
-                dur = out_s + departure_s[last] - t_from + back_s
-                wh = out_wh + e_at(departure_s[last]) - e_at(t_from) + back_wh
-            if wh > usable_wh:
-                break
-            best = (last, dur, wh)
+                return out_s + t[-1] - t_from, out_wh + total - e_at(t_from)
+            _, _, back_s, back_wh = ferry(first, last)
+            return (out_s + departure_s[last] - t_from + back_s,
+                    out_wh + e_at(departure_s[last]) - e_at(t_from) + back_wh)
+
+        best = _last_fitting(first, n - 1, flight, usable_wh)
         if best is None:
             raise InputError(f"reserve_fraction: a battery keeps {usable_wh:.1f} Wh usable, too little to fly "
                              f"out to waypoint {first}, leave it and come back: no split into battery flights "
@@ -85,3 +83,42 @@ def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[fl
     warnings.append(f"the mission needs {total:.1f} Wh, more than the {usable_wh:.1f} Wh usable per battery: "
                     f"split into {len(flights)} flights")
     return tuple(flights)
+
+
+def _last_fitting(first: int, end: int, flight: Callable[[int], tuple[float, float]], usable_wh: float
+                  ) -> tuple[int, float, float] | None:
+    """The last waypoint in ``first..end`` a flight may return from within ``usable_wh``, with that
+    flight's duration and energy (None: not even ``first``).
+
+    The energy of returning from waypoint k grows with k (the mission's energy only grows; the way
+    back changes by a few metres from one waypoint to the next), so the boundary is found by doubling
+    the step from ``first`` and then halving between the last waypoint that fits and the first that
+    does not: about 2 log2(k) return flights predicted instead of one per waypoint (a return flight is a
+    prediction of its own). Where the energy is not monotonic the boundary found still fits: the flight
+    returns from it."""
+    cache: dict[int, tuple[float, float]] = {}
+
+    def fits(k: int) -> bool:
+        if k not in cache:
+            cache[k] = flight(k)
+        return cache[k][1] <= usable_wh
+
+    if not fits(first):
+        return None
+    good, step = first, 1
+    bad: int | None = None
+    while good < end:
+        probe = min(good + step, end)
+        if fits(probe):
+            good, step = probe, step * 2
+        else:
+            bad = probe
+            break
+    if bad is not None:
+        while bad - good > 1:
+            mid = (good + bad) // 2
+            if fits(mid):
+                good = mid
+            else:
+                bad = mid
+    return good, *cache[good]

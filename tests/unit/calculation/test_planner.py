@@ -229,6 +229,9 @@ def _edit(path: str, value) -> dict:
         # heights of 1e30 m reached numpy ("maximum allowed size")
         ("inspections.0.shape.vertices.0.height_above_takeoff_m", 1e30,
          r"inspections\[0\]\.shape\.vertices\[0\]\.height_above_takeoff_m.*less than or equal to 2000"),
+        # a field named like a shape kind (a truncation plane's ``point``) is part of the path
+        ("inspections.2.shape.top_plane.point.longitude_deg", None,
+         r"inspections\[2\]\.shape\.top_plane\.point\.longitude_deg: Input should be a valid number"),
     ],
 )
 def test_bad_fields_are_refused_by_the_loader(tmp_path: Path, path: str, value, expected: str) -> None:
@@ -237,6 +240,20 @@ def test_bad_fields_are_refused_by_the_loader(tmp_path: Path, path: str, value, 
     with pytest.raises(InputError, match=expected) as info:
         load_mission(f)
     assert str(f) in str(info.value)
+
+
+def test_a_misspelt_key_is_reported_before_the_field_it_leaves_missing(tmp_path: Path) -> None:
+    """``standof:`` is both an unknown key and a missing ``standoff``: the unknown key names the fix."""
+    data = _mission_dict()
+    data["inspections"][1]["standof"] = data["inspections"][1].pop("standoff")
+    f = tmp_path / "typo.yaml"
+    f.write_text(yaml.safe_dump(data))
+    with pytest.raises(InputError) as info:
+        load_mission(f)
+    message = str(info.value)
+    assert "inspections[1].standof: Extra inputs are not permitted" in message
+    assert message.index("standof:") < message.index("inspections[1].standoff: Field required")
+
 
 
 def _plan_and_write(data: dict, tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ from numpy.testing import assert_allclose
 
 import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
+from services.calculation.prediction.assess import _last_fitting
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
 from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, NAVIGATOR_CYCLE_S, brake_speed
@@ -276,6 +277,32 @@ def test_split_exactly_when_energy_exceeds_capacity_minus_reserve(tmp_path) -> N
     lines = paths[0].read_text().splitlines()
     assert lines[0].startswith("t_s,east_m,north_m,up_m,latitude_deg") and len(lines) == one.summary.samples + 1
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(0.0, 5.0), min_size=1, max_size=300), st.floats(0.0, 1.1), st.data())
+def test_each_battery_flight_returns_from_the_last_waypoint_it_can(steps, share, data) -> None:
+    """The split's search for where a battery flight turns back agrees with the plain definition: the last
+    waypoint before the first one whose flight (out, mission, back) exceeds the usable energy, when the
+    energy grows with the waypoint. Counted: it predicts a return flight for few of them."""
+    energy = np.cumsum(steps)
+    first = data.draw(st.integers(0, len(energy) - 1))
+    usable = share * float(energy[-1] - (energy[first - 1] if first else 0.0))
+    asked: list[int] = []
+
+    def flight(k: int) -> tuple[float, float]:
+        asked.append(k)
+        return float(k), float(energy[k] - (energy[first - 1] if first else 0.0))
+
+    expected = None
+    for k in range(first, len(energy)):
+        if flight(k)[1] > usable:
+            break
+        expected = k
+    asked.clear()
+    got = _last_fitting(first, len(energy) - 1, flight, usable)
+    assert (got[0] if got else None) == expected
+    assert len(set(asked)) == len(asked) <= 2 * math.log2(len(energy) - first + 1) + 2
 
 
 def test_prediction_is_longer_than_the_constant_speed_estimate() -> None:
