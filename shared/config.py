@@ -27,6 +27,7 @@ __all__ = [
     "IDENTITIES_DIR",
     "TOOLS_CREDENTIALS",
     "BusSettings",
+    "CalculationSettings",
     "DefinitionSettings",
     "DroneInterfaceSettings",
     "LogSettings",
@@ -176,6 +177,19 @@ class DefinitionSettings(_Section):
     """How often notifications not yet taken by the notifications service are offered again."""
 
 
+class CalculationSettings(_Section):
+    """The calculation service: how much one request may take, and how many run at once."""
+
+    cpu_budget_s: float = Field(default=90.0, gt=0)
+    """CPU seconds one calculation may use before it is stopped with an error that says so (the largest
+    mission the input allows, 5,000 waypoints, takes about a minute)."""
+    wall_limit_s: float = Field(default=110.0, gt=0)
+    """Seconds one calculation may run before it is stopped: below the definition service's
+    ``calc_timeout_s`` (120 s), so that its author hears why."""
+    workers: int = Field(default=2, ge=1, le=64)
+    """Requests computed at once, each in a process of its own (a slow one does not hold the others)."""
+
+
 class LogSettings(_Section):
     level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
     format: Literal["json", "text"] = "json"
@@ -198,6 +212,7 @@ class MdsSettings(BaseSettings):
     log: LogSettings = Field(default_factory=LogSettings)
     sim_vehicle: SimVehicleSettings = Field(default_factory=SimVehicleSettings)
     drone_interface: DroneInterfaceSettings = Field(default_factory=DroneInterfaceSettings)
+    calculation: CalculationSettings = Field(default_factory=CalculationSettings)
     measurement: MeasurementSettings = Field(default_factory=MeasurementSettings)
     definition: DefinitionSettings = Field(default_factory=DefinitionSettings)
 

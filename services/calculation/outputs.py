@@ -17,6 +17,10 @@ from shared.messages.mission import MissionSpec
 
 __all__ = ["FLIGHT_PLAN_FILE", "MEASUREMENT_PLAN_FILE", "load_mission", "plan_files", "write_plan_outputs"]
 
+MAX_MISSION_FILE_BYTES = 4 * 1024 * 1024
+"""Largest mission file read (bytes): the examples take 10-40 kB; four times the REST API's body limit."""
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""The safe loader, in C where PyYAML was built with libyaml (some 10 times faster on a large file)."""
 FLIGHT_PLAN_FILE = "flight_plan.json"
 MEASUREMENT_PLAN_FILE = "measurement_plan.json"
 
@@ -39,11 +43,22 @@ def _loc(loc: tuple[int | str, ...]) -> str:
     return out or "(mission)"
 
 
+def _error_text(loc: tuple[int | str, ...], msg: str) -> str:
+    """``field: message``; a model's own check names its fields itself (``landing: 4,048 km from ...``)."""
+    msg = msg.removeprefix("Value error, ")
+    return msg if not loc else f"{_loc(loc)}: {msg}"
+
+
 def _validation_message(exc: ValidationError, shown: int = 3) -> str:
     """The first few errors, unknown keys first (a misspelt key is also reported as the missing one it
     was meant to be: the misspelling is the one that names the fix)."""
-    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    parts = [f"{_loc(e['loc'])}: {e['msg']}" for e in errors[:shown]]
+    errors = exc.errors()
+    # an item that failed leaves its tuple "too short" as well: the item's own error says it all
+    failed = [tuple(e["loc"]) for e in errors]
+    errors = [e for e in errors if not (e["type"] == "too_short" and any(
+        len(f) > len(e["loc"]) and f[:len(e["loc"])] == tuple(e["loc"]) for f in failed))]
+    errors.sort(key=lambda e: e["type"] != "extra_forbidden")
+    parts = [_error_text(e["loc"], e["msg"]) for e in errors[:shown]]
     more = f" (and {len(errors) - shown} more)" if len(errors) > shown else ""
     return "; ".join(parts) + more
 
@@ -59,15 +74,22 @@ def load_mission(path: Path | str) -> MissionSpec:
     """
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_MISSION_FILE_BYTES:
+            raise InputError(f"{path}: {size:,} bytes; a mission file holds at most "
+                             f"{MAX_MISSION_FILE_BYTES:,} (the examples take 10-40 kB)")
         text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the mission file ({exc.strerror or exc})") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = getattr(exc, "strerror", None) or exc
+        raise InputError(f"{path}: cannot read the mission file ({reason})") from exc
+    kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
     try:
-        data: Any = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        data: Any = json.loads(text) if kind == "JSON" else yaml.load(text, Loader=_YAML_LOADER)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise InputError(
-            f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'}: {exc}"
-        ) from exc
+        raise InputError(f"{path}: not valid {kind}: {exc}") from exc
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to be a mission ({kind} lists or mappings inside each "
+                         "other thousands deep)") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: a mission file must hold a mapping, got {type(data).__name__}")
     try:

@@ -44,10 +44,16 @@ from shared.geodesy import LocalFrame, wrap_deg_360
 from shared.messages import mission as m
 from shared.messages import plan as p
 
-__all__ = ["PlanResult", "Progress", "mission_frame", "plan_mission"]
+__all__ = ["MAX_WAYPOINTS", "PlanResult", "Progress", "mission_frame", "plan_mission"]
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[str, float], None]
+
+
+MAX_WAYPOINTS = 5_000
+"""Inspection waypoints a mission may have: some 7 hours of hover-and-capture at 5 s each, more than any
+battery split makes sense for, and what the prediction computes in about a minute (every waypoint is
+flown cycle by cycle). A sampling that asks for more is refused before the waypoints are solved."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +188,11 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
             sensor = sensors[process.sensor_id]
             for sub in process.subfigures or (type(insp.shape).SUBFIGURES[0],):
                 for ss in g.samples(sub, steps):
+                    if offset + len(ss) > MAX_WAYPOINTS:
+                        raise InputError(
+                            f"inspections[{i}].processes[{k}]: the mission's sampling comes to "
+                            f"{offset + len(ss):,} inspection waypoints by its {sub} (at most "
+                            f"{MAX_WAYPOINTS:,} a mission): give larger sampling distances, or split it into missions")
                     band = (insp.standoff.min_m, insp.standoff.max_m)
                     res = apply_strategy(ss, insp.strategy, insp.standoff.med_m, band)
                     n = len(ss)

@@ -8,25 +8,24 @@ vehicle, with PX4 v1.16.0's defaults, and the reply says which.
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Callable, Sequence
 
-import numpy as np
-
-from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE, calculate
+from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE
 from services.calculation.prediction import GuidanceParams
 from services.calculation.prediction.guidance import PX4_NAMES
+from services.calculation.reply import calc_reply
+from services.calculation.worker import run_budgeted
 from shared.bus import keys
 from shared.bus.api import Bus, Handle
+from shared.config import CalculationSettings
 from shared.errors import BusError, InputError
-from shared.mavlink.exports import plan_json
-from shared.mavlink.exports import wpl as wpl_text
 from shared.messages.calc import CalcReply, CalcRequest
 from shared.messages.vehicle import ParametersRequest, VehicleParameters
 from shared.runtime import ServiceContext
 
-__all__ = ["SERVICE", "GuidanceLookup", "attach", "describe", "handle_request", "vehicle_guidance"]
+__all__ = ["SERVICE", "GuidanceLookup", "attach", "describe", "handle_budgeted", "handle_request",
+           "vehicle_guidance"]
 
 SERVICE = "calculation"
 
@@ -65,48 +64,43 @@ def vehicle_guidance(bus: Bus, vehicle_id: str, timeout_s: float = 5.0
 
 
 def handle_request(request: CalcRequest, guidance_for: GuidanceLookup | None = None) -> CalcReply:
-    """Compute one mission; an :class:`~shared.errors.InputError` becomes the error reply's text.
+    """Compute one mission in this process; an :class:`~shared.errors.InputError` becomes the error
+    reply's text.
 
     ``guidance_for`` finds the vehicle's parameters (none: PX4 v1.16.0 defaults)."""
-    guidance: GuidanceParams | None = None
-    source, extra = DEFAULT_GUIDANCE_SOURCE, list[str]()
-    if guidance_for is not None and request.options.predict_trajectory:
-        guidance, source, extra = guidance_for(request.mission.vehicle.id)
-    products = calculate(request.mission, predict_trajectory=request.options.predict_trajectory,
-                         guidance=guidance, guidance_source=source)
-    prediction = None
-    if products.prediction is not None:
-        summary = products.prediction.summary
-        enu = products.prediction.samples.position_enu_m
-        step = max(1, len(enu) // _DISPLAY_POINTS)
-        prediction = {
-            "duration_s": summary.duration_s,
-            "flights": len(summary.flights),
-            "energy_wh": summary.energy_wh,
-            "path_length_m": summary.path_length_m,
-            "samples_enu_m": np.round(enu[::step], 2).tolist(),
-            "summary": json.loads(summary.model_dump_json()),
-            "guidance": {"source": products.guidance_source, "parameters": products.guidance.to_px4_params()},
-        }
-    first = products.missions[0]
+    reply = calc_reply(request, *_guidance(request, guidance_for))
     _served["n"] += 1
-    return CalcReply(
-        request_id=request.request_id,
-        flight_plan=products.plan.flight_plan,
-        measurement_plan=products.plan.measurement_plan,
-        prediction=prediction,
-        wpl_text=wpl_text(first) if "wpl" in request.options.exports else "",
-        plan_json=json.dumps(plan_json(first, request.mission)) if "plan" in request.options.exports else "",
-        missions=products.missions,
-        warnings=tuple(extra) + products.warnings,
-    )
+    return reply
+
+
+def handle_budgeted(request: CalcRequest, guidance_for: GuidanceLookup | None, settings: CalculationSettings
+                    ) -> CalcReply:
+    """:func:`handle_request` in a child process held to ``settings.cpu_budget_s`` of CPU time and
+    ``settings.wall_limit_s`` (:func:`services.calculation.worker.run_budgeted`)."""
+    guidance, source, extra = _guidance(request, guidance_for)
+    payload = (request.model_dump_json().encode(), None if guidance is None else guidance.to_px4_params(),
+               source, extra)
+    body = run_budgeted(payload, budget_s=settings.cpu_budget_s, wall_s=settings.wall_limit_s)
+    _served["n"] += 1
+    return CalcReply.model_validate_json(body)
+
+
+def _guidance(request: CalcRequest, guidance_for: GuidanceLookup | None
+              ) -> tuple[GuidanceParams | None, str, list[str]]:
+    if guidance_for is None or not request.options.predict_trajectory:
+        return None, DEFAULT_GUIDANCE_SOURCE, []
+    return guidance_for(request.mission.vehicle.id)
 
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
     """Serve the calculation queryable."""
     bus = ctx.bus
-    return [ctx.bus.serve(keys.calc_run(), CalcRequest,
-                          lambda request: handle_request(request, lambda v: vehicle_guidance(bus, v)))]
+    settings = ctx.settings.calculation
+
+    def serve(request: CalcRequest) -> CalcReply:
+        return handle_budgeted(request, lambda v: vehicle_guidance(bus, v), settings)
+
+    return [ctx.bus.serve(keys.calc_run(), CalcRequest, serve, concurrency=settings.workers)]
 
 
 def describe() -> str:

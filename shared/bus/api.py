@@ -90,8 +90,9 @@ class Bus(Protocol):
         """
         ...
 
-    def serve(self, key: Key, request_model: type[M], server: Server[M]) -> Handle:
-        """Answer requests on ``key`` with ``server``; invalid requests get an error reply."""
+    def serve(self, key: Key, request_model: type[M], server: Server[M], *, concurrency: int = 1) -> Handle:
+        """Answer requests on ``key`` with ``server``; invalid requests get an error reply. Up to
+        ``concurrency`` requests are served at once (each on a thread of its own; default one at a time)."""
         ...
 
     def announce(self, key: Key) -> Handle:

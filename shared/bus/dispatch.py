@@ -52,14 +52,20 @@ def delivery(
 
 
 class Dispatcher(Generic[T]):
-    """Run ``process(item)`` for every offered item on a dedicated daemon thread, in order."""
+    """Run ``process(item)`` for every offered item on a dedicated daemon thread, in order; with
+    ``workers`` > 1, on that many threads, up to ``workers`` items at once (in no set order: for
+    requests that do not depend on each other)."""
 
-    def __init__(self, name: str, depth: int, process: Callable[[T], None]) -> None:
+    def __init__(self, name: str, depth: int, process: Callable[[T], None], *, workers: int = 1) -> None:
+        if workers < 1:
+            raise ValueError(f"a dispatcher needs at least one worker, not {workers}")
         self._queue: queue.Queue[object] = queue.Queue(maxsize=depth)
         self._process = process
         self._closed = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
-        self._thread.start()
+        self._threads = [threading.Thread(target=self._run, name=name if workers == 1 else f"{name} #{k}",
+                                          daemon=True) for k in range(workers)]
+        for thread in self._threads:
+            thread.start()
 
     def offer(self, item: T) -> bool:
         """Queue ``item`` without blocking; False when the queue is full or the dispatcher closed."""
@@ -83,15 +89,18 @@ class Dispatcher(Generic[T]):
             except queue.Full:
                 with contextlib.suppress(queue.Empty):
                     self._queue.get_nowait()
-        if threading.current_thread() is not self._thread:
-            self._thread.join(timeout_s)
+        for thread in self._threads:
+            if threading.current_thread() is not thread:
+                thread.join(timeout_s)
 
     def _run(self) -> None:
         while True:
             item = self._queue.get()
             if item is _STOP or self._closed.is_set():
+                with contextlib.suppress(queue.Full):
+                    self._queue.put_nowait(_STOP)  # for the other workers
                 return
             try:
                 self._process(item)  # type: ignore[arg-type]
             except Exception:  # the process function handles its own errors; this is the last guard
-                _log.exception("dispatcher %s: unhandled error", self._thread.name)
+                _log.exception("dispatcher %s: unhandled error", threading.current_thread().name)

@@ -136,7 +136,7 @@ class InMemoryBus:
             raise
         return decode(reply_model, body, reply_encoding, key.expr)
 
-    def serve(self, key: Key, request_model: type[M], server: Server[M]) -> _Handle:
+    def serve(self, key: Key, request_model: type[M], server: Server[M], *, concurrency: int = 1) -> _Handle:
         if key.is_pattern:
             raise ValueError(f"serve needs a concrete key, not the pattern {key.expr}")
         self._check_open()
@@ -157,7 +157,7 @@ class InMemoryBus:
                 future.set_exception(RemoteError(key.expr, f"{type(exc).__name__}: {exc}"))
 
         pump: Dispatcher[tuple[bytes, str, concurrent.futures.Future[tuple[bytes, str]]]] = Dispatcher(
-            f"serve {key.expr}", self._depth, process
+            f"serve {key.expr}", self._depth, process, workers=concurrency
         )
         with self._lock:
             if key.expr in self._servers:

@@ -285,7 +285,8 @@ class ZenohBus:
             raise NoResponderError(key.expr)
         raise RequestTimeout(key.expr, timeout)
 
-    def serve(self, key: Key, request_model: type[M], server: Server[M]) -> _Declared:
+    def serve(self, key: Key, request_model: type[M], server: Server[M], *, concurrency: int = 1
+              ) -> _Declared:
         if key.is_pattern:
             raise ValueError(f"serve needs a concrete key, not the pattern {key.expr}")
         self._check_open()
@@ -314,7 +315,8 @@ class ZenohBus:
             finally:
                 query.drop()
 
-        pump: Dispatcher[zenoh.Query] = Dispatcher(f"serve {key.expr}", self._settings.queue_depth, process)
+        pump: Dispatcher[zenoh.Query] = Dispatcher(f"serve {key.expr}", self._settings.queue_depth, process,
+                                                   workers=concurrency)
 
         def on_query(query: zenoh.Query) -> None:
             if not pump.offer(query):

@@ -30,7 +30,7 @@ class CalcOptions(MdsMessage):
 class CalcRequest(MdsMessage):
     """Compute a mission: served by the calculation service on ``keys.calc_run()``."""
 
-    SCHEMA = "mds.CalcRequest/4"
+    SCHEMA = "mds.CalcRequest/5"
 
     request_id: str = Field(min_length=1)
     mission: MissionSpec

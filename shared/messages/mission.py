@@ -22,13 +22,27 @@ import math
 import re
 from typing import Annotated, ClassVar, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from shared.messages.base import MdsMessage
 
 __all__ = [
+    "ALTITUDE_LIMITS_M",
     "HEIGHT_LIMITS_M",
+    "MAX_CRUISE_SPEED_M_S",
+    "MAX_INSPECTIONS",
+    "MAX_LENGTH_M",
+    "MAX_MEASUREMENT_DURATION_S",
+    "MAX_NO_FLY_VOLUMES",
+    "MAX_OBSTACLES",
     "MAX_OPERATING_RADIUS_M",
+    "MAX_PROCESSES",
+    "MAX_SENSORS",
+    "MAX_STANDOFF_M",
+    "MAX_VERTICAL_SPEED_M_S",
+    "MAX_VERTICES",
+    "MAX_YAW_RATE_DEG_S",
+    "MIN_MEASUREMENT_PERIOD_S",
     "STRATEGY_KINDS",
     "CatenaryShape",
     "CircleShape",
@@ -36,6 +50,8 @@ __all__ = [
     "ConstantTiltNormalYawStrategy",
     "ConstantTiltYawStrategy",
     "CylinderShape",
+    "Direction",
+    "Displacement",
     "GeoPoint",
     "Inspection",
     "LatLon",
@@ -66,6 +82,25 @@ Vec3 = tuple[float, float, float]
 """A 3-vector, East-North-Up."""
 
 
+def _unit(normal: Vec3) -> Vec3:
+    """``normal`` scaled to unit length (scaled by its largest component first: no overflow)."""
+    big = max(abs(c) for c in normal)
+    if not big > 1e-300:
+        raise ValueError("must be a non-zero vector")
+    x, y, z = (c / big for c in normal)
+    size = math.sqrt(x * x + y * y + z * z)
+    if size < 1e-9:
+        raise ValueError("must be a non-zero vector")
+    return (x / size, y / size, z / size)
+
+
+Direction = Annotated[Vec3, AfterValidator(_unit)]
+"""A direction (a normal), East-North-Up; any non-zero length, unit-normalised on validation."""
+_Metres = Annotated[float, Field(ge=-10_000.0, le=10_000.0)]
+Displacement = tuple[_Metres, _Metres, _Metres]
+"""A displacement (m), East-North-Up, each component within the operating radius."""
+
+
 class LatLon(MdsMessage):
     """A WGS-84 horizontal position (degrees)."""
 
@@ -81,6 +116,31 @@ planner's routing would search all of the space between."""
 HEIGHT_LIMITS_M = (-1_000.0, 2_000.0)
 """Heights above the take-off point a mission may use (m): below, a valley or a quarry floor under the
 take-off; above, the tallest structures built and more."""
+ALTITUDE_LIMITS_M = (-500.0, 9_000.0)
+"""Take-off altitudes above mean sea level (m): the Dead Sea shore to above Everest."""
+MAX_LENGTH_M = MAX_OPERATING_RADIUS_M
+"""Largest size (radius, sag, standoff distance, displacement component; m) a mission may state: nothing
+inspected is larger than the operating radius."""
+MAX_STANDOFF_M = 500.0
+"""Largest standoff distance (m): farther than this no inspection sensor resolves a structure."""
+MAX_CRUISE_SPEED_M_S = 20.0
+"""PX4's own range of MPC_XY_CRUISE and MPC_XY_VEL_MAX (at most 20 m/s)."""
+MAX_VERTICAL_SPEED_M_S = 8.0
+"""PX4's range of MPC_Z_V_AUTO_UP and MPC_Z_VEL_MAX_UP (at most 8 m/s)."""
+MAX_YAW_RATE_DEG_S = 360.0
+"""PX4's range of MPC_YAWRAUTO_MAX (at most 360 deg/s)."""
+MIN_MEASUREMENT_PERIOD_S = 0.01
+MAX_MEASUREMENT_DURATION_S = 3_600.0
+"""A capture every 10 ms at most (100 frames/s) and an hour's hover at most per waypoint."""
+MAX_VERTICES = 1_000
+"""Vertices of one polyline, polygon, base or footprint: a 1 km line at a vertex a metre."""
+MAX_INSPECTIONS = 500
+MAX_OBSTACLES = 1_000
+MAX_NO_FLY_VOLUMES = 200
+MAX_PROCESSES = 32
+MAX_SENSORS = 16
+"""Counts a mission may hold: each is far beyond what one operator writes, and below what makes the
+calculation's checks (every leg against every solid) take minutes."""
 
 
 class GeoPoint(LatLon):
@@ -92,7 +152,7 @@ class GeoPoint(LatLon):
 class TakeoffPoint(LatLon):
     """The take-off point: origin of the local ENU frame; its altitude is above mean sea level (m)."""
 
-    altitude_amsl_m: float = 0.0
+    altitude_amsl_m: float = Field(default=0.0, ge=ALTITUDE_LIMITS_M[0], le=ALTITUDE_LIMITS_M[1])
     heading_deg: float = Field(
         default=0.0, ge=0.0, lt=360.0,
         description="compass heading the vehicle faces standing on the take-off point (deg): PX4 keeps it "
@@ -106,7 +166,7 @@ class TruncationPlane(MdsMessage):
     orients it away from the kept part, between the two planes)."""
 
     point: GeoPoint
-    normal_enu: Vec3
+    normal_enu: Direction
 
 
 # ----------------------------------------------------------------------------------------------- shapes
@@ -140,7 +200,7 @@ class PolylineShape(_Shape):
 
     SUBFIGURES: ClassVar[tuple[str, ...]] = ("polyline",)
     kind: Literal["polyline"] = "polyline"
-    vertices: tuple[GeoPoint, ...] = Field(min_length=2)
+    vertices: tuple[GeoPoint, ...] = Field(min_length=2, max_length=MAX_VERTICES)
 
 
 class CatenaryShape(_Shape):
@@ -151,7 +211,7 @@ class CatenaryShape(_Shape):
     kind: Literal["catenary"] = "catenary"
     start: GeoPoint
     end: GeoPoint
-    sag_m: float = Field(gt=0.0)
+    sag_m: float = Field(gt=0.0, le=MAX_LENGTH_M)
 
 
 class PolygonShape(_Shape):
@@ -160,7 +220,7 @@ class PolygonShape(_Shape):
 
     SUBFIGURES: ClassVar[tuple[str, ...]] = ("surface", "edges")
     kind: Literal["polygon"] = "polygon"
-    vertices: tuple[GeoPoint, ...] = Field(min_length=3)
+    vertices: tuple[GeoPoint, ...] = Field(min_length=3, max_length=MAX_VERTICES)
 
 
 class CircleShape(_Shape):
@@ -169,17 +229,17 @@ class CircleShape(_Shape):
     SUBFIGURES: ClassVar[tuple[str, ...]] = ("circumference", "disc")
     kind: Literal["circle"] = "circle"
     center: GeoPoint
-    radius_m: float = Field(gt=0.0)
-    normal_enu: Vec3 = (0.0, 0.0, 1.0)
+    radius_m: float = Field(gt=0.0, le=MAX_LENGTH_M)
+    normal_enu: Direction = (0.0, 0.0, 1.0)
 
 
 def _normalised_base_normal(normal: Vec3 | None) -> Vec3 | None:
     if normal is None:
         return None
-    size = math.sqrt(sum(c * c for c in normal))
-    if size < 1e-9:
-        raise ValueError("must be a non-zero vector (the normal of the base planes)")
-    return (normal[0] / size, normal[1] / size, normal[2] / size)
+    try:
+        return _unit(normal)
+    except ValueError:
+        raise ValueError("must be a non-zero vector (the normal of the base planes)") from None
 
 
 _BASE_NORMAL = Field(
@@ -208,7 +268,7 @@ class CylinderShape(_Shape):
     kind: Literal["cylinder"] = "cylinder"
     bottom_center: GeoPoint
     top_center: GeoPoint
-    radius_m: float = Field(gt=0.0)
+    radius_m: float = Field(gt=0.0, le=MAX_LENGTH_M)
     base_normal_enu: Vec3 | None = _BASE_NORMAL
 
     @field_validator("base_normal_enu")
@@ -240,7 +300,7 @@ class ConeShape(_Shape):
     kind: Literal["cone"] = "cone"
     base_center: GeoPoint
     apex: GeoPoint
-    radius_m: float = Field(gt=0.0)
+    radius_m: float = Field(gt=0.0, le=MAX_LENGTH_M)
     base_normal_enu: Vec3 | None = _BASE_NORMAL
 
     @field_validator("base_normal_enu")
@@ -281,8 +341,8 @@ class PrismShape(_Shape):
     )
     INDEXED_SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_face", "lateral_edge")
     kind: Literal["prism"] = "prism"
-    base_vertices: tuple[GeoPoint, ...] = Field(min_length=3)
-    top_offset_enu_m: Vec3
+    base_vertices: tuple[GeoPoint, ...] = Field(min_length=3, max_length=MAX_VERTICES)
+    top_offset_enu_m: Displacement
 
 
 class PyramidShape(_Shape):
@@ -298,7 +358,7 @@ class PyramidShape(_Shape):
     )
     INDEXED_SUBFIGURES: ClassVar[tuple[str, ...]] = ("lateral_face", "lateral_edge")
     kind: Literal["pyramid"] = "pyramid"
-    base_vertices: tuple[GeoPoint, ...] = Field(min_length=3)
+    base_vertices: tuple[GeoPoint, ...] = Field(min_length=3, max_length=MAX_VERTICES)
     apex: GeoPoint
 
 
@@ -369,8 +429,8 @@ STRATEGY_KINDS = ("normal", "constant_tilt_yaw", "constant_tilt_normal_yaw")
 class Standoff(MdsMessage):
     """Allowed distance from the drone to the inspected shape (m)."""
 
-    min_m: float = Field(gt=0.0)
-    max_m: float = Field(gt=0.0)
+    min_m: float = Field(gt=0.0, le=MAX_STANDOFF_M)
+    max_m: float = Field(gt=0.0, le=MAX_STANDOFF_M)
 
     @model_validator(mode="after")
     def _ordered(self) -> Standoff:
@@ -394,9 +454,9 @@ class MeasurementProcess(MdsMessage):
 
     id: str = Field(min_length=1)
     sensor_id: str = Field(min_length=1)
-    measurement_duration_s: float = Field(ge=0.0)
-    measurement_period_s: float = Field(gt=0.0)
-    linear_sampling_distance_m: float | None = Field(default=None, gt=0.0)
+    measurement_duration_s: float = Field(ge=0.0, le=MAX_MEASUREMENT_DURATION_S)
+    measurement_period_s: float = Field(ge=MIN_MEASUREMENT_PERIOD_S, le=MAX_MEASUREMENT_DURATION_S)
+    linear_sampling_distance_m: float | None = Field(default=None, gt=0.0, le=MAX_LENGTH_M)
     angular_sampling_distance_deg: float | None = Field(default=None, gt=0.0, le=360.0)
     subfigures: tuple[str, ...] | None = Field(
         default=None, description="sub-figures sampled by this process; default: the shape's first"
@@ -411,7 +471,7 @@ class Inspection(MdsMessage):
     shape: Shape
     standoff: Standoff
     strategy: Strategy = Field(default_factory=NormalStrategy)
-    processes: tuple[MeasurementProcess, ...] = Field(min_length=1)
+    processes: tuple[MeasurementProcess, ...] = Field(min_length=1, max_length=MAX_PROCESSES)
 
     @model_validator(mode="after")
     def _known_subfigures(self) -> Inspection:
@@ -456,18 +516,20 @@ class VehicleSpec(MdsMessage):
 
     id: str = Field(min_length=1)
     model: str = ""
-    safety_margin_m: float = Field(default=1.0, ge=0.0, description="minimum clearance to any solid")
-    min_height_above_takeoff_m: float = Field(default=2.0, description="no waypoint or leg below this height")
+    safety_margin_m: float = Field(default=1.0, ge=0.0, le=MAX_STANDOFF_M,
+                                   description="minimum clearance to any solid")
+    min_height_above_takeoff_m: float = Field(default=2.0, ge=HEIGHT_LIMITS_M[0], le=HEIGHT_LIMITS_M[1],
+                                              description="no waypoint or leg below this height")
     max_upward_tilt_deg: float = Field(
         default=45.0,
         ge=0.0,
         le=90.0,
         description="above this camera tilt the airframe is in the sensor's own line of sight",
     )
-    cruise_speed_m_s: float = Field(default=5.0, gt=0.0)
-    vertical_speed_m_s: float = Field(default=2.0, gt=0.0)
-    yaw_rate_deg_s: float = Field(default=45.0, gt=0.0)
-    sensors: tuple[SensorSpec, ...] = Field(min_length=1)
+    cruise_speed_m_s: float = Field(default=5.0, gt=0.0, le=MAX_CRUISE_SPEED_M_S)
+    vertical_speed_m_s: float = Field(default=2.0, gt=0.0, le=MAX_VERTICAL_SPEED_M_S)
+    yaw_rate_deg_s: float = Field(default=45.0, gt=0.0, le=MAX_YAW_RATE_DEG_S)
+    sensors: tuple[SensorSpec, ...] = Field(min_length=1, max_length=MAX_SENSORS)
     measurement_trigger: Literal["autopilot", "controller"] = Field(
         default="autopilot",
         description="autopilot: camera mission items fire the sensors (Bebop-style); controller: the "
@@ -486,7 +548,7 @@ class NoFlyVolume(MdsMessage):
     """A vertical prism over a footprint between two heights above take-off (m)."""
 
     id: str = Field(min_length=1)
-    footprint: tuple[LatLon, ...] = Field(min_length=3)
+    footprint: tuple[LatLon, ...] = Field(min_length=3, max_length=MAX_VERTICES)
     floor_m: float = -1000.0
     ceiling_m: float = 10000.0
 
@@ -500,16 +562,16 @@ class NoFlyVolume(MdsMessage):
 class MissionSpec(MdsMessage):
     """A mission: where to take off and land, what flies, what to avoid and what to inspect."""
 
-    SCHEMA = "mds.MissionSpec/4"
+    SCHEMA = "mds.MissionSpec/5"
 
     id: str = Field(min_length=1)
     description: str = ""
     takeoff: TakeoffPoint
     landing: GeoPoint = Field(description="within 10 km of the take-off, as every inspected shape's points")
     vehicle: VehicleSpec
-    obstacles: tuple[Obstacle, ...] = ()
-    no_fly_volumes: tuple[NoFlyVolume, ...] = ()
-    inspections: tuple[Inspection, ...] = Field(min_length=1)
+    obstacles: tuple[Obstacle, ...] = Field(default=(), max_length=MAX_OBSTACLES)
+    no_fly_volumes: tuple[NoFlyVolume, ...] = Field(default=(), max_length=MAX_NO_FLY_VOLUMES)
+    inspections: tuple[Inspection, ...] = Field(min_length=1, max_length=MAX_INSPECTIONS)
     visit_order: Literal["pattern", "shortest"] = Field(
         default="pattern",
         description="pattern: predefined per-shape patterns that change few controls per leg; "

@@ -114,7 +114,7 @@ class VehicleCommand(MdsMessage):
     ``status`` only answers.
     """
 
-    SCHEMA = "mds.VehicleCommand/5"
+    SCHEMA = "mds.VehicleCommand/6"
 
     kind: Literal["upload", "start", "pause", "resume", "rtl", "land", "status"]
     mission_id: str | None = None
@@ -144,7 +144,7 @@ class MeasurementAssignment(MdsMessage):
     (the Bebop path).
     """
 
-    SCHEMA = "mds.MeasurementAssignment/5"
+    SCHEMA = "mds.MeasurementAssignment/6"
 
     mission_id: str
     vehicle_id: str

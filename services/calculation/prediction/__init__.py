@@ -6,7 +6,6 @@ Entry points: :func:`predict` and :func:`write_prediction_outputs`. Pure: no bus
 from __future__ import annotations
 
 import functools
-
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass

@@ -61,7 +61,8 @@ def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[fl
             out_s, out_wh, _, _ = ferry(first, first)
             t_from = arrival_s[first]
 
-        def flight(last: int) -> tuple[float, float]:
+        def flight(last: int, first: int = first, out_s: float = out_s, out_wh: float = out_wh,
+                   t_from: float = t_from) -> tuple[float, float]:
             """Duration and energy of the flight from ``first`` that returns from ``last``."""
             if last == n - 1:
                 return out_s + t[-1] - t_from, out_wh + total - e_at(t_from)
@@ -71,9 +72,9 @@ def split_flights(samples: Samples, arrival_s: list[float], departure_s: list[fl
 
         best = _last_fitting(first, n - 1, flight, usable_wh)
         if best is None:
-            raise InputError(f"reserve_fraction: a battery keeps {usable_wh:.1f} Wh usable, too little to fly "
-                             f"out to waypoint {first}, leave it and come back: no split into battery flights "
-                             "covers the mission (keep a smaller reserve or fly a larger battery)")
+            raise InputError(f"reserve_fraction: a battery keeps {usable_wh:.1f} Wh usable, too little to "
+                             f"fly out to waypoint {first}, leave it and come back: no split into battery "
+                             "flights covers the mission (keep a smaller reserve or fly a larger battery)")
         last, dur, wh = best
         flights.append(FlightSegment(index=len(flights), first_waypoint=first, last_waypoint=last,
                                      duration_s=dur, energy_wh=wh))

@@ -72,7 +72,9 @@ class ApproveBody(BaseModel):
 
 
 class BodyLimit:
-    """ASGI middleware: refuse request bodies above ``limit`` bytes with 413, declared or streamed."""
+    """ASGI middleware: refuse request bodies above ``limit`` bytes with 413, declared or streamed, and
+    JSON bodies nested too deeply to decode (lists in lists thousands deep overflow the decoder's stack)
+    with 422."""
 
     def __init__(self, app: Any, limit: int) -> None:
         self.app = app
@@ -104,26 +106,37 @@ class BodyLimit:
             chunks.append(chunk)
             if not message.get("more_body", False):
                 break
+        body = b"".join(chunks)
+        if b"json" in (dict(scope.get("headers") or []).get(b"content-type") or b"") and _too_deep(body):
+            await self._respond(send, 422, {
+                "detail": [{"loc": ["body"], "field": "body", "msg": "nested too deeply",
+                            "type": "json_depth"}],
+                "message": "body: JSON nested too deeply to be decoded (lists or objects thousands deep)"})
+            return
         replayed = False
 
         async def replay() -> dict[str, Any]:
             nonlocal replayed
             if not replayed:
                 replayed = True
-                return {"type": "http.request", "body": b"".join(chunks), "more_body": False}
+                return {"type": "http.request", "body": body, "more_body": False}
             result: dict[str, Any] = await receive()
             return result
 
         await self.app(scope, replay, send)
 
     async def _refuse(self, send: Callable[[dict[str, Any]], Awaitable[None]]) -> None:
-        body = json.dumps(
-            {"detail": "payload too large", "message": f"the request body exceeds {self.limit} bytes"}
-        ).encode()
+        await self._respond(send, 413, {"detail": "payload too large",
+                                        "message": f"the request body exceeds {self.limit} bytes"})
+
+    @staticmethod
+    async def _respond(send: Callable[[dict[str, Any]], Awaitable[None]], status: int, content: dict[str, Any]
+                       ) -> None:
+        body = json.dumps(content).encode()
         await send(
             {
                 "type": "http.response.start",
-                "status": 413,
+                "status": status,
                 "headers": [
                     (b"content-type", b"application/json"),
                     (b"content-length", str(len(body)).encode()),
@@ -131,6 +144,18 @@ class BodyLimit:
             }
         )
         await send({"type": "http.response.body", "body": body})
+
+
+def _too_deep(body: bytes) -> bool:
+    """Whether decoding ``body`` as JSON overflows the decoder's recursion (other faults are the
+    framework's to report)."""
+    try:
+        json.loads(body)
+    except RecursionError:
+        return True
+    except ValueError:
+        return False
+    return False
 
 
 def _etag(version: int) -> str:

@@ -395,7 +395,7 @@ def test_the_shortest_order_is_collision_free_and_not_longer_than_the_pattern(pl
 
 
 def test_schema_ids() -> None:
-    assert MissionSpec.SCHEMA == "mds.MissionSpec/4"
+    assert MissionSpec.SCHEMA == "mds.MissionSpec/5"
     assert FlightPlan.SCHEMA == "mds.FlightPlan/2"
     assert MeasurementPlan.SCHEMA == "mds.MeasurementPlan/1"
 

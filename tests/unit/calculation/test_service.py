@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 
 import pytest
+import small_missions
 
 from services.calculation.outputs import load_mission
-from services.calculation.service import handle_request
+from services.calculation.service import handle_request, vehicle_guidance
 from shared.bus import keys
 from shared.bus.memory import InMemoryBus
 from shared.errors import RemoteError
 from shared.mavlink.commands import MavCmd
 from shared.messages import CalcReply, CalcRequest
+from shared.messages.mission import MissionSpec
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 
@@ -44,8 +48,6 @@ def test_a_mission_that_cannot_be_planned_is_an_error_reply() -> None:
 
 
 def _serve_calc(bus: InMemoryBus) -> None:
-    from services.calculation.service import vehicle_guidance
-
     bus.serve(keys.calc_run(), CalcRequest,
               lambda request: handle_request(request, lambda v: vehicle_guidance(bus, v, timeout_s=1.0)))
 
@@ -99,3 +101,60 @@ def test_the_missions_cruise_speed_is_flown_and_what_px4_cannot_be_told_is_said(
     assert reply.prediction["summary"]["max_speed_m_s"] > 6.0  # faster than PX4's own 5 m/s cruise
     speed = next(i for i in reply.missions[0].items if i.command == MavCmd.DO_CHANGE_SPEED)
     assert (speed.param1, speed.param2) == (1.0, 14.0)
+
+
+def _calc_service(bus: InMemoryBus, **calculation) -> None:
+    """The calculation service as ``mds up`` attaches it (budgeted, in child processes)."""
+    from services.calculation.service import attach
+    from shared.config import CalculationSettings, MdsSettings
+    from shared.runtime import ServiceContext
+
+    settings = MdsSettings(calculation=CalculationSettings(**calculation))
+    attach(ServiceContext(service="calculation", instance="test", settings=settings, bus=bus))
+
+
+def test_a_budgeted_calculation_answers_exactly_what_the_calculation_computes() -> None:
+    """The reply computed in the service's child process is the one computed here, field for field."""
+    mission = MissionSpec.model_validate(small_missions.mission("truncated_cone"))
+    request = CalcRequest(request_id="r5", mission=mission)
+    with InMemoryBus(request_timeout_s=60) as bus:
+        _calc_service(bus)
+        reply = bus.request(keys.calc_run(), request, CalcReply, timeout_s=60)
+        here = handle_request(request, lambda v: vehicle_guidance(bus, v))
+    assert "parameters unavailable" in reply.prediction["guidance"]["source"]
+    assert reply == here
+
+
+def test_a_calculation_past_its_cpu_budget_is_stopped_and_the_others_are_served_meanwhile() -> None:
+    """A 5 km circle is a legal mission that takes minutes to predict: with a 2 s budget its requester
+    hears so (not a timeout), and a small mission asked meanwhile is answered before it, as are the
+    ones after."""
+    huge = small_missions.mission("circle")
+    huge["inspections"][0]["shape"]["radius_m"] = 5000.0
+    line = MissionSpec.model_validate(small_missions.mission("line"))
+    small = CalcRequest(request_id="small", mission=line)
+    finished: dict[str, float] = {}
+    errors: list[str] = []
+    with InMemoryBus(request_timeout_s=60) as bus:
+        _calc_service(bus, cpu_budget_s=2.0, workers=2)
+        bus.request(keys.calc_run(), small, CalcReply, timeout_s=60)  # the fork server is up
+
+        def ask_huge() -> None:
+            try:
+                request = CalcRequest(request_id="huge", mission=MissionSpec.model_validate(huge))
+                bus.request(keys.calc_run(), request, CalcReply, timeout_s=60)
+            except RemoteError as exc:
+                errors.append(str(exc))
+            finished["huge"] = time.monotonic()
+
+        worker = threading.Thread(target=ask_huge)
+        worker.start()
+        time.sleep(0.2)
+        assert bus.request(keys.calc_run(), small, CalcReply, timeout_s=60).request_id == "small"
+        finished["small"] = time.monotonic()
+        worker.join(60)
+        after = bus.request(keys.calc_run(), small.model_copy(update={"request_id": "after"}), CalcReply,
+                            timeout_s=60)
+    assert len(errors) == 1 and "CPU budget (2 s)" in errors[0], errors
+    assert finished["small"] < finished["huge"]
+    assert after.request_id == "after"

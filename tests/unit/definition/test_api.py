@@ -417,6 +417,16 @@ def test_malformed_json_is_422(client: TestClient, world: Any) -> None:
     assert response.status_code == 422
 
 
+def test_json_nested_thousands_deep_is_422_not_a_server_error(client: TestClient, world: Any) -> None:
+    """Within the size limit, 30,000 nested lists overflow a recursive JSON decoder's stack."""
+    deep = b'{"id": "m", "takeoff": ' + b"[" * 30_000 + b"]" * 30_000 + b"}"
+    response = client.post("/api/missions", content=deep,
+                           headers={**world.auth("alice"), "Content-Type": "application/json"})
+    assert response.status_code == 422, response.text
+    assert "nested too deeply" in response.json()["message"]
+    assert client.get("/api/missions", headers=world.auth("alice")).json() == []
+
+
 def test_oversized_payload_is_413_and_nothing_is_stored(
     client: TestClient, world: Any, spec_json: dict[str, Any]
 ) -> None:
@@ -476,7 +486,7 @@ def test_openapi_covers_every_use_case(client: TestClient) -> None:
 
 def test_schema_and_template_are_served(client: TestClient) -> None:
     schema = client.get("/api/schema/mission").json()
-    assert schema["$id"] == "mds.MissionSpec/4" and '"$ref"' not in json.dumps(schema)
+    assert schema["$id"] == "mds.MissionSpec/5" and '"$ref"' not in json.dumps(schema)
     kinds = {
         option["properties"]["kind"]["const"]
         for option in schema["properties"]["inspections"]["items"]["properties"]["shape"]["oneOf"]

@@ -141,6 +141,41 @@ def test_request_reply(buses: tuple[Any, Any]) -> None:
     assert client.request(keys.service_trace("calculation"), make_request(4), TraceReply).trace_id == "t4"
 
 
+@pytest.mark.parametrize("concurrency", [1, 2])
+def test_a_server_answers_as_many_requests_at_once_as_its_concurrency(buses: tuple[Any, Any],
+                                                                      concurrency: int) -> None:
+    """Two requests to a server that holds each until the other has arrived: answered with
+    ``concurrency=2``, the second one refused (timed out) with one at a time."""
+    client, server = buses
+    key = keys.service_trace("calculation", "main")
+    arrived = threading.Barrier(2, timeout=1.5)
+
+    def answer(request: TraceRequest) -> TraceReply:
+        if request.trace_id != "t0":  # the routing probe
+            arrived.wait()
+        return TraceReply(trace_id=request.trace_id, hops=[])
+
+    server.serve(key, TraceRequest, answer, concurrency=concurrency)
+    wait_for(lambda: _answers(client, key), 5, "the queryable to be routed")
+    results: list[object] = []
+
+    def ask(n: int) -> None:
+        try:
+            results.append(client.request(key, make_request(n), TraceReply, timeout_s=3.0).trace_id)
+        except (RemoteError, RequestTimeout) as exc:
+            results.append(type(exc).__name__)
+
+    askers = [threading.Thread(target=ask, args=(n,)) for n in (1, 2)]
+    for a in askers:
+        a.start()
+    for a in askers:
+        a.join(10)
+    if concurrency == 2:
+        assert sorted(results) == ["t1", "t2"]
+    else:  # the first waits for a second that cannot start: the barrier breaks, both fail
+        assert "t1" not in results or "t2" not in results
+
+
 def _answers(client: Any, key: keys.Key) -> bool:
     try:
         client.request(key, make_request(), TraceReply, timeout_s=0.5)
