@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from services.calculation.geometry import (
     ConicalQuadric,
     PlaneEllipse,
+    nearest_segment_distance,
     plane_basis,
     point_segment_distance,
     polygon_sdf_2d,
@@ -103,9 +104,7 @@ class PolylineCollider(Collider):
         )
 
     def distance(self, points_enu_m: FloatArray) -> FloatArray:
-        a = self.vertices_enu_m[None, :-1]
-        b = self.vertices_enu_m[None, 1:]
-        d = point_segment_distance(points_enu_m[:, None, :], a, b).min(axis=1)
+        d = nearest_segment_distance(points_enu_m, self.vertices_enu_m[:-1], self.vertices_enu_m[1:])
         return np.maximum(d - self.deviation_m, 0.0) if self.deviation_m else d
 
 

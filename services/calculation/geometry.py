@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +15,7 @@ __all__ = [
     "ConicalQuadric",
     "PlaneEllipse",
     "axis_rotation",
+    "nearest_segment_distance",
     "newell_normal",
     "plane_basis",
     "point_segment_distance",
@@ -111,13 +113,46 @@ def point_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> Flo
     return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
+BLOCK_PAIRS = 1 << 20
+"""Point x segment pairs a distance query computes at once (some 25 MB of temporaries): its memory is
+bounded whatever the numbers of points and vertices (a 50,000-vertex polyline once asked for 56 GiB)."""
+
+
+def _row_blocks(rows: int, per_row: int) -> Iterator[slice]:
+    step = max(1, BLOCK_PAIRS // max(per_row, 1))
+    for k in range(0, rows, step):
+        yield slice(k, k + step)
+
+
+def nearest_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Distance from each point ``(N, D)`` to the nearest of the segments ``a[j]``-``b[j]`` ``(M, D)``,
+    in blocks of :data:`BLOCK_PAIRS` pairs."""
+    p = np.asarray(points, dtype=float)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    out = np.empty(len(p))
+    for rows in _row_blocks(len(p), len(a)):
+        out[rows] = point_segment_distance(p[rows, None, :], a[None], b[None]).min(axis=1)
+    return out
+
+
 def polygon_sdf_2d(points: ArrayLike, polygon: ArrayLike) -> FloatArray:
     """Signed distance from 2-D points ``(N, 2)`` to a simple polygon ``(M, 2)``: negative inside.
 
-    Exact (distance to the nearest edge, sign by the even-odd rule); vectorised over points x edges.
+    Exact (distance to the nearest edge, sign by the even-odd rule); vectorised over points x edges, in
+    blocks of :data:`BLOCK_PAIRS` pairs.
     """
-    p = np.asarray(points, dtype=float)[:, None, :]
-    a = np.asarray(polygon, dtype=float)[None, :, :]
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    polygon = np.asarray(polygon, dtype=float)
+    out = np.empty(len(points))
+    for rows in _row_blocks(len(points), len(polygon)):
+        out[rows] = _polygon_sdf_block(points[rows], polygon)
+    return out
+
+
+def _polygon_sdf_block(points: FloatArray, polygon: FloatArray) -> FloatArray:
+    p = points[:, None, :]
+    a = polygon[None, :, :]
     b = np.roll(a, -1, axis=1)
     dist = point_segment_distance(p, a, b).min(axis=1)
     ay, by = a[..., 1], b[..., 1]

@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from services.calculation.geometry import plane_basis, point_segment_distance, polygon_sdf_2d
+from services.calculation.geometry import nearest_segment_distance, plane_basis, polygon_sdf_2d
 
 __all__ = [
     "CURVE_SEGMENTS",
@@ -39,8 +39,6 @@ CURVE_SEGMENTS = 1440
 """Chords of a closed curve (a circle or a rim) or of a catenary: 0.25 deg each."""
 WALL_GENERATORS = 720
 """Straight generators a cylinder or cone wall is measured on: every 0.5 deg."""
-_BLOCK = 1 << 18
-"""Point x segment pairs evaluated at once (bounds the temporary arrays)."""
 
 
 class SubfigureDistance(Protocol):
@@ -50,13 +48,7 @@ class SubfigureDistance(Protocol):
 
 
 def _min_over_segments(points: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    out = np.empty(len(p))
-    rows = max(1, _BLOCK // max(len(a), 1))
-    for k in range(0, len(p), rows):
-        block = p[k : k + rows, None, :]
-        out[k : k + rows] = point_segment_distance(block, a[None], b[None]).min(axis=1)
-    return out
+    return nearest_segment_distance(np.asarray(points, dtype=float).reshape(-1, 3), a, b)
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,8 +100,4 @@ class PlanarRegionDistance:
         rel = np.asarray(points_enu_m, dtype=float).reshape(-1, 3) - self.origin_enu_m
         height = rel @ self.normal_enu
         in_plane = rel @ self.basis_enu.T
-        out = np.empty(len(rel))
-        rows = max(1, _BLOCK // len(self.polygon_m))
-        for k in range(0, len(rel), rows):
-            out[k : k + rows] = np.maximum(polygon_sdf_2d(in_plane[k : k + rows], self.polygon_m), 0.0)
-        return np.hypot(height, out)
+        return np.hypot(height, np.maximum(polygon_sdf_2d(in_plane, self.polygon_m), 0.0))

@@ -11,6 +11,7 @@ from numpy.testing import assert_allclose
 from services.calculation.geometry import (
     ConicalQuadric,
     axis_rotation,
+    nearest_segment_distance,
     plane_basis,
     polygon_is_simple,
     polygon_sdf_2d,
@@ -201,3 +202,42 @@ def test_plane_sections_are_the_base_circle_and_the_cross_ellipse() -> None:
     assert_allclose(cross.center_enu_m, [3.0, 0.0, 4.0], atol=1e-12)
     assert_allclose(np.sort(1.0 / np.sqrt(cross.eigenvalues)), [2.0 * 0.8, 2.0], rtol=1e-12)
     assert_allclose(cross.distance(np.array([[3.0, 0.0, 4.0]])), [1.6], rtol=1e-12)  # semi-minor
+
+
+def test_distance_queries_hold_their_memory_whatever_the_sizes() -> None:
+    """20,000 points against a 1,000-vertex polyline (and polygon) is 2e7 point x segment pairs, some
+    0.5 GB a temporary unblocked; the queries stay under 100 MB and agree, point by point, with the plain
+    formula segment by segment and matplotlib's point-in-polygon test."""
+    import tracemalloc
+
+    from matplotlib.path import Path
+
+    rng = np.random.default_rng(7)
+    angle = np.linspace(0.0, 2.0 * np.pi, 1000, endpoint=False)
+    ring = np.column_stack([40.0 * np.cos(angle), 25.0 * np.sin(angle) * (1.2 + np.sin(5 * angle) / 3)])
+    line = np.column_stack([ring, np.zeros(len(ring))])
+    points = rng.uniform(-60.0, 60.0, (20_000, 3))
+    tracemalloc.start()
+    try:
+        d_line = nearest_segment_distance(points, line[:-1], line[1:])
+        d_poly = polygon_sdf_2d(points[:, :2], ring)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 100e6, f"{peak / 1e6:.0f} MB"
+    closed = np.vstack([line, line[:1]])
+    outline = Path(ring)
+    for k in rng.choice(len(points), 60, replace=False):
+        assert d_line[k] == pytest.approx(_line_3d(points[k], line), abs=1e-9)
+        flat = np.array([points[k, 0], points[k, 1], 0.0])
+        inside = outline.contains_point(points[k, :2])
+        assert d_poly[k] == pytest.approx(_line_3d(flat, closed) * (-1.0 if inside else 1.0), abs=1e-9)
+
+
+def _line_3d(p: np.ndarray, line: np.ndarray) -> float:
+    """Distance from ``p`` to a 3-D polyline, one segment at a time (the plain formula)."""
+    best = np.inf
+    for a, b in zip(line[:-1], line[1:], strict=True):
+        t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(p - (a + t * (b - a)))))
+    return best
