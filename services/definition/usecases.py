@@ -371,7 +371,12 @@ class Missions:
         return self._notifier.pending(actor.id)
 
     def acknowledge(self, actor: Actor, notification_id: str) -> None:
+        """Acknowledge one of the pilot's own pending notifications; any other is not found for them
+        (another pilot's, one acknowledged already, or none)."""
         require_role(actor, "pilot", "acknowledging a notification")
+        pending = {n.notification_id for n in self._notifier.pending(actor.id).notifications}
+        if notification_id not in pending:
+            raise NotFoundError(f"pending notification of pilot {actor.id}:", notification_id)
         self._notifier.ack(actor.id, notification_id)
 
     # -- helpers

@@ -169,6 +169,12 @@ def test_approve_notifies_the_pilot_with_key_facts(
     assert facts["estimated_duration_s"] == pytest.approx(61.5)
     assert facts["takeoff_latitude_deg"] == spec_json["takeoff"]["latitude_deg"]
     assert client.get("/api/pilot/inbox", headers=world.auth("p2")).json()["notifications"] == []
+    # another pilot cannot acknowledge it, nor learn that it exists
+    other = client.post(f"/api/pilot/inbox/{inbox[0]['notification_id']}/ack", headers=world.auth("p2"))
+    unknown = client.post("/api/pilot/inbox/n-unknown/ack", headers=world.auth("p2"))
+    assert other.status_code == unknown.status_code == 404
+    assert other.json()["message"].replace(inbox[0]["notification_id"], "n-unknown") == unknown.json()["message"]
+    assert len(client.get("/api/pilot/inbox", headers=world.auth("p1")).json()["notifications"]) == 1
     ack = client.post(f"/api/pilot/inbox/{inbox[0]['notification_id']}/ack", headers=world.auth("p1"))
     assert ack.status_code == 204
     world_wait(lambda: client.get("/api/pilot/inbox", headers=world.auth("p1")).json()["notifications"] == [])
