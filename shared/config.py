@@ -181,8 +181,8 @@ class CalculationSettings(_Section):
     """The calculation service: how much one request may take, and how many run at once."""
 
     cpu_budget_s: float = Field(default=90.0, gt=0)
-    """CPU seconds one calculation may use before it is stopped with an error that says so (the largest
-    mission the input allows, 5,000 waypoints, takes about a minute)."""
+    """CPU seconds one calculation may use before it is stopped with an error that says so (the examples
+    take 1-8 s; an 800-waypoint survey about 12 s)."""
     wall_limit_s: float = Field(default=110.0, gt=0)
     """Seconds one calculation may run before it is stopped: below the definition service's
     ``calc_timeout_s`` (120 s), so that its author hears why."""

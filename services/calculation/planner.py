@@ -50,10 +50,11 @@ FloatArray = NDArray[np.float64]
 Progress = Callable[[str, float], None]
 
 
-MAX_WAYPOINTS = 5_000
-"""Inspection waypoints a mission may have: some 7 hours of hover-and-capture at 5 s each, more than any
-battery split makes sense for, and what the prediction computes in about a minute (every waypoint is
-flown cycle by cycle). A sampling that asks for more is refused before the waypoints are solved."""
+MAX_WAYPOINTS = 20_000
+"""Inspection waypoints (samples, before any is rejected) a mission may have: a day of hover-and-capture
+at 5 s each, 1.5 times bench/calc.py's synthetic site, and about what PX4 SITL's 65,534 mission items
+hold. A sampling that asks for more is refused before the waypoints are solved; the prediction of such a
+mission takes minutes (the calculation service's CPU budget bounds it, ``calculation.cpu_budget_s``)."""
 
 
 @dataclass(frozen=True)
@@ -192,7 +193,8 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
                         raise InputError(
                             f"inspections[{i}].processes[{k}]: the mission's sampling comes to "
                             f"{offset + len(ss):,} inspection waypoints by its {sub} (at most "
-                            f"{MAX_WAYPOINTS:,} a mission): give larger sampling distances, or split it into missions")
+                            f"{MAX_WAYPOINTS:,} a mission): give larger sampling distances, or split it "
+                            "into missions")
                     band = (insp.standoff.min_m, insp.standoff.max_m)
                     res = apply_strategy(ss, insp.strategy, insp.standoff.med_m, band)
                     n = len(ss)

@@ -1,6 +1,6 @@
 """Each calculation request in a child process of its own, held to a CPU budget and a wall-clock limit.
 
-A mission at the input's bounds can still ask for minutes of work (5,000 waypoints flown cycle by cycle,
+A mission within the input's bounds can still ask for minutes of work (20,000 waypoints flown one by one,
 or a 30 km circle), and numpy or the planner may sit inside one call for all of it. So the service
 never computes in its own process: it forks a child from a fork server (started once, with the
 calculation already imported; forking it costs milliseconds, and it holds none of the bus's threads),

@@ -554,3 +554,15 @@ def test_a_polygon_with_no_area_is_refused_naming_it(tmp_path: Path, sag_deg: fl
     ]
     with pytest.raises(InputError, match=r"inspections\[0\]\.shape\.vertices: the polygon has no area"):
         _plan_and_write(data, tmp_path)
+
+
+def test_a_sampling_past_the_mission_waypoint_cap_is_refused_naming_the_process_and_count() -> None:
+    """A 2 mm spacing on an 8 m wall asks for 4,000 rings of 8 samples: each sample set is under the per-set
+    cap, the mission is over MAX_WAYPOINTS, refused before any waypoint is solved."""
+    import small_missions
+
+    data = small_missions.mission("cylinder")
+    data["inspections"][0]["processes"][0]["linear_sampling_distance_m"] = 0.002
+    with pytest.raises(InputError, match=r"^inspections\[0\]\.processes\[0\]: .* 32,008 inspection waypoints "
+                                         r"by its wall \(at most 20,000 a mission\)"):
+        plan_mission(MissionSpec.model_validate(data))
