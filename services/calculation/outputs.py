@@ -54,9 +54,8 @@ def _validation_message(exc: ValidationError, shown: int = 3) -> str:
     was meant to be: the misspelling is the one that names the fix)."""
     errors = exc.errors()
     # an item that failed leaves its tuple "too short" as well: the item's own error says it all
-    failed = [tuple(e["loc"]) for e in errors]
-    errors = [e for e in errors if not (e["type"] == "too_short" and any(
-        len(f) > len(e["loc"]) and f[:len(e["loc"])] == tuple(e["loc"]) for f in failed))]
+    inside = {tuple(e["loc"])[:k] for e in errors for k in range(len(e["loc"]))}  # every proper prefix
+    errors = [e for e in errors if not (e["type"] == "too_short" and tuple(e["loc"]) in inside)]
     errors.sort(key=lambda e: e["type"] != "extra_forbidden")
     parts = [_error_text(e["loc"], e["msg"]) for e in errors[:shown]]
     more = f" (and {len(errors) - shown} more)" if len(errors) > shown else ""

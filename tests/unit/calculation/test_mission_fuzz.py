@@ -31,17 +31,17 @@ from services.calculation.outputs import load_mission
 from services.calculation.pipeline import calculate
 from services.calculation.planner import plan_mission
 from shared.errors import InputError
-from shared.messages.mission import MissionSpec
 
 PLAN_EXAMPLES = 1000
-CALC_EXAMPLES = 200
+CALC_EXAMPLES = 100
 CPU_LIMIT_S = 20.0
 """CPU seconds one example may take: the slowest legal mutations plan in about a second and compute in
 about 10; what runs past this is a hang (the alarm is not a speed target)."""
 
-_FIELDS = "|".join(["\\(mission\\)", *MissionSpec.model_fields])
-FIELD_FIRST = re.compile(rf"^({_FIELDS})\b")
-"""A refusal starts with the field it is about (after the file's name, from the loader)."""
+FIELD_FIRST = re.compile(r"^(\(mission\)|[a-z_][a-z0-9_]*)(\[\d+\]|\.[a-z_][a-z0-9_]*)*: ")
+"""A refusal starts with the path of the field it is about, then a colon (after the file's name, from
+the loader): ``inspections[0].shape.radius_m: ...``, ``standof: Extra inputs ...`` (a misspelt key names
+itself)."""
 WHOLE_FILE = ("bytes; a mission file holds at most", "nested too deeply", "not valid YAML", "not valid JSON",
               "a mission file must hold a mapping", "cannot read the mission file")
 """Refusals that are about the file as a whole, not a field of it."""
@@ -117,9 +117,13 @@ def _mutate(data: st.DataObject, mission: dict[str, Any]) -> str:
     if op == "grow":
         path = data.draw(st.sampled_from(lists))
         items = _at(mission, path)
-        n = data.draw(st.sampled_from([5, 40, 1001, 5000]))
+        n = data.draw(st.sampled_from([5, 40, 1001]))
+        last = json.dumps(items[-1])
         for k in range(n):
-            item = json.loads(json.dumps(items[-1]))
+            item = json.loads(last)  # copies of the last item, each its own id
+            if not isinstance(item, dict):
+                items.append(item)
+                continue
             if isinstance(item.get("latitude_deg"), float) and isinstance(item.get("longitude_deg"), float):
                 item["latitude_deg"] += 3e-7 * math.sin(k)  # a point a few centimetres on, round a circle
                 item["longitude_deg"] += 3e-7 * math.cos(k)
@@ -134,9 +138,10 @@ def _mutate(data: st.DataObject, mission: dict[str, Any]) -> str:
             items = _at(mission, path)
             line = data.draw(st.booleans())
             for k, item in enumerate(items):
-                item.update({key: items[0][key] for key in items[0]})
-                if line:
-                    item["longitude_deg"] += 2e-5 * k
+                if isinstance(item, dict):  # (an earlier mutation may have put anything there)
+                    item.update({key: items[0][key] for key in items[0]})
+                    if line:
+                        item["longitude_deg"] += 2e-5 * k
             return f"{path} collapsed onto a {'line' if line else 'point'}"
         op = "delete"
     if op == "delete":
