@@ -578,13 +578,17 @@ class MissionSpec(MdsMessage):
         "shortest: shortest path over each inspection's waypoints",
     )
 
-    @field_validator("inspections")
+    @field_validator("inspections", "obstacles", "no_fly_volumes")
     @classmethod
-    def _unique_ids(cls, inspections: tuple[Inspection, ...]) -> tuple[Inspection, ...]:
-        ids = [i.id for i in inspections]
-        if len(set(ids)) != len(ids):
-            raise ValueError(f"duplicate inspection ids in {ids}")
-        return inspections
+    def _unique_ids(cls, items: tuple[Inspection | Obstacle | NoFlyVolume, ...]
+                    ) -> tuple[Inspection | Obstacle | NoFlyVolume, ...]:
+        seen: dict[str, int] = {}
+        for k, item in enumerate(items):
+            if item.id in seen:
+                raise ValueError(f"items {seen[item.id]} and {k} share the id {item.id!r} (ids must be "
+                                 "unique: the plan and its warnings name each by its id)")
+            seen[item.id] = k
+        return items
 
     @model_validator(mode="after")
     def _within_operating_radius(self) -> MissionSpec:

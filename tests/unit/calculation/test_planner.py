@@ -566,3 +566,14 @@ def test_a_sampling_past_the_mission_waypoint_cap_is_refused_naming_the_process_
     with pytest.raises(InputError, match=r"^inspections\[0\]\.processes\[0\]: .* 32,008 inspection waypoints "
                                          r"by its wall \(at most 20,000 a mission\)"):
         plan_mission(MissionSpec.model_validate(data))
+
+
+@pytest.mark.parametrize("field", ["inspections", "obstacles"])
+def test_two_items_sharing_an_id_are_refused_naming_both(tmp_path: Path, field: str) -> None:
+    data = yaml.safe_load((ROOT / "examples" / "hv_tower.yaml").read_text())
+    data[field].append(copy.deepcopy(data[field][0]))
+    f = tmp_path / "twice.yaml"
+    f.write_text(yaml.safe_dump(data))
+    last, ident = len(data[field]) - 1, data[field][0]["id"]
+    with pytest.raises(InputError, match=rf"{field}: items 0 and {last} share the id '{ident}'"):
+        load_mission(f)
