@@ -30,7 +30,6 @@ __all__ = ["SERVICE", "GuidanceLookup", "attach", "describe", "handle_budgeted",
 SERVICE = "calculation"
 
 _log = logging.getLogger(__name__)
-_DISPLAY_POINTS = 2000
 _served = {"n": 0}
 
 

@@ -20,11 +20,13 @@ import signal
 import threading
 from typing import Any
 
+from services.calculation.reply import compute_reply
 from shared.errors import InputError
 
 __all__ = ["BudgetExceeded", "run_budgeted"]
 
-_PRELOAD = ["services.calculation.reply"]
+_PRELOAD = ["services.calculation.worker"]
+"""What the fork server imports once, so that each child starts with the calculation loaded."""
 _lock = threading.Lock()
 _context: Any = None
 
@@ -46,8 +48,6 @@ def _fork_server() -> Any:
 def _child(conn: multiprocessing.connection.Connection, budget_s: float, payload: tuple[Any, ...]) -> None:
     seconds = max(1, math.ceil(budget_s))
     resource.setrlimit(resource.RLIMIT_CPU, (seconds, seconds + 1))  # SIGXCPU, then SIGKILL a second later
-    from services.calculation.reply import compute_reply  # preloaded in the fork server
-
     try:
         conn.send(("ok", compute_reply(*payload)))
     except InputError as exc:
