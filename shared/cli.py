@@ -455,6 +455,13 @@ def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
         return 0
     state = "complete" if info.complete else "CUT (no footer: read up to the last complete chunk)"
     print(f"{info.path}: {state}, {info.messages} messages over {info.duration_s:.1f} s")
+    if len(info.segments) > 1:
+        print(f"  {len(info.segments)} segments (the drone interface was restarted mid-flight), "
+              f"{info.cut_segments} cut by its end:")
+        for n, segment in enumerate(info.segments, start=1):
+            print(f"    {n}: {segment}")
+        for gap in info.segment_gaps:
+            print(f"    not recorded for {gap.seconds:.1f} s after segment {gap.after_segment}")
     for key, value in sorted(info.metadata.items()):
         print(f"  {key}: {value}")
     width = max((len(c.topic) for c in info.channels), default=5)

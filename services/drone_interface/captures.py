@@ -81,6 +81,10 @@ class CaptureLedger:
         self._cameras = {component: _Camera(baseline=count, image_count=count or 0)
                          for component, count in baselines.items()}
 
+    def baselines(self) -> dict[int, int | None]:
+        """Component -> the image count this flight started at (what :meth:`start_flight` was given)."""
+        return {component: c.baseline for component, c in self._cameras.items()}
+
     def _camera(self, component: int) -> _Camera:
         return self._cameras.setdefault(component, _Camera())
 

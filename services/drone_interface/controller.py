@@ -14,6 +14,13 @@ checks at once that the vehicle still holds as many items as it uploaded, then r
 and compares it item by item with the upload. A mission changed while the link was lost (another ground
 station, a failsafe) is said, and it no longer counts as verified: it cannot be started until uploaded.
 
+A controller given a :class:`~services.drone_interface.journal.JournalStore` keeps the flight it is on
+there (the mission verified aboard, ready or flying) and, created again after a crash, takes that flight
+back: the vehicle's first heartbeat is handled as a link coming back (:meth:`resume`), the mission is
+read back and compared with the kept one, the capture ledger restarts at the kept image counts (so the
+images taken meanwhile are asked for again), and a flight that ended meanwhile (the vehicle landed and
+disarmed) ends as it would have.
+
 Start waits, bounded, for what a ground station waits for before arming
 (:mod:`services.drone_interface.readiness`). Camera captures whose CAMERA_IMAGE_CAPTURED was lost are
 asked for again (:mod:`services.drone_interface.captures`): at a gap in the image indices, after a
@@ -27,10 +34,11 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from services.drone_interface.captures import CaptureLedger
+from services.drone_interface.journal import FlightJournal, JournalStore
 from services.drone_interface.link import LinkError, VehicleLink
 from services.drone_interface.parameters import ParameterTable, read_parameters
 from services.drone_interface.px4 import MAV_RESULT, mode_name
@@ -96,6 +104,13 @@ class VehicleController:
     parameters_timeout_s
         Wall seconds one read of the autopilot's parameter list may take (it is tried again, every
         ten seconds, until it succeeds).
+    journal
+        Where the flight under way is kept, to be taken back by a controller created after a crash
+        (None: nothing kept).
+    take_back
+        The kept flight to take back (default: the one ``journal`` holds), and ``recorded_images``
+        the (camera component, image index) its recording holds already: only the others are asked for
+        again. Both are in place before the first message from the vehicle is handled.
     """
 
     def __init__(
@@ -108,6 +123,9 @@ class VehicleController:
         link_timeout_s: float = 3.0,
         ready_timeout_s: float = 10.0,
         parameters_timeout_s: float = 60.0,
+        journal: JournalStore | None = None,
+        take_back: FlightJournal | None = None,
+        recorded_images: Sequence[tuple[int, int]] = (),
     ) -> None:
         self.vehicle_id = vehicle_id
         self.link = link
@@ -155,6 +173,19 @@ class VehicleController:
         self.parameters = ParameterTable()  # the autopilot's, read once the link is up
         self._parameters_timeout_s = parameters_timeout_s
         self.on_flight_end: Callable[[VehicleController], None] | None = None
+        self.on_resumed: Callable[[VehicleController, bool], None] | None = None
+        """Called once a flight taken back after a restart is verified aboard (True) or not (False)."""
+        self._journal_store = journal
+        self.journal: FlightJournal | None = None  # the flight being kept, as last written
+        self._journal_extras: dict[str, Any] = {}  # assignment and recording, for the next write
+        self._resuming = False  # taken back from the journal, mission not yet read back
+        self._resumed = False  # this flight was taken back (its last item may have been reached unseen)
+        if take_back is None and journal is not None:
+            take_back = journal.load(vehicle_id)
+        self._take_back(take_back)
+        if take_back is not None:
+            for component, index in recorded_images:
+                self.captures.add(component, index)
         self._stop = threading.Event()
         self._recover = threading.Event()
         link.add_listener(self._on_message)
@@ -256,7 +287,10 @@ class VehicleController:
                 mode = mode_name(msg.custom_mode)
                 changed = (armed, mode) != (self.armed, self.mode)
                 self.armed, self.mode = armed, mode
-                if self.phase == "disconnected":
+                if self.phase == "disconnected" and self._resuming:
+                    self._resume_on_heartbeat()
+                    changed = True
+                elif self.phase == "disconnected":
                     self.phase = "idle"
                     changed = True
                 elif self.phase == "lost":
@@ -365,30 +399,50 @@ class VehicleController:
                                     "tries_left": self._verify_aboard})
                 if not self._verify_aboard:
                     with self._lock:
-                        self.detail = (f"could not read the mission back after the link loss ({exc}); "
+                        resumed, self._resuming = self._resuming, False
+                        after = "a restart" if resumed else "the link loss"
+                        self.detail = (f"could not read the mission back after {after} ({exc}); "
                                        f"{mission_id} is still taken to be aboard")
                     self._publish_status()
+                    if resumed and self.on_resumed is not None:
+                        self.on_resumed(self, True)
+                    if resumed:
+                        self._check_flight_end()
                 return
             self._verify_aboard = 0
             problems = items_differ(uploaded, aboard)
             with self._lock:
                 if self.mission_id != mission_id:
                     return  # uploaded anew meanwhile
+                resumed, self._resuming = self._resuming, False
                 if problems:
                     self.mission_id = None
                     self.mission_items = len(aboard)
                     self._uploaded = ()
                     self._aboard = None
                     more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
-                    self.detail = (f"the mission aboard is not {mission_id} any more (changed while the link "
-                                   f"was lost): {problems[0]}{more}; upload it again before starting")
+                    while_ = "the drone interface was down" if resumed else "the link was lost"
+                    self.detail = (f"the mission aboard is not {mission_id} any more (changed while {while_}): "
+                                   f"{problems[0]}{more}; upload it again before starting")
+                elif resumed:
+                    self.detail = (f"flight of {mission_id} taken back after a restart: read back unchanged "
+                                   f"({len(aboard)} items), {self.phase}, at item {self.current_seq}")
                 else:
                     self.detail = f"link restored; {mission_id} read back unchanged ({len(aboard)} items)"
             if problems:
+                self._forget_journal()
                 _log.warning("mission aboard changed",
                              extra={"vehicle": self.vehicle_id, "mission_id": mission_id,
                                     "differences": len(problems), "first": problems[0]})
+            elif resumed:
+                _log.warning("flight taken back", extra={"vehicle": self.vehicle_id, "mission_id": mission_id,
+                                                         "phase": self.phase, "item": self.current_seq})
             self._publish_status()
+            if resumed:
+                callback = self.on_resumed
+                if callback is not None:
+                    callback(self, not problems)
+                self._check_flight_end()
         finally:
             self._op_lock.release()
 
@@ -447,10 +501,15 @@ class VehicleController:
 
     def _check_flight_end(self) -> None:
         with self._lock:
-            ended = (self.phase == "flying" and self.mission_finished and self.landed is True
-                     and not self.armed and self._was_airborne)
+            # a flight taken back may have reached its last item unseen: landed and disarmed ends it
+            ended = (self.phase == "flying" and (self.mission_finished or self._resumed)
+                     and self.landed is True and not self.armed and self._was_airborne
+                     and not self._resuming)
+            how = ("mission finished and the vehicle landed and disarmed" if self.mission_finished else
+                   f"the vehicle landed and disarmed at item {self.current_seq} (the end of the mission was "
+                   "not seen: it came while the drone interface was down)")
         if ended:
-            self._set_phase("landed", "mission finished and the vehicle landed and disarmed")
+            self._set_phase("landed", how)
             threading.Thread(target=self._flight_ended, name="flight-end", daemon=True).start()
 
     def _flight_ended(self) -> None:
@@ -462,8 +521,13 @@ class VehicleController:
         if missing:
             _log.warning("captures never reported", extra={"vehicle": self.vehicle_id, "missing": missing})
         callback = self.on_flight_end
-        if callback is not None:
-            callback(self)
+        try:
+            if callback is not None:
+                callback(self)  # the recording closes: a restart before this takes the flight back again
+        finally:
+            with self._lock:
+                if self.phase == "landed":  # not uploaded anew meanwhile
+                    self._forget_journal()
 
     def _monitor_loop(self) -> None:
         last_published = 0.0
@@ -569,6 +633,87 @@ class VehicleController:
         with self._lock:
             self.captures.start_flight(baselines)
 
+    # -- the journal: a flight kept across a restart -------------------------------------------------
+    def remember(self, **fields: Any) -> None:
+        """Change what the journal keeps with the flight (``recording_segments`` of a flight taken
+        back), written at once if a flight is kept."""
+        with self._lock:
+            self._journal_extras.update(fields)
+            journal = self.journal
+            if journal is not None:
+                self.journal = journal.model_copy(update=fields)
+                self._write_journal()
+
+    def _keep_journal(self, phase: str) -> None:
+        """Write the flight aboard as ``phase`` (ready: verified aboard; flying: started)."""
+        if self._journal_store is None:
+            return
+        with self._lock:
+            if self._aboard is None or self.mission_id is None:
+                return
+            baselines = self.captures.baselines() if phase == "flying" else {}
+            self.journal = FlightJournal(
+                vehicle_id=self.vehicle_id, mission_id=self.mission_id, phase=phase,  # type: ignore[arg-type]
+                mission=self._aboard, camera_baselines=baselines,
+                started_unix_ns=time.time_ns() if phase == "flying" else None, **self._journal_extras)
+            self._write_journal()
+
+    def _write_journal(self) -> None:
+        assert self._journal_store is not None and self.journal is not None
+        try:
+            self._journal_store.save(self.journal)
+        except OSError as exc:  # the flight goes on; only a restart would lose it
+            _log.error("flight journal not written: a restart would not take this flight back",
+                       extra={"vehicle": self.vehicle_id, "error": str(exc)})
+
+    def _forget_journal(self) -> None:
+        with self._lock:
+            self.journal = None
+            if self._journal_store is not None:
+                self._journal_store.clear(self.vehicle_id)
+
+    def _take_back(self, journal: FlightJournal | None) -> None:
+        """At construction: hold the kept flight as a link loss holds one, until the vehicle is heard."""
+        if journal is None:
+            return
+        self.journal = journal
+        self._journal_extras = {k: getattr(journal, k) for k in
+                                ("assignment", "recording_first", "recording_segments")}
+        self.mission_id = journal.mission_id
+        self.mission_items = len(journal.mission.items)
+        self._uploaded = tuple(journal.mission.items)
+        self._aboard = journal.mission
+        self._phase_before_loss = journal.phase
+        self._resuming = True
+        self._resumed = True
+        self._was_airborne = journal.phase == "flying"
+        if journal.phase == "flying":
+            self.captures.start_flight(journal.camera_baselines)
+            self.cameras.update(journal.camera_baselines)
+        self.detail = f"taking back the flight of {journal.mission_id} ({journal.phase}) after a restart"
+        _log.warning("flight journal found: taking the flight back once the vehicle is heard",
+                     extra={"vehicle": self.vehicle_id, "mission_id": journal.mission_id,
+                            "phase": journal.phase})
+
+    @property
+    def resuming(self) -> bool:
+        """A flight was taken back from the journal and its mission is not yet read back."""
+        return self._resuming
+
+    def _resume_on_heartbeat(self) -> None:
+        """The vehicle's first heartbeat after a restart with a kept flight (under ``_lock``)."""
+        phase = self._phase_before_loss
+        if phase == "ready" and self.armed:
+            phase = "flying"  # the restart came between the start and its journal entry
+            self._was_airborne = True
+        self.phase = phase
+        self.detail = (f"vehicle heard after a restart ({'armed' if self.armed else 'disarmed'}, {self.mode}): "
+                       f"reading {self.mission_id} back to take its flight back")
+        self._check_mission_total = self.mission_items > 0
+        self._verify_aboard = 3
+        self._want_capture_status = True  # the images taken while nobody listened
+        self._recover.set()
+
     # -- operations -------------------------------------------------------------------------------
     def check_upload(self, *, force: bool = False) -> None:
         """:class:`LinkError` if an upload must not start now: link down, or a mission being flown."""
@@ -581,31 +726,37 @@ class VehicleController:
             if self.phase in ("disconnected", "lost"):
                 raise LinkError(f"vehicle {self.vehicle_id} is not connected ({self.phase})")
 
-    def upload(self, mission: MavMission, *, force: bool = False) -> float:
+    def upload(self, mission: MavMission, *, force: bool = False, keep: dict[str, Any] | None = None) -> float:
         """Upload mission, fence and rally, read each back and compare. Returns the seconds taken.
 
         On failure the mission aboard counts as unknown (``mission_id`` None, nothing can be started)
-        and the error names the vehicle and where the transfer stopped.
+        and the error names the vehicle and where the transfer stopped. ``keep``: what the journal keeps
+        with this flight besides the mission (``assignment``, ``recording_first``, ``recording_segments``).
         """
         if not self._op_lock.acquire(timeout=1.0):
             raise LinkError(f"vehicle {self.vehicle_id}: another upload, start or mission read-back is in "
                             "progress")
         try:
-            return self._upload(mission, force=force)
+            return self._upload(mission, force=force, keep=keep or {})
         finally:
             self._op_lock.release()
 
-    def _upload(self, mission: MavMission, *, force: bool = False, fresh: bool = False) -> float:
+    def _upload(self, mission: MavMission, *, force: bool = False, fresh: bool = False,
+                keep: dict[str, Any] | None = None) -> float:
         """:meth:`upload` under ``_op_lock``; ``fresh`` clears the list aboard first, so the vehicle
-        checks the upload afresh even when it is the list it already has (:func:`transfer.clear`)."""
+        checks the upload afresh even when it is the list it already has (:func:`transfer.clear`);
+        ``keep`` None keeps what the journal was to keep with the last upload."""
         with self._lock:
             self.check_upload(force=force)
+            if keep is not None:
+                self._journal_extras = dict(keep)
             self.mission_id = None  # from the first item sent the list aboard is not known any more
             self.mission_items = 0
             self._uploaded = ()
             self._aboard = None
         self._set_phase("uploading", f"uploading {len(mission.items)} items of {mission.mission_id}")
         try:
+            self._forget_journal()
             if fresh:
                 clear(self.link, 0)
             took = upload_verified(self.link, mission.items, 0)
@@ -637,9 +788,11 @@ class VehicleController:
             self.mission_finished = False
             self.reached_seq = None
             self._was_airborne = False
+            self._resumed = False
             lost = self.phase == "lost"
             if lost:
                 self._phase_before_loss = "ready"
+        self._keep_journal("ready")
         if not lost:
             self._set_phase("ready", f"{len(mission.items)} items verified in {took:.2f} s")
         return took
@@ -696,6 +849,7 @@ class VehicleController:
                 self._upload(aboard, fresh=True)
                 self.wait_mission_total()
                 self._arm_and_start(within_s)
+            self._keep_journal("flying")
             self._set_phase("flying", f"mission {mission_id} started")
 
     def _arm_and_start(self, within_s: float) -> None:

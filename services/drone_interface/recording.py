@@ -8,16 +8,24 @@ Channels:
 * ``/mavlink/<link>/<rx|tx>`` — raw MAVLink frames, message encoding ``mavlink``, no schema.
 * ``/vehicles/<id>/location`` — ``foxglove.LocationFix`` (JSON), so Foxglove shows the track on a map.
 
-Files are chunked (128 KiB by default) and zstd-compressed. A recording cut by SIGKILL has no footer;
-:func:`summarize` and :func:`read_messages` stream it and keep every complete chunk.
+Files are chunked (128 KiB, or one second of messages, whichever comes first) and zstd-compressed. A
+recording cut by SIGKILL has no footer; :func:`summarize` and :func:`read_messages` stream it and keep
+every complete chunk, so a kill loses at most the last second.
+
+A flight taken back by a restarted drone interface goes on in a new *segment*: the first file is
+``<name>.mcap``, the next ``<name>.seg2.mcap``, ``<name>.seg3.mcap``, ... beside it
+(:func:`segment_path`). :func:`read_messages` and :func:`summarize`, given any segment, read the whole
+flight: every segment in order, with the time between them reported as a gap.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
+import re
 import statistics
 import struct
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +38,7 @@ from mcap.writer import CompressionType, Writer
 
 from shared.errors import MdsError
 from shared.messages.base import MdsMessage
-from shared.messages.recording import ChannelSummary, RecordingSummary
+from shared.messages.recording import ChannelSummary, RecordingSummary, SegmentGap
 from shared.messages.telemetry import VehiclePosition
 
 __all__ = [
@@ -38,7 +46,9 @@ __all__ = [
     "FlightRecorder",
     "RecordedMessage",
     "RecordingError",
+    "flight_segments",
     "read_messages",
+    "segment_path",
     "summarize",
 ]
 
@@ -82,8 +92,11 @@ class FlightRecorder:
         metadata: dict[str, str] | None = None,
         chunk_size: int = 128 * 1024,
         compression: str = "zstd",
+        max_chunk_age_s: float = 1.0,
     ) -> None:
         self.path = Path(path)
+        self._max_chunk_age_s = max_chunk_age_s
+        self._chunk_started: float | None = None
         try:
             kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
             kind = kinds[compression]
@@ -142,6 +155,16 @@ class FlightRecorder:
         )
         state.sequence += 1
         self.messages += 1
+        now = time.monotonic()
+        if self._chunk_started is None:
+            self._chunk_started = now
+        elif now - self._chunk_started >= self._max_chunk_age_s:
+            self.flush()  # what a kill can take is at most this chunk
+
+    def flush(self) -> None:
+        """Finish the chunk in progress and write it out (the file stays open)."""
+        self._writer.flush()
+        self._chunk_started = None
 
     def write_message(
         self, key_expr: str, message: MdsMessage, log_time_ns: int, publish_time_ns: int | None = None
@@ -174,9 +197,6 @@ class FlightRecorder:
             "position_covariance_type": 0,
         }
         self._add(state, log_time_ns, json.dumps(fix).encode(), None)
-
-    def flush(self) -> None:
-        self._file.flush()
 
     def close(self) -> None:
         """Finish the file (summary, footer) and close it. Idempotent."""
@@ -240,12 +260,45 @@ def _stream(path: Path, reading: _Reading) -> Iterator[RecordedMessage]:
             raise
 
 
-def read_messages(path: Path | str) -> Iterator[RecordedMessage]:
-    """Every message of a recording in file order, also from a recording cut before it was finished."""
+_SEGMENT = re.compile(r"^(?P<stem>.+)\.seg(?P<n>[0-9]+)$")
+
+
+def segment_path(first: Path | str, segment: int) -> Path:
+    """The file of segment ``segment`` (1 = ``first`` itself) of the flight recorded first in ``first``."""
+    first = Path(first)
+    if segment < 1:
+        raise ValueError(f"segment {segment}: segments count from 1")
+    return first if segment == 1 else first.with_name(f"{first.stem}.seg{segment}{first.suffix}")
+
+
+def flight_segments(path: Path | str) -> list[Path]:
+    """Every segment of the flight that ``path`` (any of its segments) belongs to, first to last."""
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such recording")
-    yield from _stream(path, _Reading())
+    match = _SEGMENT.match(path.stem)
+    first = path.with_name(f"{match['stem']}{path.suffix}") if match else path
+    numbered = []
+    for candidate in first.parent.glob(f"{_glob_escape(first.stem)}.seg*{first.suffix}"):
+        found = _SEGMENT.match(candidate.stem)
+        if found and found["stem"] == first.stem and candidate.is_file():
+            numbered.append((int(found["n"]), candidate))
+    return ([first] if first.is_file() else []) + [p for _, p in sorted(numbered)]
+
+
+def _glob_escape(text: str) -> str:
+    """``text`` with the glob wildcards quoted."""
+    return re.sub(r"([*?\[])", r"[\1]", text)
+
+
+def read_messages(path: Path | str, *, whole_flight: bool = True) -> Iterator[RecordedMessage]:
+    """Every message of a recording in file order, also from a recording cut before it was finished;
+    with ``whole_flight`` every segment of its flight in turn (:func:`flight_segments`)."""
+    segments = flight_segments(path) if whole_flight else [Path(path)]
+    if not segments[0].is_file():
+        raise RecordingError(f"{segments[0]}: no such recording")
+    for segment in segments:
+        yield from _stream(segment, _Reading())
 
 
 def _mavlink_seq(frame: bytes) -> tuple[tuple[int, int], int] | None:
@@ -258,16 +311,27 @@ def _mavlink_seq(frame: bytes) -> tuple[tuple[int, int], int] | None:
 
 
 def summarize(path: Path | str) -> RecordingSummary:
-    """Channels, message counts, duration and gaps of a recording (complete or cut)."""
-    path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such recording")
-    reading = _Reading()
+    """Channels, message counts, duration and gaps of a flight's recording (complete or cut), over all
+    its segments; a sequence that starts again in a later segment (a restarted publisher) is no gap."""
+    segments = flight_segments(path)
+    readings = [_Reading() for _ in segments]
     times: dict[str, list[int]] = {}
     info: dict[str, tuple[str, str]] = {}
     seq_gaps: dict[str, int] = {}
     last_seq: dict[tuple[str, Any], int] = {}
-    for msg in _stream(path, reading):
+    bounds: list[tuple[int, int] | None] = []
+
+    def messages() -> Iterator[RecordedMessage]:
+        for segment, reading in zip(segments, readings, strict=True):
+            first = last = None
+            for msg in _stream(segment, reading):
+                first = msg.log_time_ns if first is None else min(first, msg.log_time_ns)
+                last = msg.log_time_ns if last is None else max(last, msg.log_time_ns)
+                yield msg
+            bounds.append(None if first is None or last is None else (first, last))
+            last_seq.clear()
+
+    for msg in messages():
         times.setdefault(msg.topic, []).append(msg.log_time_ns)
         info.setdefault(msg.topic, (msg.schema_name, msg.message_encoding))
         gaps = seq_gaps.setdefault(msg.topic, 0)
@@ -305,6 +369,14 @@ def summarize(path: Path | str) -> RecordingSummary:
     all_first = [c.first_ns for c in channels if c.first_ns is not None]
     all_last = [c.last_ns for c in channels if c.last_ns is not None]
     duration = (max(all_last) - min(all_first)) / 1e9 if all_first else 0.0
-    return RecordingSummary(path=str(path), complete=reading.complete, metadata=reading.metadata,
-                            messages=sum(c.messages for c in channels), duration_s=duration,
-                            channels=tuple(channels))
+    gaps = []
+    for k, (before, after) in enumerate(itertools.pairwise(bounds), start=1):
+        if before is not None and after is not None:
+            gaps.append(SegmentGap(after_segment=k, from_ns=before[1], to_ns=after[0],
+                                   seconds=max(0.0, (after[0] - before[1]) / 1e9)))
+    return RecordingSummary(path=str(segments[0]), complete=readings[-1].complete,
+                            metadata=readings[0].metadata, messages=sum(c.messages for c in channels),
+                            duration_s=duration, channels=tuple(channels),
+                            segments=tuple(str(p) for p in segments),
+                            cut_segments=sum(1 for r in readings if not r.complete),
+                            segment_gaps=tuple(gaps))

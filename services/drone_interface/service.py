@@ -9,6 +9,12 @@ MCAP file: every bus message of that vehicle and mission, the raw MAVLink stream
 
 A link that goes silent shows on the bus as the vehicle's ``lost`` state and its return as the phase it
 had; the flight goes on being recorded (the silence is a gap in the file), nothing is uploaded again.
+
+A drone interface that dies mid-flight takes the flight back when it is started again: each vehicle's
+flight is kept in ``<state_dir>/drone_interface`` (:mod:`services.drone_interface.journal`); the
+restarted process reads the mission back from the vehicle, follows the flight on, records it in the next
+segment of the same recording and hands the onboard controller its assignment again (a controller that
+still has it keeps its progress).
 """
 
 from __future__ import annotations
@@ -22,15 +28,23 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from services.drone_interface.controller import VehicleController
+from services.drone_interface.journal import FlightJournal, JournalStore
 from services.drone_interface.link import LinkError, VehicleLink
-from services.drone_interface.recording import FlightRecorder
+from services.drone_interface.recording import FlightRecorder, RecordingError, read_messages, segment_path
 from shared.bus import keys
 from shared.bus.api import Bus, Handle
 from shared.errors import InputError, MdsError
 from shared.messages.base import MdsMessage
 from shared.messages.measurement import AssignmentAck
 from shared.messages.telemetry import VehiclePosition
-from shared.messages.vehicle import ParametersRequest, VehicleCommand, VehicleCommandReply, VehicleParameters
+from shared.messages.vehicle import (
+    CameraCapture,
+    MeasurementAssignment,
+    ParametersRequest,
+    VehicleCommand,
+    VehicleCommandReply,
+    VehicleParameters,
+)
 from shared.runtime import ServiceContext, service_arg_parser
 
 __all__ = ["SERVICE", "FlightSession", "attach", "build_parser", "describe", "parse_vehicles"]
@@ -94,12 +108,29 @@ class FlightSession:
         self.last_measurement_monotonic = 0.0
 
     def start(self, mission_id: str, flight_index: int) -> Path:
-        self.stop()
+        """Begin the recording of a new flight (its first segment)."""
         stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
         path = self._folder / f"{mission_id}__{self._vehicle_id}__flight{flight_index + 1}__{stamp}.mcap"
+        return self._open(path, mission_id, {"flight_index": str(flight_index), "started_utc": stamp})
+
+    def resume(self, journal: FlightJournal) -> Path | None:
+        """Go on recording a flight taken back after a restart, in the next segment of its recording;
+        None if the journal names no recording."""
+        if journal.recording_first is None:
+            return None
+        segment = journal.recording_segments + 1
+        first = Path(journal.recording_first)
+        stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+        return self._open(segment_path(first, segment), journal.mission_id, {
+            "flight_index": str(journal.mission.flight_index), "segment": str(segment),
+            "first_segment": first.name, "started_utc": stamp,
+            "resumed": "the drone interface was restarted and took the flight back",
+        })
+
+    def _open(self, path: Path, mission_id: str, metadata: dict[str, str]) -> Path:
+        self.stop()
         recorder = FlightRecorder(path, metadata={
-            "mission_id": mission_id, "vehicle_id": self._vehicle_id, "flight_index": str(flight_index),
-            "started_utc": stamp, "link": self._link.url,
+            "mission_id": mission_id, "vehicle_id": self._vehicle_id, "link": self._link.url, **metadata,
         })
         with self._lock:
             self._recorder, self.path = recorder, path
@@ -146,26 +177,29 @@ class FlightSession:
         return None
 
 
+def _hand_assignment(bus: Bus, vehicle: str, assignment: MeasurementAssignment | None) -> str:
+    """Hand the assignment to the onboard controller (published for the recording, then confirmed);
+    what it said, for the command's reply."""
+    if assignment is None:
+        return ""
+    bus.publish(keys.vehicle_measurement_plan(vehicle), assignment)
+    try:
+        ack = bus.request(keys.measurement_assign(vehicle), assignment, AssignmentAck, timeout_s=5.0)
+    except MdsError as exc:
+        if assignment.trigger == "controller":
+            raise LinkError(f"the onboard measurement controller of vehicle {vehicle} did not take the "
+                            f"assignment: {exc}") from exc
+        return f"; onboard controller not reached ({exc})"
+    if not ack.loaded:
+        raise LinkError(f"the onboard measurement controller refused the assignment: {ack.detail}")
+    if not ack.ok:
+        return f"; onboard controller: {ack.detail}"
+    if ack.already_loaded:
+        return "; onboard controller already had it (progress kept)"
+    return f"; onboard controller has {ack.planned_captures} planned captures"
+
+
 def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSession) -> Handle:
-    def publish_assignment(command: VehicleCommand) -> str:
-        """Hand the assignment to the onboard controller (published for the recording, then confirmed)."""
-        if command.assignment is None:
-            return ""
-        vehicle = controller.vehicle_id
-        bus.publish(keys.vehicle_measurement_plan(vehicle), command.assignment)
-        try:
-            ack = bus.request(keys.measurement_assign(vehicle), command.assignment, AssignmentAck,
-                              timeout_s=5.0)
-        except MdsError as exc:
-            if command.assignment.trigger == "controller":
-                raise LinkError(f"the onboard measurement controller of vehicle {vehicle} did not take the "
-                                f"assignment: {exc}") from exc
-            return f"; onboard controller not reached ({exc})"
-        if not ack.loaded:
-            raise LinkError(f"the onboard measurement controller refused the assignment: {ack.detail}")
-        if not ack.ok:
-            return f"; onboard controller: {ack.detail}"
-        return f"; onboard controller has {ack.planned_captures} planned captures"
 
     def handle(command: VehicleCommand) -> VehicleCommandReply:
         upload_s = None
@@ -179,14 +213,15 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
                 controller.check_upload(force=command.force)  # before the recording of another flight stops
                 path = session.start(command.mission_id, command.mission.flight_index)
                 controller.recording = str(path)
+                keep = {"assignment": command.assignment, "recording_first": str(path), "recording_segments": 1}
                 try:
-                    upload_s = controller.upload(command.mission, force=command.force)
+                    upload_s = controller.upload(command.mission, force=command.force, keep=keep)
                 except MdsError:
                     session.stop()  # the file keeps the failed transfer, for the record
                     controller.recording = None
                     raise
                 detail = (f"{len(command.mission.items)} items uploaded and verified in {upload_s:.2f} s"
-                          + publish_assignment(command))
+                          + _hand_assignment(bus, controller.vehicle_id, command.assignment))
             elif command.kind == "start":
                 if command.mission_id is None:
                     raise InputError("start: the command needs mission_id")
@@ -217,12 +252,30 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
     return bus.serve(keys.vehicle_cmd(controller.vehicle_id), VehicleCommand, handle)
 
 
+def _recorded_captures(journal: FlightJournal, vehicle_id: str) -> list[tuple[int, int]]:
+    """(camera component, image index) of every capture the recording of a kept flight holds so far."""
+    if journal.recording_first is None or not Path(journal.recording_first).is_file():
+        return []
+    topic = f"/bus/{keys.vehicle_telemetry(vehicle_id, 'camera')}"
+    out = []
+    try:
+        for message in read_messages(journal.recording_first):
+            if message.topic == topic:
+                capture = CameraCapture.model_validate_json(message.data)
+                out.append((capture.camera_component, capture.image_index))
+    except (RecordingError, ValueError) as exc:  # what could be read counts; the rest is asked for again
+        _log.warning("recording of the kept flight not read whole",
+                     extra={"vehicle": vehicle_id, "error": str(exc)[:300]})
+    return out
+
+
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
     """Open a link per vehicle, serve its commands, publish its state and telemetry."""
     cfg = ctx.settings.drone_interface
     vehicles = parse_vehicles(ctx.args.vehicle, cfg.vehicles)
     folder = Path(ctx.args.recordings or cfg.recordings_dir or ctx.settings.state_dir / "recordings")
     rate_hz = ctx.args.position_rate_hz or cfg.position_rate_hz
+    journals = JournalStore(ctx.settings.state_dir / "drone_interface")
     handles: list[Handle] = []
     kinds = {"position": "position", "attitude": "attitude", "camera": "camera"}
     for vehicle_id, url in vehicles.items():
@@ -236,9 +289,32 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
             except MdsError as exc:  # the bus closing under a late message must not kill the reader
                 _log.debug("not published: %s", exc)
 
+        # a flight taken back after a restart: its next recording segment open before the vehicle is heard
+        kept = journals.load(vehicle_id)
+        recorded = _recorded_captures(kept, vehicle_id) if kept is not None else []
+        resumed_path = session.resume(kept) if kept is not None else None
         controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz,
                                        link_timeout_s=getattr(ctx.args, "link_timeout_s", 3.0),
-                                       ready_timeout_s=getattr(ctx.args, "ready_timeout_s", 10.0))
+                                       ready_timeout_s=getattr(ctx.args, "ready_timeout_s", 10.0),
+                                       journal=journals, take_back=kept, recorded_images=recorded)
+        if kept is not None and resumed_path is not None:
+            controller.recording = str(resumed_path)
+            controller.remember(recording_segments=kept.recording_segments + 1)
+
+        def resumed(c: VehicleController, verified: bool, s: FlightSession = session) -> None:
+            if not verified:  # the vehicle flies something else now: this flight is not ours any more
+                s.stop()
+                c.recording = None
+                return
+            kept = c.journal
+            try:
+                said = _hand_assignment(ctx.bus, c.vehicle_id, kept.assignment if kept else None)
+            except MdsError as exc:
+                said = f"; {exc}"
+            _log.info("assignment handed again after the restart", extra={"vehicle": c.vehicle_id,
+                                                                           "said": said.lstrip("; ")})
+
+        controller.on_resumed = resumed
 
         def flight_ended(c: VehicleController, s: FlightSession = session) -> None:
             # the last state changes of the landing go into the file too, and the onboard controller's

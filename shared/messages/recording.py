@@ -6,7 +6,7 @@ from pydantic import Field
 
 from shared.messages.base import MdsMessage
 
-__all__ = ["ChannelSummary", "RecordingSummary"]
+__all__ = ["ChannelSummary", "RecordingSummary", "SegmentGap"]
 
 
 class ChannelSummary(MdsMessage):
@@ -23,10 +23,24 @@ class ChannelSummary(MdsMessage):
     sequence_gaps: int = Field(ge=0, description="messages missing by their own sequence numbers")
 
 
-class RecordingSummary(MdsMessage):
-    """A recording's channels, counts, duration and gaps; ``complete`` is False for a cut recording."""
+class SegmentGap(MdsMessage):
+    """Time between two segments of one flight's recording: the drone interface was down (restarted)."""
 
-    SCHEMA = "mds.RecordingSummary/1"
+    after_segment: int = Field(ge=1, description="the segment the gap follows (1 = the first)")
+    from_ns: int
+    to_ns: int
+    seconds: float = Field(ge=0)
+
+
+class RecordingSummary(MdsMessage):
+    """A flight recording's channels, counts, duration and gaps, over all its segments.
+
+    A flight whose drone interface was restarted is recorded in several segments (files), the first
+    one ``path``; ``complete`` says the last segment was finished (the earlier ones end where the process
+    died: ``cut_segments``), ``segment_gaps`` how long nobody recorded. ``metadata`` is the first
+    segment's."""
+
+    SCHEMA = "mds.RecordingSummary/2"
 
     path: str
     complete: bool
@@ -34,3 +48,6 @@ class RecordingSummary(MdsMessage):
     messages: int = Field(ge=0)
     duration_s: float = Field(ge=0)
     channels: tuple[ChannelSummary, ...]
+    segments: tuple[str, ...] = Field(default=(), description="every segment's file, in order")
+    cut_segments: int = Field(default=0, ge=0, description="segments not finished (no footer)")
+    segment_gaps: tuple[SegmentGap, ...] = ()

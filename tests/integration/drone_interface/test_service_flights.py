@@ -6,6 +6,9 @@ processes, 10x) over loopback UDP through fault-injecting relays.
   nothing uploaded again, its recording shows the gap (``mds record info``) and every camera capture.
 * A link that drops mid-upload: the pilot's start flight fails naming the vehicle and the item, the
   mission stays ACCEPTED, the vehicle keeps no half mission; once the link is back a retry flies.
+* The drone interface killed (SIGKILL) mid-flight and started again takes the flight back: nothing
+  uploaded again, the flight followed to its landing, recorded on in a second segment whose gap
+  ``mds record info`` reports, every camera capture in the recording once, the journal gone after.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -81,6 +85,8 @@ class System:
     watched: dict[str, Watched]
     recordings: Path
     logs: list[Path]
+    interface: Any = None
+    restart_interface: Callable[[], Any] | None = None
 
     def ask(self, vehicle: str, command: VehicleCommand, timeout_s: float = 30.0) -> VehicleCommandReply:
         return self.bus.request(keys.vehicle_cmd(vehicle), command, VehicleCommandReply, timeout_s=timeout_s)
@@ -145,19 +151,24 @@ def system(
             )
             vehicles.append(vehicle)
             specs += ["--vehicle", f"{vehicle}=udpin:127.0.0.1:{ground}"]
-        interface = spawn(
-            "drone_interface",
-            [
-                "services.drone_interface",
-                "--instance",
-                "test",
-                *specs,
-                "--recordings",
-                str(recordings),
-                "--link-timeout-s",
-                "1.5",
-            ],
-        )
+        interface_args = [
+            "services.drone_interface",
+            "--instance",
+            "test",
+            *specs,
+            "--recordings",
+            str(recordings),
+            "--link-timeout-s",
+            "1.5",
+        ]
+        interface = spawn("drone_interface", interface_args)
+        starts = [interface]
+
+        def restart_interface() -> subprocess.Popen[bytes]:
+            starts.append(spawn(f"drone_interface{len(starts) + 1}", interface_args))
+            sys_.interface = starts[-1]
+            return starts[-1]
+
         time.sleep(0.5)
         bus = open_bus(
             BusSettings(mode="client", router_endpoints=[endpoint], listen=[], request_timeout_s=2.0)
@@ -169,14 +180,14 @@ def system(
             bus.subscribe(keys.vehicle_state(v), VehicleStatus, collect(w.statuses))
             bus.subscribe(keys.vehicle_telemetry(v, "camera"), CameraCapture, collect(w.captures))
             bus.subscribe(keys.sim_truth(v), SimTruth, collect(w.truth))
-        sys_ = System(bus, vehicles, relays, watched, recordings, logs)
+        sys_ = System(bus, vehicles, relays, watched, recordings, logs, interface, restart_interface)
         for v in vehicles:
             state: dict[str, object] = {"last": "no reply"}
 
             def connected(v: str = v, state: dict[str, object] = state) -> bool:
-                if interface.poll() is not None:
+                if sys_.interface.poll() is not None:
                     raise AssertionError(
-                        f"the drone interface exited with {interface.returncode}\n" + sys_.log_tail()
+                        f"the drone interface exited with {sys_.interface.returncode}\n" + sys_.log_tail()
                     )
                 try:
                     reply = sys_.ask(v, VehicleCommand(kind="status", requested_by="test"), timeout_s=2.0)
@@ -340,6 +351,72 @@ def test_a_link_silent_mid_flight_is_reported_survived_and_recorded(mds_env, tmp
         )
         assert repeated > 0, "no capture was lost in the cut: the camera path was not exercised"
         assert w1.last().camera_images == taken and w1.last().camera_images_missing == 0
+
+
+@pytest.mark.slow
+def test_a_drone_interface_killed_mid_flight_takes_the_flight_back(mds_env, tmp_path: Path) -> None:
+    with system(mds_env, tmp_path, count=1) as s:
+        (vehicle,) = s.vehicles
+        relay, w = s.relays[vehicle], s.watched[vehicle]
+        mission = photo_mission("m-restart", 300.0, vehicle_id=vehicle)
+        for command in (
+            VehicleCommand(kind="upload", mission_id=mission.mission_id, mission=mission, requested_by="test"),
+            VehicleCommand(kind="start", mission_id=mission.mission_id, requested_by="test"),
+        ):
+            reply = s.ask(vehicle, command)
+            assert reply.ok, reply.detail
+        first_recording = Path(reply.status.recording or "")
+        journal = Path(mds_env["MDS_STATE_DIR"]) / "drone_interface" / f"vehicle-{vehicle}.json"
+        assert json.loads(journal.read_text())["phase"] == "flying"
+
+        wait_for(lambda: (w.last().reached_seq or 0) >= 2, 60, "the first corner", w.latest)
+        os.kill(s.interface.pid, signal.SIGKILL)
+        s.interface.wait(10)
+        killed_at = time.monotonic()
+        n_killed = len(w.statuses)
+        time.sleep(1.5)  # the vehicle flies on, photographing, with nobody listening
+        s.restart_interface()
+        wait_for(
+            lambda: any("taken back" in st.detail for st in w.statuses[n_killed:]),
+            40,
+            "the restarted drone interface taking the flight back",
+            lambda: f"{w.latest()}\n{s.log_tail()}",
+        )
+        back = next(st for st in w.statuses[n_killed:] if "taken back" in st.detail)
+        print(f"taken back {time.monotonic() - killed_at:.1f} s after the kill: {back.detail}")
+        assert back.phase == "flying" and back.mission_id == "m-restart" and back.armed
+        assert back.mission_items == len(mission.items)
+        wait_for(lambda: w.phase() == "landed", 120, "the landing", lambda: f"{w.latest()}\n{s.log_tail()}")
+        assert w.last().mission_id == "m-restart"
+
+        # nothing uploaded or cleared after the restart: the mission was read back, not sent again
+        assert relay.frames(MISSION_COUNT, TO_VEHICLE, delivered=False) == 1
+        assert relay.frames(MISSION_CLEAR_ALL, TO_VEHICLE, delivered=False) == 0
+        wait_for(lambda: not journal.exists(), 60, "the journal removed once the recording closed", journal.read_text)
+
+        # the recording: two segments read as one flight, the restart reported as the gap between them
+        second = Path(w.last().recording or "")
+        assert second.name == first_recording.stem + ".seg2.mcap", (second, first_recording)
+        info = record_info(second)
+        assert info["path"] == str(first_recording) and info["segments"] == [str(first_recording), str(second)]
+        assert info["complete"] and info["cut_segments"] == 1, "the first segment was cut by the kill"
+        (gap,) = info["segment_gaps"]
+        assert 1.5 <= gap["seconds"] < 40.0, gap
+        taken = max(t.images_captured for t in w.truth)
+        recorded = sorted(
+            CameraCapture.model_validate_json(m.data).image_index
+            for m in read_messages(first_recording)
+            if m.topic == f"/bus/mds/vehicles/{vehicle}/telemetry/camera"
+        )
+        assert len(recorded) == taken > 30 and recorded == list(range(recorded[0], recorded[0] + taken)), (
+            "every capture, each once, across the two segments"
+        )
+        states = [
+            VehicleStatus.model_validate_json(m.data)
+            for m in read_messages(second, whole_flight=False)
+            if m.topic == f"/bus/mds/vehicles/{vehicle}/state"
+        ]
+        assert phases(states)[-2:] == ["flying", "landed"]
 
 
 def test_a_link_dropping_mid_upload_leaves_the_mission_accepted_and_a_retry_flies(

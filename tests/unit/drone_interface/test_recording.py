@@ -14,7 +14,14 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink2
 
-from services.drone_interface.recording import FlightRecorder, RecordingError, read_messages, summarize
+from services.drone_interface.recording import (
+    FlightRecorder,
+    RecordingError,
+    flight_segments,
+    read_messages,
+    segment_path,
+    summarize,
+)
 from shared.messages import TraceRequest, VehiclePosition
 
 
@@ -127,6 +134,81 @@ def test_recording_cut_by_sigkill_is_readable_up_to_its_last_chunk(tmp_path: Pat
     assert info.messages >= 2000, "every complete chunk is kept"
     seqs = [VehiclePosition.model_validate_json(m.data).seq for m in read_messages(path)]
     assert seqs == list(range(len(seqs))), "a prefix of the stream, in order, nothing corrupt"
+
+
+SLOW_WRITER = """
+import sys, time
+from services.drone_interface.recording import FlightRecorder
+from shared.messages import VehiclePosition
+rec = FlightRecorder(sys.argv[1])  # 128 KiB chunks: 20 messages a second fill one in minutes
+n = 0
+while True:
+    rec.write_message("mds/vehicles/1/telemetry/position", VehiclePosition(vehicle_id="1", seq=n, time_s=n*0.05,
+        latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=1.0, altitude_above_home_m=1.0,
+        velocity_ned_m_s=(0.0, 0.0, 0.0)), time.time_ns())
+    print(n, time.time_ns(), flush=True)
+    n += 1
+    time.sleep(0.05)
+"""
+
+
+def test_a_kill_loses_at_most_the_last_second_of_a_slow_stream(tmp_path: Path) -> None:
+    path = tmp_path / "slow.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, str(path)], stdout=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parents[3], env=dict(os.environ))
+    try:
+        last_ns = 0
+        deadline = time.monotonic() + 30
+        started = None
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline() if proc.stdout else ""
+            if not line.strip():
+                continue
+            n, last_ns = map(int, line.split())
+            started = started or time.monotonic()
+            if time.monotonic() - started > 4.0:
+                break
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    kept = [m.log_time_ns for m in read_messages(path)]
+    assert kept, "nothing of 4 s of messages was kept"
+    assert (last_ns - kept[-1]) / 1e9 <= 1.5, f"the kill took {(last_ns - kept[-1]) / 1e9:.1f} s of messages"
+
+
+def test_a_flight_in_segments_reads_as_one_with_the_gap_between(tmp_path: Path) -> None:
+    first = tmp_path / "m__1__flight1__20261222T000000Z.mcap"
+    s1 = FlightRecorder(first, metadata={"mission_id": "m"})  # cut: never finished (the process was killed)
+    for n in range(20):
+        s1.write_message("mds/vehicles/1/telemetry/position", position(n), 1_000_000_000 + n * 100_000_000)
+    s1.flush()
+    second = segment_path(first, 2)
+    assert second.name == "m__1__flight1__20261222T000000Z.seg2.mcap"
+    with FlightRecorder(second, metadata={"mission_id": "m", "segment": "2"}) as s2:
+        for n in range(10):  # the restarted publisher numbers from 0 again: not a sequence gap
+            s2.write_message("mds/vehicles/1/telemetry/position", position(n), 10_000_000_000 + n * 100_000_000)
+    third = segment_path(first, 3)
+    with FlightRecorder(third) as s3:
+        s3.write_message("mds/vehicles/1/telemetry/position", position(10), 20_000_000_000)
+    (tmp_path / "m__1__flight1__20261222T000000Z.segX.mcap").write_bytes(b"not a segment name")
+    (tmp_path / "m__1__flight2__20261222T000000Z.seg2.mcap").write_bytes(b"another flight")
+
+    for any_segment in (first, second, third):
+        assert flight_segments(any_segment) == [first, second, third]
+    assert len(list(read_messages(second))) == 31
+    assert len(list(read_messages(second, whole_flight=False))) == 10
+    info = summarize(third)
+    assert info.path == str(first) and info.metadata == {"mission_id": "m"}
+    assert info.segments == (str(first), str(second), str(third))
+    assert info.complete and info.cut_segments == 1 and info.messages == 31
+    assert [g.after_segment for g in info.segment_gaps] == [1, 2]
+    assert info.segment_gaps[0].seconds == pytest.approx(10.0 - 2.9)
+    assert info.segment_gaps[1].seconds == pytest.approx(20.0 - 10.9)
+    (channel,) = info.channels
+    assert channel.sequence_gaps == 0 and channel.time_gaps == 2
+    assert info.duration_s == pytest.approx(19.0)
+    with pytest.raises(ValueError, match="count from 1"):
+        segment_path(first, 0)
 
 
 def test_not_a_recording(tmp_path: Path) -> None:
