@@ -35,7 +35,7 @@ from shared.bus import keys
 from shared.bus.api import Bus, Handle
 from shared.errors import InputError, MdsError
 from shared.messages.base import MdsMessage
-from shared.messages.measurement import AssignmentAck
+from shared.messages.measurement import AssignmentAck, Measurement, MeasurementDelivery, MeasurementReceipt
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import (
     CameraCapture,
@@ -53,6 +53,10 @@ SERVICE = "drone_interface"
 
 _log = logging.getLogger(__name__)
 _vehicles: dict[str, VehicleController] = {}
+
+_MEASUREMENT_STALL_S = 30.0
+"""After a landing, the recording waits for the onboard controller's trailing measurements while it says
+more are coming, until none has come for this long (wall seconds: a render is far shorter)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -105,7 +109,10 @@ class FlightSession:
         self._recorder: FlightRecorder | None = None
         self._handles: list[Handle] = []
         self.path: Path | None = None
+        self.mission_id: str | None = None
         self.last_measurement_monotonic = 0.0
+        self.measurements_pending = 0  # what the onboard controller last said it still has to deliver
+        self._measured: set[int] = set()  # sequence numbers of the measurements recorded this flight
 
     def start(self, mission_id: str, flight_index: int) -> Path:
         """Begin the recording of a new flight (its first segment)."""
@@ -113,19 +120,22 @@ class FlightSession:
         path = self._folder / f"{mission_id}__{self._vehicle_id}__flight{flight_index + 1}__{stamp}.mcap"
         return self._open(path, mission_id, {"flight_index": str(flight_index), "started_utc": stamp})
 
-    def resume(self, journal: FlightJournal) -> Path | None:
-        """Go on recording a flight taken back after a restart, in the next segment of its recording;
-        None if the journal names no recording."""
+    def resume(self, journal: FlightJournal, measured: set[int] | None = None) -> Path | None:
+        """Go on recording a flight taken back after a restart, in the next segment of its recording
+        (``measured``: the measurement numbers its earlier segments hold); None if the journal names no
+        recording."""
         if journal.recording_first is None:
             return None
         segment = journal.recording_segments + 1
         first = Path(journal.recording_first)
         stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-        return self._open(segment_path(first, segment), journal.mission_id, {
+        path = self._open(segment_path(first, segment), journal.mission_id, {
             "flight_index": str(journal.mission.flight_index), "segment": str(segment),
             "first_segment": first.name, "started_utc": stamp,
             "resumed": "the drone interface was restarted and took the flight back",
         })
+        self._measured = set(measured or ())
+        return path
 
     def _open(self, path: Path, mission_id: str, metadata: dict[str, str]) -> Path:
         self.stop()
@@ -133,20 +143,41 @@ class FlightSession:
             "mission_id": mission_id, "vehicle_id": self._vehicle_id, "link": self._link.url, **metadata,
         })
         with self._lock:
-            self._recorder, self.path = recorder, path
+            self._recorder, self.path, self.mission_id = recorder, path, mission_id
+            self._measured = set()
+            self.measurements_pending = 0
         v = self._vehicle_id
-        patterns = [keys.vehicle_state(v), keys.vehicle_telemetry(v), keys.vehicle_measurements(v),
-                    keys.vehicle_measurement_warnings(v), keys.vehicle_measurement_plan(v), keys.sim_truth(v),
-                    keys.mission_state(mission_id)]
+        # measurements come by delivery (record_measurement), each once, not by subscription
+        patterns = [keys.vehicle_state(v), keys.vehicle_telemetry(v), keys.vehicle_measurement_warnings(v),
+                    keys.vehicle_measurement_plan(v), keys.sim_truth(v), keys.mission_state(mission_id)]
         self._handles = [self._bus.subscribe_any(p, self._on_message) for p in patterns]
         self._link.add_tap(self._on_frame)
         _log.info("recording", extra={"vehicle": v, "mission": mission_id, "path": str(path)})
         return path
 
+    def record_measurement(self, delivery: MeasurementDelivery) -> MeasurementReceipt:
+        """A measurement handed over by the onboard controller: recorded once, whatever the resends."""
+        m = delivery.measurement
+        with self._lock:
+            receipt = MeasurementReceipt(mission_id=m.mission_id, vehicle_id=m.vehicle_id, seq=m.seq,
+                                         recorded=False)
+            if m.vehicle_id != self._vehicle_id:
+                return receipt.model_copy(update={"detail": f"vehicle {m.vehicle_id}'s measurement sent to "
+                                                            f"the recorder of vehicle {self._vehicle_id}"})
+            if self._recorder is None or self.mission_id != m.mission_id:
+                now = f"mission {self.mission_id}'s" if self._recorder is not None else "none"
+                return receipt.model_copy(update={"detail": f"no recording of mission {m.mission_id} is open "
+                                                            f"on vehicle {self._vehicle_id} (now: {now})"})
+            self.last_measurement_monotonic = time.monotonic()
+            self.measurements_pending = delivery.pending
+            if m.seq in self._measured:
+                return receipt.model_copy(update={"recorded": True, "duplicate": True})
+            self._recorder.write_message(keys.vehicle_measurements(self._vehicle_id).expr, m, time.time_ns())
+            self._measured.add(m.seq)
+        return receipt.model_copy(update={"recorded": True})
+
     def _on_message(self, key_expr: str, message: MdsMessage) -> None:
         now = time.time_ns()
-        if key_expr.endswith("/measurements"):
-            self.last_measurement_monotonic = time.monotonic()
         with self._lock:
             if self._recorder is None:
                 return
@@ -252,21 +283,26 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
     return bus.serve(keys.vehicle_cmd(controller.vehicle_id), VehicleCommand, handle)
 
 
-def _recorded_captures(journal: FlightJournal, vehicle_id: str) -> list[tuple[int, int]]:
-    """(camera component, image index) of every capture the recording of a kept flight holds so far."""
+def _recorded_so_far(journal: FlightJournal, vehicle_id: str) -> tuple[list[tuple[int, int]], set[int]]:
+    """What the recording of a kept flight holds so far: (camera component, image index) of every
+    capture, and the sequence numbers of the measurements."""
+    captures: list[tuple[int, int]] = []
+    measured: set[int] = set()
     if journal.recording_first is None or not Path(journal.recording_first).is_file():
-        return []
-    topic = f"/bus/{keys.vehicle_telemetry(vehicle_id, 'camera')}"
-    out = []
+        return captures, measured
+    camera = f"/bus/{keys.vehicle_telemetry(vehicle_id, 'camera')}"
+    measurements = f"/bus/{keys.vehicle_measurements(vehicle_id)}"
     try:
         for message in read_messages(journal.recording_first):
-            if message.topic == topic:
+            if message.topic == camera:
                 capture = CameraCapture.model_validate_json(message.data)
-                out.append((capture.camera_component, capture.image_index))
-    except (RecordingError, ValueError) as exc:  # what could be read counts; the rest is asked for again
+                captures.append((capture.camera_component, capture.image_index))
+            elif message.topic == measurements:
+                measured.add(Measurement.model_validate_json(message.data).seq)
+    except (RecordingError, ValueError) as exc:  # what could be read counts; the rest comes again
         _log.warning("recording of the kept flight not read whole",
                      extra={"vehicle": vehicle_id, "error": str(exc)[:300]})
-    return out
+    return captures, measured
 
 
 def attach(ctx: ServiceContext) -> Sequence[Handle]:
@@ -291,8 +327,8 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
 
         # a flight taken back after a restart: its next recording segment open before the vehicle is heard
         kept = journals.load(vehicle_id)
-        recorded = _recorded_captures(kept, vehicle_id) if kept is not None else []
-        resumed_path = session.resume(kept) if kept is not None else None
+        recorded, measured = _recorded_so_far(kept, vehicle_id) if kept is not None else ([], set())
+        resumed_path = session.resume(kept, measured) if kept is not None else None
         controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz,
                                        link_timeout_s=getattr(ctx.args, "link_timeout_s", 3.0),
                                        ready_timeout_s=getattr(ctx.args, "ready_timeout_s", 10.0),
@@ -318,11 +354,18 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
 
         def flight_ended(c: VehicleController, s: FlightSession = session) -> None:
             # the last state changes of the landing go into the file too, and the onboard controller's
-            # measurements, which may trail the flight (rendering) until none came for 3 s (at most 60 s)
-            ended = time.monotonic()
+            # measurements, which may trail the flight (rendering): while it says more are coming and
+            # they keep coming, however long that takes; else until none came for 3 s
             time.sleep(2.0)
-            while time.monotonic() - ended < 60.0 and time.monotonic() - s.last_measurement_monotonic < 3.0:
-                time.sleep(0.5)
+            while True:
+                quiet_s = time.monotonic() - s.last_measurement_monotonic
+                if quiet_s >= (_MEASUREMENT_STALL_S if s.measurements_pending else 3.0):
+                    break
+                time.sleep(0.25)
+            if s.measurements_pending:
+                _log.warning("recording closed with measurements still to come: none came for "
+                             f"{_MEASUREMENT_STALL_S:g} s", extra={"vehicle": c.vehicle_id,
+                                                                  "pending": s.measurements_pending})
             path = s.stop()
             _log.info("flight ended", extra={"vehicle": c.vehicle_id, "recording": str(path)})
 
@@ -333,6 +376,8 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
             return c.parameter_snapshot(request.names, wait_s=3.0)  # a read under way may finish first
 
         handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest, parameters))
+        handles.append(ctx.bus.serve(keys.measurement_record(vehicle_id), MeasurementDelivery,
+                                     session.record_measurement))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

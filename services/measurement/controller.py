@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -409,6 +410,56 @@ class MeasurementController:
             self._order(slot, "autopilot", t, tuple(map(float, pos)), sol, capture.image_index)
         )
         return step
+
+    # ---------------------------------------------------------------------------- the journal
+
+    @staticmethod
+    def capture_record(order: CaptureOrder, seq: int, camera_component: int | None = None) -> dict[str, Any]:
+        """A decided capture as the journal keeps it (:meth:`restore` and :meth:`order_from_record`)."""
+        slot = order.slot
+        return {
+            "seq": seq, "slot": [slot.waypoint_index, slot.sensor_id, slot.process_id, slot.capture_index],
+            "trigger": order.trigger, "time_s": order.time_s, "position_enu_m": list(order.position_enu_m),
+            "position_std_m": order.position_std_m, "yaw_deg": order.yaw_deg, "tilt_deg": order.tilt_deg,
+            "roll_deg": order.roll_deg, "pitch_deg": order.pitch_deg, "image_index": order.image_index,
+            "camera_component": camera_component,
+        }
+
+    def _slot_of(self, record: dict[str, Any]) -> Slot:
+        wi, sensor, process, k = record["slot"]
+        for slot in self._slots.get(int(wi), ()):
+            if slot.key == (int(wi), sensor, process, int(k)):
+                return slot
+        raise ValueError(f"capture {record.get('seq')}: slot {record['slot']} is not in this assignment")
+
+    def order_from_record(self, record: dict[str, Any]) -> CaptureOrder:
+        """The capture a journal record describes, to render it again."""
+        slot = self._slot_of(record)
+        x, y, z = record["position_enu_m"]
+        return CaptureOrder(
+            slot=slot, trigger=record["trigger"], time_s=float(record["time_s"]), position_enu_m=(x, y, z),
+            position_std_m=record["position_std_m"], yaw_deg=float(record["yaw_deg"]),
+            tilt_deg=float(record["tilt_deg"]), roll_deg=record["roll_deg"], pitch_deg=record["pitch_deg"],
+            planned_targets=self.targets(slot.waypoint_index, slot.process_id),
+            image_index=record["image_index"],
+        )
+
+    def restore(self, records: Iterable[dict[str, Any]]) -> None:
+        """Take back the captures decided before a restart: their slots done, their autopilot images
+        known (a repeated report is a duplicate), the match cursor where it was."""
+        position = {int(i): k for k, i in enumerate(self.indices)}
+        for record in records:
+            slot = self._slot_of(record)
+            self.done.add(slot.key)
+            if record.get("image_index") is not None and record.get("camera_component") is not None:
+                self._images.add((int(record["camera_component"]), int(record["image_index"])))
+            if record["trigger"] == "autopilot":
+                self._cursor = max(self._cursor, position[slot.waypoint_index])
+                self._last_capture_s = max(self._last_capture_s, float(record["time_s"]))
+            progress = self.progress[slot.waypoint_index]
+            progress.within_radius = progress.yaw_coherent = progress.steady = True
+            if progress.arrival_s is None:
+                progress.arrival_s = float(record["time_s"])
 
     def progress_of(self, indices: Sequence[int]) -> list[WaypointProgress]:
         return [self.progress.get(int(i), WaypointProgress()) for i in indices]

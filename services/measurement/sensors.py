@@ -47,20 +47,25 @@ class SensorSuite:
             s.id: CameraIntrinsics.from_fov(width_px, height_px, s.horizontal_fov_deg, s.vertical_fov_deg)
             for s in mission.vehicle.sensors
         }
-        self.seq = 0
 
     def render(self, order: CaptureOrder) -> Frame:
         pose = CameraPose(order.position_enu_m, order.yaw_deg, order.tilt_deg)
         return self.renderer.render(self.intrinsics[order.slot.sensor_id], pose)
 
-    def capture(self, order: CaptureOrder, mission_id: str) -> Measurement:
-        """Render, save and describe one capture; the sequence number advances only on success."""
+    def path_of(self, order: CaptureOrder, seq: int) -> Path:
+        """The image file of capture ``seq`` (its sidecar: the same name, ``.json``)."""
+        slot = order.slot
+        return self.out_dir / f"{seq:05d}_{slot.sensor_id}_wp{slot.waypoint_index:04d}_{slot.capture_index}.png"
+
+    def capture(self, order: CaptureOrder, mission_id: str, seq: int) -> Measurement:
+        """Render, save and describe capture number ``seq`` (the files are written anew if they exist:
+        rendering is deterministic, so a capture rendered again after a restart gives the same)."""
         slot = order.slot
         frame = self.render(order)
         targets = order.planned_targets
         seen = frame.visible(np.array([t.point_enu_m for t in targets]).reshape(-1, 3)) if targets else []
-        stem = f"{self.seq:05d}_{slot.sensor_id}_wp{slot.waypoint_index:04d}_{slot.capture_index}"
-        image_path = self.out_dir / f"{stem}.png"
+        image_path = self.path_of(order, seq)
+        stem = image_path.stem
         if slot.sensor_kind == "thermal":
             save_png(image_path, frame.thermal_rgb())
             np.save(self.out_dir / f"{stem}_temperature_c.npy", frame.temperature_c.astype(np.float32))
@@ -71,7 +76,7 @@ class SensorSuite:
         measurement = Measurement(
             mission_id=mission_id,
             vehicle_id=self.vehicle_id,
-            seq=self.seq,
+            seq=seq,
             sensor_id=slot.sensor_id,
             sensor_kind=slot.sensor_kind,  # type: ignore[arg-type]
             process_id=slot.process_id,
@@ -104,5 +109,4 @@ class SensorSuite:
         tmp = image_path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(sidecar, indent=1))
         tmp.replace(image_path.with_suffix(".json"))
-        self.seq += 1
         return measurement

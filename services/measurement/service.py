@@ -11,13 +11,23 @@ items become captures it reports back over MAVLink, which reach this controller 
 
 Threads: bus callbacks only enqueue; one worker runs the controller in arrival order; one renderer
 thread renders and saves images and publishes the measurements, so slow rendering never stalls the
-navigation filter. A wall-clock watchdog (the only place wall time is used: vehicle time flows only
-with the telemetry it watches) warns once when navigation data stops and once when it resumes.
+navigation filter; one deliverer hands each measurement to the flight recorder
+(``measurement_record(V)``, served by the drone interface) and sends it again until the recorder
+acknowledges it, in order, however long the recorder or the bus is away (an outbox, as the definition
+service's for notifications; the recorder keeps one copy per sequence number). A wall-clock watchdog (the
+only place wall time is used: vehicle time flows only with the telemetry it watches) warns once when
+navigation data stops and once when it resumes.
+
+Nothing decided is lost when the process dies: the assignment and each capture the moment it is
+decided are kept on disk (:mod:`services.measurement.journal`); started again, the controller reloads
+the assignment, keeps what was done done, renders what was not rendered and delivers what was not
+delivered.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import queue
 import threading
@@ -26,10 +36,18 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from services.measurement.controller import CaptureOrder, MeasurementController, Notice, check_assignment
+from services.measurement.journal import OnboardJournal
 from services.measurement.sensors import SensorSuite
 from shared.bus import keys
 from shared.bus.api import Handle
-from shared.messages.measurement import AssignmentAck, MeasurementWarning
+from shared.errors import MdsError
+from shared.messages.measurement import (
+    AssignmentAck,
+    Measurement,
+    MeasurementDelivery,
+    MeasurementReceipt,
+    MeasurementWarning,
+)
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import CameraCapture, MeasurementAssignment, VehicleAttitude
 from shared.runtime import ServiceContext, service_arg_parser
@@ -90,7 +108,13 @@ class MeasurementNode:
         self.controller: MeasurementController | None = None
         self.suite: SensorSuite | None = None
         self._inbox: queue.Queue[tuple[str, object]] = queue.Queue(maxsize=20000)
-        self._orders: queue.Queue[tuple[CaptureOrder, str, SensorSuite] | None] = queue.Queue()
+        self._orders: queue.Queue[tuple[CaptureOrder, int, str, SensorSuite] | None] = queue.Queue()
+        self._outbox: queue.Queue[Measurement] = queue.Queue()
+        self.journal = OnboardJournal(self.out_root, vehicle_id)
+        self._next_seq = 0
+        self._undelivered = 0  # captures decided and not yet acknowledged by the recorder
+        self._count_lock = threading.Lock()
+        self.delivered = 0
         self._stop = threading.Event()
         self._last_nav_wall: float | None = None
         self._nav_lost = False
@@ -100,6 +124,7 @@ class MeasurementNode:
         self._threads = [
             threading.Thread(target=self._work, name=f"measurement-{vehicle_id}", daemon=True),
             threading.Thread(target=self._render, name=f"measurement-render-{vehicle_id}", daemon=True),
+            threading.Thread(target=self._deliver, name=f"measurement-deliver-{vehicle_id}", daemon=True),
         ]
         for t in self._threads:
             t.start()
@@ -167,11 +192,19 @@ class MeasurementNode:
         if self.controller is not None and self.controller.assignment == assignment:
             return  # the same assignment again (publish and query both delivered it): keep the progress
         controller = MeasurementController(assignment, carried_sensor_ids=self.carried)
-        out = self.out_root / assignment.mission_id / self.vehicle_id
+        out = self.journal.folder(assignment.mission_id)
         self.suite = SensorSuite(
             assignment.mission, self.vehicle_id, out, width_px=self.size[0], height_px=self.size[1]
         )
+        self.journal.begin(assignment)
+        records = self.journal.captures(assignment.mission_id)  # kept from before a restart, if any
+        controller.restore(records)
         self.controller = controller
+        self._next_seq = max((int(r["seq"]) for r in records), default=-1) + 1
+        with self._count_lock:
+            self._undelivered = 0
+        if records:
+            self._take_back(controller, records, self.suite)
         self._warned_no_assignment = False
         for notice in controller.check.notices:
             self._warn(notice, assignment.mission_id)
@@ -187,6 +220,32 @@ class MeasurementNode:
                 "out": str(out),
             },
         )
+
+    def _take_back(self, controller: MeasurementController, records: list[dict], suite: SensorSuite) -> None:
+        """After a restart: render the captures decided and not rendered, deliver those not delivered."""
+        mission_id = controller.assignment.mission_id
+        delivered = self.journal.delivered(mission_id)
+        rendered = redo = 0
+        for record in records:
+            seq = int(record["seq"])
+            if seq in delivered:
+                continue
+            self._count(+1)
+            order = controller.order_from_record(record)
+            sidecar = suite.path_of(order, seq).with_suffix(".json")
+            try:
+                fields = json.loads(sidecar.read_text(encoding="utf-8"))
+                measurement = Measurement.model_validate(
+                    {k: v for k, v in fields.items() if k in Measurement.model_fields})
+            except (OSError, ValueError):  # not rendered (or cut while written): render it again
+                self._orders.put((order, seq, mission_id, suite))
+                redo += 1
+                continue
+            self._outbox.put(measurement)
+            rendered += 1
+        _log.warning("assignment taken back after a restart",
+                     extra={"mission_id": mission_id, "captures_decided": len(records),
+                            "delivered": len(delivered), "to_deliver": rendered, "to_render": redo})
 
     def _handle(self, kind: str, message: object) -> None:
         if kind == "assignment":
@@ -219,8 +278,15 @@ class MeasurementNode:
         for notice in step.notices:
             self._warn(notice)
         assert self.suite is not None
+        mission_id = ctrl.assignment.mission_id
+        component = message.camera_component if kind == "camera" else None  # type: ignore[attr-defined]
         for order in step.orders:
-            self._orders.put((order, ctrl.assignment.mission_id, self.suite))
+            seq = self._next_seq
+            self._next_seq += 1
+            # kept before it is rendered: a capture decided is never decided again, even after a kill
+            self.journal.note_capture(mission_id, ctrl.capture_record(order, seq, component))
+            self._count(+1)
+            self._orders.put((order, seq, mission_id, self.suite))
 
     def _watchdog(self) -> None:
         last = self._last_nav_wall
@@ -240,6 +306,12 @@ class MeasurementNode:
             )
 
     def _work(self) -> None:
+        try:
+            kept = self.journal.current()
+            if kept is not None:  # started again after a stop or a kill: the flight goes on
+                self._load(kept)
+        except Exception:
+            _log.exception("the kept assignment could not be taken back")
         while not self._stop.is_set():
             try:
                 kind, message = self._inbox.get(timeout=0.2)
@@ -271,12 +343,14 @@ class MeasurementNode:
             if item is None:
                 self._orders.task_done()
                 return
-            order, mission_id, suite = item
+            order, seq, mission_id, suite = item
             try:
-                measurement = suite.capture(order, mission_id)
+                measurement = suite.capture(order, mission_id, seq)
                 self.bus.publish(keys.vehicle_measurements(self.vehicle_id), measurement)  # type: ignore[attr-defined]
                 self.measurements += 1
+                self._outbox.put(measurement)
             except Exception as exc:
+                self._count(-1)  # never to be delivered: the recorder is not told to wait for it
                 _log.exception("a simulated capture failed")
                 try:
                     self._warn(
@@ -292,11 +366,59 @@ class MeasurementNode:
             finally:
                 self._orders.task_done()
 
+    def _count(self, change: int) -> None:
+        with self._count_lock:
+            self._undelivered = max(0, self._undelivered + change)
+
+    def _deliver(self) -> None:
+        """Hand each measurement to the flight recorder, in order, again and again until it answers."""
+        key = keys.measurement_record(self.vehicle_id)
+        while not self._stop.is_set():
+            try:
+                measurement = self._outbox.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            wait_s, failing = 0.2, False
+            while not self._stop.is_set():
+                delivery = MeasurementDelivery(measurement=measurement, pending=max(0, self._undelivered - 1))
+                try:
+                    receipt = self.bus.request(key, delivery, MeasurementReceipt, timeout_s=5.0)  # type: ignore[attr-defined]
+                except MdsError as exc:
+                    if not failing:
+                        _log.warning("measurement not delivered to the flight recorder: trying again",
+                                     extra={"seq": measurement.seq, "error": str(exc)})
+                        failing = True
+                    self._stop.wait(wait_s)
+                    wait_s = min(5.0, wait_s * 2)
+                    continue
+                try:
+                    self.journal.note_delivered(measurement.mission_id, measurement.seq)
+                except OSError as exc:  # delivered all the same; a restart would deliver it once more
+                    _log.error("delivery not kept", extra={"seq": measurement.seq, "error": str(exc)})
+                self._count(-1)
+                self.delivered += 1
+                if failing:
+                    _log.warning("the flight recorder has measurements again", extra={"seq": measurement.seq})
+                if not receipt.recorded:
+                    _log.warning("the flight recorder could not record a measurement",
+                                 extra={"seq": measurement.seq, "detail": receipt.detail})
+                break
+            self._outbox.task_done()
+
     def drain(self, timeout_s: float = 10.0) -> bool:
         """Wait until every queued input and capture is processed (tests); False on timeout."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self._inbox.unfinished_tasks == 0 and self._orders.unfinished_tasks == 0:
+                return True
+            time.sleep(0.02)
+        return False
+
+    def drain_deliveries(self, timeout_s: float = 10.0) -> bool:
+        """Wait until every measurement is rendered and acknowledged by the recorder; False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.drain(max(0.0, deadline - time.monotonic())) and self._outbox.unfinished_tasks == 0:
                 return True
             time.sleep(0.02)
         return False

@@ -61,6 +61,7 @@ __all__ = [
     "sim_truth",
     "validate_id",
     "measurement_assign",
+    "measurement_record",
     "vehicle_cmd",
     "vehicle_measurement_plan",
     "vehicle_measurement_warnings",
@@ -220,6 +221,11 @@ def notifications_pilots() -> Key:
 def measurement_assign(vehicle_id: str) -> Key:
     """Queryable of the onboard measurement controller: an assignment in, its ack out."""
     return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurement_assign")
+
+
+def measurement_record(vehicle_id: str) -> Key:
+    """Queryable of the drone interface's flight recorder: a MeasurementDelivery in, a receipt out."""
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "measurement_record")
 
 
 def vehicle_measurement_warnings(vehicle_id: str = ANY) -> Key:

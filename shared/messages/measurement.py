@@ -23,6 +23,8 @@ __all__ = [
     "AssignmentAck",
     "CoverageReport",
     "Measurement",
+    "MeasurementDelivery",
+    "MeasurementReceipt",
     "MeasurementWarning",
     "PointCoverage",
     "sampling_point_id",
@@ -103,6 +105,34 @@ class Measurement(MdsMessage):
     height_px: int = Field(gt=0)
     file_path: str = Field(description="the image (PNG); its georeference sidecar is the same name .json")
     image_index: int | None = Field(default=None, description="the autopilot's image index (autopilot path)")
+
+
+class MeasurementDelivery(MdsMessage):
+    """A measurement handed to the flight recorder, until it answers (the controller's outbox).
+
+    The same measurement may come again (a receipt lost, a restart): the recorder keeps it once, by
+    ``(mission_id, seq)``. ``pending``: captures the controller has taken and not yet delivered, this
+    one excluded, so the recorder knows more are coming (rendering may trail the flight).
+    """
+
+    SCHEMA = "mds.MeasurementDelivery/1"
+
+    measurement: Measurement
+    pending: int = Field(ge=0)
+
+
+class MeasurementReceipt(MdsMessage):
+    """The recorder's answer to a :class:`MeasurementDelivery`: ``recorded`` (now or before:
+    ``duplicate``), or not, and why (no recording of that mission is open)."""
+
+    SCHEMA = "mds.MeasurementReceipt/1"
+
+    mission_id: str
+    vehicle_id: str
+    seq: int = Field(ge=0)
+    recorded: bool
+    duplicate: bool = False
+    detail: str = ""
 
 
 class MeasurementWarning(MdsMessage):

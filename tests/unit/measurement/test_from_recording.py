@@ -25,7 +25,7 @@ def test_coverage_of_a_recorded_flight_with_one_unreachable_waypoint(make_assign
     for position, attitude in zip(flight.positions, flight.attitudes, strict=True):
         controller.on_attitude(attitude)
         for order in controller.on_position(position).orders:
-            measurements.append(rig.capture(order, assignment.mission_id))
+            measurements.append(rig.capture(order, assignment.mission_id, len(measurements)))
     path = tmp_path / "flight.mcap"
     with FlightRecorder(path) as recorder:
         recorder.write_message("mds/vehicles/1/measurement_plan", assignment, 1)
