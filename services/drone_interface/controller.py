@@ -51,6 +51,7 @@ from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import (
     CameraCapture,
+    FlightCaptures,
     FlightPhase,
     VehicleAttitude,
     VehicleParameters,
@@ -108,9 +109,9 @@ class VehicleController:
         Where the flight under way is kept, to be taken back by a controller created after a crash
         (None: nothing kept).
     take_back
-        The kept flight to take back (default: the one ``journal`` holds), and ``recorded_images``
-        the (camera component, image index) its recording holds already: only the others are asked for
-        again. Both are in place before the first message from the vehicle is handled.
+        The kept flight to take back (default: the one ``journal`` holds), and ``recorded_captures``
+        the camera captures its recording holds already: only the others are asked for again. Both are
+        in place before the first message from the vehicle is handled.
     """
 
     def __init__(
@@ -125,7 +126,7 @@ class VehicleController:
         parameters_timeout_s: float = 60.0,
         journal: JournalStore | None = None,
         take_back: FlightJournal | None = None,
-        recorded_images: Sequence[tuple[int, int]] = (),
+        recorded_captures: Sequence[CameraCapture] = (),
     ) -> None:
         self.vehicle_id = vehicle_id
         self.link = link
@@ -165,6 +166,7 @@ class VehicleController:
         self._verify_aboard = 0  # read-backs still to try after a link loss
         self.cameras: set[int] = set()
         self.captures = CaptureLedger()
+        self.flight_captures: list[CameraCapture] = []  # this flight's, as published (for the asking)
         self._want_capture_status = False
         self._was_airborne = False
         self._last_text: tuple[float, str] | None = None
@@ -184,8 +186,9 @@ class VehicleController:
             take_back = journal.load(vehicle_id)
         self._take_back(take_back)
         if take_back is not None:
-            for component, index in recorded_images:
-                self.captures.add(component, index)
+            for capture in recorded_captures:
+                if self.captures.add(capture.camera_component, capture.image_index):
+                    self.flight_captures.append(capture)
         self._stop = threading.Event()
         self._recover = threading.Event()
         link.add_listener(self._on_message)
@@ -491,13 +494,23 @@ class VehicleController:
             return  # a repeat (answer to a request that crossed the original) or an earlier flight's image
         if gap:
             self._recover.set()
-        self._publish("camera", CameraCapture(
+        capture = CameraCapture(
             vehicle_id=self.vehicle_id, camera_component=component, image_index=msg.image_index,
             time_s=msg.time_boot_ms / 1000.0, latitude_deg=msg.lat / 1e7, longitude_deg=msg.lon / 1e7,
             altitude_amsl_m=msg.alt / 1000.0,
             altitude_above_home_m=msg.relative_alt / 1000.0,
             success=msg.capture_result == 1,
-        ))
+        )
+        with self._lock:
+            self.flight_captures.append(capture)
+        self._publish("camera", capture)
+
+    def captures_after(self, after_index: dict[int, int]) -> FlightCaptures:
+        """This flight's captures past ``after_index`` (per camera component; a camera not named: all)."""
+        with self._lock:
+            captures = tuple(c for c in self.flight_captures
+                             if c.image_index > after_index.get(c.camera_component, -1))
+            return FlightCaptures(vehicle_id=self.vehicle_id, mission_id=self.mission_id, captures=captures)
 
     def _check_flight_end(self) -> None:
         with self._lock:
@@ -632,6 +645,7 @@ class VehicleController:
         baselines = {component: self._capture_status(component) for component in sorted(self.cameras)}
         with self._lock:
             self.captures.start_flight(baselines)
+            self.flight_captures = []
 
     # -- the journal: a flight kept across a restart -------------------------------------------------
     def remember(self, **fields: Any) -> None:

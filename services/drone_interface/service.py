@@ -39,6 +39,7 @@ from shared.messages.measurement import AssignmentAck, Measurement, MeasurementD
 from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import (
     CameraCapture,
+    CapturesRequest,
     MeasurementAssignment,
     ParametersRequest,
     VehicleCommand,
@@ -283,10 +284,10 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
     return bus.serve(keys.vehicle_cmd(controller.vehicle_id), VehicleCommand, handle)
 
 
-def _recorded_so_far(journal: FlightJournal, vehicle_id: str) -> tuple[list[tuple[int, int]], set[int]]:
-    """What the recording of a kept flight holds so far: (camera component, image index) of every
-    capture, and the sequence numbers of the measurements."""
-    captures: list[tuple[int, int]] = []
+def _recorded_so_far(journal: FlightJournal, vehicle_id: str) -> tuple[list[CameraCapture], set[int]]:
+    """What the recording of a kept flight holds so far: every camera capture, and the sequence numbers
+    of the measurements."""
+    captures: list[CameraCapture] = []
     measured: set[int] = set()
     if journal.recording_first is None or not Path(journal.recording_first).is_file():
         return captures, measured
@@ -295,8 +296,7 @@ def _recorded_so_far(journal: FlightJournal, vehicle_id: str) -> tuple[list[tupl
     try:
         for message in read_messages(journal.recording_first):
             if message.topic == camera:
-                capture = CameraCapture.model_validate_json(message.data)
-                captures.append((capture.camera_component, capture.image_index))
+                captures.append(CameraCapture.model_validate_json(message.data))
             elif message.topic == measurements:
                 measured.add(Measurement.model_validate_json(message.data).seq)
     except (RecordingError, ValueError) as exc:  # what could be read counts; the rest comes again
@@ -332,7 +332,7 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         controller = VehicleController(vehicle_id, link, publish, position_rate_hz=rate_hz,
                                        link_timeout_s=getattr(ctx.args, "link_timeout_s", 3.0),
                                        ready_timeout_s=getattr(ctx.args, "ready_timeout_s", 10.0),
-                                       journal=journals, take_back=kept, recorded_images=recorded)
+                                       journal=journals, take_back=kept, recorded_captures=recorded)
         if kept is not None and resumed_path is not None:
             controller.recording = str(resumed_path)
             controller.remember(recording_segments=kept.recording_segments + 1)
@@ -378,6 +378,8 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest, parameters))
         handles.append(ctx.bus.serve(keys.measurement_record(vehicle_id), MeasurementDelivery,
                                      session.record_measurement))
+        handles.append(ctx.bus.serve(keys.vehicle_captures(vehicle_id), CapturesRequest,
+                                     lambda r, c=controller: c.captures_after(r.after_index)))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

@@ -18,6 +18,12 @@ service's for notifications; the recorder keeps one copy per sequence number). A
 only place wall time is used: vehicle time flows only with the telemetry it watches) warns once when
 navigation data stops and once when it resumes.
 
+Autopilot captures heard by no one (this process down, the router down: telemetry events published
+meanwhile are gone) are asked of the drone interface (``vehicle_captures(V)``: the flight's captures as
+it published them) after a restart, when image numbers jump, when telemetry comes back after a silence,
+and every ``RECONCILE_S`` while captures are pending; those not yet seen go through the controller as
+if they had just come.
+
 Nothing decided is lost when the process dies: the assignment and each capture the moment it is
 decided are kept on disk (:mod:`services.measurement.journal`); started again, the controller reloads
 the assignment, keeps what was done done, renders what was not rendered and delivers what was not
@@ -49,15 +55,24 @@ from shared.messages.measurement import (
     MeasurementWarning,
 )
 from shared.messages.telemetry import VehiclePosition
-from shared.messages.vehicle import CameraCapture, MeasurementAssignment, VehicleAttitude
+from shared.messages.vehicle import (
+    CameraCapture,
+    CapturesRequest,
+    FlightCaptures,
+    MeasurementAssignment,
+    VehicleAttitude,
+)
 from shared.runtime import ServiceContext, service_arg_parser
 
-__all__ = ["SERVICE", "MeasurementNode", "attach", "build_parser", "describe"]
+__all__ = ["RECONCILE_S", "SERVICE", "MeasurementNode", "attach", "build_parser", "describe"]
 
 SERVICE = "measurement"
 
 _log = logging.getLogger(__name__)
 _described = {"text": "measurement: no assignment"}
+
+RECONCILE_S = 10.0
+"""Wall seconds between two askings for the autopilot captures this controller may have missed."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,6 +131,10 @@ class MeasurementNode:
         self._count_lock = threading.Lock()
         self.delivered = 0
         self._stop = threading.Event()
+        self._reconcile = threading.Event()
+        self._images_lock = threading.Lock()
+        self._images_seen: set[tuple[int, int]] = set()  # (camera component, image index), this assignment
+        self.replayed = 0
         self._last_nav_wall: float | None = None
         self._nav_lost = False
         self._warned_no_assignment = False
@@ -125,6 +144,7 @@ class MeasurementNode:
             threading.Thread(target=self._work, name=f"measurement-{vehicle_id}", daemon=True),
             threading.Thread(target=self._render, name=f"measurement-render-{vehicle_id}", daemon=True),
             threading.Thread(target=self._deliver, name=f"measurement-deliver-{vehicle_id}", daemon=True),
+            threading.Thread(target=self._reconciler, name=f"measurement-captures-{vehicle_id}", daemon=True),
         ]
         for t in self._threads:
             t.start()
@@ -203,6 +223,11 @@ class MeasurementNode:
         self._next_seq = max((int(r["seq"]) for r in records), default=-1) + 1
         with self._count_lock:
             self._undelivered = 0
+        with self._images_lock:
+            self._images_seen = {(int(r["camera_component"]), int(r["image_index"])) for r in records
+                                 if r.get("camera_component") is not None and r.get("image_index") is not None}
+        if assignment.trigger == "autopilot":
+            self._reconcile.set()  # captures may have come before it (or while this process was down)
         if records:
             self._take_back(controller, records, self.suite)
         self._warned_no_assignment = False
@@ -255,6 +280,7 @@ class MeasurementNode:
             self._last_nav_wall = time.monotonic()
             if self._nav_lost:
                 self._nav_lost = False
+                self._reconcile.set()  # what was said meanwhile may not have reached this process
                 self._warn(Notice("navigation_resumed", "position data is arriving again", message.time_s))  # type: ignore[attr-defined]
         ctrl = self.controller
         if ctrl is None:
@@ -274,12 +300,24 @@ class MeasurementNode:
         elif kind == "attitude":
             step = ctrl.on_attitude(message)  # type: ignore[arg-type]
         else:
+            image = (message.camera_component, message.image_index)  # type: ignore[attr-defined]
+            with self._images_lock:
+                known = image in self._images_seen
+                jump = not known and not any((image[0], i) in self._images_seen
+                                             for i in range(image[1] - 1, image[1]))
+                self._images_seen.add(image)
+            if known and kind == "camera_replay":
+                return  # came live meanwhile
+            if jump and len(self._images_seen) > 1:
+                self._reconcile.set()  # the image before it was not heard
+            if kind == "camera_replay":
+                self.replayed += 1
             step = ctrl.on_camera(message)  # type: ignore[arg-type]
         for notice in step.notices:
             self._warn(notice)
         assert self.suite is not None
         mission_id = ctrl.assignment.mission_id
-        component = message.camera_component if kind == "camera" else None  # type: ignore[attr-defined]
+        component = message.camera_component if kind.startswith("camera") else None  # type: ignore[attr-defined]
         for order in step.orders:
             seq = self._next_seq
             self._next_seq += 1
@@ -365,6 +403,32 @@ class MeasurementNode:
                     _log.exception("could not publish the warning")
             finally:
                 self._orders.task_done()
+
+    def _reconciler(self) -> None:
+        """Ask the drone interface for the flight's captures and pass on those this controller missed."""
+        while not self._stop.is_set():
+            asked = self._reconcile.wait(RECONCILE_S)
+            self._reconcile.clear()
+            ctrl = self.controller
+            if self._stop.is_set() or ctrl is None or ctrl.assignment.trigger != "autopilot":
+                continue
+            if not asked and ctrl.finished:
+                continue
+            try:
+                flight = self.bus.request(keys.vehicle_captures(self.vehicle_id), CapturesRequest(),  # type: ignore[attr-defined]
+                                          FlightCaptures, timeout_s=5.0)
+            except MdsError as exc:
+                _log.info("flight captures not asked: %s", exc)
+                continue
+            if flight.mission_id not in (None, ctrl.assignment.mission_id):
+                continue  # the vehicle flies another mission than the one assigned here
+            with self._images_lock:
+                missed = [c for c in flight.captures if (c.camera_component, c.image_index) not in self._images_seen]
+            for capture in sorted(missed, key=lambda c: (c.time_s, c.image_index)):
+                self.offer("camera_replay", capture)
+            if missed:
+                _log.warning("autopilot captures not heard live, taken from the drone interface",
+                             extra={"count": len(missed), "mission_id": ctrl.assignment.mission_id})
 
     def _count(self, change: int) -> None:
         with self._count_lock:

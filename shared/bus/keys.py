@@ -62,6 +62,7 @@ __all__ = [
     "validate_id",
     "measurement_assign",
     "measurement_record",
+    "vehicle_captures",
     "vehicle_cmd",
     "vehicle_measurement_plan",
     "vehicle_measurement_warnings",
@@ -195,6 +196,11 @@ def vehicle_cmd(vehicle_id: str) -> Key:
 def vehicle_parameters(vehicle_id: str = ANY) -> Key:
     """Queryable of the drone interface: the vehicle's autopilot parameters as read from it."""
     return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "parameters")
+
+
+def vehicle_captures(vehicle_id: str) -> Key:
+    """Queryable of the drone interface: the camera captures of the vehicle's flight under way."""
+    return _key("vehicles", validate_id(vehicle_id, "vehicle id"), "captures")
 
 
 def vehicle_measurements(vehicle_id: str = ANY) -> Key:

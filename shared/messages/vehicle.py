@@ -18,6 +18,8 @@ from shared.messages.plan import FlightPlan, MeasurementPlan
 
 __all__ = [
     "CameraCapture",
+    "CapturesRequest",
+    "FlightCaptures",
     "FlightPhase",
     "MeasurementAssignment",
     "ParametersRequest",
@@ -103,6 +105,26 @@ class CameraCapture(MdsMessage):
     altitude_amsl_m: float
     altitude_above_home_m: float
     success: bool
+
+
+class CapturesRequest(MdsMessage):
+    """Ask the drone interface for the camera captures of the flight under way (queryable
+    ``mds/vehicles/<id>/captures``): per camera component, only those after ``after_index`` (the
+    asker has every image up to it); a camera not named: all of its images this flight."""
+
+    SCHEMA = "mds.CapturesRequest/1"
+
+    after_index: dict[int, int] = Field(default_factory=dict)
+
+
+class FlightCaptures(MdsMessage):
+    """The camera captures of a vehicle's flight under way (or last flown), in the order they came."""
+
+    SCHEMA = "mds.FlightCaptures/1"
+
+    vehicle_id: str
+    mission_id: str | None = None
+    captures: tuple[CameraCapture, ...] = ()
 
 
 class VehicleCommand(MdsMessage):

@@ -140,3 +140,53 @@ def test_assignment_for_a_sensor_not_carried_warns_and_never_crashes(make_assign
     assert "unknown_sensor" in codes
     assert codes.count("navigation_lost") == 1 and codes.count("navigation_resumed") == 1
     assert "render_failed" in codes or "unplanned_capture" in codes
+
+
+def test_autopilot_captures_missed_live_are_asked_for_and_taken_once(make_assignment, tmp_path: Path) -> None:
+    """Captures published while nobody listened (this process down, the router down) come from the
+    drone interface's list of the flight's captures: every planned one measured once, none twice."""
+    from services.measurement.controller import MeasurementController
+    from shared.messages.vehicle import CameraCapture, CapturesRequest, FlightCaptures
+
+    a = make_assignment(trigger="autopilot")
+    frame = MeasurementController(a).frame
+    captures, index, t = [], 0, 100.0
+    for item in a.measurement_plan.items:
+        wp = np.array(a.flight_plan.waypoints[item.waypoint_index].position_enu_m)
+        for _ in range(sum(x.captures for x in item.actions)):
+            t += 0.5
+            lat, lon, alt = frame.enu_to_geodetic(wp)
+            captures.append(CameraCapture(vehicle_id="1", camera_component=100, image_index=index, time_s=t,
+                                          latitude_deg=float(lat), longitude_deg=float(lon),
+                                          altitude_amsl_m=float(alt), altitude_above_home_m=float(wp[2]),
+                                          success=True))
+            index += 1
+    asked: list[CapturesRequest] = []
+
+    def flight_captures(request: CapturesRequest) -> FlightCaptures:
+        asked.append(request)
+        return FlightCaptures(vehicle_id="1", mission_id=a.mission_id, captures=tuple(captures))
+
+    with InMemoryBus() as bus:
+        got = _collect(bus, keys.vehicle_measurements("1"), Measurement)
+        warnings = _collect(bus, keys.vehicle_measurement_warnings("1"), MeasurementWarning)
+        bus.serve(keys.vehicle_captures("1"), CapturesRequest, flight_captures)
+        node = MeasurementNode(bus, "1", tmp_path / "meas", width_px=64, height_px=48)
+        try:
+            node.offer("assignment", a)
+            for c in captures[:3] + captures[5:6]:  # heard live: the first three, then a jump past 3 and 4
+                node.offer("camera", c)
+            deadline = time.monotonic() + 30
+            while node.measurements < len(captures) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert node.drain(10)
+            time.sleep(0.3)
+        finally:
+            node.close()
+        measurements = _drain(got)
+        notes = _drain(warnings)
+    assert asked, "the drone interface was never asked"
+    assert len(measurements) == a.measurement_plan.total_captures == len(captures)
+    assert sorted(m.image_index for m in measurements) == list(range(len(captures))), "each image once"
+    assert node.replayed == len(captures) - 4
+    assert not [w for w in notes if w.code in ("duplicate_capture", "unplanned_capture")], notes
