@@ -71,6 +71,27 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, what: str, last: Call
     raise DeadlineError(what, timeout_s, last())
 
 
+def _wait_progress(done: Callable[[], bool], progress: Callable[[], object], stall_s: float, what: str,
+                   last: Callable[[], str]) -> None:
+    """Wait until ``done()``, for as long as ``progress()`` keeps changing: :class:`DeadlineError` once it
+    stood still for ``stall_s`` (a busy machine is slow, not stuck)."""
+    seen, since = progress(), time.monotonic()
+    while not done():
+        now = progress()
+        if now != seen:
+            seen, since = now, time.monotonic()
+        elif time.monotonic() - since >= stall_s:
+            raise DeadlineError(what, stall_s, last())
+        time.sleep(0.2)
+
+
+def _recording_progress(first_segment: Path) -> object:
+    """What grows while a flight's recording is still being written: its segments' names and sizes."""
+    folder = first_segment.parent
+    return tuple(sorted((p.name, p.stat().st_size) for p in folder.glob(f"{first_segment.stem}*.mcap")
+                        if p.is_file()))
+
+
 def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[], None],
              trace: Callable[[], None]) -> int:
     """Run the demo; ``start``/``stop``/``trace`` are the CLI's ``mds up``/``mds down``/``mds trace``."""
@@ -206,8 +227,11 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
 
         recording = Path(final.recording or "")
         _step(f"the recording ({recording.name})")
-        _wait(lambda: recording.is_file() and summarize(recording).complete, 20,
-              "the recording was not finished", lambda: str(recording))
+        # the drone interface closes it once the onboard controller's trailing measurements are in:
+        # waited for while the file grows (rendering on a busy machine takes as long as it takes)
+        _wait_progress(lambda: recording.is_file() and summarize(recording).complete,
+                       lambda: _recording_progress(recording), 60, "the recording stopped growing unfinished",
+                       lambda: str(recording))
         info = summarize(recording)
         print(f"{info.messages} messages over {info.duration_s:.1f} s on {len(info.channels)} channels")
         for channel in info.channels:

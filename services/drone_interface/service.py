@@ -174,6 +174,7 @@ class FlightSession:
             if m.seq in self._measured:
                 return receipt.model_copy(update={"recorded": True, "duplicate": True})
             self._recorder.write_message(keys.vehicle_measurements(self._vehicle_id).expr, m, time.time_ns())
+            self._recorder.flush()  # in the file before the receipt says so: a kill now loses nothing acked
             self._measured.add(m.seq)
         return receipt.model_copy(update={"recorded": True})
 

@@ -16,8 +16,11 @@ Two trigger paths (``MeasurementAssignment.trigger``, paper 3.5):
     inspection waypoint within ``acceptance_radius_m`` plus three GPS sigmas, in flight order from the
     last matched one (the autopilot takes a waypoint's captures before flying on; close waypoints lie
     within the estimate's error of each other, so the nearest would often be the next one), and fills its
-    next pending capture slot. A capture older than the last matched one (re-requested after it was
-    missed) goes to the nearest pending waypoint instead. Its image index is remembered, so a repeated
+    next pending capture slot. When image numbers jump (images taken and not heard: this process or the
+    bus was down, a report lost), the slots of the images in between are held for them. A capture
+    older than the last matched one (asked for again, heard only later) was taken between the captures
+    matched just before and just after it in time, so it goes to the first close waypoint between theirs
+    with a held slot, else a free one (the nearest if there is none). Its image index is remembered, so a repeated
     report is a ``duplicate_capture``; a capture that fits no pending slot is an ``unplanned_capture``.
     Captures are attributed to the plan's sensors in plan order (by due offset, then action order),
     whichever camera component took them.
@@ -34,6 +37,7 @@ sentence) in the returned :class:`Step`.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -233,6 +237,9 @@ class MeasurementController:
         self.active: int | None = None
         self._cursor = 0
         self._last_capture_s = -math.inf
+        self._matched: list[tuple[float, int]] = []  # (time, waypoint position in indices), time order
+        self._last_image: dict[int, int] = {}  # camera component -> highest image index matched
+        self._held_slots: set[tuple[int, str, str, int]] = set()  # kept for captures taken, not yet heard
         self._images: set[tuple[int, int]] = set()
 
     # ---------------------------------------------------------------------------------- queries
@@ -377,13 +384,49 @@ class MeasurementController:
             [capture.latitude_deg, capture.longitude_deg, capture.altitude_amsl_m]
         )
         radius = self.assignment.acceptance_radius_m + 3.0 * self.filter.config.gps_horizontal_std_m
-        pending = np.array([bool(self.pending(int(i))) for i in self.indices], dtype=bool)
         dist = np.linalg.norm(self._positions - pos, axis=1) if len(self.indices) else np.zeros(0)
-        near = pending & (dist <= radius)
-        ahead = near & (np.arange(len(self.indices)) >= self._cursor)
-        in_order = ahead.any() and t >= self._last_capture_s
-        choice = ahead if ahead.any() else near
-        if not choice.any():
+        close = dist <= radius
+        order = np.arange(len(self.indices))
+        free = np.array([bool(self._free(int(i))) for i in self.indices], dtype=bool)
+        held = np.array([bool(self._held(int(i))) for i in self.indices], dtype=bool)
+        slot = None
+        last = self._last_image.get(capture.camera_component)
+        if t >= self._last_capture_s:
+            # in flight order: the first close waypoint from the cursor on with a free slot, not the
+            # nearest (close waypoints lie within the estimate's error of each other); when images before
+            # this one were taken and not heard (yet), their slots are held for them first
+            unheard = capture.image_index - last - 1 if last is not None else 0
+            target = self._hold(unheard) if unheard > 0 else None
+            if target is not None and close[target]:
+                k = target
+            else:
+                ahead = np.flatnonzero(free & close & (order >= self._cursor))
+                anywhere = np.flatnonzero(free & close)  # behind the cursor: the nearest
+                k = (int(ahead[0]) if len(ahead) else
+                     int(anywhere[np.argmin(dist[anywhere])]) if len(anywhere) else -1)
+            if k >= 0:
+                slot = self._free(int(self.indices[k]))[0]
+        else:
+            # a late capture (asked for again, or heard only after later ones): taken between the captures
+            # matched just before and just after it in time, so at a waypoint between theirs: a held slot
+            # first, else a free one; else the nearest waypoint with a free slot
+            at = bisect.bisect_left(self._matched, (t, -1))
+            low = self._matched[at - 1][1] if at > 0 else 0
+            high = self._matched[at][1] if at < len(self._matched) else len(self.indices) - 1
+            between = close & (order >= low) & (order <= high)
+            for mask, pick in ((between & held, self._held), (between & free, self._free)):
+                found = np.flatnonzero(mask)
+                if len(found):
+                    k = int(found[0])
+                    slot = pick(int(self.indices[k]))[0]
+                    break
+            else:
+                found = np.flatnonzero(close & (free | held))
+                if len(found):
+                    k = int(found[np.argmin(dist[found])])
+                    wi = int(self.indices[k])
+                    slot = (self._free(wi) or self._held(wi))[0]
+        if slot is None:
             self._images.add(key)
             step.notices.append(
                 Notice(
@@ -395,21 +438,36 @@ class MeasurementController:
                 )
             )
             return step
-        # the autopilot flies the waypoints in order and takes each one's captures before the next: the
-        # first near pending waypoint from the cursor on, not the nearest (close waypoints are within the
-        # estimate's error of each other); a capture older than the last matched one goes nearest
-        candidates = np.flatnonzero(choice)
-        k = int(candidates[0]) if in_order else int(candidates[np.argmin(dist[choice])])
+        self._held_slots.discard(slot.key)
         self._cursor = max(self._cursor, k)  # a late capture never pulls the cursor back
         self._last_capture_s = max(self._last_capture_s, t)
-        wi = int(self.indices[k])
+        self._last_image[capture.camera_component] = max(capture.image_index, last if last is not None else -1)
+        bisect.insort(self._matched, (t, k))
         self._images.add(key)
-        slot = self.pending(wi)[0]
         sol = self.filter.solution
         step.orders.append(
             self._order(slot, "autopilot", t, tuple(map(float, pos)), sol, capture.image_index)
         )
         return step
+
+    def _free(self, waypoint_index: int) -> list[Slot]:
+        """Pending slots of a waypoint not held for captures not heard yet."""
+        return [s for s in self.pending(waypoint_index) if s.key not in self._held_slots]
+
+    def _held(self, waypoint_index: int) -> list[Slot]:
+        return [s for s in self.pending(waypoint_index) if s.key in self._held_slots]
+
+    def _hold(self, unheard: int) -> int | None:
+        """Hold the next ``unheard`` free slots from the cursor on for captures taken and not heard yet;
+        the position (in ``indices``) of the waypoint of the free slot after them, or None."""
+        remaining = unheard
+        for k in range(self._cursor, len(self.indices)):
+            for slot in self._free(int(self.indices[k])):
+                if remaining == 0:
+                    return k
+                self._held_slots.add(slot.key)
+                remaining -= 1
+        return None
 
     # ---------------------------------------------------------------------------- the journal
 
@@ -456,6 +514,11 @@ class MeasurementController:
             if record["trigger"] == "autopilot":
                 self._cursor = max(self._cursor, position[slot.waypoint_index])
                 self._last_capture_s = max(self._last_capture_s, float(record["time_s"]))
+                bisect.insort(self._matched, (float(record["time_s"]), position[slot.waypoint_index]))
+                if record.get("image_index") is not None and record.get("camera_component") is not None:
+                    component = int(record["camera_component"])
+                    self._last_image[component] = max(self._last_image.get(component, -1),
+                                                      int(record["image_index"]))
             progress = self.progress[slot.waypoint_index]
             progress.within_radius = progress.yaw_coherent = progress.steady = True
             if progress.arrival_s is None:

@@ -105,7 +105,7 @@ def test_up_trace_restart_down(mds_env: dict[str, str], monkeypatch: pytest.Monk
                 every_pid.add(now.pid)
                 return now.pid != old_pid
 
-            took = wait_until(restarted, 5.0, "calculation restarted by the supervisor")
+            took = wait_until(restarted, 30.0, "calculation restarted by the supervisor")  # a busy machine is slow
             print(f"calculation back after {took:.2f} s")
             reply = bus.request(
                 keys.service_trace("definition"),

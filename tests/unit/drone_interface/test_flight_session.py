@@ -1,6 +1,6 @@
 """The flight recorder's measurement deliveries: each measurement recorded once whatever the resends,
-refused (not recorded, and said why) for another mission or with no recording open, and a flight taken
-back after a restart keeping the numbers its first segment holds."""
+refused (not recorded, and said why) for another mission or with no recording open, in the file before
+the receipt says so, and a flight taken back after a restart keeping the numbers its first segment holds."""
 
 from __future__ import annotations
 
@@ -51,6 +51,7 @@ def test_each_measurement_is_recorded_once_and_foreign_ones_are_refused(tmp_path
         assert [(r.seq, r.recorded, r.duplicate) for r in receipts] == [
             (0, True, False), (1, True, False), (1, True, True), (0, True, True), (2, True, False)]
         assert session.measurements_pending == 1
+        assert recorded_seqs(path) == [0, 1, 2], "in the file (as a kill would leave it) once acknowledged"
         other = session.record_measurement(delivery(3, mission="m-2"))
         assert not other.recorded and "mission m-1's" in other.detail
         session.stop()

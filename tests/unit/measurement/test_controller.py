@@ -204,3 +204,44 @@ def test_autopilot_captures_at_close_waypoints_go_to_the_waypoint_being_flown() 
             index += 1
     assert [n.detail for n in notices] == []
     assert Counter(o.slot.key[:3] for o in orders) == _planned(a) and ctrl.finished
+
+
+def test_autopilot_captures_heard_late_still_go_to_the_waypoint_they_were_taken_at() -> None:
+    """Captures of a stretch of flight heard only after later ones (the controller restarted, the router
+    down: asked of the drone interface afterwards) on hv_tower's 1 m-spaced insulator waypoints: each
+    goes to the waypoint flown when it was taken, so every later capture still finds its slot."""
+    from pathlib import Path
+
+    from services.calculation.outputs import load_mission
+    from services.calculation.planner import plan_mission
+    from shared.messages.vehicle import MeasurementAssignment
+
+    mission = load_mission(Path(__file__).resolve().parents[3] / "examples" / "hv_tower.yaml")
+    plan = plan_mission(mission)
+    a = MeasurementAssignment(mission_id=mission.id, vehicle_id="1", mission=mission,
+                              flight_plan=plan.flight_plan, measurement_plan=plan.measurement_plan,
+                              trigger="autopilot")
+    rng = np.random.default_rng(13)
+    ctrl = MeasurementController(a)
+    captures, t = [], 100.0
+    for item in a.measurement_plan.items:
+        wp = np.array(a.flight_plan.waypoints[item.waypoint_index].position_enu_m)
+        for _ in range(sum(x.captures for x in item.actions)):
+            t += 0.5
+            captures.append(_capture(ctrl.frame, len(captures), t, wp + rng.normal(0, 0.35, 3)))
+    for start in (20, 90, 150):  # three outages, each heard after 12 later captures
+        heard = captures[:start] + captures[start + 12:start + 24] + captures[start:start + 12] + captures[start + 24:]
+        ctrl = MeasurementController(a)
+        orders, notices = [], []
+        for c in heard:
+            step = ctrl.on_camera(c)
+            orders += step.orders
+            notices += step.notices
+        assert [n.detail for n in notices] == [], start
+        assert Counter(o.slot.key[:3] for o in orders) == _planned(a) and ctrl.finished
+        taken_at = {o.image_index: o.slot.waypoint_index for o in orders}
+        truth = {}
+        for item in a.measurement_plan.items:
+            for _ in range(sum(x.captures for x in item.actions)):
+                truth[len(truth)] = item.waypoint_index
+        assert taken_at == truth, start
