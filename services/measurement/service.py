@@ -489,6 +489,7 @@ class MeasurementNode:
 
     def close(self) -> None:
         self._stop.set()
+        self._reconcile.set()
         self._orders.put(None)
         for t in self._threads:
             t.join(10)
