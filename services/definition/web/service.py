@@ -4,7 +4,10 @@ Every ``/api`` route needs ``Authorization: Bearer <token>``. Versions travel as
 ``PUT`` needs ``If-Match`` (428 without it, 409 when stale); actions accept an optional ``If-Match``.
 Error bodies are ``{"detail": ..., "message": "<one sentence>"}``. No script comes from the internet:
 the pages and their scripts are files of this package, and the Swagger UI (a CDN page) is switched off;
-the OpenAPI document is at ``/openapi.json``.
+the OpenAPI document is at ``/openapi.json``: the bearer token as a security scheme, and every status an
+operation can answer (:func:`_document_errors`, held by a schemathesis run in the suite). ``OPTIONS`` on
+any API path answers 204 with ``Allow`` listing its methods; a method a path does not have is 405 with
+the same ``Allow``.
 """
 
 import json
@@ -19,6 +22,8 @@ import uvicorn
 from fastapi import Body, Depends, FastAPI, Header, Query, Request, Response
 from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.utils import get_openapi
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
@@ -158,6 +163,72 @@ def _too_deep(body: bytes) -> bool:
     return False
 
 
+class ErrorBody(BaseModel):
+    """Every error answer: ``message`` one sentence for people, ``detail`` the same or, for a request
+    that fails validation, one entry per field at fault."""
+
+    detail: str | list[dict[str, Any]]
+    message: str
+
+
+_ERROR_TEXT = {
+    401: "no token, or a token nobody holds",
+    403: "the caller may see the mission but not do this to it",
+    404: "no such mission (or notification), or not one the caller may see; or nothing calculated yet",
+    405: "the path does not have this method (see Allow)",
+    409: "the mission changed since the version the caller read (If-Match)",
+    413: "the request body is larger than the service takes",
+    422: "the request is invalid (a field, an If-Match that is no version, a step the lifecycle refuses)",
+    428: "If-Match is required",
+    503: "a service this step needs (calculation, notifications, the drone interface) did not answer",
+}
+
+
+def _document_errors(schema: dict[str, Any]) -> dict[str, Any]:
+    """Mark each discriminated union variant's ``kind`` required (the API cannot tell the variants apart
+    without it, whatever Python defaults say) and add to each operation of an OpenAPI document the error
+    statuses it can answer, from what the operation is: authenticated (401), about one mission or notification (404), with a body (413, 422),
+    with If-Match (409, 422), a lifecycle step or a change (403, 422), a step that asks another service
+    (503), a PUT (428)."""
+    for path, item in schema.get("paths", {}).items():
+        for method, op in item.items():
+            if method not in ("get", "put", "post", "delete", "patch"):
+                continue
+            params = {p.get("name") for p in op.get("parameters", [])}
+            codes = {405}
+            if op.get("security"):
+                codes.add(401)
+            if "mission_id" in params or "notification_id" in params:
+                codes.add(404)
+            if "requestBody" in op:
+                codes |= {413, 422}
+            if "If-Match" in params:
+                codes |= {409, 422}
+            if method in ("put", "post") and path.startswith("/api/missions/"):
+                codes |= {403, 422}
+            if path.endswith(("/generate", "/start", "/approve", "/end", "/decline", "/cancel")):
+                codes.add(503)
+            if method == "put":
+                codes.add(428)
+            if params & {"width", "height", "sensor", "waypoint_index"} or path.startswith("/api/pilot"):
+                codes |= {403, 422}  # a role's own: pilots' inbox, authors' list of pilots
+            responses = op.setdefault("responses", {})
+            for code in sorted(codes):  # 422 too: this service's body, not FastAPI's HTTPValidationError
+                responses[str(code)] = {
+                    "description": _ERROR_TEXT[code],
+                    "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}},
+                }
+    schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+    for variant in schemas.values():  # a discriminated union's variant: its kind tells it apart, required
+        kind = variant.get("properties", {}).get("kind", {})
+        if "const" in kind and "kind" not in variant.setdefault("required", []):
+            variant["required"].append("kind")
+    schemas.pop("HTTPValidationError", None)
+    schemas.pop("ValidationError", None)
+    schemas["ErrorBody"] = ErrorBody.model_json_schema()
+    return schema
+
+
 def _etag(version: int) -> str:
     return f'"{version}"'
 
@@ -216,8 +287,11 @@ def create_app(missions: Missions, settings: DefinitionSettings, *, live: Live |
             response.headers.setdefault("Cache-Control", "no-store")
         return response
 
-    def actor(authorization: Annotated[str | None, Header()] = None) -> Actor:
-        return authenticate(missions.repo, authorization)
+    bearer = HTTPBearer(auto_error=False, description="the token `mds user add` printed")
+
+    def actor(credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]) -> Actor:
+        header = None if credentials is None else f"{credentials.scheme} {credentials.credentials}"
+        return authenticate(missions.repo, header)
 
     Who = Annotated[Actor, Depends(actor)]
     IfMatch = Annotated[str | None, Header(alias="If-Match")]
@@ -450,9 +524,41 @@ def create_app(missions: Missions, settings: DefinitionSettings, *, live: Live |
     def pilot_page() -> FileResponse:
         return FileResponse(STATIC / "pilot.html")
 
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = _document_errors(get_openapi(
+                title=app.title, version=app.version, description=app.description, routes=app.routes))
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+    @app.middleware("http")
+    async def _allow(request: Request, call_next: Any) -> Response:
+        """OPTIONS answers with the path's methods; a 405 says them too."""
+        allowed = _methods_of(app, request.url.path) if request.url.path.startswith("/api") else set()
+        if request.method == "OPTIONS" and allowed:
+            return Response(status_code=204, headers={"Allow": ", ".join(sorted(allowed | {"OPTIONS"}))})
+        response: Response = await call_next(request)
+        if response.status_code == 405 and allowed:
+            response.headers["Allow"] = ", ".join(sorted(allowed | {"OPTIONS"}))
+        return response
+
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)  # outermost: before anything reads the body
     return app
+
+
+def _methods_of(app: FastAPI, path: str) -> set[str]:
+    """The HTTP methods the API's routes have for ``path`` (empty: no such path)."""
+    from starlette.routing import Match
+
+    scope = {"type": "http", "path": path, "method": "GET", "root_path": ""}
+    methods: set[str] = set()
+    for route in app.routes:
+        match, _ = route.matches(scope)
+        if match is not Match.NONE and getattr(route, "methods", None):
+            methods |= set(route.methods)
+    return methods
 
 
 class WebServer:
