@@ -31,6 +31,8 @@ _SUN_ENU = np.array([0.4, -0.5, 0.77]) / np.linalg.norm([0.4, -0.5, 0.77])
 _SKY_C = -20.0
 _GROUND_C = 18.0
 _GROUND_TILE_M = 5.0
+_GROUND_RGB = np.array([[0.36, 0.49, 0.26], [0.42, 0.55, 0.30]])  # dark, light tiles
+_HORIZON_RGB = np.array([0.78, 0.85, 0.95])
 
 
 @dataclass(frozen=True)
@@ -276,7 +278,8 @@ class Renderer:
         ua, ub = k.project(a[idx]), k.project(b[idx])
         n = np.clip(np.ceil(np.linalg.norm(ub - ua, axis=1)) + 1, 2, 4000).astype(np.int64)
         rep = np.repeat(np.arange(len(idx)), n)
-        frac = np.concatenate([np.linspace(0.0, 1.0, c) for c in n])
+        start = np.cumsum(n) - n  # each segment's first sample: 0 .. 1 in n steps, as linspace does
+        frac = (np.arange(len(rep)) - start[rep]) / (n[rep] - 1)
         pts = a[idx][rep] + frac[:, None] * (b[idx] - a[idx])[rep]
         self._splat(pts, offset + idx[rep], k, depth, owner, 0)
 
@@ -295,30 +298,38 @@ class Renderer:
         depth: FloatArray,
         owner: NDArray[np.int64],
     ) -> Frame:
-        rays = self._rays(k)
-        lookup = owner + 2  # 0 sky, 1 ground, 2... scene items
-        colour = self._ctab[lookup]
-        temp = self._ttab[lookup]
-        dots = self._dtab[lookup]
-        sky = owner == -2
-        if sky.any():
-            up = rays @ rot[:, 2]
-            elev = np.clip(up / np.sqrt(np.einsum("hwk,hwk->hw", rays, rays)), 0.0, 1.0)[..., None]
-            sky_colour = (1.0 - elev) * np.array([0.78, 0.85, 0.95]) + elev * np.array([0.35, 0.55, 0.90])
-            colour = np.where(sky[..., None], sky_colour, colour)
-        ground = owner == -1
-        if ground.any():
-            east = origin[0] + depth * (rays @ rot[:, 0])
-            north = origin[1] + depth * (rays @ rot[:, 1])
+        h, w = owner.shape
+        rays = self._rays(k).reshape(-1, 3)
+        lookup = owner.ravel() + 2  # 0 sky, 1 ground, 2... scene items
+        # flat arrays and integer indices: numpy's boolean indexing of (H, W, 3) is several times slower
+        colour = np.take(self._ctab, lookup, axis=0)
+        temp = np.take(self._ttab, lookup)
+        dots = np.take(self._dtab, lookup)
+        sky = np.flatnonzero(lookup == 0)
+        if sky.size:
+            r = np.take(rays, sky, axis=0)
+            # einsum, not @: numpy hands a flat (n, 3) @ (3,) to a multi-threaded BLAS, which on two busy
+            # cores doubles the CPU for nothing
+            up = np.einsum("nk,k->n", r, rot[:, 2])
+            elev = np.clip(up / np.sqrt(np.einsum("nk,nk->n", r, r)), 0.0, 1.0)[:, None]
+            colour[sky] = (1.0 - elev) * np.array([0.78, 0.85, 0.95]) + elev * np.array([0.35, 0.55, 0.90])
+        ground = np.flatnonzero(lookup == 1)
+        if ground.size:
+            r, d = np.take(rays, ground, axis=0), np.take(depth.ravel(), ground)
+            east = origin[0] + d * np.einsum("nk,k->n", r, rot[:, 0])
+            north = origin[1] + d * np.einsum("nk,k->n", r, rot[:, 1])
             with np.errstate(invalid="ignore"):
                 tile = (np.floor(east / _GROUND_TILE_M) + np.floor(north / _GROUND_TILE_M)) % 2
-            light = tile > 0
-            ground_colour = np.where(light[..., None], [0.42, 0.55, 0.30], [0.36, 0.49, 0.26])
+            light = (tile > 0).astype(np.intp)
+            ground_colour = np.take(_GROUND_RGB, light, axis=0)
             # fade the far ground into the sky colour (aerial perspective), a cue for distance
-            fade = np.clip((depth - 300.0) / 1500.0, 0.0, 1.0)[..., None]
-            ground_colour = (1.0 - fade) * ground_colour + fade * np.array([0.78, 0.85, 0.95])
-            colour = np.where(ground[..., None], ground_colour, colour)
-            temp = np.where(ground, _GROUND_C + 1.5 * light, temp)
+            far = np.flatnonzero(d > 300.0)
+            if far.size:
+                fade = np.clip((d[far] - 300.0) / 1500.0, 0.0, 1.0)[:, None]
+                ground_colour[far] = (1.0 - fade) * ground_colour[far] + fade * _HORIZON_RGB
+            colour[ground] = ground_colour
+            temp[ground] = _GROUND_C + 1.5 * light
+        colour, temp, dots = colour.reshape(h, w, 3), temp.reshape(h, w), dots.reshape(h, w)
         return Frame(k, pose, depth, owner, dots, colour, temp)
 
     def _rays(self, k: CameraIntrinsics) -> FloatArray:
