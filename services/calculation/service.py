@@ -9,13 +9,14 @@ vehicle, with PX4 v1.16.0's defaults, and the reply says which.
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Callable, Sequence
 
 from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE
 from services.calculation.prediction import GuidanceParams
 from services.calculation.prediction.guidance import PX4_NAMES
 from services.calculation.reply import calc_reply
-from services.calculation.worker import run_budgeted
+from services.calculation.worker import run_budgeted, warm
 from shared.bus import keys
 from shared.bus.api import Bus, Handle
 from shared.config import CalculationSettings
@@ -99,6 +100,8 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
     def serve(request: CalcRequest) -> CalcReply:
         return handle_budgeted(request, lambda v: vehicle_guidance(bus, v), settings)
 
+    # the fork server started beside serving: a request that comes first waits for it, no longer
+    threading.Thread(target=warm, name="calculation-warm", daemon=True).start()
     return [ctx.bus.serve(keys.calc_run(), CalcRequest, serve, concurrency=settings.workers)]
 
 

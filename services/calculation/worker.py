@@ -23,7 +23,7 @@ from typing import Any
 from services.calculation.reply import compute_reply
 from shared.errors import InputError
 
-__all__ = ["BudgetExceeded", "run_budgeted"]
+__all__ = ["BudgetExceeded", "run_budgeted", "warm"]
 
 _PRELOAD = ["services.calculation.worker"]
 """What the fork server imports once, so that each child starts with the calculation loaded."""
@@ -43,6 +43,15 @@ def _fork_server() -> Any:
             ctx.set_forkserver_preload(_PRELOAD)
             _context = ctx
         return _context
+
+
+def warm() -> None:
+    """Start the fork server now (it imports the calculation, a few CPU-seconds), so that the first
+    request does not wait for it."""
+    _fork_server()
+    import multiprocessing.forkserver
+
+    multiprocessing.forkserver.ensure_running()
 
 
 def _child(conn: multiprocessing.connection.Connection, budget_s: float, payload: tuple[Any, ...]) -> None:
