@@ -54,7 +54,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 
 from services.calculation.colliders import (
     Collider,
@@ -258,9 +257,18 @@ class CatenaryGeometry(ShapeGeometry):
             raise InputError(
                 f"{field}.sag_m: {sag_m:g} m is outside the catenary's range for a {span:.1f} m span"
             )
-        a, info = brentq(lambda a: sag_of(a) - sag_m, lo, hi, xtol=1e-12, rtol=1e-12, full_output=True)
-        if not info.converged:
-            raise InputError(f"{field}.sag_m: catenary parameter did not converge ({info.flag})")
+        # the sag falls monotonically as the catenary parameter grows: bisection on log(a) brackets the
+        # root to a relative 1e-14 in under 100 steps (scipy.optimize's brentq did it too, but importing
+        # scipy.optimize took longer than the whole plan)
+        for _ in range(200):
+            mid = math.sqrt(lo * hi)
+            if sag_of(mid) > sag_m:
+                lo = mid
+            else:
+                hi = mid
+            if hi / lo - 1.0 < 1e-14:
+                break
+        a = math.sqrt(lo * hi)
         self.a_m, self.x0_m = float(a), float(x0_of(a))
 
     def point_at(self, x: FloatArray) -> FloatArray:

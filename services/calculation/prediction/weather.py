@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from shared.errors import InputError
 
@@ -74,6 +73,8 @@ class WeatherModel:
             rng = np.random.default_rng(self.gust_seed)
             noise = rng.standard_normal((t.size, 3)) * self.gust_sigma_m_s * math.sqrt(1 - phi * phi)
             noise[0] = rng.standard_normal(3) * self.gust_sigma_m_s  # stationary start
+            from scipy.signal import lfilter  # only gusty weather pays for importing scipy.signal
+
             w = w + lfilter([1.0], [1.0, -phi], noise, axis=0)
         return w
 
