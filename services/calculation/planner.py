@@ -179,14 +179,14 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
     for i, insp in enumerate(mission.inspections):
         g = geometries[i]
         for k, process in enumerate(insp.processes):
+            sensor = sensors[process.sensor_id]
             steps = SamplingSteps(
-                process.linear_sampling_distance_m,
+                _linear_spacing(process, sensor, insp.standoff.med_m, f"inspections[{i}].processes[{k}]"),
                 math.radians(process.angular_sampling_distance_deg)
                 if process.angular_sampling_distance_deg
                 else None,
                 f"inspections[{i}].processes[{k}]",
             )
-            sensor = sensors[process.sensor_id]
             for sub in process.subfigures or (type(insp.shape).SUBFIGURES[0],):
                 for ss in g.samples(sub, steps):
                     if offset + len(ss) > MAX_WAYPOINTS:
@@ -351,8 +351,71 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
     finally:
         if collecting:
             gc.enable()
+    optics = _optics(mission, flight, measurement)
+    if optics:
+        coarse = [o for o in optics if o.waypoints_coarser]
+        extra = tuple(_coarser_warning(o, sensors[o.sensor_id]) for o in coarse)
+        flight = flight.model_copy(update={"warnings": flight.warnings + extra})
+        measurement = measurement.model_copy(update={"optics": optics})
     report("done", 1.0)
     return PlanResult(flight, measurement, flight.warnings)
+
+
+def _coarser_warning(optics: p.ProcessOptics, sensor: m.SensorSpec) -> str:
+    camera = sensor.camera_model
+    assert camera is not None and optics.gsd_asked_mm is not None and optics.gsd_max_mm is not None
+    reach = camera.distance_for_gsd_m(optics.gsd_asked_mm)
+    return (f"{optics.inspection_id}/{optics.process_id}: {optics.waypoints_coarser} of {optics.waypoints} "
+            f"waypoint(s) see coarser than the {optics.gsd_asked_mm:g} mm/px asked (up to "
+            f"{optics.gsd_max_mm:.2f} mm/px: the standoff band lets them stand farther than {reach:.1f} m)")
+
+
+def _linear_spacing(process: m.MeasurementProcess, sensor: m.SensorSpec, standoff_m: float,
+                    field: str) -> float | None:
+    """The process's linear sampling distance: as given, or from its overlap and the camera's optics at
+    the inspection's middle standoff; InputError when it asks the optics of a sensor that has none."""
+    if process.overlap_pct is None and process.ground_sample_distance_mm is None:
+        return process.linear_sampling_distance_m
+    camera = sensor.camera_model
+    if camera is None:
+        name = "overlap_pct" if process.overlap_pct is not None else "ground_sample_distance_mm"
+        raise InputError(f"{field}.{name}: sensor {sensor.id!r} states no optics (give it a camera "
+                         "from the catalogue, or sensor_width_mm, sensor_height_mm, focal_length_mm, "
+                         "image_width_px and image_height_px)")
+    if process.overlap_pct is None:
+        return process.linear_sampling_distance_m
+    return camera.spacing_for_overlap_m(standoff_m, process.overlap_pct)
+
+
+def _optics(mission: m.MissionSpec, flight: p.FlightPlan, measurement: p.MeasurementPlan
+            ) -> tuple[p.ProcessOptics, ...]:
+    """Per process of a camera with known optics: the detail and overlap its waypoints achieve."""
+    sensors = {s.id: s for s in mission.vehicle.sensors}
+    standoff = {w.index: w.standoff_m for w in flight.waypoints}
+    seen: dict[tuple[str, str], set[int]] = {}
+    for item in measurement.items:
+        for action in item.actions:
+            seen.setdefault((action.inspection_id, action.process_id), set()).add(item.waypoint_index)
+    out = []
+    for insp in mission.inspections:
+        for process in insp.processes:
+            camera = sensors[process.sensor_id].camera_model
+            if camera is None:
+                continue
+            indices = sorted(seen.get((insp.id, process.id), ()))
+            distances = [d for w in indices if (d := standoff.get(w)) is not None]
+            spacing = _linear_spacing(process, sensors[process.sensor_id], insp.standoff.med_m, "")
+            gsd = [camera.gsd_mm(d) for d in distances]
+            asked = process.ground_sample_distance_mm
+            out.append(p.ProcessOptics(
+                inspection_id=insp.id, process_id=process.id, sensor_id=process.sensor_id,
+                waypoints=len(distances), spacing_m=spacing,
+                overlap_pct=camera.overlap_pct(insp.standoff.med_m, spacing) if spacing is not None else None,
+                overlap_asked_pct=process.overlap_pct, gsd_min_mm=min(gsd) if gsd else None,
+                gsd_max_mm=max(gsd) if gsd else None, gsd_asked_mm=asked,
+                waypoints_coarser=sum(1 for g in gsd if asked is not None and g > asked * (1 + 1e-9)),
+            ))
+    return tuple(out)
 
 
 def _area(polygon_m: FloatArray) -> float:

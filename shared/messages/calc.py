@@ -30,7 +30,7 @@ class CalcOptions(MdsMessage):
 class CalcRequest(MdsMessage):
     """Compute a mission: served by the calculation service on ``keys.calc_run()``."""
 
-    SCHEMA = "mds.CalcRequest/5"
+    SCHEMA = "mds.CalcRequest/6"
 
     request_id: str = Field(min_length=1)
     mission: MissionSpec
@@ -47,7 +47,7 @@ class CalcReply(MdsMessage):
     first flight); ``missions`` holds every upload (version 2 added it).
     """
 
-    SCHEMA = "mds.CalcReply/3"
+    SCHEMA = "mds.CalcReply/4"
 
     request_id: str = Field(min_length=1)
     flight_plan: FlightPlan

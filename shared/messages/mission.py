@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
+from shared.cameras import CATALOGUE, CameraModel
 from shared.messages.base import MdsMessage
 
 __all__ = [
@@ -450,6 +451,11 @@ class MeasurementProcess(MdsMessage):
     ``linear_sampling_distance_m`` spaces samples along lengths (heights, edges, radii, face grids);
     ``angular_sampling_distance_deg`` spaces them around circles. A process must give the one(s) its
     sub-figures need. Captures per waypoint: ``max(1, ceil(duration / period))``, the first at arrival.
+
+    With a sensor whose optics are known (:class:`SensorSpec`), ``overlap_pct`` may replace
+    ``linear_sampling_distance_m``: the spacing is what keeps that overlap both ways at the inspection's
+    middle standoff. ``ground_sample_distance_mm`` asks for at least that detail (mm per pixel): the plan
+    warns for every waypoint farther than the camera reaches it.
     """
 
     id: str = Field(min_length=1)
@@ -458,9 +464,20 @@ class MeasurementProcess(MdsMessage):
     measurement_period_s: float = Field(ge=MIN_MEASUREMENT_PERIOD_S, le=MAX_MEASUREMENT_DURATION_S)
     linear_sampling_distance_m: float | None = Field(default=None, gt=0.0, le=MAX_LENGTH_M)
     angular_sampling_distance_deg: float | None = Field(default=None, gt=0.0, le=360.0)
+    overlap_pct: float | None = Field(
+        default=None, ge=0.0, le=95.0,
+        description="image overlap both ways; instead of linear_sampling_distance_m")
+    ground_sample_distance_mm: float | None = Field(default=None, gt=0.0, le=10_000.0,
+                                                    description="the detail asked for, mm per pixel")
     subfigures: tuple[str, ...] | None = Field(
         default=None, description="sub-figures sampled by this process; default: the shape's first"
     )
+
+    @model_validator(mode="after")
+    def _one_spacing(self) -> MeasurementProcess:
+        if self.overlap_pct is not None and self.linear_sampling_distance_m is not None:
+            raise ValueError("overlap_pct: give it or linear_sampling_distance_m, not both")
+        return self
 
 
 class Inspection(MdsMessage):
@@ -492,8 +509,18 @@ class Inspection(MdsMessage):
 # ------------------------------------------------------------------------------ vehicle and obstacles
 
 
+_CAMERA_FIELDS = ("sensor_width_mm", "sensor_height_mm", "focal_length_mm", "image_width_px",
+                  "image_height_px")
+
+
 class SensorSpec(MdsMessage):
-    """A sensor on a fixed-pan gimbal; its tilt range is in degrees, positive up."""
+    """A sensor on a fixed-pan gimbal; its tilt range is in degrees, positive up.
+
+    A camera may say its optics, by name from :data:`shared.cameras.CATALOGUE` (``camera``) or all five
+    of sensor size, focal length and image size: its processes can then ask for a ground sample distance
+    and an overlap instead of metres (:class:`MeasurementProcess`), and its fields of view follow from
+    them (a field of view given as well must agree within half a degree).
+    """
 
     id: str = Field(min_length=1)
     kind: Literal["optical", "thermal", "video", "lidar", "other"] = "optical"
@@ -501,6 +528,54 @@ class SensorSpec(MdsMessage):
     tilt_max_deg: float = Field(default=30.0, ge=-90.0, le=90.0)
     horizontal_fov_deg: float | None = Field(default=None, gt=0.0, lt=180.0)
     vertical_fov_deg: float | None = Field(default=None, gt=0.0, lt=180.0)
+    camera: str | None = Field(default=None, description="a camera of shared.cameras.CATALOGUE, by name")
+    sensor_width_mm: float | None = Field(default=None, gt=0.0, le=100.0)
+    sensor_height_mm: float | None = Field(default=None, gt=0.0, le=100.0)
+    focal_length_mm: float | None = Field(default=None, gt=0.0, le=2000.0)
+    image_width_px: int | None = Field(default=None, gt=0, le=100_000)
+    image_height_px: int | None = Field(default=None, gt=0, le=100_000)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _optics(cls, data: Any) -> Any:
+        """A named camera's optics written out; fields of view derived from the optics where not given."""
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        name = data.get("camera")
+        if name is not None:
+            if not isinstance(name, str) or name not in CATALOGUE:
+                known = ", ".join(sorted(CATALOGUE))
+                raise ValueError(f"camera: {name!r} is not in the catalogue ({known})")
+            model = CATALOGUE[name]
+            optics = dict(zip(_CAMERA_FIELDS, (model.width_mm, model.height_mm, model.focal_length_mm,
+                                               model.width_px, model.height_px), strict=True))
+            for key, value in optics.items():  # written out again by a round trip: the same, or an error
+                stated = data.get(key)
+                if stated is not None and (not isinstance(stated, int | float) or abs(stated - value) > 1e-9):
+                    raise ValueError(f"{key}: {stated!r}, but camera {name} has {value:g}: give the camera's "
+                                     "name or its optics, not both")
+            data.update(optics)
+        present = [f for f in _CAMERA_FIELDS if data.get(f) is not None]
+        if present and len(present) != len(_CAMERA_FIELDS):
+            missing = [f for f in _CAMERA_FIELDS if f not in present]
+            raise ValueError(f"camera optics: {', '.join(present)} given without {', '.join(missing)}")
+        if present:
+            try:
+                model = CameraModel(float(data["sensor_width_mm"]), float(data["sensor_height_mm"]),
+                                    float(data["focal_length_mm"]), int(data["image_width_px"]),
+                                    int(data["image_height_px"]))
+                derived = {"horizontal_fov_deg": model.horizontal_fov_deg,
+                           "vertical_fov_deg": model.vertical_fov_deg}
+            except (TypeError, ValueError, ZeroDivisionError):
+                return data  # the field validators name what is wrong
+            for key, value in derived.items():
+                stated = data.get(key)
+                if stated is None:
+                    data[key] = value
+                elif isinstance(stated, int | float) and abs(float(stated) - value) > 0.5:
+                    raise ValueError(f"{key}: {stated:g} deg, but the camera's optics give {value:.2f} deg")
+        return data
 
     @model_validator(mode="after")
     def _range(self) -> SensorSpec:
@@ -509,6 +584,15 @@ class SensorSpec(MdsMessage):
                 f"tilt_min_deg ({self.tilt_min_deg:g}) exceeds tilt_max_deg ({self.tilt_max_deg:g})"
             )
         return self
+
+    @property
+    def camera_model(self) -> CameraModel | None:
+        """The optics, where the sensor states them."""
+        if self.sensor_width_mm is None:
+            return None
+        assert self.sensor_height_mm and self.focal_length_mm and self.image_width_px and self.image_height_px
+        return CameraModel(self.sensor_width_mm, self.sensor_height_mm, self.focal_length_mm,
+                           self.image_width_px, self.image_height_px)
 
 
 class VehicleSpec(MdsMessage):
@@ -562,7 +646,7 @@ class NoFlyVolume(MdsMessage):
 class MissionSpec(MdsMessage):
     """A mission: where to take off and land, what flies, what to avoid and what to inspect."""
 
-    SCHEMA = "mds.MissionSpec/5"
+    SCHEMA = "mds.MissionSpec/6"
 
     id: str = Field(min_length=1)
     description: str = ""

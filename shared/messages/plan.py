@@ -30,6 +30,7 @@ __all__ = [
     "Leg",
     "MeasurementPlan",
     "PlanOrigin",
+    "ProcessOptics",
     "Reason",
     "RejectedSample",
     "SamplingTarget",
@@ -180,13 +181,34 @@ class WaypointMeasurements(MdsMessage):
     actions: tuple[SensorAction, ...] = Field(min_length=1)
 
 
-class MeasurementPlan(MdsMessage):
-    """Per waypoint, the sensor actions of the mission (waypoints without any are omitted)."""
+class ProcessOptics(MdsMessage):
+    """What a camera with known optics achieves in one measurement process, seen square-on from each of
+    its waypoints' standoffs (:mod:`shared.cameras`): the detail (ground sample distance, mm per pixel,
+    finest and coarsest) and the overlap of neighbouring images (at least, both ways) at the inspection's
+    middle standoff, against what the process asked."""
 
-    SCHEMA = "mds.MeasurementPlan/1"
+    inspection_id: str
+    process_id: str
+    sensor_id: str
+    waypoints: int = Field(ge=0)
+    spacing_m: float | None = Field(default=None, description="the process's linear sampling distance")
+    overlap_pct: float | None = Field(default=None, description="at the middle standoff, with spacing_m")
+    overlap_asked_pct: float | None = None
+    gsd_min_mm: float | None = None
+    gsd_max_mm: float | None = None
+    gsd_asked_mm: float | None = None
+    waypoints_coarser: int = Field(default=0, ge=0, description="waypoints farther than gsd_asked_mm allows")
+
+
+class MeasurementPlan(MdsMessage):
+    """Per waypoint, the sensor actions of the mission (waypoints without any are omitted); ``optics``
+    per process of a camera whose optics are known."""
+
+    SCHEMA = "mds.MeasurementPlan/2"
 
     mission_id: str
     vehicle_id: str
     sensor_ids: tuple[str, ...]
     items: tuple[WaypointMeasurements, ...]
     total_captures: int = Field(ge=0)
+    optics: tuple[ProcessOptics, ...] = ()

@@ -136,7 +136,7 @@ class VehicleCommand(MdsMessage):
     ``status`` only answers.
     """
 
-    SCHEMA = "mds.VehicleCommand/6"
+    SCHEMA = "mds.VehicleCommand/7"
 
     kind: Literal["upload", "start", "pause", "resume", "rtl", "land", "status"]
     mission_id: str | None = None
@@ -166,7 +166,7 @@ class MeasurementAssignment(MdsMessage):
     (the Bebop path).
     """
 
-    SCHEMA = "mds.MeasurementAssignment/6"
+    SCHEMA = "mds.MeasurementAssignment/7"
 
     mission_id: str
     vehicle_id: str

@@ -395,9 +395,9 @@ def test_the_shortest_order_is_collision_free_and_not_longer_than_the_pattern(pl
 
 
 def test_schema_ids() -> None:
-    assert MissionSpec.SCHEMA == "mds.MissionSpec/5"
+    assert MissionSpec.SCHEMA == "mds.MissionSpec/6"
     assert FlightPlan.SCHEMA == "mds.FlightPlan/2"
-    assert MeasurementPlan.SCHEMA == "mds.MeasurementPlan/1"
+    assert MeasurementPlan.SCHEMA == "mds.MeasurementPlan/2"
 
 
 def test_calculation_modules_stay_pure() -> None:

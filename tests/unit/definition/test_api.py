@@ -492,7 +492,7 @@ def test_openapi_covers_every_use_case(client: TestClient) -> None:
 
 def test_schema_and_template_are_served(client: TestClient) -> None:
     schema = client.get("/api/schema/mission").json()
-    assert schema["$id"] == "mds.MissionSpec/5" and '"$ref"' not in json.dumps(schema)
+    assert schema["$id"] == "mds.MissionSpec/6" and '"$ref"' not in json.dumps(schema)
     kinds = {
         option["properties"]["kind"]["const"]
         for option in schema["properties"]["inspections"]["items"]["properties"]["shape"]["oneOf"]
