@@ -439,6 +439,14 @@ def detect_liftoff(
     return None
 
 
+GROUND_WINDOW_S = 1.0
+"""The ground level is the median altitude above home over this last stretch before arming. Short, so that
+every source has it whole: a recording starts a couple of seconds before arming while PX4's own log has
+the whole wait, and SITL's estimate wanders by centimetres a second on the ground (over 5 s the two
+sources' medians of one flight were 3 cm apart, which the 0.1 m/s end of PX4's landing crawl turned into
+0.5 s of touch-down)."""
+
+
 def detect_touchdown(
     time_s: FloatArray, height_m: FloatArray, threshold_m: float, *, after_s: float
 ) -> float | None:
@@ -776,7 +784,7 @@ def evaluate(
     # --- lift-off and touch-down on the vehicle clock
     t, h_home = flown.time_s, flown.altitude_above_home_m
     before = t <= (flown.armed_time_s if flown.armed_time_s is not None else t[0] + 1.0)
-    ground_window = before & (t >= (t[before][-1] if before.any() else t[0]) - 5.0)
+    ground_window = before & (t >= (t[before][-1] if before.any() else t[0]) - GROUND_WINDOW_S)
     ground = float(np.median(h_home[ground_window])) if ground_window.any() else float(h_home[0])
     if ground > 1.0:  # on the ground the altitude above home is about 0 by definition of home
         raise InputError(

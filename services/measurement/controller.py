@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -218,8 +218,13 @@ class MeasurementController:
         *,
         carried_sensor_ids: Iterable[str] | None = None,
         filter_config: FilterConfig | None = None,
+        camera_sensors: Mapping[int, str] | None = None,
     ) -> None:
+        """``camera_sensors``: camera component -> the sensor it is, where a capture's component says which
+        camera took it (the onboard computer acting as the autopilot's camera components); without it a
+        capture may fill any sensor's slot (a vehicle with one camera component for all its sensors)."""
         self.assignment = assignment
+        self.camera_sensors = dict(camera_sensors or {})
         self.check = check_assignment(assignment, carried_sensor_ids)
         self.frame = mission_frame(assignment.mission)
         self.filter = NavigationFilter(self.frame, filter_config)
@@ -239,6 +244,7 @@ class MeasurementController:
         self._last_capture_s = -math.inf
         self._matched: list[tuple[float, int]] = []  # (time, waypoint position in indices), time order
         self._last_image: dict[int, int] = {}  # camera component -> highest image index matched
+        self._camera_cursor: dict[int, int] = {}  # camera component -> position (in indices) of its latest match
         self._held_slots: set[tuple[int, str, str, int]] = set()  # kept for captures taken, not yet heard
         self._images: set[tuple[int, int]] = set()
 
@@ -387,8 +393,7 @@ class MeasurementController:
         dist = np.linalg.norm(self._positions - pos, axis=1) if len(self.indices) else np.zeros(0)
         close = dist <= radius
         order = np.arange(len(self.indices))
-        free = np.array([bool(self._free(int(i))) for i in self.indices], dtype=bool)
-        held = np.array([bool(self._held(int(i))) for i in self.indices], dtype=bool)
+        sensor = self.camera_sensors.get(capture.camera_component)  # None: any sensor's slot
         slot = None
         last = self._last_image.get(capture.camera_component)
         if t >= self._last_capture_s:
@@ -396,8 +401,12 @@ class MeasurementController:
             # nearest (close waypoints lie within the estimate's error of each other); when images before
             # this one were taken and not heard (yet), their slots are held for them first
             unheard = capture.image_index - last - 1 if last is not None else 0
-            target = self._hold(unheard) if unheard > 0 else None
-            if target is not None and close[target]:
+            # a camera of its own sensor took the unheard ones after its own latest match, not after the
+            # other cameras' (they move the cursor on meanwhile)
+            since = self._camera_cursor.get(capture.camera_component, 0) if sensor is not None else self._cursor
+            target = self._hold(unheard, sensor, since) if unheard > 0 else None
+            free = self._has(self._free, sensor)
+            if target is not None and close[target] and free[target]:
                 k = target
             else:
                 ahead = np.flatnonzero(free & close & (order >= self._cursor))
@@ -405,11 +414,12 @@ class MeasurementController:
                 k = (int(ahead[0]) if len(ahead) else
                      int(anywhere[np.argmin(dist[anywhere])]) if len(anywhere) else -1)
             if k >= 0:
-                slot = self._free(int(self.indices[k]))[0]
+                slot = self._free(int(self.indices[k]), sensor)[0]
         else:
             # a late capture (asked for again, or heard only after later ones): taken between the captures
             # matched just before and just after it in time, so at a waypoint between theirs: a held slot
             # first, else a free one; else the nearest waypoint with a free slot
+            free, held = self._has(self._free, sensor), self._has(self._held, sensor)
             at = bisect.bisect_left(self._matched, (t, -1))
             low = self._matched[at - 1][1] if at > 0 else 0
             high = self._matched[at][1] if at < len(self._matched) else len(self.indices) - 1
@@ -418,14 +428,14 @@ class MeasurementController:
                 found = np.flatnonzero(mask)
                 if len(found):
                     k = int(found[0])
-                    slot = pick(int(self.indices[k]))[0]
+                    slot = pick(int(self.indices[k]), sensor)[0]
                     break
             else:
                 found = np.flatnonzero(close & (free | held))
                 if len(found):
                     k = int(found[np.argmin(dist[found])])
                     wi = int(self.indices[k])
-                    slot = (self._free(wi) or self._held(wi))[0]
+                    slot = (self._free(wi, sensor) or self._held(wi, sensor))[0]
         if slot is None:
             self._images.add(key)
             step.notices.append(
@@ -440,6 +450,8 @@ class MeasurementController:
             return step
         self._held_slots.discard(slot.key)
         self._cursor = max(self._cursor, k)  # a late capture never pulls the cursor back
+        cam = capture.camera_component
+        self._camera_cursor[cam] = max(self._camera_cursor.get(cam, 0), k)
         self._last_capture_s = max(self._last_capture_s, t)
         self._last_image[capture.camera_component] = max(capture.image_index, last if last is not None else -1)
         bisect.insort(self._matched, (t, k))
@@ -450,19 +462,26 @@ class MeasurementController:
         )
         return step
 
-    def _free(self, waypoint_index: int) -> list[Slot]:
-        """Pending slots of a waypoint not held for captures not heard yet."""
-        return [s for s in self.pending(waypoint_index) if s.key not in self._held_slots]
+    def _free(self, waypoint_index: int, sensor: str | None = None) -> list[Slot]:
+        """Pending slots of a waypoint (of ``sensor``, or any) not held for captures not heard yet."""
+        return [s for s in self.pending(waypoint_index)
+                if s.key not in self._held_slots and sensor in (None, s.sensor_id)]
 
-    def _held(self, waypoint_index: int) -> list[Slot]:
-        return [s for s in self.pending(waypoint_index) if s.key in self._held_slots]
+    def _held(self, waypoint_index: int, sensor: str | None = None) -> list[Slot]:
+        return [s for s in self.pending(waypoint_index)
+                if s.key in self._held_slots and sensor in (None, s.sensor_id)]
 
-    def _hold(self, unheard: int) -> int | None:
-        """Hold the next ``unheard`` free slots from the cursor on for captures taken and not heard yet;
-        the position (in ``indices``) of the waypoint of the free slot after them, or None."""
+    def _has(self, slots: Callable[[int, str | None], list[Slot]], sensor: str | None) -> np.ndarray:
+        """Per waypoint (in ``indices`` order): whether it has such a slot."""
+        return np.array([bool(slots(int(i), sensor)) for i in self.indices], dtype=bool)
+
+    def _hold(self, unheard: int, sensor: str | None, since: int) -> int | None:
+        """Hold the next ``unheard`` free slots (of ``sensor``, or any) from position ``since`` (in
+        ``indices``) on for captures taken and not heard yet; the position of the waypoint of the free slot
+        after them, or None."""
         remaining = unheard
-        for k in range(self._cursor, len(self.indices)):
-            for slot in self._free(int(self.indices[k])):
+        for k in range(since, len(self.indices)):
+            for slot in self._free(int(self.indices[k]), sensor):
                 if remaining == 0:
                     return k
                 self._held_slots.add(slot.key)
@@ -519,6 +538,8 @@ class MeasurementController:
                     component = int(record["camera_component"])
                     self._last_image[component] = max(self._last_image.get(component, -1),
                                                       int(record["image_index"]))
+                    self._camera_cursor[component] = max(self._camera_cursor.get(component, 0),
+                                                         position[slot.waypoint_index])
             progress = self.progress[slot.waypoint_index]
             progress.within_radius = progress.yaw_coherent = progress.steady = True
             if progress.arrival_s is None:

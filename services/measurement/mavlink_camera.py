@@ -55,6 +55,12 @@ _LEGACY_REQUESTS = {
 }
 _ACCEPTED, _DENIED, _UNSUPPORTED = 0, 2, 3
 
+RETRANSMIT_WINDOW_S = 3.0
+"""How long after doing a command (vehicle clock) a copy of it with ``confirmation`` > 0 is taken for PX4's
+retransmission of it: ``MavlinkCommandSender`` retries 3 times, 0.5 s apart per channel, its channels
+catching up with each other (seen 1.0 s after the original). A repeat later than that, or with
+``confirmation`` 0, is a new command: every waypoint's sequence start has the same parameters."""
+
 CAMERA_COMMANDS = frozenset({IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE, DO_DIGICAM_CONTROL,
                              MavCmd.DO_TRIGGER_CONTROL, *VIDEO_COMMANDS, MavCmd.REQUEST_MESSAGE,
                              *_LEGACY_REQUESTS})
@@ -76,7 +82,8 @@ class CameraComponents:
         """The vehicle's clock (s since its boot) at its latest position."""
         self._ne = (0.0, 0.0)
         self._q = (1.0, 0.0, 0.0, 0.0)
-        self._executed: dict[tuple[int, int], tuple[Any, ...]] = {}
+        # (sender, component, command) -> (the parameters' bytes, vehicle time) of the last one done
+        self._executed: dict[tuple[int, int, int], tuple[bytes, float]] = {}
         self.commands = 0
         self.repeats = 0
 
@@ -125,12 +132,16 @@ class CameraComponents:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         source = (msg.get_srcSystem(), msg.get_srcComponent())
         # NaN (an unset parameter) is never equal to itself: compare the parameters' bytes
-        key = (msg.command, struct.pack("<7f", *params))
+        key = struct.pack("<7f", *params)
+        now = self.time_s or 0.0
         out: list[tuple[int, Any]] = []
         for component in addressed:
-            # a retransmission (confirmation > 0) of what was just done: the ack was lost, do not do it again
-            done = (source[0] * 256 + source[1], component)
-            repeat = msg.confirmation > 0 and self._executed.get(done) == key
+            # a retransmission (confirmation > 0) of what was done: our ack was lost or late, do not do it
+            # again; kept per command, since PX4 may resend a sequence's start after its stop has come
+            done = (source[0] * 256 + source[1], component, msg.command)
+            last = self._executed.get(done)
+            repeat = (msg.confirmation > 0 and last is not None and last[0] == key
+                      and 0.0 <= now - last[1] <= RETRANSMIT_WINDOW_S)
             if repeat:
                 self.repeats += 1
                 result, replies = _ACCEPTED, list[Any]()
@@ -138,7 +149,7 @@ class CameraComponents:
                 self.commands += 1
                 result, replies = self._execute(self.cameras[component], msg.command, params)
                 if result == _ACCEPTED:
-                    self._executed[done] = key
+                    self._executed[done] = (key, now)
             ack = _ack(msg.command, result, *source)
             out.append((component, ack))
             out.extend((component, r) for r in replies)

@@ -47,6 +47,7 @@ from services.measurement.sensors import SensorSuite
 from shared.bus import keys
 from shared.bus.api import Handle
 from shared.errors import MdsError
+from shared.mavlink.camera import still_camera_components
 from shared.messages.measurement import (
     AssignmentAck,
     Measurement,
@@ -113,9 +114,14 @@ class MeasurementNode:
         width_px: int = 640,
         height_px: int = 480,
         nav_timeout_s: float = 3.0,
+        camera_components: bool = False,
     ) -> None:
+        """``camera_components``: this computer is the vehicle's MAVLink camera components (100 up, one per
+        still camera as the mission's camera items address them), so a capture's component names its
+        sensor; otherwise the vehicle's one camera component takes every sensor's photos."""
         self.bus = bus
         self.vehicle_id = vehicle_id
+        self.camera_components = camera_components
         self.out_root = Path(out_root)
         self.carried = list(carried_sensor_ids) if carried_sensor_ids is not None else None
         self.size = (width_px, height_px)
@@ -211,7 +217,9 @@ class MeasurementNode:
             return
         if self.controller is not None and self.controller.assignment == assignment:
             return  # the same assignment again (publish and query both delivered it): keep the progress
-        controller = MeasurementController(assignment, carried_sensor_ids=self.carried)
+        cameras = ({c: sensor for sensor, c in still_camera_components(assignment.mission.vehicle.sensors).items()}
+                   if self.camera_components else None)
+        controller = MeasurementController(assignment, carried_sensor_ids=self.carried, camera_sensors=cameras)
         out = self.journal.folder(assignment.mission_id)
         self.suite = SensorSuite(
             assignment.mission, self.vehicle_id, out, width_px=self.size[0], height_px=self.size[1]
@@ -510,6 +518,7 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         width_px=getattr(args, "width", 640),
         height_px=getattr(args, "height", 480),
         nav_timeout_s=getattr(args, "nav_timeout_s", 3.0),
+        camera_components=ctx.settings.measurement.mavlink_cameras.get(vehicle) is not None,
     )
     _described["text"] = f"measurement {vehicle}: waiting for an assignment"
     bus = ctx.bus

@@ -15,15 +15,23 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from shared.mavlink.commands import MavCmd
 
 __all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "VIDEO_COMMANDS", "Camera", "CameraPose", "Capture",
-           "camera_component", "camera_number", "capture_command", "requested_indices"]
+           "camera_component", "camera_number", "capture_command", "requested_indices", "still_camera_components"]
 
 MAV_COMP_ID_CAMERA = 100
 CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
 """MAV_COMP_ID_CAMERA .. MAV_COMP_ID_CAMERA6: the component ids MAVLink reserves for cameras."""
+
+
+class SensorLike(Protocol):
+    """What :func:`still_camera_components` reads of a mission's sensor."""
+
+    id: str
+    kind: str
 
 
 IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE = MavCmd.IMAGE_START_CAPTURE, MavCmd.IMAGE_STOP_CAPTURE
@@ -43,6 +51,13 @@ def camera_component(number: int) -> int:
     if not 1 <= number <= len(CAMERA_COMPONENTS):
         raise ValueError(f"camera number {number}: MAVLink has component ids for cameras 1 to 6")
     return MAV_COMP_ID_CAMERA + number - 1
+
+
+def still_camera_components(sensors: Sequence[SensorLike]) -> dict[str, int]:
+    """Sensor id -> the component id a mission's camera items address it by: the vehicle's still cameras
+    (every sensor but video ones) in the order the mission lists them, 100 up; past six, none."""
+    stills = [s for s in sensors if s.kind != "video"]
+    return {s.id: camera_component(n + 1) for n, s in enumerate(stills[:len(CAMERA_COMPONENTS)])}
 
 
 def camera_number(param1: float) -> int:

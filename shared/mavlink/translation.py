@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from shared.errors import InputError
-from shared.mavlink.camera import CAMERA_COMPONENTS, camera_component
+from shared.mavlink.camera import CAMERA_COMPONENTS, still_camera_components
 from shared.mavlink.commands import MavCmd
 from shared.messages.mavlink import MavItem, MavMission
 from shared.messages.mission import MissionSpec
@@ -201,7 +201,7 @@ def translate(
         raise InputError(f"vehicle.sensors: {len(stills)} still cameras, but MAVLink addresses at most "
                          f"{len(CAMERA_COMPONENTS)} camera components")
     # camera items address each still camera by its MAVLink component id (100, 101, ...)
-    still_ids = {s.id: camera_component(n + 1) for n, s in enumerate(stills[:len(CAMERA_COMPONENTS)])}
+    still_ids = still_camera_components(mission.vehicle.sensors)
     by_waypoint = {m.waypoint_index: m for m in measurements.items}
     uses_video = any(sensors[a.sensor_id].kind == "video" for m in measurements.items for a in m.actions)
     uses_video = uses_video and camera_items

@@ -94,7 +94,9 @@ def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, 
     # eight PX4 flights: durations within 0.03 s, RMS within 0.02 m; one in session 10's fresh-clone runs
     # 0.30 s: the touch-down's 1 m crossing comes where PX4 starts its 0.3 m/s landing crawl, so a tenth of a
     # second of MAVLink sampling there is 3 cm of height, and 10 cm between the two sources 0.33 s; the
-    # bound is that 10 cm). A home interpolated across the flight instead of held once measured 2.5 s apart.
+    # bound is that 10 cm). A home interpolated across the flight instead of held once measured 2.5 s apart;
+    # the ground level taken over 5 s before arming, which the recording (started 2 s before) did not have
+    # whole, 0.52 s apart (now the last second: 0.03 s on that flight).
     ulogs = px4_at_hv_tower.ulogs()
     assert ulogs, "PX4 wrote no flight log"
     from_log = evaluate(ulogs[-1], tmp_path / "prediction", tmp_path / "evaluation-ulog", liftoff_threshold_m=1.0)

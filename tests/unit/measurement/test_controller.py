@@ -245,3 +245,56 @@ def test_autopilot_captures_heard_late_still_go_to_the_waypoint_they_were_taken_
             for _ in range(sum(x.captures for x in item.actions)):
                 truth[len(truth)] = item.waypoint_index
         assert taken_at == truth, start
+
+
+def test_each_camera_component_fills_its_own_sensors_slots() -> None:
+    """On PX4 the onboard computer is the camera components (100 rgb, 101 ir on hv_tower), each with its own
+    image indices, and two waypoints' samples lie within the estimate's error of each other: a photo of one
+    camera must never fill the other's slot, and images of one camera heard late hold only that camera's
+    slots. (In a CI run of `mds demo --px4` two extra thermal photos at one waypoint took the next ones'
+    thermal slots and then the optical ones': 197 of 212 matched.)"""
+    from pathlib import Path
+
+    from services.calculation.outputs import load_mission
+    from services.calculation.planner import plan_mission
+    from shared.messages.vehicle import MeasurementAssignment
+
+    mission = load_mission(Path(__file__).resolve().parents[3] / "examples" / "hv_tower.yaml")
+    plan = plan_mission(mission)
+    a = MeasurementAssignment(mission_id=mission.id, vehicle_id="1", mission=mission,
+                              flight_plan=plan.flight_plan, measurement_plan=plan.measurement_plan,
+                              trigger="autopilot")
+    component = {"rgb": 100, "ir": 101}
+    assert {s.id for s in mission.vehicle.sensors} == set(component)
+    rng = np.random.default_rng(5)
+    frame = MeasurementController(a).frame
+    captures, indices, t = [], {100: 0, 101: 0}, 100.0
+    truth = {}
+    for item in a.measurement_plan.items:
+        wp = np.array(a.flight_plan.waypoints[item.waypoint_index].position_enu_m)
+        t += 4.0
+        shots = []
+        for x in item.actions:  # each camera's sequence from the same start, 0.55 s apart (as flown)
+            shots += [(t + 0.55 * k * (1 + (x.sensor_id == "rgb")), component[x.sensor_id]) for k in range(x.captures)]
+        for when, c in sorted(shots):
+            captures.append(_capture(frame, indices[c], when, wp + rng.normal(0, 0.35, 3), component=c))
+            truth[(c, indices[c])] = item.waypoint_index
+            indices[c] += 1
+    late = [c for c in captures if c.camera_component == 101 and 10 <= c.image_index < 14]
+    heard = [c for c in captures if c not in late]
+    cut = heard.index(next(c for c in heard if c.camera_component == 101 and c.image_index == 14)) + 6
+    heard = heard[:cut] + late + heard[cut:]
+    ctrl = MeasurementController(a, camera_sensors={c: s for s, c in component.items()})
+    orders, notices = [], []
+    for c in heard:
+        step = ctrl.on_camera(c)
+        orders += step.orders
+        notices += step.notices
+    assert [n.detail for n in notices] == []
+    assert Counter(o.slot.key[:3] for o in orders) == _planned(a) and ctrl.finished
+    by_component = {100: "rgb", 101: "ir"}
+    got = {}
+    for o, c in zip(orders, heard, strict=True):
+        assert o.slot.sensor_id == by_component[c.camera_component]
+        got[(c.camera_component, c.image_index)] = o.slot.waypoint_index
+    assert got == truth

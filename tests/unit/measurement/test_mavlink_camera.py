@@ -102,6 +102,31 @@ def test_a_retransmission_with_unset_parameters_is_still_a_retransmission(cams) 
     assert shots == [0, 1] and (cams.commands, cams.repeats) == (1, 1)
 
 
+def test_a_start_sent_again_after_its_stop_is_not_a_second_sequence(cams) -> None:
+    """What PX4 v1.16 SITL did in a CI run of `mds demo --px4`: a two-photo sequence start, its stop a second
+    later, and in the same instant the start again with confirmation 1 (its sender had not registered our
+    ack). Doing it again took two photos more than the plan, at a waypoint they did not belong to."""
+    start, stop = (101, 0.5, 2), (101,)
+    cams.handle(_command(2000, 101, start))
+    shots = [m.image_index for t in (10.0, 10.2, 10.6) for _, m in cams.handle(_position(t))]
+    cams.handle(_command(2001, 101, stop))
+    again = cams.handle(_command(2000, 101, start, confirmation=1))
+    assert _kinds(again) == [(101, "COMMAND_ACK")] and again[0][1].result == 0
+    shots += [m.image_index for t in (11.0, 11.5, 12.0, 12.5) for _, m in cams.handle(_position(t))]
+    assert shots == [0, 1] and (cams.commands, cams.repeats) == (2, 1)
+
+
+def test_a_copy_long_after_the_original_is_a_new_command(cams) -> None:
+    """Every waypoint's start has the same parameters: one with confirmation 1 well past PX4's retries is the
+    next waypoint's, whose first transmission was lost, and is done."""
+    start = (101, 0.5, 2)
+    cams.handle(_command(2000, 101, start))
+    shots = [m.image_index for t in (10.0, 10.6, 14.0) for _, m in cams.handle(_position(t))]
+    cams.handle(_command(2000, 101, start, confirmation=1))
+    shots += [m.image_index for t in (15.0, 15.6) for _, m in cams.handle(_position(t))]
+    assert shots == [0, 1, 2, 3] and (cams.commands, cams.repeats) == (2, 0)
+
+
 def test_what_is_not_for_a_camera_is_left_alone(cams) -> None:
     assert cams.handle(_command(93, 0, (3, -1, -1, -1))) == []  # NAV_DELAY, broadcast by PX4's mission
     assert cams.handle(_command(2000, 1, (1, 0, 1))) == []  # addressed to the autopilot
