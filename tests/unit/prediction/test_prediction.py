@@ -473,3 +473,27 @@ def test_before_ekf2s_in_flight_heading_alignment_no_waypoint_waits_for_its_yaw(
     turn = (180.0 - G.mis_yaw_err_deg) / G.mpc_yawrauto_max_deg_s
     assert via_wait(3.0, 175.0) < 0.1  # passed before the heading is good: no wait
     assert via_wait(30.0, 175.0) == pytest.approx(turn - 5.0 / G.mpc_yawrauto_max_deg_s, abs=0.3)
+
+
+def test_trajectory_csv_is_what_numpy_writes_and_reads_back() -> None:
+    """trajectory.csv formats its rows itself (for speed); numpy's own writer, given the same column formats,
+    is the reference, and the text reads back to the samples within each column's printed precision."""
+    import io
+
+    from services.calculation.prediction.outputs import CSV_COLUMNS, trajectory_csv_bytes
+
+    fp, mp = plan_for(mission_route())
+    prediction = pred.predict(fp, mp, vehicle="px4_sih_quadx")
+    s = prediction.samples
+    text = trajectory_csv_bytes(prediction).decode()
+    numeric = np.column_stack([s.t_s, s.position_enu_m, prediction.geodetic, s.velocity_enu_m_s, s.roll_deg,
+                               s.pitch_deg, s.yaw_deg, s.thrust_n, s.rotor_speed_rad_s, s.power_w, s.energy_wh])
+    buf = io.StringIO()
+    np.savetxt(buf, numeric, fmt=[f for _, f in CSV_COLUMNS[:17]], delimiter=",")
+    lines = text.splitlines()
+    assert lines[0] == ",".join(name for name, _ in CSV_COLUMNS)
+    assert [line.rsplit(",", 4)[0] for line in lines[1:]] == buf.getvalue().splitlines()
+    back = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, usecols=range(17))
+    assert_allclose(back[:, 0], s.t_s, atol=5e-4)
+    assert_allclose(back[:, 4:6], prediction.geodetic[:, :2], atol=5e-9)
+    assert [int(line.rsplit(",", 4)[1]) for line in lines[1:]] == list(map(int, s.instruction))
