@@ -149,9 +149,10 @@ def cmd_run(args: argparse.Namespace, settings: MdsSettings) -> int:
 
 
 def cmd_sim(args: argparse.Namespace, settings: MdsSettings) -> int:
-    from services.sim_vehicle.__main__ import main as sim_main
+    from services.sim_vehicle.service import SERVICE, attach, build_parser, describe
+    from shared.runtime import run_service
 
-    return int(sim_main(["--instance", str(args.id), *args.rest]))
+    return int(run_service(SERVICE, args.rest, attach, describe, parser=build_parser(prog="mds sim")))
 
 
 def cmd_router(args: argparse.Namespace, settings: MdsSettings) -> int:
@@ -531,13 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p = add("run", cmd_run, "run one service process in the foreground (further options go to the service)")
     p.add_argument("service", help=f"one of {', '.join(keys.SERVICES)}")
-    p = add(
-        "sim",
-        cmd_sim,
-        "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550); "
-        "see `mds run sim_vehicle --help` for its options",
-    )
-    p.add_argument("--id", type=int, default=1, help="vehicle instance number (default 1)")
+    add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550)")
     p = add(
         "router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)"
     )
@@ -618,7 +613,34 @@ _PASSTHROUGH = {"run", "sim", "router"}
 """Commands whose unknown options belong to the process they start."""
 
 
+def _process_parser(argv: Sequence[str]) -> argparse.ArgumentParser | None:
+    """The parser of the process a passthrough command starts (its ``--help`` is that process's), or None."""
+    if argv[0] == "sim":
+        from services.sim_vehicle.service import build_parser as sim_parser
+
+        return sim_parser(prog="mds sim")
+    if argv[0] == "router":
+        from shared.bus.router import build_parser as router_parser
+
+        return router_parser()
+    if argv[0] == "run" and len(argv) > 1 and argv[1] in keys.SERVICES:
+        import importlib
+
+        from shared.runtime import service_arg_parser
+
+        module = importlib.import_module(f"services.{argv[1]}.service")
+        build = getattr(module, "build_parser", None)
+        return build() if build is not None else service_arg_parser(argv[1])
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in _PASSTHROUGH and any(a in ("-h", "--help") for a in argv[1:]):
+        process = _process_parser(argv)
+        if process is not None:
+            process.print_help()
+            return 0
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:

@@ -37,7 +37,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         if args.command == "add":
-            print(create_actor(repo, args.id, args.role, args.name))
+            token = create_actor(repo, args.id, args.role, args.name)
+            # the token alone on stdout (scripts read it), what it is on stderr
+            print(f"added {args.role} {args.id!r}; their token follows, shown this once (only its hash is kept); "
+                  "they send it as 'Authorization: Bearer <token>'", file=sys.stderr)
+            print(token)
         else:
             for role in ROLES:
                 for actor in repo.actors(role):

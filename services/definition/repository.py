@@ -310,6 +310,11 @@ class SqliteRepository:
                     (actor_id, role, display_name, token_hash, now),
                 )
         except sqlite3.IntegrityError as exc:
+            with self._lock:
+                row = self._db.execute("SELECT role FROM actors WHERE id = ?", (actor_id,)).fetchone()
+            if row is not None:
+                raise InputError(f"id {actor_id!r} is taken (a {row[0]}): choose another id "
+                                 "(`mds user list` shows them)") from None
             raise InputError(f"cannot add {role} {actor_id}: {exc}") from None
         return ActorRecord(actor_id, role, display_name, now)
 

@@ -27,10 +27,18 @@ _log = logging.getLogger(__name__)
 _described = {"text": "sim_vehicle: not started"}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
+    """The simulated vehicle's options (``mds run sim_vehicle``; ``mds sim`` is this parser as ``prog``)."""
     parser = service_arg_parser(SERVICE)
-    parser.description = "Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports)."
+    if prog is not None:
+        parser.prog = prog
+    parser.description = ("Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports: instance N "
+                          "sends to the API port 14540+N and the ground-station port 14550).")
     parser.set_defaults(instance="1")
+    for action in parser._actions:
+        if action.dest == "instance":
+            action.help, action.metavar = "the vehicle instance N (default 1): its ports and system id", "N"
+    parser.add_argument("--id", dest="instance", metavar="N", help="the same as --instance")
     parser.add_argument("--speed-factor", type=float, default=None,
                         help="simulated seconds per wall second (default [sim_vehicle] speed_factor; 0 = fastest)")
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",

@@ -38,8 +38,11 @@ __all__ = ["main"]
 _log = logging.getLogger("mds.router")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="mds router", description="Run the MDS zenoh router.")
+def build_parser() -> argparse.ArgumentParser:
+    """`mds router`'s options."""
+    parser = argparse.ArgumentParser(
+        prog="mds router",
+        description="Run the MDS zenoh router (what `mds up` starts; one per host when MDS spans several).")
     parser.add_argument(
         "--listen", action="append", help="endpoint to listen on (repeatable); default from config"
     )
@@ -55,7 +58,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--print-acl", action="store_true", help="print the rules rendered for --users as JSON, and exit"
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         settings = load_settings()
         if args.acl is not None and args.users is None:

@@ -150,3 +150,24 @@ def test_a_reserve_that_leaves_no_battery_flight_possible_is_refused_by_name(tmp
     assert result.returncode == 2
     assert "reserve_fraction: a battery keeps" in result.stderr and "waypoint 1" in result.stderr
     assert not out.exists()
+
+
+def test_the_processes_mds_starts_explain_their_own_options() -> None:
+    """`mds sim --help` and `mds router --help` list the options the README documents for them (they used to
+    show only `--id` and nothing), `mds run SERVICE --help` the service's own; `mds sim --id` still works."""
+    expected = {
+        ("sim",): ["--id", "--speed-factor", "--home", "--wind", "--gust-std", "--param", "--api-port"],
+        ("router",): ["--listen", "--connect", "--users", "--acl", "--print-acl"],
+        ("run", "measurement"): ["--vehicle", "--sensors", "--nav-timeout-s"],
+        ("run", "drone_interface"): ["--instance"],
+        ("run", "definition"): ["--instance"],
+    }
+    for command, options in expected.items():
+        done = mds(*command, "--help")
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.startswith(f"usage: mds {' '.join(command)}"), done.stdout[:200]
+        missing = [o for o in options if o not in done.stdout]
+        assert not missing, f"mds {' '.join(command)} --help lacks {missing}:\n{done.stdout}"
+    from services.sim_vehicle.service import build_parser, config_from_args
+
+    assert config_from_args(build_parser(prog="mds sim").parse_args(["--id", "3"])).instance == 3

@@ -167,3 +167,18 @@ def test_a_database_of_schema_1_gains_the_outbox_and_keeps_its_missions(tmp_path
         assert repo.mission("m-2").state is MissionState.DRAFT, "the refused change is not stored"
     finally:
         repo.close()
+
+
+def test_an_id_taken_is_named_with_what_it_is_and_changes_nothing(tmp_path: Path) -> None:
+    from shared.errors import InputError
+
+    repo = SqliteRepository(tmp_path / "m.sqlite3")
+    try:
+        create_actor(repo, "alice", "user", "Alice")
+        with pytest.raises(InputError, match=r"id 'alice' is taken \(a user\): choose another id") as caught:
+            create_actor(repo, "alice", "pilot")
+        assert "UNIQUE" not in str(caught.value)
+        assert [(a.id, a.display_name) for a in repo.actors("user")] == [("alice", "Alice")]
+        assert repo.actors("pilot") == []
+    finally:
+        repo.close()
