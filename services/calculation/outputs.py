@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import difflib
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,21 +45,60 @@ def _loc(loc: tuple[int | str, ...]) -> str:
     return out or "(mission)"
 
 
-def _error_text(loc: tuple[int | str, ...], msg: str) -> str:
-    """``field: message``; a model's own check names its fields itself (``landing: 4,048 km from ...``)."""
+def _error_text(loc: tuple[int | str, ...], msg: str, notes: Sequence[str] = ()) -> str:
+    """``field: message (notes)``; a model's own check names its fields itself (``landing: 4,048 km from
+    ...``)."""
     msg = msg.removeprefix("Value error, ")
+    if notes:
+        msg += f" ({'; '.join(notes)})"
     return msg if not loc else f"{_loc(loc)}: {msg}"
 
 
-def _validation_message(exc: ValidationError, shown: int = 3) -> str:
+def _yaml_line(root: yaml.Node | None, loc: tuple[int | str, ...]) -> int | None:
+    """The 1-based line of the file where ``loc`` is written (its key, where it has one), or None."""
+    node, line = root, None
+    for part in loc:
+        if isinstance(node, yaml.MappingNode):
+            found = next(((k, v) for k, v in node.value if isinstance(k, yaml.ScalarNode) and k.value == part), None)
+            if found is None:
+                break
+            line, node = found[0].start_mark.line, found[1]
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int) and 0 <= part < len(node.value):
+            node = node.value[part]
+            line = node.start_mark.line
+        else:
+            break
+    return None if line is None else line + 1
+
+
+def _validation_message(exc: ValidationError, shown: int = 3, root: yaml.Node | None = None) -> str:
     """The first few errors, unknown keys first (a misspelt key is also reported as the missing one it
-    was meant to be: the misspelling is the one that names the fix)."""
+    was meant to be: the misspelling is the one that names the fix, and the field it was meant to be is
+    suggested from those missing beside it), each with its line in the file where ``root`` (the YAML
+    document's node tree) is given."""
     errors = exc.errors()
     # an item that failed leaves its tuple "too short" as well: the item's own error says it all
     inside = {tuple(e["loc"])[:k] for e in errors for k in range(len(e["loc"]))}  # every proper prefix
     errors = [e for e in errors if not (e["type"] == "too_short" and tuple(e["loc"]) in inside)]
     errors.sort(key=lambda e: e["type"] != "extra_forbidden")
-    parts = [_error_text(e["loc"], e["msg"]) for e in errors[:shown]]
+    missing: dict[tuple[int | str, ...], list[str]] = {}
+    for e in errors:
+        if e["type"] == "missing" and e["loc"] and isinstance(e["loc"][-1], str):
+            missing.setdefault(tuple(e["loc"][:-1]), []).append(e["loc"][-1])
+
+    def notes(e: Any) -> list[str]:
+        loc = tuple(e["loc"])
+        out = []
+        line = _yaml_line(root, loc) if root is not None else None
+        if line is not None:
+            out.append(f"line {line}")
+        if e["type"] == "extra_forbidden" and loc and isinstance(loc[-1], str):
+            close = difflib.get_close_matches(loc[-1], missing.get(loc[:-1], []), n=1, cutoff=0.6)
+            if close:
+                out.append(f"did you mean {close[0]!r}?")
+        return out
+
+    parts = [_error_text(e["loc"], e["msg"], notes(e)) for e in errors[:shown]]
     more = f" (and {len(errors) - shown} more)" if len(errors) > shown else ""
     return "; ".join(parts) + more
 
@@ -94,7 +135,13 @@ def load_mission(path: Path | str) -> MissionSpec:
     try:
         return MissionSpec.model_validate(data)
     except ValidationError as exc:
-        raise InputError(f"{path}: {_validation_message(exc)}") from exc
+        root = None
+        if kind == "YAML":
+            try:
+                root = yaml.compose(text, Loader=_YAML_LOADER)
+            except yaml.YAMLError:  # parsed once already: only to place the errors, never fatal
+                root = None
+        raise InputError(f"{path}: {_validation_message(exc, root=root)}") from exc
 
 
 def _dump(message: MdsMessage) -> bytes:

@@ -251,8 +251,12 @@ def test_a_misspelt_key_is_reported_before_the_field_it_leaves_missing(tmp_path:
     with pytest.raises(InputError) as info:
         load_mission(f)
     message = str(info.value)
-    assert "inspections[1].standof: Extra inputs are not permitted" in message
+    assert "inspections[1].standof: Extra inputs are not permitted (line " in message
     assert message.index("standof:") < message.index("inspections[1].standoff: Field required")
+    # the line the typo is on, and the field it was meant to be (of those missing beside it)
+    line = int(message.split("standof: Extra inputs are not permitted (line ")[1].split(";")[0])
+    assert f.read_text().splitlines()[line - 1].strip().startswith("standof:")
+    assert "did you mean 'standoff'?" in message
 
 
 
