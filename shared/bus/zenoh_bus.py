@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -145,9 +146,15 @@ def open_bus(settings: BusSettings, *, wait_s: float = 10.0) -> ZenohBus:
             if time.monotonic() >= deadline:
                 raise BusError(
                     f"cannot reach the MDS bus at {', '.join(settings.router_endpoints)} within {wait_s:g} s "
-                    f"{_as_whom(settings)}(is `mds up` running?): {exc}"
+                    f"{_as_whom(settings)}(is `mds up` running?): {_zenoh_reason(exc)}"
                 ) from None
             time.sleep(0.1)
+
+
+def _zenoh_reason(exc: Exception) -> str:
+    """Zenoh's error text without the Rust source location it ends with (``... at /root/.cargo/...rs:447.``)."""
+    text = str(exc).strip()
+    return re.sub(r"\s+at \S+\.rs:\d+\.?$", "", text).rstrip(" .!") or text
 
 
 def _as_whom(settings: BusSettings) -> str:

@@ -391,3 +391,15 @@ def test_the_readme_second_vehicle_joins_mds_up_with_its_own_identity(
     users = [json.loads(line).get("bus_user") for log in logs for line in log.splitlines()
              if '"service live"' in line]
     assert users == ["mds-sim_vehicle-2", "mds-measurement-2"], logs
+
+
+def test_no_router_is_said_plainly_without_zenohs_source_location() -> None:
+    """`mds status` with nothing up: the endpoint, the hint, zenoh's reason, not the Rust file it came from."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nothing listens there
+    with pytest.raises(BusError) as caught:
+        open_bus(BusSettings(router_endpoints=[f"tcp/127.0.0.1:{port}"]), wait_s=0.3)
+    text = str(caught.value)
+    assert f"cannot reach the MDS bus at tcp/127.0.0.1:{port}" in text and "is `mds up` running?" in text
+    assert ".rs:" not in text and ".cargo" not in text, text
