@@ -445,15 +445,32 @@ def cmd_coverage(args: argparse.Namespace, settings: MdsSettings) -> int:
 
 
 def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
-    from services.drone_interface.recording import RecordingError, summarize
+    from services.drone_interface.recording import RecordingError, flight_segments, summarize
 
+    # one summary per flight: a later segment given beside its flight's first file (a shell glob gives
+    # both) is part of that flight's summary, not a flight of its own
+    flights: dict[Path, Path] = {}
     try:
-        info = summarize(args.file)
+        for name in args.file:
+            segments = flight_segments(name)
+            flights.setdefault(segments[0] if segments else Path(name), Path(name))
+        infos = [summarize(first) for first in flights]
     except RecordingError as exc:
         raise InputError(str(exc)) from None
     if args.json:
-        print(info.model_dump_json(indent=2))
+        if len(infos) == 1:
+            print(infos[0].model_dump_json(indent=2))
+        else:
+            print(json.dumps([json.loads(i.model_dump_json()) for i in infos], indent=2))
         return 0
+    for n, info in enumerate(infos):
+        if n:
+            print()
+        _print_recording(info)
+    return 0
+
+
+def _print_recording(info: Any) -> None:
     state = "complete" if info.complete else "CUT (no footer: read up to the last complete chunk)"
     print(f"{info.path}: {state}, {info.messages} messages over {info.duration_s:.1f} s")
     if len(info.segments) > 1:
@@ -475,7 +492,6 @@ def cmd_record_info(args: argparse.Namespace, settings: MdsSettings) -> int:
             f"  {c.topic.ljust(width)}  {c.schema_name:<24} {c.messages:>8} {gap:>9} {c.time_gaps:>9} "
             f"{c.sequence_gaps:>8}"
         )
-    return 0
 
 
 def cmd_schema(args: argparse.Namespace, settings: MdsSettings) -> int:
@@ -590,8 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--out", help="output folder (default: <recording>_coverage beside it)")
     p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
     record = p.add_subparsers(dest="record_command", required=True, metavar="SUBCOMMAND")
-    q = record.add_parser("info", help="summarise a recording: channels, counts, duration, gaps")
-    q.add_argument("file", help="an .mcap recording (complete or cut)")
+    q = record.add_parser("info", help="summarise recordings: channels, counts, duration, gaps")
+    q.add_argument("file", nargs="+", help=".mcap recordings (complete or cut; a flight's later segments are "
+                   "summarised with its first)")
     q.add_argument("--json", action="store_true", help="machine-readable output")
     q.set_defaults(record_func=cmd_record_info)
     p = add("demo", cmd_demo, "the end-to-end demo: up, define, calculate, approve, accept, fly, record, evaluate, down")

@@ -218,3 +218,30 @@ def test_not_a_recording(tmp_path: Path) -> None:
         summarize(bogus)
     with pytest.raises(RecordingError, match="no such recording"):
         summarize(tmp_path / "absent.mcap")
+
+
+def test_record_info_over_a_glob_gives_one_summary_per_flight(tmp_path: Path, capsys) -> None:
+    """`mds record info <state>/recordings/*.mcap` as the README writes it: a shell glob gives every file,
+    later segments included; each flight is summarised once, whole."""
+    import json
+
+    from shared.cli import main
+
+    one = tmp_path / "m__1__flight1__20261222T000000Z.mcap"
+    with FlightRecorder(one, metadata={"mission_id": "m"}) as rec:
+        rec.write_message("mds/vehicles/1/telemetry/position", position(0), 1_000_000_000)
+    with FlightRecorder(segment_path(one, 2)) as rec:
+        rec.write_message("mds/vehicles/1/telemetry/position", position(1), 3_000_000_000)
+    two = tmp_path / "n__1__flight1__20261222T000000Z.mcap"
+    with FlightRecorder(two, metadata={"mission_id": "n"}) as rec:
+        for n in range(3):
+            rec.write_message("mds/vehicles/1/telemetry/position", position(n), 5_000_000_000 + n * 10**8)
+    files = sorted(str(p) for p in tmp_path.glob("*.mcap"))
+    assert len(files) == 3
+    assert main(["record", "info", "--json", *files]) == 0
+    summaries = json.loads(capsys.readouterr().out)
+    assert [(s["path"], s["messages"], len(s["segments"])) for s in summaries] == [(str(one), 2, 2), (str(two), 3, 1)]
+    assert main(["record", "info", *files]) == 0
+    text = capsys.readouterr().out
+    assert text.count("complete,") == 2 and "2 segments" in text
+    assert main(["record", "info", str(tmp_path / "missing.mcap")]) == 2
