@@ -1,18 +1,28 @@
 """Benchmark of the flight-plan calculation: >= 10 inspections, >= 5,000 waypoints, >= 20 obstacles.
 
 Run: ``.venv/bin/python bench/calc.py``. Prints a table: sampling+strategy waypoints/s, visibility
-checks/s (waypoint predicates incl. line-of-sight traces), and the total time of ``plan_mission``.
-No assertion: the target (whole calculation under 1 s on one core) is read from the table.
+checks/s (waypoint predicates incl. line-of-sight traces), and the total time of ``plan_mission``;
+then, per example mission, the visit orders compared (issue 15): the flight plan's length with the
+paper's patterns and with ``visit_order: shortest``, and within each inspection the shortest order's
+path against a nearest-neighbour + 2-opt tour of the same waypoints (the yardstick it must not exceed).
+No assertion: the targets (whole calculation under 1 s on one core; never longer than the yardstick)
+are read from the tables.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
 
 from services.calculation import planner
 from services.calculation import strategies as strategies_mod
 from services.calculation import visibility as visibility_mod
+from services.calculation.ordering import nearest_neighbour_order, path_length, two_opt
+from services.calculation.outputs import load_mission
 from services.calculation.planner import plan_mission
 from shared.geodesy import LocalFrame
 from shared.messages import mission as m
@@ -235,7 +245,32 @@ def main() -> int:
         f"\nflight plan: {len(flight.waypoints)} waypoints, {flight.total_length_m:,.0f} m; "
         f"measurement plan: {measurement.total_captures} captures"
     )
+    visit_orders()
     return 0
+
+
+def visit_orders() -> None:
+    """The examples' visit orders: patterns, the optimiser, and the yardstick within each inspection."""
+    print(f"\n{'example':<18} {'pattern m':>10} {'shortest m':>11} {'plan s':>7}   "
+          f"{'within inspections: shortest m':>30} {'NN+2-opt m':>11}")
+    for path in sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.yaml")):
+        mission = load_mission(path)
+        pattern = plan_mission(mission.model_copy(update={"visit_order": "pattern"})).flight_plan
+        t0 = time.perf_counter()
+        shortest = plan_mission(mission.model_copy(update={"visit_order": "shortest"})).flight_plan
+        plan_s = time.perf_counter() - t0
+        runs: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
+        for w in shortest.waypoints:
+            if w.role == "inspection" and w.targets:
+                runs[w.targets[0].inspection_id].append(w.position_enu_m)
+        flown = yardstick = 0.0
+        for points in runs.values():
+            p = np.asarray(points, dtype=float)
+            flown += path_length(p)
+            yardstick += path_length(p[two_opt(p, nearest_neighbour_order(p))]) if len(p) > 2 else path_length(p)
+        kept = "  (the plan kept the pattern)" if shortest.total_length_m >= pattern.total_length_m - 1e-6 else ""
+        print(f"{path.stem:<18} {pattern.total_length_m:10,.0f} {shortest.total_length_m:11,.0f} {plan_s:7.2f}   "
+              f"{flown:30,.0f} {yardstick:11,.0f}{kept}")
 
 
 if __name__ == "__main__":

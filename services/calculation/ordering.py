@@ -8,7 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["changed_controls", "join_paths", "path_length", "pattern_order", "shortest_order"]
+__all__ = ["changed_controls", "join_paths", "nearest_neighbour_order", "path_length", "pattern_order",
+           "candidate_orders", "routing_order", "shortest_order", "two_opt"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -149,36 +150,8 @@ def _or_opt_pass(points: FloatArray, order: IntArray, neighbours: IntArray, size
     return True
 
 
-def shortest_order(points_enu_m: FloatArray, max_passes: int = 6) -> IntArray:
-    """A short open path through ``(N, 3)`` points, either end free, starting from their given order
-    (the pattern): sweeps of 2-opt (reverse a stretch) and Or-opt (move a run of up to three points,
-    either way round, next to one of the :data:`_NEIGHBOURS` nearest points of its ends) until neither
-    shortens it or after ``max_passes``, so the result is never longer than the input order.
-    Above 2,000 points a nearest-neighbour tour is tried instead and kept only if shorter.
-
-    The path ignores obstacles: the planner compares it with the pattern once both are made
-    collision-free (see :func:`services.calculation.planner.plan_mission`).
-    """
-    n = len(points_enu_m)
-    order = np.arange(n)
-    if n <= 2:
-        return order
-    if n > 2000:
-        visited = np.zeros(n, dtype=bool)
-        nn = np.empty(n, dtype=np.intp)
-        cur = 0
-        for k in range(n):
-            nn[k] = cur
-            visited[cur] = True
-            if k < n - 1:
-                d = np.linalg.norm(points_enu_m - points_enu_m[cur], axis=1)
-                d[visited] = np.inf
-                cur = int(np.argmin(d))
-        return nn if path_length(points_enu_m[nn]) < path_length(points_enu_m) else order
-    k = min(n - 1, _NEIGHBOURS)
-    d2 = ((points_enu_m[:, None, :] - points_enu_m[None, :, :]) ** 2).sum(axis=2)
-    np.fill_diagonal(d2, np.inf)
-    neighbours = np.argpartition(d2, k - 1, axis=1)[:, :k]
+def _polish(points_enu_m: FloatArray, order: IntArray, neighbours: IntArray, max_passes: int) -> IntArray:
+    """Sweeps of 2-opt and Or-opt (runs of 1-3 points) on ``order`` in place until neither shortens it."""
     for _ in range(max_passes):
         changed = False
         for _ in range(50):
@@ -193,6 +166,129 @@ def shortest_order(points_enu_m: FloatArray, max_passes: int = 6) -> IntArray:
         if not changed:
             break
     return order
+
+
+def nearest_neighbour_order(points_enu_m: FloatArray) -> IntArray:
+    """The greedy tour: from the first point, always on to the nearest point not visited yet."""
+    n = len(points_enu_m)
+    visited = np.zeros(n, dtype=bool)
+    order = np.empty(n, dtype=np.intp)
+    cur = 0
+    for k in range(n):
+        order[k] = cur
+        visited[cur] = True
+        if k < n - 1:
+            d = np.linalg.norm(points_enu_m - points_enu_m[cur], axis=1)
+            d[visited] = np.inf
+            cur = int(np.argmin(d))
+    return order
+
+
+def two_opt(points_enu_m: FloatArray, order: IntArray) -> IntArray:
+    """Plain first-improvement 2-opt on an open path (either end free), over every pair: for each start
+    ``i`` the first ``j`` whose reversal of ``order[i..j]`` shortens the path is applied, and the scan goes on
+    from ``j + 1``, until a whole sweep changes nothing. Each ``i``'s candidates are weighed in one array
+    operation. Returns ``order`` (changed in place)."""
+    d = np.linalg.norm(points_enu_m[:, None, :] - points_enu_m[None, :, :], axis=2)
+    n = len(order)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n - 1):
+            j0 = i + 1
+            while j0 < n:
+                js = np.arange(j0, n)
+                a, b, c = order[i - 1] if i > 0 else -1, order[i], order[js]
+                nxt = np.where(js < n - 1, order[np.minimum(js + 1, n - 1)], -1)
+                before = (d[a, b] if a >= 0 else 0.0) + np.where(nxt >= 0, d[c, np.maximum(nxt, 0)], 0.0)
+                after = (d[a, c] if a >= 0 else 0.0) + np.where(nxt >= 0, d[b, np.maximum(nxt, 0)], 0.0)
+                better = np.flatnonzero(after < before - 1e-9)
+                if not len(better):
+                    break
+                j = int(js[better[0]])
+                order[i:j + 1] = order[i:j + 1][::-1].copy()
+                improved = True
+                j0 = j + 1
+    return order
+
+
+ROUTING_MAX_POINTS = 200
+"""Above this many points an inspection's order is not handed to OR-Tools (its local search grows faster
+than the square: 0.02 s at 50 random points, 0.18 s at 150, 3.2 s at 400 on the development VM)."""
+
+
+def routing_order(points_enu_m: FloatArray) -> IntArray | None:
+    """An open path through the points, either end free, by OR-Tools' routing solver: the cheapest-arc
+    first solution improved by its local search to a local optimum (no time-limited metaheuristic, so the
+    same points give the same order on any machine). A free end is a dummy depot at no distance from every
+    point. None where the solver finds nothing."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2  # a large library, needed only here
+
+    n = len(points_enu_m)
+    mm = np.rint(np.linalg.norm(points_enu_m[:, None, :] - points_enu_m[None, :, :], axis=2) * 1000.0)
+    cost = np.zeros((n + 1, n + 1), dtype=np.int64)
+    cost[1:, 1:] = mm.astype(np.int64)
+    rows = cost.tolist()
+    manager = pywrapcp.RoutingIndexManager(n + 1, 1, 0)
+    routing = pywrapcp.RoutingModel(manager)
+
+    routing.SetArcCostEvaluatorOfAllVehicles(routing.RegisterTransitMatrix(rows))  # costs in C++, no callback
+    search = pywrapcp.DefaultRoutingSearchParameters()
+    search.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    search.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
+    solution = routing.SolveWithParameters(search)
+    if solution is None:
+        return None
+    out = []
+    index = routing.Start(0)
+    while not routing.IsEnd(index):
+        node = manager.IndexToNode(index)
+        if node:
+            out.append(node - 1)
+        index = solution.Value(routing.NextVar(index))
+    return np.array(out, dtype=np.intp) if len(out) == n else None
+
+
+def candidate_orders(points_enu_m: FloatArray, max_passes: int = 6) -> list[IntArray]:
+    """Short open paths through ``(N, 3)`` points, either end free, shortest first, each polished by sweeps
+    of 2-opt (reverse a stretch) and Or-opt (move a run of up to three points, either way round, next to
+    one of the :data:`_NEIGHBOURS` nearest points of its ends) until neither shortens it or after
+    ``max_passes``: from the given order (the pattern); from the nearest-neighbour tour after plain 2-opt
+    (:func:`two_opt`: issue 15's yardstick); and from OR-Tools' routing solution (:func:`routing_order`,
+    up to ROUTING_MAX_POINTS points). Orders found twice are listed once; among equal lengths the given
+    order comes first. Above 2,000 points: the given order and the nearest-neighbour tour only."""
+    n = len(points_enu_m)
+    order = np.arange(n)
+    if n <= 2:
+        return [order]
+    if n > 2000:
+        tours = [order, nearest_neighbour_order(points_enu_m)]
+    else:
+        k = min(n - 1, _NEIGHBOURS)
+        d2 = ((points_enu_m[:, None, :] - points_enu_m[None, :, :]) ** 2).sum(axis=2)
+        np.fill_diagonal(d2, np.inf)
+        neighbours = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        starts = [order, two_opt(points_enu_m, nearest_neighbour_order(points_enu_m))]
+        if n <= ROUTING_MAX_POINTS:
+            solved = routing_order(points_enu_m)
+            if solved is not None:
+                starts.append(solved)
+        tours = [_polish(points_enu_m, start.copy(), neighbours, max_passes) for start in starts]
+    out: list[IntArray] = []
+    for tour in sorted(tours, key=lambda t: path_length(points_enu_m[t])):  # stable: the pattern first
+        if not any(np.array_equal(tour, seen) or np.array_equal(tour[::-1], seen) for seen in out):
+            out.append(tour)
+    return out
+
+
+def shortest_order(points_enu_m: FloatArray, max_passes: int = 6) -> IntArray:
+    """The shortest of :func:`candidate_orders`: never longer than the given order (the pattern) nor than a
+    nearest-neighbour tour with 2-opt of the same points.
+
+    The path ignores obstacles: the planner weighs the candidates once each is made collision-free (see
+    :func:`services.calculation.planner.plan_mission`).
+    """
+    return candidate_orders(points_enu_m, max_passes)[0]
 
 
 def join_paths(

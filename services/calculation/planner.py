@@ -6,9 +6,11 @@ test visibility and safety of all candidates at once; merge waypoints shared by 
 order each partial plan by its pattern, join the partial plans between take-off and landing, test the
 legs and detour the colliding ones over, beside or round their obstacles; build the messages.
 
-``visit_order: shortest`` orders each inspection's waypoints by :func:`ordering.shortest_order` (2-opt
-and Or-opt, blind to obstacles) instead; an inspection keeps that order only if, detoured, it is
-shorter than its pattern, and the whole flight only if, joined and detoured, it is shorter than the
+``visit_order: shortest`` weighs, per inspection, the candidate orders of
+:func:`ordering.candidate_orders` (from the pattern, from a nearest-neighbour tour with 2-opt and from
+OR-Tools' routing solver, each polished by 2-opt and Or-opt, all blind to obstacles) as each would be
+flown, detoured, and keeps the shortest (the pattern on a tie); the whole flight takes them only if,
+joined and detoured, it is shorter than the
 pattern's: the shortest plan never has more colliding legs than the pattern's, nor a greater length.
 
 No-fly volumes are fenced: the MAVLink translation uploads each footprint as an exclusion polygon, and
@@ -33,7 +35,7 @@ from numpy.typing import NDArray
 
 from services.calculation.colliders import Collider, ColumnCollider
 from services.calculation.geometry import polygon_is_simple, polygon_sdf_2d
-from services.calculation.ordering import join_paths, path_length, pattern_order, shortest_order
+from services.calculation.ordering import candidate_orders, join_paths, path_length, pattern_order
 from services.calculation.routing import convex_hull_2d, inflate_convex, plan_shadow, route_around
 from services.calculation.sampling import SampleSet
 from services.calculation.shapes import SamplingSteps, ShapeGeometry, build_geometry
@@ -318,13 +320,15 @@ def plan_mission(mission: m.MissionSpec, *, progress: Progress | None = None) ->
         for group in grouped.values():
             seed = np.concatenate(group)
             seed = seed[leader[seed] == seed]
-            short = seed[shortest_order(pos[seed])]
-            # the optimiser ignores obstacles: keep its order only if, made collision-free, it is shorter
-            if not np.array_equal(short, seed) and _flown(pos[seed], colliders, margin) < _flown(
-                pos[short], colliders, margin
-            ):
-                short = seed
-            shortest.append(short)
+            # the optimiser ignores obstacles: its candidates (the pattern among them) are weighed as they
+            # would be flown, collision-free; the pattern wins ties
+            candidates = [seed[c] for c in candidate_orders(pos[seed])]
+            if not any(np.array_equal(c, seed) for c in candidates):
+                candidates.append(seed)
+            flown = [_flown(pos[c], colliders, margin) for c in candidates]
+            best = min(range(len(candidates)),
+                       key=lambda k: (flown[k], not np.array_equal(candidates[k], seed)))
+            shortest.append(candidates[best])
         # and the whole flight, joined and detoured, must be shorter than the pattern's
         alt_rows, alt_issues = _check_and_detour(flight_rows(shortest), colliders, margin)
         if (len(alt_issues), _rows_length(alt_rows)) < (len(leg_issues), _rows_length(rows)):

@@ -62,3 +62,42 @@ def test_join_orients_partial_plans_to_shorten_the_connections() -> None:
     a = np.array([[20.0, 0.0, 5.0], [10.0, 0.0, 5.0]])  # flown backwards is shorter
     b = np.array([[21.0, 0.0, 5.0], [29.0, 0.0, 5.0]])
     assert join_paths(start, [b, a], end) == [(1, True), (0, False)]
+
+
+def _nn_two_opt(points: np.ndarray) -> float:
+    """Issue 15's yardstick, written here independently: a nearest-neighbour tour from the first point, then
+    first-improvement 2-opt on the open path until no reversal shortens it."""
+    d = np.linalg.norm(points[:, None] - points[None], axis=2)
+    n = len(points)
+    tour, left = [0], set(range(1, n))
+    while left:
+        nxt = min(left, key=lambda j: d[tour[-1], j])
+        tour.append(nxt)
+        left.remove(nxt)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                # reverse tour[i..j]: edges (i-1, i) and (j, j+1) become (i-1, j) and (i, j+1); ends are free
+                before = (d[tour[i - 1], tour[i]] if i > 0 else 0.0) + (d[tour[j], tour[j + 1]] if j < n - 1 else 0.0)
+                after = (d[tour[i - 1], tour[j]] if i > 0 else 0.0) + (d[tour[i], tour[j + 1]] if j < n - 1 else 0.0)
+                if after < before - 1e-9:
+                    tour[i:j + 1] = tour[i:j + 1][::-1]
+                    improved = True
+    return float(sum(d[a, b] for a, b in zip(tour[:-1], tour[1:])))
+
+
+def test_never_longer_than_a_nearest_neighbour_tour_with_two_opt() -> None:
+    """Issue 15's target for the visit order, on 40 random instances of 20 to 120 points in a box and on
+    flattened ones (a facade): the optimiser's path is never longer than the yardstick's."""
+    rng = np.random.default_rng(15)
+    worse = []
+    for k in range(40):
+        n = int(rng.integers(20, 121))
+        scale = (100.0, 100.0, 100.0) if k % 2 else (60.0, 2.0, 30.0)
+        points = rng.uniform(0.0, 1.0, (n, 3)) * scale
+        ours, yardstick = path_length(points[shortest_order(points)]), _nn_two_opt(points)
+        if ours > yardstick + 1e-6:
+            worse.append((n, ours, yardstick))
+    assert worse == []
