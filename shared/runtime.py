@@ -49,12 +49,12 @@ Attach = Callable[[ServiceContext], Sequence[Handle]]
 Describe = Callable[[], str]
 
 
-def service_arg_parser(service: str) -> argparse.ArgumentParser:
+def service_arg_parser(service: str, *, instance_default: str = "main",
+                       instance_help: str = "instance name, unique per service (default: main)",
+                       instance_metavar: str | None = None) -> argparse.ArgumentParser:
     """The arguments every service process accepts."""
     parser = argparse.ArgumentParser(prog=f"mds run {service}", description=f"Run the MDS {service} service.")
-    parser.add_argument(
-        "--instance", default="main", help="instance name, unique per service (default: main)"
-    )
+    parser.add_argument("--instance", default=instance_default, metavar=instance_metavar, help=instance_help)
     return parser
 
 

@@ -29,15 +29,12 @@ _described = {"text": "sim_vehicle: not started"}
 
 def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     """The simulated vehicle's options (``mds run sim_vehicle``; ``mds sim`` is this parser as ``prog``)."""
-    parser = service_arg_parser(SERVICE)
+    parser = service_arg_parser(SERVICE, instance_default="1", instance_metavar="N",
+                                instance_help="the vehicle instance N (default 1): its ports and system id")
     if prog is not None:
         parser.prog = prog
     parser.description = ("Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports: instance N "
                           "sends to the API port 14540+N and the ground-station port 14550).")
-    parser.set_defaults(instance="1")
-    for action in parser._actions:
-        if action.dest == "instance":
-            action.help, action.metavar = "the vehicle instance N (default 1): its ports and system id", "N"
     parser.add_argument("--id", dest="instance", metavar="N", help="the same as --instance")
     parser.add_argument("--speed-factor", type=float, default=None,
                         help="simulated seconds per wall second (default [sim_vehicle] speed_factor; 0 = fastest)")
