@@ -47,6 +47,28 @@ class DemoOptions:
         self.px4_instance = px4_instance
 
 
+def _notification_text(note: dict[str, Any]) -> str:
+    """A pilot's notification as a line a person reads (the inbox's JSON facts, in words and units)."""
+    facts = note.get("facts") or {}
+    kind = str(note.get("kind") or "notification").replace("_", " ")
+    if not isinstance(facts, dict) or not facts:
+        return f"{kind}: {note.get('summary') or ''}".rstrip(": ")
+    parts = [str(facts.get("title") or note.get("summary") or note.get("kind"))]
+    lat, lon = facts.get("takeoff_latitude_deg"), facts.get("takeoff_longitude_deg")
+    if isinstance(lat, int | float) and isinstance(lon, int | float):
+        parts.append(f"take-off {abs(lat):.5f} {'N' if lat >= 0 else 'S'} {abs(lon):.5f} {'E' if lon >= 0 else 'W'}")
+    if facts.get("scheduled_date"):
+        parts.append(f"on {facts['scheduled_date']}")
+    duration = facts.get("estimated_duration_s")
+    if isinstance(duration, int | float):
+        flights = facts.get("flights") or 1
+        parts.append(f"about {duration / 60:.0f} min in {flights} flight{'s' if flights != 1 else ''}")
+    if facts.get("vehicle_id"):
+        model = f" ({facts['vehicle_model']})" if facts.get("vehicle_model") else ""
+        parts.append(f"vehicle {facts['vehicle_id']}{model}")
+    return f"{kind}: " + ", ".join(parts)
+
+
 def _step(text: str) -> None:
     print(f"\n== {text}", flush=True)
 
@@ -198,7 +220,7 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
                            json={"pilot_id": pilot_id})
             inbox = _api(client, "GET", "/api/pilot/inbox", pilot)
             for note in inbox.get("notifications", []):
-                print(f"pilot inbox: {note.get('kind')}: {note.get('summary') or note.get('facts')}")
+                print(f"pilot inbox: {_notification_text(note)}")
 
             _step("the pilot accepts and starts the flight (upload, read back, compare, arm, start)")
             _api(client, "POST", f"/api/missions/{mission_id}/accept", pilot)
