@@ -10,6 +10,13 @@ from pathlib import Path
 __all__ = ["write_files_atomically"]
 
 
+def _file_mode() -> int:
+    """The mode an ordinary new file gets here: 0666 less the process's umask (0644 under the usual 022)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str], *,
                            prune: Sequence[str] = ()) -> list[Path]:
     """Write ``{file name: content}`` into ``out_dir`` (created if needed) and return the paths.
@@ -22,6 +29,7 @@ def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str]
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    mode = _file_mode()
     staged: list[tuple[Path, Path]] = []
     try:
         for name, content in files.items():
@@ -30,6 +38,7 @@ def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str]
             data = content.encode("utf-8") if isinstance(content, str) else content
             fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=out)
             with os.fdopen(fd, "wb") as handle:
+                os.fchmod(handle.fileno(), mode)  # mkstemp's 0600 is for secrets; these are outputs to share
                 handle.write(data)
                 handle.flush()
                 os.fsync(handle.fileno())

@@ -130,6 +130,22 @@ def _amsl(plan: FlightPlan, height_m: float) -> float:
     return plan.origin.altitude_amsl_m + height_m
 
 
+def _lonlat(lon: float, lat: float) -> list[float]:
+    """A horizontal position to what it means: 1e-7 degrees (about 1 cm; MAVLink's own degE7)."""
+    return [round(float(lon), 7), round(float(lat), 7)]
+
+
+def _position(lon: float, lat: float, alt: float) -> list[float]:
+    """A GeoJSON position: 1e-7 degrees, altitude to the centimetre."""
+    return [*_lonlat(lon, lat), round(float(alt), 2)]
+
+
+ALTITUDE_NOTE = ("altitudes are metres above mean sea level (the take-off's altitude_amsl_m plus the height above "
+                 "it), not RFC 7946's height above the WGS 84 ellipsoid: add the site's geoid undulation (EGM96; "
+                 "about +50 m at the examples' site near Madrid) for ellipsoidal heights")
+"""What a GeoJSON export says of its altitudes: MDS has no geoid model to convert them with."""
+
+
 def geojson(
     plan: FlightPlan, spec: MissionSpec, trajectory_lla: NDArray[np.float64] | None = None
 ) -> dict[str, Any]:
@@ -144,20 +160,17 @@ def geojson(
                 "type": "Feature",
                 "geometry": {
                     "type": "Point",
-                    "coordinates": [
-                        wp.longitude_deg,
-                        wp.latitude_deg,
-                        _amsl(plan, wp.height_above_takeoff_m),
-                    ],
+                    "coordinates": _position(wp.longitude_deg, wp.latitude_deg,
+                                             _amsl(plan, wp.height_above_takeoff_m)),
                 },
                 "properties": {
                     "kind": "waypoint",
                     "index": wp.index,
                     "role": wp.role,
-                    "yaw_deg": wp.yaw_deg,
-                    "tilt_deg": wp.tilt_deg,
-                    "hover_s": wp.hover_s,
-                    "height_above_takeoff_m": wp.height_above_takeoff_m,
+                    "yaw_deg": round(wp.yaw_deg, 2),
+                    "tilt_deg": round(wp.tilt_deg, 2),
+                    "hover_s": round(wp.hover_s, 2),
+                    "height_above_takeoff_m": round(wp.height_above_takeoff_m, 2),
                     "inspection_id": wp.inspection_id,
                     "targets": len(wp.targets),
                 },
@@ -169,20 +182,20 @@ def geojson(
             "geometry": {
                 "type": "LineString",
                 "coordinates": [
-                    [wp.longitude_deg, wp.latitude_deg, _amsl(plan, wp.height_above_takeoff_m)]
+                    _position(wp.longitude_deg, wp.latitude_deg, _amsl(plan, wp.height_above_takeoff_m))
                     for wp in plan.waypoints
                 ],
             },
             "properties": {
                 "kind": "flight_plan",
                 "mission_id": plan.mission_id,
-                "length_m": plan.total_length_m,
+                "length_m": round(plan.total_length_m, 2),
             },
         }
     )
     if trajectory_lla is not None and len(trajectory_lla) >= 2:
         step = max(1, len(trajectory_lla) // 5000)  # keep files GIS-friendly
-        coords = [[float(lon), float(lat), float(alt)] for lat, lon, alt in trajectory_lla[::step]]
+        coords = [_position(lon, lat, alt) for lat, lon, alt in trajectory_lla[::step]]
         features.append(
             {
                 "type": "Feature",
@@ -191,7 +204,7 @@ def geojson(
             }
         )
     for volume in spec.no_fly_volumes:
-        ring = [[v.longitude_deg, v.latitude_deg] for v in volume.footprint]
+        ring = [_lonlat(v.longitude_deg, v.latitude_deg) for v in volume.footprint]
         ring.append(ring[0])
         features.append(
             {
@@ -205,14 +218,15 @@ def geojson(
                 },
             }
         )
-    return {"type": "FeatureCollection", "features": features}
+    return {"type": "FeatureCollection", "altitude": ALTITUDE_NOTE, "features": features}
 
 
 def kml(plan: FlightPlan, spec: MissionSpec, trajectory_lla: NDArray[np.float64] | None = None) -> str:
-    """KML 2.2 document with the waypoints, the planned path and the predicted trajectory."""
+    """KML 2.2 document with the waypoints, the planned path, the predicted trajectory and the no-fly
+    volumes (each a column up to its ceiling)."""
 
     def coords(points: Sequence[tuple[float, float, float]]) -> str:
-        return " ".join(f"{lon:.8f},{lat:.8f},{alt:.2f}" for lat, lon, alt in points)
+        return " ".join(f"{lon:.7f},{lat:.7f},{alt:.2f}" for lat, lon, alt in points)
 
     marks = []
     for wp in plan.waypoints:
@@ -239,10 +253,24 @@ def kml(plan: FlightPlan, spec: MissionSpec, trajectory_lla: NDArray[np.float64]
             f"<altitudeMode>absolute</altitudeMode><coordinates>{coords(points)}</coordinates>"
             f"</LineString></Placemark>"
         )
+    for volume in spec.no_fly_volumes:
+        # a column from the ground to its ceiling (the fence the vehicle gets has no floor either: a footprint)
+        top = _amsl(plan, min(volume.ceiling_m, 2000.0))
+        ring = [(v.latitude_deg, v.longitude_deg, top) for v in volume.footprint]
+        ring.append(ring[0])
+        marks.append(
+            f"<Placemark><name>no-fly {escape(volume.id)}</name><description>no-fly volume, floor "
+            f"{volume.floor_m:g} m, ceiling {volume.ceiling_m:g} m above take-off (fenced as its footprint)"
+            f"</description><styleUrl>#nofly</styleUrl><Polygon><extrude>1</extrude>"
+            f"<altitudeMode>absolute</altitudeMode><outerBoundaryIs><LinearRing><coordinates>{coords(ring)}"
+            f"</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark>"
+        )
     styles = (
         '<Style id="wp"><IconStyle><scale>0.6</scale></IconStyle></Style>'
         '<Style id="plan"><LineStyle><color>ff00a5ff</color><width>2</width></LineStyle></Style>'
         '<Style id="traj"><LineStyle><color>ffff00ff</color><width>2</width></LineStyle></Style>'
+        '<Style id="nofly"><LineStyle><color>ff0000ff</color><width>2</width></LineStyle>'
+        '<PolyStyle><color>550000ff</color></PolyStyle></Style>'
     )
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n<kml xmlns="http://www.opengis.net/kml/2.2"><Document>'

@@ -79,3 +79,36 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="directory"):
         write_files_atomically(tmp_path, {"a.txt": "x", "../b.txt": "y"})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_geodata_says_what_it_means(planned, tmp_path: Path) -> None:
+    """Issue 19 item 3: the no-fly volumes in the KML as in the GeoJSON, coordinates rounded to what they
+    mean (1e-7 degrees, centimetres), the GeoJSON saying what its altitudes are, files readable by others."""
+    import json
+    import os
+    import re
+    import stat
+
+    mission, plan, meas = planned("hv_tower")
+    assert mission.no_fly_volumes
+    doc = geojson(plan, mission)
+    assert "above mean sea level" in doc["altitude"] and "ellipsoid" in doc["altitude"]
+    numbers = [json.dumps(f["geometry"]["coordinates"]) for f in doc["features"]]
+    numbers += [json.dumps(f["properties"]) for f in doc["features"]]
+    assert not [n for n in numbers if re.search(r"\d\.\d{8,}", n)]
+    root = ET.fromstring(kml(plan, mission).encode())
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    polygons = root.findall(".//k:Placemark/k:Polygon", ns)
+    assert len(polygons) == len(mission.no_fly_volumes)
+    ring = polygons[0].find(".//k:coordinates", ns).text.split()
+    volume = mission.no_fly_volumes[0]
+    assert len(ring) == len(volume.footprint) + 1 and ring[0] == ring[-1]
+    lon, lat, alt = map(float, ring[0].split(","))
+    assert (lat, lon) == pytest.approx((volume.footprint[0].latitude_deg, volume.footprint[0].longitude_deg), abs=1e-7)
+    assert alt == pytest.approx(plan.origin.altitude_amsl_m + min(volume.ceiling_m, 2000.0), abs=0.01)
+    old = os.umask(0o022)
+    try:
+        (written,) = write_files_atomically(tmp_path, {"mission.kml": kml(plan, mission)})
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(written.stat().st_mode) == 0o644
