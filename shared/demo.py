@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -277,7 +278,13 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
         raise ProcessError(f"demo failed: {exc}") from exc
     finally:
         if not options.keep:
-            _step("bringing MDS down")
-            stop()
-            if px4 is not None:
-                px4.stop()
+            try:
+                _step("bringing MDS down")
+            except OSError:
+                # the output is gone (`mds demo | head` closed its pipe): stop everything all the same, quietly
+                sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - for the rest of this process's life
+            try:
+                stop()
+            finally:
+                if px4 is not None:
+                    px4.stop()

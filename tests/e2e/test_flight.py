@@ -69,3 +69,34 @@ def test_demo_flies_records_and_matches_the_prediction(
     assert measurements["camera_captures_failed"] == 0
     assert measurements["camera_captures"] >= 0.98 * measurements["planned_captures"], measurements
     assert os.path.getsize(recordings[0]) > 10_000
+
+
+def test_a_demo_whose_output_is_cut_off_still_brings_mds_down(
+    mds_env: dict[str, str], tmp_path: Path, free_port: int
+) -> None:
+    """`mds demo | head`: the pipe closes under the demo, whose next print fails; it must still stop every
+    process it started (it once left the router, the services and the simulated vehicle running, holding
+    their ports, which then failed the next demo's upload)."""
+    from shared.supervisor import StatePaths, running_pid
+
+    env = dict(mds_env, MDS_DEFINITION__PORT=str(free_port))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "shared.cli", "demo", "--mission", str(ROOT / "examples" / "hv_tower.yaml"),
+         "--speed-factor", "20", "--timeout", "300", "-o", str(tmp_path / "demo")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:  # as far as `head` would read: MDS is up
+            if line.startswith("MDS is up"):
+                break
+        proc.stdout.close()
+        proc.wait(timeout=180)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    paths = StatePaths(Path(env["MDS_STATE_DIR"]))
+    assert running_pid(paths) is None, "the supervisor (and what it supervises) outlived the demo"
+    done = subprocess.run([sys.executable, "-m", "shared.cli", "status"], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode != 0 and "cannot reach the MDS bus" in done.stderr, done.stdout + done.stderr
