@@ -536,8 +536,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"mds {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def add(name: str, func: Command, help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
+    def add(name: str, func: Command, help_text: str, *, add_help: bool = True) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text, add_help=add_help)
         p.set_defaults(func=func, rest=[])
         return p
 
@@ -548,10 +548,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p = add("run", cmd_run, "run one service process in the foreground (further options go to the service)")
     p.add_argument("service", help=f"one of {', '.join(keys.SERVICES)}")
-    add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550)")
-    p = add(
-        "router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)"
-    )
+    p.add_argument("rest", nargs=argparse.REMAINDER, metavar="...",
+                   help="the service's own options, --help among them")
+    # every option of these is the process's, --help too: they have no parser of their own to answer it
+    add("sim", cmd_sim, "run a simulated PX4-like vehicle (instance N: MAVLink to UDP 14540+N and 14550)",
+        add_help=False)
+    add("router", cmd_router, "run a zenoh router (what `mds up` starts; use one per host for multi-host)",
+        add_help=False)
     p = add("trace", cmd_trace, "send a request through a chain of services and show each hop")
     p.add_argument("--route", help="comma-separated services (default: all six, in mission order)")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds allowed per hop (default 2)")
@@ -630,34 +633,7 @@ _PASSTHROUGH = {"run", "sim", "router"}
 """Commands whose unknown options belong to the process they start."""
 
 
-def _process_parser(argv: Sequence[str]) -> argparse.ArgumentParser | None:
-    """The parser of the process a passthrough command starts (its ``--help`` is that process's), or None."""
-    if argv[0] == "sim":
-        from services.sim_vehicle.service import build_parser as sim_parser
-
-        return sim_parser(prog="mds sim")
-    if argv[0] == "router":
-        from shared.bus.router import build_parser as router_parser
-
-        return router_parser()
-    if argv[0] == "run" and len(argv) > 1 and argv[1] in keys.SERVICES:
-        import importlib
-
-        from shared.runtime import service_arg_parser
-
-        module = importlib.import_module(f"services.{argv[1]}.service")
-        build = getattr(module, "build_parser", None)
-        return build() if build is not None else service_arg_parser(argv[1])
-    return None
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in _PASSTHROUGH and any(a in ("-h", "--help") for a in argv[1:]):
-        process = _process_parser(argv)
-        if process is not None:
-            process.print_help()
-            return 0
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:
