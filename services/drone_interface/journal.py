@@ -17,13 +17,12 @@ A file that cannot be read is moved aside (``.bad``) with an error in the log, n
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from shared.files import write_files_atomically
 from shared.messages.mavlink import MavMission
 from shared.messages.vehicle import MeasurementAssignment
 
@@ -80,17 +79,7 @@ class JournalStore:
 
     def save(self, journal: FlightJournal) -> None:
         """Write the journal whole: a crash leaves the old one or the new one, never a mix."""
-        self.folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".vehicle-{journal.vehicle_id}.", suffix=".tmp", dir=self.folder)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as handle:
-                handle.write(journal.model_dump_json())
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, self._path(journal.vehicle_id))
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_files_atomically(self.folder, {self._path(journal.vehicle_id).name: journal.model_dump_json()})
 
     def clear(self, vehicle_id: str) -> None:
         self._path(vehicle_id).unlink(missing_ok=True)

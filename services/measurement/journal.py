@@ -21,32 +21,18 @@ from __future__ import annotations
 import json
 import logging
 import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
+from shared.files import write_files_atomically
 from shared.messages.vehicle import MeasurementAssignment
 
 __all__ = ["OnboardJournal"]
 
 _log = logging.getLogger(__name__)
-
-
-def _write_whole(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _append(path: Path, record: dict[str, Any]) -> None:
@@ -102,8 +88,10 @@ class OnboardJournal:
             for name in ("captures.jsonl", "delivered.jsonl", "assignment.json"):
                 if (folder / name).exists():
                     (folder / name).replace(folder / f"{name}.replaced-{stamp}")
-        _write_whole(kept, text)
-        _write_whole(self._pointer(), json.dumps({"mission_id": assignment.mission_id}))
+        write_files_atomically(folder, {kept.name: text})
+        pointer = self._pointer()
+        current = json.dumps({"mission_id": assignment.mission_id})
+        write_files_atomically(pointer.parent, {pointer.name: current})
 
     def current(self) -> MeasurementAssignment | None:
         """The assignment last begun, or None (none yet, or unreadable: logged)."""
