@@ -8,8 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["changed_controls", "join_paths", "nearest_neighbour_order", "path_length", "pattern_order",
-           "candidate_orders", "routing_order", "shortest_order", "two_opt"]
+__all__ = ["candidate_orders", "changed_controls", "join_paths", "nearest_neighbour_order", "path_length",
+           "pattern_order", "routing_order", "shortest_order", "two_opt"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -184,12 +184,18 @@ def nearest_neighbour_order(points_enu_m: FloatArray) -> IntArray:
     return order
 
 
-def two_opt(points_enu_m: FloatArray, order: IntArray) -> IntArray:
+def _distances(points_enu_m: FloatArray) -> FloatArray:
+    """``(N, N)`` distances between the points."""
+    return np.linalg.norm(points_enu_m[:, None, :] - points_enu_m[None, :, :], axis=2)
+
+
+def two_opt(points_enu_m: FloatArray, order: IntArray, distances: FloatArray | None = None) -> IntArray:
     """Plain first-improvement 2-opt on an open path (either end free), over every pair: for each start
     ``i`` the first ``j`` whose reversal of ``order[i..j]`` shortens the path is applied, and the scan goes on
     from ``j + 1``, until a whole sweep changes nothing. Each ``i``'s candidates are weighed in one array
-    operation. Returns ``order`` (changed in place)."""
-    d = np.linalg.norm(points_enu_m[:, None, :] - points_enu_m[None, :, :], axis=2)
+    operation. ``distances``: the points' distance matrix, where the caller has it. Returns ``order``
+    (changed in place)."""
+    d = _distances(points_enu_m) if distances is None else distances
     n = len(order)
     improved = True
     while improved:
@@ -217,15 +223,16 @@ ROUTING_MAX_POINTS = 200
 than the square: 0.02 s at 50 random points, 0.18 s at 150, 3.2 s at 400 on the development VM)."""
 
 
-def routing_order(points_enu_m: FloatArray) -> IntArray | None:
+def routing_order(points_enu_m: FloatArray, distances: FloatArray | None = None) -> IntArray | None:
     """An open path through the points, either end free, by OR-Tools' routing solver: the cheapest-arc
     first solution improved by its local search to a local optimum (no time-limited metaheuristic, so the
     same points give the same order on any machine). A free end is a dummy depot at no distance from every
-    point. None where the solver finds nothing."""
+    point. ``distances``: the points' distance matrix, where the caller has it. None where the solver
+    finds nothing."""
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2  # a large library, needed only here
 
     n = len(points_enu_m)
-    mm = np.rint(np.linalg.norm(points_enu_m[:, None, :] - points_enu_m[None, :, :], axis=2) * 1000.0)
+    mm = np.rint((_distances(points_enu_m) if distances is None else distances) * 1000.0)
     cost = np.zeros((n + 1, n + 1), dtype=np.int64)
     cost[1:, 1:] = mm.astype(np.int64)
     rows = cost.tolist()
@@ -265,12 +272,12 @@ def candidate_orders(points_enu_m: FloatArray, max_passes: int = 6) -> list[IntA
         tours = [order, nearest_neighbour_order(points_enu_m)]
     else:
         k = min(n - 1, _NEIGHBOURS)
-        d2 = ((points_enu_m[:, None, :] - points_enu_m[None, :, :]) ** 2).sum(axis=2)
-        np.fill_diagonal(d2, np.inf)
-        neighbours = np.argpartition(d2, k - 1, axis=1)[:, :k]
-        starts = [order, two_opt(points_enu_m, nearest_neighbour_order(points_enu_m))]
+        d = _distances(points_enu_m)
+        apart = d + np.diag(np.full(n, np.inf))  # no point is its own neighbour
+        neighbours = np.argpartition(apart, k - 1, axis=1)[:, :k]
+        starts = [order, two_opt(points_enu_m, nearest_neighbour_order(points_enu_m), d)]
         if n <= ROUTING_MAX_POINTS:
-            solved = routing_order(points_enu_m)
+            solved = routing_order(points_enu_m, d)
             if solved is not None:
                 starts.append(solved)
         tours = [_polish(points_enu_m, start.copy(), neighbours, max_passes) for start in starts]
