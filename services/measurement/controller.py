@@ -23,7 +23,9 @@ Two trigger paths (``MeasurementAssignment.trigger``, paper 3.5):
     with a held slot, else a free one (the nearest if there is none). Its image index is remembered, so a repeated
     report is a ``duplicate_capture``; a capture that fits no pending slot is an ``unplanned_capture``.
     Captures are attributed to the plan's sensors in plan order (by due offset, then action order),
-    whichever camera component took them.
+    whichever camera component took them, unless the controller knows which sensor each component is
+    (``camera_sensors``: this computer is the autopilot's camera components): then a photo fills only its
+    own sensor's slots, and its camera's unheard images are held from that camera's own last match.
 
 Waypoint states (per inspection waypoint with measurements)::
 
@@ -453,7 +455,7 @@ class MeasurementController:
         cam = capture.camera_component
         self._camera_cursor[cam] = max(self._camera_cursor.get(cam, 0), k)
         self._last_capture_s = max(self._last_capture_s, t)
-        self._last_image[capture.camera_component] = max(capture.image_index, last if last is not None else -1)
+        self._last_image[cam] = max(capture.image_index, last if last is not None else -1)
         bisect.insort(self._matched, (t, k))
         self._images.add(key)
         sol = self.filter.solution
