@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from shared.messages.mavlink import MavItem, MavMission
-from shared.messages.mission import MissionSpec
+from shared.messages.mission import HEIGHT_LIMITS_M, MissionSpec
 from shared.messages.plan import FlightPlan
 
 __all__ = ["export_files", "geojson", "kml", "plan_json", "wpl"]
@@ -140,9 +140,9 @@ def _position(lon: float, lat: float, alt: float) -> list[float]:
     return [*_lonlat(lon, lat), round(float(alt), 2)]
 
 
-ALTITUDE_NOTE = ("altitudes are metres above mean sea level (the take-off's altitude_amsl_m plus the height above "
-                 "it), not RFC 7946's height above the WGS 84 ellipsoid: add the site's geoid undulation (EGM96; "
-                 "about +50 m at the examples' site near Madrid) for ellipsoidal heights")
+ALTITUDE_NOTE = ("altitudes are metres above mean sea level (the take-off's altitude_amsl_m plus the height "
+                 "above it), not RFC 7946's height above the WGS 84 ellipsoid: add the site's geoid undulation "
+                 "(EGM96; about +50 m at the examples' site near Madrid) for ellipsoidal heights")
 """What a GeoJSON export says of its altitudes: MDS has no geoid model to convert them with."""
 
 
@@ -254,8 +254,9 @@ def kml(plan: FlightPlan, spec: MissionSpec, trajectory_lla: NDArray[np.float64]
             f"</LineString></Placemark>"
         )
     for volume in spec.no_fly_volumes:
-        # a column from the ground to its ceiling (the fence the vehicle gets has no floor either: a footprint)
-        top = _amsl(plan, min(volume.ceiling_m, 2000.0))
+        # a column from the ground to its ceiling (the fence the vehicle gets has no floor either: a
+        # footprint); an open ceiling drawn at the highest a mission may fly
+        top = _amsl(plan, min(volume.ceiling_m, HEIGHT_LIMITS_M[1]))
         ring = [(v.latitude_deg, v.longitude_deg, top) for v in volume.footprint]
         ring.append(ring[0])
         marks.append(
