@@ -141,8 +141,8 @@ def _position(lon: float, lat: float, alt: float) -> list[float]:
 
 
 ALTITUDE_NOTE = ("altitudes are metres above mean sea level (the take-off's altitude_amsl_m plus the height "
-                 "above it), not RFC 7946's height above the WGS 84 ellipsoid: add the site's geoid undulation "
-                 "(EGM96; about +50 m at the examples' site near Madrid) for ellipsoidal heights")
+                 "above it), not RFC 7946's height above the WGS 84 ellipsoid: add the site's geoid "
+                 "undulation (EGM96; about +50 m at the examples' site near Madrid) for ellipsoidal heights")
 """What a GeoJSON export says of its altitudes: MDS has no geoid model to convert them with."""
 
 
