@@ -39,6 +39,7 @@ from services.calculation.prediction import GuidanceParams, WeatherModel, resolv
 from services.drone_interface.evaluation import (
     detect_liftoff,
     detect_touchdown,
+    GROUND_WINDOW_S,
     evaluate,
     load_flown,
     load_prediction,
@@ -160,11 +161,12 @@ def run_spread(a: Path, b: Path, prediction_dir: Path) -> tuple[float, float]:
     tracks = []
     for recording in (a, b):
         flown = load_flown(recording, frame)
-        # heights over the ground level it stood at before arming, as the evaluation takes them: PX4's
-        # altitude above home sits 0.3-0.5 m off zero on the ground, and the home it re-sets after landing
-        # drops it by as much (cell_tower, session 9: a touch-down 6 s late, the spread 0.05 % for 0.76 %)
+        # heights over the ground level it stood at before arming, as the evaluation takes them (its last
+        # GROUND_WINDOW_S): PX4's altitude above home sits 0.3-0.5 m off zero on the ground, and the home it
+        # re-sets after landing drops it by as much (cell_tower, session 9: a touch-down 6 s late, the
+        # spread 0.05 % for 0.76 %)
         armed = flown.armed_time_s or float(flown.time_s[0])
-        before = (flown.time_s <= armed) & (flown.time_s >= armed - 5.0)
+        before = (flown.time_s <= armed) & (flown.time_s >= armed - GROUND_WINDOW_S)
         h = flown.altitude_above_home_m
         ground = float(np.median(h[before])) if before.any() else float(h[0])
         t0 = detect_liftoff(flown.time_s, h - ground, LIFTOFF_M, after_s=armed)
@@ -223,10 +225,12 @@ def main() -> int:
                       f"{row['duration_error_percent']:+7.2f}% {row['rms_3d_m']:6.2f}m "
                       f"{row['rms_horizontal_m']:5.2f}m {row['offset_s']:+6.2f}s {row['captures']:>9s} "
                       f"{row['host_load']:5.2f}", flush=True)
-            if len(recordings) >= 2:
-                spread_pct, spread_m = run_spread(recordings[0], recordings[1], tmp / "run0" / name / "prediction")
-                print(f"  {name:18s} run-to-run spread: duration {spread_pct:.2f} %, 3-D RMS {spread_m:.2f} m",
-                      flush=True)
+            for a in range(len(recordings)):  # every pair: PX4's spread is itself a lottery
+                for b in range(a + 1, len(recordings)):
+                    spread_pct, spread_m = run_spread(recordings[a], recordings[b],
+                                                      tmp / "run0" / name / "prediction")
+                    print(f"  {name:18s} run-to-run spread {b} vs {a}: duration {spread_pct:.2f} %, "
+                          f"3-D RMS {spread_m:.2f} m", flush=True)
     return 0
 
 
