@@ -67,6 +67,11 @@ class ApmModel:
     estimate_noise_settled_xy_m: float = 0.0
     """The same on a landing straight down from a hover the vehicle has settled in (no transit to the
     landing point first), where the estimate keeps close to its trajectory."""
+    estimate_noise_z_m: float = 0.0
+    """Standard deviation (m) of the autopilot's height estimate about its trajectory: PX4 reaches a
+    waypoint when its estimate is within NAV_MC_ALT_RAD, so this scatter makes the time a short climb or
+    descent is reached a random variable whose expectation is later than the time without it (the
+    trajectory brakes as it nears the waypoint). 0: not known (reached on the model's vehicle)."""
     distance_sensor: bool = False
     """A downward distance sensor measures the height above the ground: PX4 then lands its last
     MPC_LAND_ALT3 at MPC_LAND_CRWL (without one it lands at MPC_LAND_SPEED to the ground)."""
@@ -79,7 +84,7 @@ class ApmModel:
                 if not isinstance(self.distance_sensor, bool):
                     raise InputError(f"vehicle {self.name!r}: distance_sensor must be true or false")
                 continue
-            if f.name in ("estimate_noise_xy_m", "estimate_noise_settled_xy_m"):
+            if f.name in ("estimate_noise_xy_m", "estimate_noise_settled_xy_m", "estimate_noise_z_m"):
                 if not math.isfinite(getattr(self, f.name)) or getattr(self, f.name) < 0:
                     raise InputError(f"vehicle {self.name!r}: {f.name} must be zero or positive")
                 continue
@@ -267,7 +272,10 @@ CATALOG: dict[str, ApmModel] = {
             "about 1.5 s correlation time) whether the trajectory moves horizontally or not (mean "
             "distance 0.31-0.42 m on climbs, descents and hovers, 0.31-0.33 m on horizontal legs), the "
             "vehicle drifting up to 2 m and back while it climbs; 0.085 m on a landing straight down from "
-            "a settled hover (the manoeuvre golden's four PX4 landings). SIH's downward "
+            "a settled hover (the manoeuvre golden's four PX4 landings). Its height estimate about the "
+            "trajectory: 0.14 m (SD 0.141-0.145 m, correlation 0.9 after 1 s, 0.4 after 5 s; session "
+            "14's five full-rate flights of oblique_cylinder and cell_tower, 621 climbs and descents). "
+            "SIH's downward "
             "distance sensor (50 Hz, SIH_DISTSNSR_MAX 100 m) gives PX4 the height above ground: it lands "
             "the last MPC_LAND_ALT3 at MPC_LAND_CRWL."
         ),
@@ -292,6 +300,7 @@ CATALOG: dict[str, ApmModel] = {
         motor_time_constant_s=0.05,
         estimate_noise_xy_m=0.27,
         estimate_noise_settled_xy_m=0.085,
+        estimate_noise_z_m=0.14,
         distance_sensor=True,
     ),
 }

@@ -9,9 +9,13 @@ this model of PX4's mission execution produces. Per 20 ms position-control cycle
   waypoint's yaw), NAV_WAYPOINT per flight-plan waypoint (acceptance radius in
   param 2: ``acceptance_radius_m`` for inspection waypoints, ``NAV_ACC_RAD`` otherwise; yaw in param 4),
   NAV_DELAY for the hover, NAV_LAND. A waypoint is reached inside its acceptance radius horizontally and
-  ``NAV_MC_ALT_RAD`` vertically; then the yaw must be within ``MIS_YAW_ERR``; then the delay runs while
-  the vehicle keeps holding the waypoint. The next waypoint is handed to the trajectory (so the vehicle
-  keeps some speed through a corner) only when the current one has no delay. The delay item starts one
+  ``NAV_MC_ALT_RAD`` vertically, as PX4 decides it: on its estimate, whose height scatters about the
+  vehicle (:attr:`VehicleTracking.estimate_noise_z_m`, slowly: constant over a leg), so a waypoint that is
+  held is reached at the *expected* time the estimate enters the region (on a short climb the trajectory
+  brakes while the estimate crosses NAV_MC_ALT_RAD, so a late estimate costs more than an early one
+  gains: about 0.035 s per 1 m step on SIH); then the yaw must be within ``MIS_YAW_ERR``; then the delay
+  runs while the vehicle keeps holding the waypoint. The next waypoint is handed to the trajectory (so the
+  vehicle keeps some speed through a corner) only when the current one has no delay. The delay item starts one
   navigator cycle after the waypoint item completes (the navigator takes up the next item in its next
   cycle).
 * **Trajectory generator** (``PositionSmoothing``): the velocity asked for is towards the target at the
@@ -75,6 +79,9 @@ CAPTURE_SPEED_M_S = 0.3
 """The hold before an inspection waypoint's captures: at least MIN_SETTLE_S, at most MAX_SETTLE_S, a
 multiple of SETTLE_STEP_S, ended once the vehicle is within CAPTURE_TOLERANCE_M and below
 CAPTURE_SPEED_M_S (see :func:`fly`)."""
+ACCEPTANCE_CERTAIN = 1e-4
+"""The chance of PX4's estimate still being outside a waypoint's region below which the expected time of
+its entering it is taken as known (the scatter's tail beyond ~3.7 standard deviations)."""
 SETTLE_DISTANCE_M = 0.25
 SETTLE_SPEED_M_S = 0.1
 SETTLE_MIN_HOLD_S = 5.0
@@ -231,6 +238,7 @@ class VehicleTracking:
     tilt_max_deg: float = 45.0  # MPC_TILTMAX_AIR: bounds the horizontal integrator (PX4's anti-windup)
     estimate_noise_xy_m: float = 0.0  # SD of PX4's horizontal estimate about its trajectory, per axis
     estimate_noise_settled_xy_m: float = 0.0  # ... on a landing straight down from a hold it settled in
+    estimate_noise_z_m: float = 0.0  # SD of PX4's height estimate about its trajectory (decides acceptance)
     vel_xy_max_m_s: float = math.inf  # MPC_XY_VEL_MAX: the velocity setpoint's horizontal bound
     vel_up_max_m_s: float = math.inf  # MPC_Z_VEL_MAX_UP: its climb bound (the trajectory may climb as fast)
     vel_down_max_m_s: float = math.inf  # max(MPC_Z_VEL_MAX_DN, 1.2 MPC_Z_V_AUTO_DN): its descent bound
@@ -734,10 +742,23 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         x, y, z = m.vehicle()
         return math.hypot(target[0] - x, target[1] - y) <= radius and abs(target[2] - z) <= lim.nav_mc_alt_rad_m
 
-    def converge(target: tuple[float, float, float], yaw: float, leg: int) -> float:
+    sigma_z = tracking.estimate_noise_z_m if tracking is not None else 0.0
+    root2_sigma = math.sqrt(2.0) * sigma_z
+
+    def inside_share(target: tuple[float, float, float], radius: float) -> float:
+        """The probability that PX4's estimate is within the acceptance region now: the vehicle's height
+        plus the estimate's scatter N(0, sigma_z^2) inside NAV_MC_ALT_RAD, the horizontal taken as it is."""
+        x, y, z = m.vehicle()
+        if math.hypot(target[0] - x, target[1] - y) > radius:
+            return 0.0
+        dz, r = target[2] - z, lim.nav_mc_alt_rad_m
+        return 0.5 * (math.erf((r - dz) / root2_sigma) + math.erf((r + dz) / root2_sigma))
+
+    def converge(target: tuple[float, float, float], yaw: float, leg: int, since: float) -> float:
         """Hold ``target`` until the vehicle is within CAPTURE_TOLERANCE_M of it and slower than
-        SETTLE_SPEED_M_S; the hold this takes from now, bounded and rounded up to SETTLE_STEP_S."""
-        start = m.t
+        SETTLE_SPEED_M_S; the hold this takes from ``since`` (the waypoint's arrival), bounded and
+        rounded up to SETTLE_STEP_S."""
+        start = since
         while m.t - start < MAX_SETTLE_S and m.t < deadline:
             tr = m.tracker
             v = tr.v if tr is not None else [ax.v for ax in m.axes]
@@ -810,9 +831,19 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         yaw = float(yaw_deg[i])
         m.scale_v = leg_speed(i - 1)
         still_since, checked = math.inf, m.t  # since when the vehicle has been at rest outside the radius
+        # PX4 decides on its estimate, which scatters about the vehicle: a held waypoint is reached at the
+        # expected time its estimate first enters the region, the integral of the chance that it has not
+        # yet (``outside``, the estimate's offset taken as constant over a leg: it drifts over ~10 s)
+        noisy = sigma_z > 0.0 and (inspection or hold_s[i] > 0.0)
+        arrival, outside = m.t, 1.0
         while not reached(target, radius) and m.t < deadline:
-            if not m.coast(target, nxt, yaw, i - 1, radius):
+            before = m.t
+            if noisy:
+                outside = min(outside, 1.0 - inside_share(target, radius))
+            if not m.coast(target, nxt, yaw, i - 1, radius):  # (a coast runs many cycles at once)
                 m.cycle(target, previous, nxt, yaw, i - 1, "fly", radius=radius)
+            if noisy:
+                arrival += outside * (m.t - before)  # the expected reach so far
             if m.t - checked < 1.0:  # looked at once a second
                 continue
             checked = m.t
@@ -824,22 +855,47 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                     f"from it horizontally and {abs(target[2] - z):.2f} m vertically, outside its acceptance "
                     f"radius ({radius:g} m, {lim.nav_mc_alt_rad_m:g} m): PX4 would never reach it (too much "
                     "wind for the vehicle?)")
-        out.arrival_s.append(m.t)
+        if noisy:
+            # the vehicle holds the waypoint as it would once reached (a held waypoint's setpoint does not
+            # change when it is reached), so the flight is the same and only the hold's start moves. The
+            # expectation is known once the estimate is inside for certain, or once the hold that follows
+            # the reach (when known) would be over: what is left of it then comes too late to matter
+            if inspection:
+                follows = float(settle_s[i]) if settle_s is not None else math.inf
+            else:
+                follows = NAVIGATOR_CYCLE_S + float(hold_s[i])
+            expected = arrival
+            while True:
+                # on the cycle nearest to it: the hold's end is checked once a cycle, and a reach between two
+                # cycles would end it at the next one, half a cycle late on average (counted back from the
+                # model's clock, on whose sums the holds' ends are compared)
+                arrival = m.t - CYCLE_S * round((m.t - expected) / CYCLE_S)
+                outside = min(outside, 1.0 - inside_share(target, radius))
+                if outside <= ACCEPTANCE_CERTAIN or m.t >= arrival + follows - 1e-9 or m.t >= deadline:
+                    break
+                expected += outside * CYCLE_S
+                m.cycle(target, None, None, yaw, i - 1, "hold")
+        else:
+            arrival = m.t
+        out.arrival_s.append(arrival)
         previous = target
+        completed = arrival  # the waypoint item (its position, its own hold, its yaw)
         if inspection:  # the waypoint's own hold, timed from entering the radius (mission_block.cpp)
             if settle_s is not None:
                 settle = float(settle_s[i])
             else:
-                settle = converge(target, yaw, i - 1)
-            hold(target, yaw, out.arrival_s[-1] + settle, i - 1)
+                settle = converge(target, yaw, i - 1, arrival)
+            hold(target, yaw, arrival + settle, i - 1)
             out.settle_s[i] = settle
+            completed = max(m.t, arrival + settle)
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t >= m.heading_good_s:
             # (before EKF2's in-flight heading alignment PX4 accepts any yaw: the turn goes on meanwhile)
             settle_yaw(target, yaw, i - 1, radius)
+            completed = m.t
             passes = False
         if not passes and hold_s[i] > 0.0:
             # the delay item starts one navigator cycle after the waypoint item completes
-            hold(target, yaw, m.t + NAVIGATOR_CYCLE_S + float(hold_s[i]), i - 1)
+            hold(target, yaw, completed + NAVIGATOR_CYCLE_S + float(hold_s[i]), i - 1)
         out.departure_s.append(m.t)
         if progress is not None and i % 20 == 0:
             progress(0.3 * i / max(n - 1, 1), f"autopilot model: waypoint {i}/{n - 1}")

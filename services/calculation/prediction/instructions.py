@@ -287,6 +287,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         attitude_time_constant_s=apm.attitude_time_constant_s, motor_time_constant_s=apm.motor_time_constant_s,
         tilt_max_deg=math.degrees(lim.tilt_rad), estimate_noise_xy_m=apm.estimate_noise_xy_m,
         estimate_noise_settled_xy_m=apm.estimate_noise_settled_xy_m,
+        estimate_noise_z_m=apm.estimate_noise_z_m,
         vel_xy_max_m_s=g.mpc_xy_vel_max_m_s,
         vel_up_max_m_s=g.mpc_z_vel_max_up_m_s,
         vel_down_max_m_s=descent_velocity_bound(g.mpc_z_vel_max_dn_m_s, g.mpc_z_v_auto_dn_m_s),

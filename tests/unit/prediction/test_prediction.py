@@ -27,7 +27,7 @@ from shared.messages import plan as p
 QUAD = CATALOG["generic_quad_5kg"]
 G = GuidanceParams()
 CALM_SIH = dataclasses.replace(CATALOG["px4_sih_quadx"], estimate_noise_xy_m=0.0,
-                               estimate_noise_settled_xy_m=0.0)
+                               estimate_noise_settled_xy_m=0.0, estimate_noise_z_m=0.0)
 """PX4 SITL's quadrotor without the estimate's scatter: the laws themselves, not slowed by the stretch."""
 
 
@@ -454,6 +454,59 @@ def test_the_estimates_scatter_slows_a_vertical_climb_as_px4s_time_stretch_does(
     stretch = 1.0 - sigma * math.sqrt(math.pi / 2.0) / G.mpc_xy_err_max_m
     assert rate(still) == pytest.approx(G.mpc_z_v_auto_up_m_s, rel=0.01)
     assert rate(scattered) == pytest.approx(G.mpc_z_v_auto_up_m_s * stretch, rel=0.01)
+
+
+def _limits():
+    from services.calculation.prediction.autopilot import AutopilotLimits
+
+    return AutopilotLimits(cruise_m_s=5, vel_max_xy_m_s=12, acc_xy_m_s2=3, jerk_m_s3=4, up_m_s=3, down_m_s=1.5,
+                           acc_up_m_s2=4, acc_down_m_s2=3, yaw_rate_deg_s=60, tko_speed_m_s=1.5,
+                           tko_ramp_s=3, tko_ramp_start_m_s=-2.4, land_speed_m_s=0.7, land_alt1_m=10,
+                           land_alt2_m=5, land_alt3_m=1, land_crawl_m_s=0, nav_acc_rad_m=2,
+                           nav_mc_alt_rad_m=0.8, mis_yaw_err_deg=12, traj_p=0.5)
+
+
+@pytest.mark.parametrize("dz", [1.15, -1.15, 2.5])
+def test_a_held_climb_is_reached_when_px4s_scattered_estimate_is_expected_to_enter_its_region(dz) -> None:
+    """PX4 reaches a waypoint on its estimate: its height, off the vehicle's by a slowly drifting error
+    e ~ N(0, sigma^2), must be within NAV_MC_ALT_RAD. Checked by Monte Carlo on the same vehicle's track
+    without the scatter (a held waypoint's setpoint is the same before and after it is reached, so the
+    track does not depend on when): per drawn e, the first cycle at which the vehicle's height plus e is
+    inside; the model's reach time is their mean. On a short climb the trajectory brakes while the
+    estimate crosses the region's edge, so the mean comes later than the reach without scatter."""
+    from services.calculation.prediction.autopilot import VehicleTracking, fly
+
+    lim, sigma = _limits(), 0.14
+    points = np.array([[0.0, 0.0, 10.0], [0.5, 0.3, 10.0 + dz]])
+    args = (points, np.zeros(2), np.array([0.0, 1.0]), ("inspection", "inspection"), lim, 0.3,
+            lambda leg: 1.0)
+    calm = fly(*args, tracking=VehicleTracking(), settle_s=[0.0, 2.0])
+    noisy = fly(*args, tracking=VehicleTracking(estimate_noise_z_m=sigma), settle_s=[0.0, 2.0])
+    t, z = np.asarray(calm.t), np.asarray(calm.p)[:, 2]
+    xy = np.hypot(points[1, 0] - np.asarray(calm.p)[:, 0], points[1, 1] - np.asarray(calm.p)[:, 1])
+    e = np.random.default_rng(7).normal(0.0, sigma, 20_000)
+    inside = (np.abs(points[1, 2] - z[None, :] - e[:, None]) <= lim.nav_mc_alt_rad_m) & (xy[None, :] <= 1.6)
+    assert inside.any(axis=1).all()
+    expected = float(np.mean(t[np.argmax(inside, axis=1)]))
+    assert noisy.arrival_s[1] == pytest.approx(expected, abs=CYCLE_S / 2 + 0.005)  # on the nearest cycle
+    if dz > 0:  # a climb crosses the region's edge braking, at 0.4 m/s: a late estimate costs more than an
+        # early one gains (the descent crosses it at 0.5-0.7 m/s, where the difference is a few ms)
+        assert noisy.arrival_s[1] > calm.arrival_s[1] + 0.01
+    # the hold is timed from the reach: the next item comes as much later
+    assert noisy.departure_s[1] - noisy.arrival_s[1] == pytest.approx(calm.departure_s[1] - calm.arrival_s[1],
+                                                                      abs=1e-6)
+
+
+def test_a_level_leg_is_reached_as_without_the_height_scatter() -> None:
+    """At the waypoint's height the estimate's 0.14 m scatter is far inside NAV_MC_ALT_RAD (0.8 m)."""
+    from services.calculation.prediction.autopilot import VehicleTracking, fly
+
+    args = (np.array([[0.0, 0.0, 10.0], [3.0, 0.0, 10.0]]), np.zeros(2), np.array([0.0, 1.0]),
+            ("inspection", "inspection"), _limits(), 0.3, lambda leg: 1.0)
+    calm = fly(*args, tracking=VehicleTracking(), settle_s=[0.0, 2.0])
+    noisy = fly(*args, tracking=VehicleTracking(estimate_noise_z_m=0.14), settle_s=[0.0, 2.0])
+    assert noisy.arrival_s[1] == pytest.approx(calm.arrival_s[1], abs=1e-9)
+    assert noisy.departure_s[-1] == pytest.approx(calm.departure_s[-1], abs=1e-9)
 
 
 def test_before_ekf2s_in_flight_heading_alignment_no_waypoint_waits_for_its_yaw() -> None:
