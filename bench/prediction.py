@@ -37,9 +37,9 @@ from services.calculation.outputs import load_mission
 from services.calculation.pipeline import DEFAULT_GUIDANCE_SOURCE, calculate, write_outputs
 from services.calculation.prediction import GuidanceParams, WeatherModel, resolve_vehicle
 from services.drone_interface.evaluation import (
+    GROUND_WINDOW_S,
     detect_liftoff,
     detect_touchdown,
-    GROUND_WINDOW_S,
     evaluate,
     load_flown,
     load_prediction,

@@ -36,8 +36,8 @@ from px4_golden import (  # noqa: E402
     flown_manoeuvre_durations,
     load_golden,
     model_manoeuvre_durations,
-    sih_flight,
     px4_manoeuvre_durations,
+    sih_flight,
 )
 
 from services.calculation.outputs import load_mission  # noqa: E402

@@ -19,8 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from services.drone_interface.recording import FlightRecorder, summarize  # noqa: E402
-from shared.messages import VehiclePosition  # noqa: E402
+from services.drone_interface.recording import FlightRecorder, summarize
+from shared.messages import VehiclePosition
 
 
 def positions(n: int) -> list[VehiclePosition]:

@@ -19,11 +19,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from services.drone_interface.link import VehicleLink  # noqa: E402
-from services.drone_interface.transfer import TransferError, upload_verified  # noqa: E402
-from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle  # noqa: E402
-from shared.messages.mavlink import MavItem  # noqa: E402
-from shared.netem import LossyRelay, free_udp_port  # noqa: E402
+from services.drone_interface.link import VehicleLink
+from services.drone_interface.transfer import TransferError, upload_verified
+from services.sim_vehicle.vehicle import SimVehicleConfig, run_vehicle
+from shared.messages.mavlink import MavItem
+from shared.netem import LossyRelay, free_udp_port
 
 
 def mission(n: int, lat: float, lon: float) -> list[MavItem]:

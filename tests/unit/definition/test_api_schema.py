@@ -45,7 +45,7 @@ def test_every_answer_is_one_the_document_lists(world) -> None:
 
         try:
             check()
-        except Exception as exc:  # noqa: BLE001 (collected: one report for every operation at fault)
+        except Exception as exc:  # collected: one report for every operation at fault
             failures.append(f"{operation.label}: {str(exc)[:1200]}")
     assert not failures, "\n\n".join(failures)
 

@@ -15,10 +15,10 @@ from numpy.testing import assert_allclose
 import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
 from services.calculation.prediction.assess import _last_fitting
-from services.calculation.prediction.guidance import GuidanceParams
-from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
 from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, NAVIGATOR_CYCLE_S, brake_speed
+from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
+from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
 from services.calculation.prediction.weather import WeatherModel
 from shared.errors import InputError
 from shared.geodesy import LocalFrame

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from pymavlink import mavwp
 
+from shared.files import write_files_atomically
 from shared.mavlink.exports import export_files, geojson, kml, plan_json, wpl
 from shared.mavlink.translation import translate
-from shared.files import write_files_atomically
 
 
 def test_wpl_is_read_back_by_pymavlink(planned, tmp_path: Path) -> None:
