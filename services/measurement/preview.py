@@ -129,7 +129,7 @@ def _marker_renderer(scene: object) -> Callable[[CameraIntrinsics, CameraPose, n
         cam = pose.enu_to_cam(vehicle_enu[None, :])
         if cam[0, 2] > 0.1:
             u, v = k.project(cam)[0]
-            r = max(2, int(round(0.5 * k.fx_px / cam[0, 2])))
+            r = max(2, round(0.5 * k.fx_px / cam[0, 2]))
             jj, ii = np.ogrid[: k.height_px, : k.width_px]
             dot = (ii + 0.5 - u) ** 2 + (jj + 0.5 - v) ** 2 <= r * r
             rgb[dot] = (230, 30, 30)

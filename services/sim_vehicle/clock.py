@@ -46,12 +46,12 @@ class SimClock:
     @property
     def time_boot_ms(self) -> int:
         """Simulated milliseconds since boot, as MAVLink ``time_boot_ms`` (wraps at 2**32)."""
-        return int(round(self.now_s * 1000.0)) & 0xFFFFFFFF
+        return round(self.now_s * 1000.0) & 0xFFFFFFFF
 
     @property
     def time_usec(self) -> int:
         """Simulated microseconds since boot, as MAVLink ``time_usec``."""
-        return int(round(self.now_s * 1e6))
+        return round(self.now_s * 1e6)
 
     def advance(self) -> float:
         """Advance one step; returns the new simulated time in seconds."""

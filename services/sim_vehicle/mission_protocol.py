@@ -360,7 +360,7 @@ def _to_item(msg: Any, mtype: int) -> MissionItem | None:
     if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
         if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
             return None
-        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+        x, y = round(msg.x * 1e7), round(msg.y * 1e7)
     elif msg.get_type() == "MISSION_ITEM":
         x, y = int(msg.x) if math.isfinite(msg.x) else 0, int(msg.y) if math.isfinite(msg.y) else 0
     else:

@@ -493,19 +493,19 @@ class SimVehicle:
                 ground = math.hypot(float(v[0]), float(v[1]))
                 air = float(np.linalg.norm(v - dyn.wind_ned_m_s))
                 return mavlink.MAVLink_vfr_hud_message(
-                    air, ground, int(round(heading)) % 360, int(round(dyn.thrust * 100)), alt, -float(v[2])
+                    air, ground, round(heading) % 360, round(dyn.thrust * 100), alt, -float(v[2])
                 )
             rel = alt - nav.home.altitude_amsl_m
             return mavlink.MAVLink_global_position_int_message(
                 t_ms,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                int(round(alt * 1000)),
-                int(round(rel * 1000)),
-                int(round(v[0] * 100)),
-                int(round(v[1] * 100)),
-                int(round(v[2] * 100)),
-                int(round(heading * 100)),
+                round(lat * 1e7),
+                round(lon * 1e7),
+                round(alt * 1000),
+                round(rel * 1000),
+                round(v[0] * 100),
+                round(v[1] * 100),
+                round(v[2] * 100),
+                round(heading * 100),
             )
         if mid in (MSG_ID.ATTITUDE, MSG_ID.ATTITUDE_QUATERNION):
             r = dyn.rotation()
@@ -524,20 +524,20 @@ class SimVehicle:
             )
             vn, ve, _ = s.gps_velocity_ned_m_s
             cog = (
-                int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100)) if math.hypot(vn, ve) > 0.2 else 0
+                round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100) if math.hypot(vn, ve) > 0.2 else 0
             )
             return mavlink.MAVLink_gps_raw_int_message(
                 clock.time_usec,
                 s.fix_type,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                int(round(alt * 1000)),
+                round(lat * 1e7),
+                round(lon * 1e7),
+                round(alt * 1000),
                 int(s.eph_m * 100),
                 int(s.epv_m * 100),
-                int(round(math.hypot(vn, ve) * 100)),
+                round(math.hypot(vn, ve) * 100),
                 cog,
                 s.satellites,
-                int(round((alt + 47.0) * 1000)),
+                round((alt + 47.0) * 1000),
                 int(s.eph_m * 1000),
                 int(s.epv_m * 1000),
                 300,
@@ -555,7 +555,7 @@ class SimVehicle:
                 250,
                 int(dyn.battery_voltage_v() * 1000),
                 int(dyn.battery_current_a() * 100),
-                int(round(dyn.battery_remaining * 100)),
+                round(dyn.battery_remaining * 100),
                 0,
                 0,
                 0,
@@ -588,7 +588,7 @@ class SimVehicle:
                 int(dyn.battery_current_a() * 100),
                 consumed_mah,
                 int(dyn.energy_used_wh * 36),
-                int(round(remaining * 100)),
+                round(remaining * 100),
                 time_remaining,
                 charge,
                 [0, 0, 0, 0],
@@ -611,9 +611,9 @@ class SimVehicle:
             h = nav.home
             hn, he, hd = nav.home_ned_m()
             return mavlink.MAVLink_home_position_message(
-                int(round(h.latitude_deg * 1e7)),
-                int(round(h.longitude_deg * 1e7)),
-                int(round(h.altitude_amsl_m * 1000)),
+                round(h.latitude_deg * 1e7),
+                round(h.longitude_deg * 1e7),
+                round(h.altitude_amsl_m * 1000),
                 hn,
                 he,
                 hd,

@@ -130,7 +130,7 @@ def integrate(ins: InstructionSet, apm: ApmModel, weather: WeatherModel, tilt_ma
         from shared.errors import InputError
 
         raise InputError(f"dt_s must be a positive number, got {dt_s!r}")
-    n = int(math.floor(ins.end_s / dt_s + 1e-9)) + 1
+    n = math.floor(ins.end_s / dt_s + 1e-9) + 1
     t = np.arange(n) * dt_s
     if t[-1] < ins.end_s - 1e-9:
         if ins.end_s - t[-1] < 0.5 * dt_s:

@@ -38,8 +38,8 @@ def _item(seq: int, command: int, frame: int, lat: float, lon: float, alt: float
         param2=params.get("p2", 0.0),
         param3=params.get("p3", 0.0),
         param4=params.get("p4", float("nan")),
-        x=int(round(lat * 1e7)),
-        y=int(round(lon * 1e7)),
+        x=round(lat * 1e7),
+        y=round(lon * 1e7),
         z=alt,
         mission_type=0,
     )

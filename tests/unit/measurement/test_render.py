@@ -78,7 +78,7 @@ def test_known_3d_point_lands_on_the_expected_pixel(pose, point, expected_uv) ->
     depth = float(pose.enu_to_cam(np.array(point))[2])
     half = 1.5 * depth / k.fx_px  # a square 3 pixels wide
     frame = Renderer(_square_scene(point, half=half, normal_axis=n_axis)).render(k, pose)
-    i, j = int(math.floor(expected_uv[0])), int(math.floor(expected_uv[1]))
+    i, j = math.floor(expected_uv[0]), math.floor(expected_uv[1])
     assert frame.owner[j, i] >= 0, "the square is not drawn at the expected pixel"
     hit = np.argwhere(frame.owner >= 0)
     assert np.all(np.abs(hit - [j, i]) <= 3), "the square is drawn elsewhere too"

@@ -368,7 +368,7 @@ def test_forward_integration_of_eqs_10_to_12_reproduces_the_trajectory() -> None
     m, ks, ku = QUAD.mass_kg, QUAD.k_s_n_s_m, QUAD.k_u_n_s_m
 
     def rhs(t, y):
-        i = min(int(round(t / 0.01)), len(s.t_s) - 1)
+        i = min(round(t / 0.01), len(s.t_s) - 1)
         u1, f, th, ps = s.thrust_n[i], phi[i], theta[i], psi[i]
         ax = ((math.cos(f) * math.sin(th) * math.cos(ps) + math.sin(f) * math.sin(ps)) * u1 - ks * (y[3] - wind[0])) / m
         ay = ((math.cos(f) * math.sin(th) * math.sin(ps) - math.sin(f) * math.cos(ps)) * u1 - ks * (y[4] - wind[1])) / m
