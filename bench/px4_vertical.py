@@ -81,8 +81,7 @@ def report(flight: Path) -> None:
     finally:
         instructions.fly = fly
     flown = captured["flown"]
-    mt, mref, mveh, mrefv = (np.asarray(flown.t), np.asarray(flown.ref_p), np.asarray(flown.p),
-                             np.asarray(flown.ref_v))
+    mt, mref, mveh = np.asarray(flown.t), np.asarray(flown.ref_p), np.asarray(flown.p)
     m_off = mveh[0, 2] - plan.waypoints[0].position_enu_m[2]  # the model flies in its own frame's heights
 
     t = _topics(ulog, ["trajectory_setpoint", "vehicle_local_position", "vehicle_global_position",

@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     renderer.render(k, poses[0])  # warm-up
     t0 = time.perf_counter()
     for pose in poses:
-        renderer.render(k, pose).rgb
+        _ = renderer.render(k, pose).rgb  # the optical image is computed on access
     optical = len(poses) / (time.perf_counter() - t0)
     t0 = time.perf_counter()
     for pose in poses:

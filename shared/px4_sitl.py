@@ -14,6 +14,7 @@ than real time (lockstep), so everything is timed on the vehicle's clock (``time
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -180,10 +181,8 @@ class Px4Sitl:
         unless logs are still wanted (call :meth:`ulogs` before, or pass a ``workdir``)."""
         process, self._process = self._process, None
         if process is not None and process.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(process.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
             try:
                 process.wait(timeout_s)
             except subprocess.TimeoutExpired:

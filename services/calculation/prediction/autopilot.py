@@ -827,10 +827,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         out.arrival_s.append(m.t)
         previous = target
         if inspection:  # the waypoint's own hold, timed from entering the radius (mission_block.cpp)
-            if settle_s is not None:
-                settle = float(settle_s[i])
-            else:
-                settle = converge(target, yaw, i - 1)
+            settle = float(settle_s[i]) if settle_s is not None else converge(target, yaw, i - 1)
             hold(target, yaw, out.arrival_s[-1] + settle, i - 1)
             out.settle_s[i] = settle
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t >= m.heading_good_s:

@@ -3,6 +3,7 @@ queryable, published telemetry triggers every planned capture once, measurements
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import subprocess
 import sys
@@ -85,10 +86,8 @@ def test_measurement_process_captures_each_planned_shot_once(
         received: list[Measurement] = []
         deadline = time.monotonic() + 40.0
         while len(received) < a.measurement_plan.total_captures and time.monotonic() < deadline:
-            try:
+            with contextlib.suppress(queue.Empty):
                 received.append(got.get(timeout=0.5))
-            except queue.Empty:
-                pass
         assert len(received) == a.measurement_plan.total_captures, (
             f"{len(received)} of {a.measurement_plan.total_captures} measurements within 40 s"
         )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -237,7 +239,7 @@ def test_distance_queries_hold_their_memory_whatever_the_sizes() -> None:
 def _line_3d(p: np.ndarray, line: np.ndarray) -> float:
     """Distance from ``p`` to a 3-D polyline, one segment at a time (the plain formula)."""
     best = np.inf
-    for a, b in zip(line[:-1], line[1:], strict=True):
+    for a, b in itertools.pairwise(line):
         t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
         best = min(best, float(np.linalg.norm(p - (a + t * (b - a)))))
     return best

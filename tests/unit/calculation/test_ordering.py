@@ -85,7 +85,7 @@ def _nn_two_opt(points: np.ndarray) -> float:
                 if after < before - 1e-9:
                     tour[i:j + 1] = tour[i:j + 1][::-1]
                     improved = True
-    return float(sum(d[a, b] for a, b in zip(tour[:-1], tour[1:])))
+    return float(sum(d[a, b] for a, b in itertools.pairwise(tour)))
 
 
 def test_never_longer_than_a_nearest_neighbour_tour_with_two_opt() -> None:

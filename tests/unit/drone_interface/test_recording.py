@@ -76,7 +76,7 @@ def test_round_trip_with_schemas_and_foxglove_channel(tmp_path: Path) -> None:
 def test_a_topic_keeps_its_model(tmp_path: Path) -> None:
     with FlightRecorder(tmp_path / "x.mcap") as rec:
         rec.write_message("mds/missions/m/state", position(0), 1)
-        with pytest.raises(RecordingError, match="records mds.VehiclePosition/1; refusing mds.TraceRequest/1"):
+        with pytest.raises(RecordingError, match=r"records mds.VehiclePosition/1; refusing mds.TraceRequest/1"):
             rec.write_message("mds/missions/m/state", TraceRequest(trace_id="t", route=["x"]), 2)
 
 
@@ -164,7 +164,7 @@ def test_a_kill_loses_at_most_the_last_second_of_a_slow_stream(tmp_path: Path) -
             line = proc.stdout.readline() if proc.stdout else ""
             if not line.strip():
                 continue
-            n, last_ns = map(int, line.split())
+            _, last_ns = map(int, line.split())
             started = started or time.monotonic()
             if time.monotonic() - started > 4.0:
                 break

@@ -67,7 +67,7 @@ def test_straight_leg_accelerate_cruise_decelerate_follows_px4s_laws() -> None:
 
 
 def test_short_leg_never_reaches_cruise_and_still_ends_at_rest() -> None:
-    ins, s, _ = run(route([[0, 0, 10], [3, 0, 10]]))
+    _, s, _ = run(route([[0, 0, 10], [3, 0, 10]]))
     assert np.abs(s.velocity_enu_m_s).max() < G.mpc_xy_cruise_m_s - 1.0
     assert_allclose(s.position_enu_m[-1], [3, 0, 10], atol=1e-6)
     assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-6)
@@ -104,7 +104,7 @@ def test_vertical_climb_limited_by_maximum_rotor_speed() -> None:
     u_max = weak.max_thrust_n
     v_expected = ((1 - THRUST_RESERVE_FRACTION) * u_max - weak.weight_n) / weak.k_u_n_s_m
     assert v_expected < G.mpc_z_v_auto_up_m_s
-    ins, s, warnings = run(route([[0, 0, 5], [0, 0, 80]]), apm=weak, track=False)
+    _, s, warnings = run(route([[0, 0, 5], [0, 0, 80]]), apm=weak, track=False)
     assert_allclose(s.velocity_enu_m_s[:, 2].max(), v_expected, rtol=1e-6)
     assert any("speed (m/s) reduced" in w and "rotor speed" in w for w in warnings)
     # the climb itself fits; PX4 still accelerates into it at MPC_ACC_UP_MAX, which this vehicle cannot
@@ -149,7 +149,7 @@ def test_the_vehicle_follows_the_trajectory_through_px4s_controllers() -> None:
     radius before the trajectory does. PX4 slows the trajectory while the vehicle lags."""
     r = route([[0, 0, 20], [28.8, 21.6, 20]], holds=[0, 10])
     ins, s, _ = run(r, radius=0.3)
-    ins_ref, s_ref, _ = run(r, radius=0.3, track=False)
+    ins_ref, _, _ = run(r, radius=0.3, track=False)
     assert ins.arrival_s[1] < ins_ref.arrival_s[1] - 0.3
     assert_allclose(s.position_enu_m[-1], [28.8, 21.6, 20], atol=1e-6)
     assert_allclose(s.velocity_enu_m_s[-1], 0.0, atol=1e-6)
@@ -231,7 +231,7 @@ def test_a_vehicle_with_a_distance_sensor_crawls_the_last_metre_of_its_landing()
        st.lists(st.floats(0, 359), min_size=5, max_size=5), st.floats(0, 3))
 def test_random_plans_end_exactly_and_never_nan(points, yaws, hold) -> None:
     pts = np.array(points)
-    ins, s, _ = run(route(pts, yaws=yaws[: len(pts)], holds=[hold] * len(pts)), dt=0.05)
+    _, s, _ = run(route(pts, yaws=yaws[: len(pts)], holds=[hold] * len(pts)), dt=0.05)
     assert np.all(np.isfinite(s.position_enu_m)) and np.all(np.isfinite(s.power_w))
     assert_allclose(s.position_enu_m[-1], pts[-1], atol=1e-6)
     for wp in pts:  # within the acceptance radius (sampled every 0.05 s: up to 0.3 m between samples)
@@ -399,7 +399,7 @@ def test_a_plan_whose_coordinates_disagree_with_its_metres_is_refused() -> None:
     fp, _ = plan_for(mission_route())
     wps = list(fp.waypoints)
     wps[3] = wps[3].model_copy(update={"latitude_deg": wps[3].latitude_deg + 1e-4})  # 11 m north
-    with pytest.raises(InputError, match="waypoint 3: .* 11.* m from its position_enu_m"):
+    with pytest.raises(InputError, match=r"waypoint 3: .* 11.* m from its position_enu_m"):
         pred.vehicle_frame(fp.model_copy(update={"waypoints": tuple(wps)}))
 
 

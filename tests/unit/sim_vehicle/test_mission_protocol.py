@@ -148,7 +148,7 @@ def test_clear_set_current_and_no_space(proto: Any, received: Callable[..., Any]
 
 
 def test_fence_and_rally_are_separate_lists(proto: Any, received: Callable[..., Any]) -> None:
-    p, store = proto
+    p, _ = proto
     p.handle(received(mavlink.MAVLink_mission_count_message(1, 1, 1, MISSION_TYPE.RALLY)), 0.0)
     out = p.handle(received(_wp(0, MISSION_TYPE.RALLY, command=MavCmd.NAV_RALLY_POINT)), 0.0)
     assert out[0].type == MISSION_RESULT.ACCEPTED and out[0].mission_type == MISSION_TYPE.RALLY

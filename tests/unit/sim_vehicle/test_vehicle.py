@@ -84,7 +84,7 @@ def test_parameter_protocol(received: Callable[..., Any]) -> None:
     out = _feed(
         v, received, mavlink.MAVLink_param_set_message(1, 1, b"NAV_DLL_ACT", encode_value(spec, 2), 6)
     )
-    echo = [m for m in out if m.get_type() == "PARAM_VALUE"][0]
+    echo = next(m for m in out if m.get_type() == "PARAM_VALUE")
     assert decode_value(spec, echo.param_value) == 2.0 and v.params["NAV_DLL_ACT"] == 2
     out = _feed(v, received, mavlink.MAVLink_param_set_message(1, 1, b"NO_SUCH", 1.0, 9))
     assert any(m.get_type() == "STATUSTEXT" for m in out)

@@ -48,7 +48,7 @@ def test_plan_file_is_plain_qgc_json(planned) -> None:
 
 
 def test_geojson_and_kml(planned) -> None:
-    mission, plan, meas = planned("complex")
+    mission, plan, _ = planned("complex")
     trajectory = np.array(
         [[w.latitude_deg, w.longitude_deg, 655.0 + w.height_above_takeoff_m] for w in plan.waypoints]
     )
@@ -89,7 +89,7 @@ def test_geodata_says_what_it_means(planned, tmp_path: Path) -> None:
     import re
     import stat
 
-    mission, plan, meas = planned("hv_tower")
+    mission, plan, _ = planned("hv_tower")
     assert mission.no_fly_volumes
     doc = geojson(plan, mission)
     assert "above mean sea level" in doc["altitude"] and "ellipsoid" in doc["altitude"]
