@@ -267,10 +267,12 @@ def visit_orders() -> None:
         for points in runs.values():
             p = np.asarray(points, dtype=float)
             flown += path_length(p)
-            yardstick += path_length(p[two_opt(p, nearest_neighbour_order(p))]) if len(p) > 2 else path_length(p)
-        kept = "  (the plan kept the pattern)" if shortest.total_length_m >= pattern.total_length_m - 1e-6 else ""
-        print(f"{path.stem:<18} {pattern.total_length_m:10,.0f} {shortest.total_length_m:11,.0f} {plan_s:7.2f}   "
-              f"{flown:30,.0f} {yardstick:11,.0f}{kept}")
+            yardstick += (path_length(p[two_opt(p, nearest_neighbour_order(p))]) if len(p) > 2
+                          else path_length(p))
+        kept = ("  (the plan kept the pattern)"
+                if shortest.total_length_m >= pattern.total_length_m - 1e-6 else "")
+        print(f"{path.stem:<18} {pattern.total_length_m:10,.0f} {shortest.total_length_m:11,.0f} "
+              f"{plan_s:7.2f}   {flown:30,.0f} {yardstick:11,.0f}{kept}")
 
 
 if __name__ == "__main__":

@@ -50,8 +50,8 @@ print(json.dumps({
 
 
 def run(example: Path) -> dict[str, float]:
-    done = subprocess.run([sys.executable, "-c", CHILD, str(example)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600, check=False)
+    done = subprocess.run([sys.executable, "-c", CHILD, str(example)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600, check=False)
     if done.returncode != 0:
         raise SystemExit(f"{example.name}: {done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -62,16 +62,16 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=1, help="runs per example (medians are printed)")
     args = parser.parse_args()
     rows = {}
-    print(f"{'example':<18} {'wall s':>7} {'cpu s':>6} {'import':>7} {'plan':>6} {'predict':>8} {'mavlink':>8} "
-          f"{'files':>6} {'write':>6} {'flight s':>9} {'x real time':>12}")
+    print(f"{'example':<18} {'wall s':>7} {'cpu s':>6} {'import':>7} {'plan':>6} {'predict':>8} "
+          f"{'mavlink':>8} {'files':>6} {'write':>6} {'flight s':>9} {'x real time':>12}")
     for example in sorted((ROOT / "examples").glob("*.yaml")):
         runs = [run(example) for _ in range(args.runs)]
         row = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
         row["realtime_x"] = row["flight_s"] / row["predict_s"] if row["predict_s"] > 0 else float("inf")
         rows[example.stem] = row
         print(f"{example.stem:<18} {row['wall_s']:7.2f} {row['cpu_s']:6.2f} {row['import_s']:7.2f} "
-              f"{row['plan_s']:6.2f} {row['predict_s']:8.2f} {row['translate_s']:8.2f} {row['outputs_s']:6.2f} "
-              f"{row['write_s']:6.2f} "
+              f"{row['plan_s']:6.2f} {row['predict_s']:8.2f} {row['translate_s']:8.2f} "
+              f"{row['outputs_s']:6.2f} {row['write_s']:6.2f} "
               f"{row['flight_s']:9.0f} {row['realtime_x']:12.0f}")
     print(json.dumps({"runs": args.runs, "examples": rows}))
     return 0

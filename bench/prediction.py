@@ -14,9 +14,9 @@ interface records it → `evaluate` aligns flown and predicted at lift-off, on t
 (``MDS_PX4_SITL``, the ground truth), 5x, each mission flown twice to report PX4's own run-to-run spread
 (duration and 3-D RMS between the two flights), predicted with the parameters read from that PX4 over
 MAVLink (``--px4-param NAME=VALUE`` boots it with other values). Still air unless ``--wind E,N`` (m/s,
-steady; the sim only). Prints one row per flight with the targets beside them (duration within 3 %; RMS under 1 m on the
-sim, 1.5 m on PX4) and the host's mean load average during the flight (run PX4 on an otherwise idle
-machine: see :class:`HostLoad`); never fails on a figure.
+steady; the sim only). Prints one row per flight with the targets beside them (duration within 3 %; RMS
+under 1 m on the sim, 1.5 m on PX4) and the host's mean load average during the flight (run PX4 on an
+otherwise idle machine: see :class:`HostLoad`); never fails on a figure.
 """
 
 from __future__ import annotations
@@ -105,10 +105,12 @@ def fly(name: str, speed_factor: float, work: Path, instance: int,
                       workdir=work / name / "px4", params=px4_params,
                       logged_topics=GUIDANCE_TOPICS if px4_full_log else None).start()
         # predicted with the vehicle's own parameters, as the calculation service does for a vehicle
-        guidance = GuidanceParams.from_px4_params(fetch_parameters(f"udpin:127.0.0.1:{px4.api_port}").values())
+        guidance = GuidanceParams.from_px4_params(
+            fetch_parameters(f"udpin:127.0.0.1:{px4.api_port}").values())
     try:
         products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)), guidance=guidance,
-                             guidance_source="PX4 SITL, read over MAVLink" if guidance else DEFAULT_GUIDANCE_SOURCE)
+                             guidance_source=("PX4 SITL, read over MAVLink" if guidance
+                                              else DEFAULT_GUIDANCE_SOURCE))
         prediction_dir = work / name / "prediction"
         write_outputs(products, prediction_dir)
         if len(products.missions) > 1:
@@ -182,7 +184,8 @@ def run_spread(a: Path, b: Path, prediction_dir: Path) -> tuple[float, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicle", choices=("sim", "px4"), default="sim",
-                        help="sim: the simulated vehicle; px4: PX4 v1.16 SITL (MDS_PX4_SITL), the ground truth")
+                        help="sim: the simulated vehicle; px4: PX4 v1.16 SITL (MDS_PX4_SITL), "
+                             "the ground truth")
     parser.add_argument("--speed-factor", type=float, default=None, help="default 20 (sim), 5 (px4)")
     parser.add_argument("--repeat", type=int, default=None,
                         help="flights per mission (default 1 on the sim, 2 on PX4: its run-to-run spread)")
@@ -190,7 +193,8 @@ def main() -> int:
     parser.add_argument("--keep", default=None, help="keep the recordings and reports in this folder")
     parser.add_argument("--wind", default="0,0", help="steady wind east,north (m/s), predicted and flown")
     parser.add_argument("--px4-param", action="append", default=[], metavar="NAME=VALUE",
-                        help="boot PX4 with this parameter (repeatable); the prediction reads PX4's over MAVLink")
+                        help="boot PX4 with this parameter (repeatable); the prediction reads PX4's "
+                             "over MAVLink")
     parser.add_argument("--px4-full-log", action="store_true",
                         help="PX4 logs every publication of the guidance topics (GUIDANCE_TOPICS), not 5 Hz")
     args = parser.parse_args()
@@ -202,11 +206,11 @@ def main() -> int:
     speed = args.speed_factor or (5.0 if args.vehicle == "px4" else 20.0)
     repeat = args.repeat or (2 if args.vehicle == "px4" else 1)
     what = "PX4 v1.16 SITL (SIH), timed on PX4's clock" if args.vehicle == "px4" else "simulated vehicle"
-    print(f"prediction benchmark — {platform.node()}, Python {platform.python_version()}, {what} at {speed:g}x, "
-          f"wind {wind[0]:g} m/s east {wind[1]:g} m/s north (targets: duration within 3 %, position RMS under "
-          f"{'1.5' if args.vehicle == 'px4' else '1'} m)", flush=True)
-    print(f"  {'mission':18s} {'run':>3s} {'predicted_s':>11s} {'flown_s':>8s} {'dur_err':>8s} {'rms_3d':>7s} "
-          f"{'rms_h':>6s} {'offset':>7s} {'captures':>9s} {'load':>5s}", flush=True)
+    print(f"prediction benchmark — {platform.node()}, Python {platform.python_version()}, "
+          f"{what} at {speed:g}x, wind {wind[0]:g} m/s east {wind[1]:g} m/s north (targets: duration "
+          f"within 3 %, position RMS under {'1.5' if args.vehicle == 'px4' else '1'} m)", flush=True)
+    print(f"  {'mission':18s} {'run':>3s} {'predicted_s':>11s} {'flown_s':>8s} {'dur_err':>8s} "
+          f"{'rms_3d':>7s} {'rms_h':>6s} {'offset':>7s} {'captures':>9s} {'load':>5s}", flush=True)
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(args.keep or tmp_dir)
         for k, name in enumerate(args.missions.split(",")):

@@ -55,7 +55,8 @@ def _trace(log: UlogTrack, frame: LocalFrame, path: Path, rate_hz: float) -> flo
     """PX4's log at ``rate_hz`` from 5 s before arming; returns the arming time."""
     armed = log.armed_time_s if log.armed_time_s is not None else float(log.time_s[0])
     grid = np.arange(armed - 5.0, float(log.time_s[-1]), 1.0 / rate_hz)
-    est = frame.geodetic_to_enu(np.column_stack([np.interp(grid, log.time_s, log.geodetic[:, k]) for k in range(3)]))
+    est = frame.geodetic_to_enu(np.column_stack(
+        [np.interp(grid, log.time_s, log.geodetic[:, k]) for k in range(3)]))
     if log.truth_geodetic is not None and log.truth_time_s is not None:
         truth = frame.geodetic_to_enu(np.column_stack(
             [np.interp(grid, log.truth_time_s, log.truth_geodetic[:, k]) for k in range(3)]))
@@ -64,7 +65,8 @@ def _trace(log: UlogTrack, frame: LocalFrame, path: Path, rate_hz: float) -> flo
     heading = np.degrees(np.interp(grid, log.time_s, np.unwrap(np.radians(log.heading_deg)))) % 360.0
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["t_s", "east_m", "north_m", "up_m", "true_east_m", "true_north_m", "true_up_m", "heading_deg"])
+        w.writerow(["t_s", "east_m", "north_m", "up_m", "true_east_m", "true_north_m", "true_up_m",
+                    "heading_deg"])
         for k in range(len(grid)):
             w.writerow([f"{grid[k]:.2f}", *(f"{v:.3f}" for v in est[k]), *(f"{v:.3f}" for v in truth[k]),
                         f"{heading[k]:.1f}"])
@@ -103,10 +105,12 @@ def main() -> int:
         raise SystemExit(f"px4_golden: {why}")
     source = Path(args.mission) if args.mission.endswith((".yaml", ".yml", ".json")) else None
     spec = load_mission(source if source is not None else ROOT / "examples" / f"{args.mission}.yaml")
-    spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": "1", "model": "px4_sih_quadx"})})
+    spec = spec.model_copy(
+        update={"vehicle": spec.vehicle.model_copy(update={"id": "1", "model": "px4_sih_quadx"})})
     products = calculate(spec)
     if len(products.missions) != 1:
-        raise SystemExit(f"px4_golden: {args.mission} needs {len(products.missions)} flights; one is recorded")
+        raise SystemExit(
+            f"px4_golden: {args.mission} needs {len(products.missions)} flights; one is recorded")
     mission = products.missions[0]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -8,8 +8,8 @@ from), predicted again as ``bench/px4_legs.py --flight`` predicts it, the climbs
 (``services.drone_interface.legs.manoeuvres``) are compared four ways:
 
 1. **Acceptance**: per NAV_WAYPOINT with a hold, the reach time PX4 implies (the next reported item's start
-   after the waypoint's minus its hold) against the first time its estimate was inside the item's horizontal radius and
-   NAV_MC_ALT_RAD: how late PX4 accepts after the geometry allows it.
+   after the waypoint's minus its hold) against the first time its estimate was inside the item's horizontal
+   radius and NAV_MC_ALT_RAD: how late PX4 accepts after the geometry allows it.
 2. **Time stretch**: PositionSmoothing slows the trajectory by ``1 - |traj - estimate|_xy / MPC_XY_ERR_MAX``
    unless the estimate is ahead of the trajectory's horizontal velocity: the mean stretch PX4 applied while
    the trajectory moved vertically, the share of "ahead", and the trajectory's horizontal speed there.
@@ -60,9 +60,11 @@ def report(flight: Path) -> None:
     plan = FlightPlan.model_validate_json((source / "flight_plan.json").read_text())
     measurements = MeasurementPlan.model_validate_json((source / "measurement_plan.json").read_text())
     summary = PredictionSummary.model_validate_json((source / "summary.json").read_text())
-    guidance = GuidanceParams.from_px4_params(json.loads((source / "guidance.json").read_text())["parameters"])
+    guidance = GuidanceParams.from_px4_params(
+        json.loads((source / "guidance.json").read_text())["parameters"])
     spec = load_mission(ROOT / "examples" / f"{flight.name}.yaml")
-    spec = spec.model_copy(update={"vehicle": spec.vehicle.model_copy(update={"id": "1", "model": "px4_sih_quadx"})})
+    spec = spec.model_copy(
+        update={"vehicle": spec.vehicle.model_copy(update={"id": "1", "model": "px4_sih_quadx"})})
     (mission,) = flight_missions(plan, measurements, spec, summary)
     ulog = sorted((flight / "px4" / "log").glob("*/*.ulg"))[-1]
     log = read_ulog(ulog)
@@ -126,9 +128,11 @@ def report(flight: Path) -> None:
                 late.append(reach - log.time_s[window][inside[0]])
             m = (tt >= s_p) & (tt <= reach) & (np.abs(vz) > 0.05)
             if m.sum() >= 5:
-                moving.append((stretch[m].mean(), ahead[m].mean(), np.hypot(vx[m], vy[m]).mean(), dist[m].mean()))
+                moving.append((stretch[m].mean(), ahead[m].mean(), np.hypot(vx[m], vy[m]).mean(),
+                               dist[m].mean()))
             prog_p.append(sign * (np.interp(s_p + PROGRESS_S, lt, est_up) - np.interp(s_p, lt, est_up)))
-            prog_m.append(sign * (np.interp(s_m + PROGRESS_S, mt, mveh[:, 2]) - np.interp(s_m, mt, mveh[:, 2])))
+            prog_m.append(sign * (np.interp(s_m + PROGRESS_S, mt, mveh[:, 2])
+                                  - np.interp(s_m, mt, mveh[:, 2])))
             prog_p[-1] = np.concatenate([prog_p[-1], sign * (np.interp(s_p + PROGRESS_S, tt, traj_up)
                                                              - np.interp(s_p, tt, traj_up))])
             prog_m[-1] = np.concatenate([prog_m[-1], sign * (np.interp(s_m + PROGRESS_S, mt, mref[:, 2])
@@ -146,21 +150,25 @@ def report(flight: Path) -> None:
         print(f"  {kind}: {len(prog_p)} legs")
         print(f"    acceptance after the geometry allows it: median {np.median(late):+.3f} s, "
               f"over 0.3 s: {int(np.sum(np.array(late) > 0.3))}")
-        print(f"    while moving vertically: PX4's mean stretch {np.mean(mv[:, 0]):.3f}, ahead {np.mean(mv[:, 1]):.0%} of "
-              f"the time, trajectory xy speed {np.mean(mv[:, 2]):.3f} m/s, estimate {np.mean(mv[:, 3]):.3f} m across")
+        print(f"    while moving vertically: PX4's mean stretch {np.mean(mv[:, 0]):.3f}, "
+              f"ahead {np.mean(mv[:, 1]):.0%} of the time, trajectory xy speed {np.mean(mv[:, 2]):.3f} m/s, "
+              f"estimate {np.mean(mv[:, 3]):.3f} m across")
         print(f"    height gained at {PROGRESS_S.tolist()} s from the start (m):")
-        print(f"      trajectory  PX4 {np.round(pp[n:], 3).tolist()}\n                  model {np.round(pm[n:], 3).tolist()}")
-        print(f"      vehicle     PX4 {np.round(pp[:n], 3).tolist()}\n                  model {np.round(pm[:n], 3).tolist()}")
+        print(f"      trajectory  PX4 {np.round(pp[n:], 3).tolist()}\n"
+              f"                  model {np.round(pm[n:], 3).tolist()}")
+        print(f"      vehicle     PX4 {np.round(pp[:n], 3).tolist()}\n"
+              f"                  model {np.round(pm[:n], 3).tolist()}")
         if end_p:
             em, ep = np.median(np.array(end_m), axis=0), np.median(np.array(end_p), axis=0)
-            print(f"    at the end of the hold after a {kind} ({len(end_p)}): trajectory short of the waypoint "
-                  f"PX4 {ep[0]:.3f} m, model {em[0]:.3f} m; vehicle past the trajectory PX4 {ep[1]:+.3f} m, "
-                  f"model {em[1]:+.3f} m")
+            print(f"    at the end of the hold after a {kind} ({len(end_p)}): trajectory short of the "
+                  f"waypoint PX4 {ep[0]:.3f} m, model {em[0]:.3f} m; vehicle past the trajectory "
+                  f"PX4 {ep[1]:+.3f} m, model {em[1]:+.3f} m")
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("flight", nargs="+", help="a kept PX4 flight with full-rate logs (DIR/run<k>/<mission>)")
+    parser.add_argument("flight", nargs="+",
+                        help="a kept PX4 flight with full-rate logs (DIR/run<k>/<mission>)")
     for flight in parser.parse_args().flight:
         report(Path(flight))
     return 0

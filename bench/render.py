@@ -47,7 +47,8 @@ def main(argv: list[str] | None = None) -> int:
     thermal = len(poses) / (time.perf_counter() - t0)
     print(f"scene: {len(scene.triangles_enu_m)} triangles, {len(scene.segments_enu_m)} curve segments")
     print(
-        f"optical {args.width}x{args.height}: {optical:.1f} frames/s ({1000 / optical:.1f} ms/frame, {len(poses)} frames)"
+        f"optical {args.width}x{args.height}: {optical:.1f} frames/s ({1000 / optical:.1f} ms/frame, "
+        f"{len(poses)} frames)"
     )
     print(f"thermal {args.width}x{args.height}: {thermal:.1f} frames/s ({1000 / thermal:.1f} ms/frame)")
     return 0

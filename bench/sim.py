@@ -1,4 +1,5 @@
-"""Benchmark of the simulated vehicle: largest real-time factor of one vehicle, vehicles per core at real time.
+"""Benchmark of the simulated vehicle: largest real-time factor of one vehicle, vehicles per core at real
+time.
 
 Run: ``.venv/bin/python bench/sim.py [--seconds 20]``. Each vehicle streams PX4's default telemetry on
 both SITL links over real UDP on 127.0.0.1 (to ports nobody listens on: the send cost is paid, no reader).
@@ -97,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             break
         n = max(1, int(n * 0.8))
     print(
-        f"| vehicles one core keeps at real time (verified {min(args.seconds, 10.0):g} s) | {n} (rtf {rtf:.2f}) |"
+        f"| vehicles one core keeps at real time (verified {min(args.seconds, 10.0):g} s) | "
+        f"{n} (rtf {rtf:.2f}) |"
     )
     return 0
 

@@ -52,7 +52,8 @@ def main() -> int:
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         rows.append((vehicle, s.t_s[-1], len(s.t_s), median, s.t_s[-1] / median, peak / 2**20))
-    print(f"{'vehicle':<18} {'flight_s':>9} {'samples':>9} {'median_s':>10} {'x_real_time':>12} {'peak_MiB':>9}")
+    print(f"{'vehicle':<18} {'flight_s':>9} {'samples':>9} {'median_s':>10} {'x_real_time':>12} "
+          f"{'peak_MiB':>9}")
     for v, d, n, c, x, mem in rows:
         print(f"{v:<18} {d:>9.1f} {n:>9d} {c:>10.3f} {x:>12.0f} {mem:>9.1f}")
     print("median of 5 runs; target: >= 2000 x real time at dt = 10 ms on one core")
