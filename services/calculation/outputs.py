@@ -59,7 +59,8 @@ def _yaml_line(root: yaml.Node | None, loc: tuple[int | str, ...]) -> int | None
     node, line = root, None
     for part in loc:
         if isinstance(node, yaml.MappingNode):
-            found = next(((k, v) for k, v in node.value if isinstance(k, yaml.ScalarNode) and k.value == part), None)
+            found = next(((k, v) for k, v in node.value
+                          if isinstance(k, yaml.ScalarNode) and k.value == part), None)
             if found is None:
                 break
             line, node = found[0].start_mark.line, found[1]

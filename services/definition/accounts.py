@@ -39,8 +39,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "add":
             token = create_actor(repo, args.id, args.role, args.name)
             # the token alone on stdout (scripts read it), what it is on stderr
-            print(f"added {args.role} {args.id!r}; their token follows, shown this once (only its hash is kept); "
-                  "they send it as 'Authorization: Bearer <token>'", file=sys.stderr)
+            print(f"added {args.role} {args.id!r}; their token follows, shown this once (only its hash is "
+                  "kept); they send it as 'Authorization: Bearer <token>'", file=sys.stderr)
             print(token)
         else:
             for role in ROLES:

@@ -43,20 +43,24 @@ class BusFlightLauncher:
 
     def _ask(self, vehicle_id: str, command: VehicleCommand, timeout_s: float) -> VehicleCommandReply:
         try:
-            reply = self._bus.request(keys.vehicle_cmd(vehicle_id), command, VehicleCommandReply, timeout_s=timeout_s)
+            reply = self._bus.request(keys.vehicle_cmd(vehicle_id), command, VehicleCommandReply,
+                                      timeout_s=timeout_s)
         except BusError as exc:
             raise UnavailableError(f"vehicle {vehicle_id}: {command.kind} failed: {exc}") from exc
         if not reply.ok:
             detail = reply.detail  # the drone interface's errors name the vehicle already
-            named = detail if detail.startswith(f"vehicle {vehicle_id}") else f"vehicle {vehicle_id}: {detail}"
+            named = (detail if detail.startswith(f"vehicle {vehicle_id}")
+                     else f"vehicle {vehicle_id}: {detail}")
             raise UnavailableError(f"{command.kind} failed: {named}")
         return reply
 
     def launch(self, spec: MissionSpec, reply: CalcReply, *, requested_by: str, flight_index: int = 0) -> str:
         if not reply.missions:
-            raise UnavailableError(f"mission {spec.id}: the calculation holds no MAVLink upload (generate it again)")
+            raise UnavailableError(
+                f"mission {spec.id}: the calculation holds no MAVLink upload (generate it again)")
         if not 0 <= flight_index < len(reply.missions):
-            raise UnavailableError(f"mission {spec.id}: flight {flight_index + 1} of {len(reply.missions)} does not exist")
+            raise UnavailableError(f"mission {spec.id}: flight {flight_index + 1} of {len(reply.missions)} "
+                                   "does not exist")
         mission = reply.missions[flight_index]
         vehicle_id = spec.vehicle.id
         assignment = MeasurementAssignment(
@@ -69,5 +73,5 @@ class BusFlightLauncher:
                              self._upload_timeout_s)
         self._ask(vehicle_id, VehicleCommand(kind="start", mission_id=spec.id, requested_by=requested_by),
                   self._start_timeout_s)
-        return (f"flight {flight_index + 1}/{len(reply.missions)} on vehicle {vehicle_id}: {uploaded.detail}; "
-                "armed and started")
+        return (f"flight {flight_index + 1}/{len(reply.missions)} on vehicle {vehicle_id}: "
+                f"{uploaded.detail}; armed and started")

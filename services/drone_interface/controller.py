@@ -425,8 +425,8 @@ class VehicleController:
                     self._aboard = None
                     more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
                     while_ = "the drone interface was down" if resumed else "the link was lost"
-                    self.detail = (f"the mission aboard is not {mission_id} any more (changed while {while_}): "
-                                   f"{problems[0]}{more}; upload it again before starting")
+                    self.detail = (f"the mission aboard is not {mission_id} any more (changed while "
+                                   f"{while_}): {problems[0]}{more}; upload it again before starting")
                 elif resumed:
                     self.detail = (f"flight of {mission_id} taken back after a restart: read back unchanged "
                                    f"({len(aboard)} items), {self.phase}, at item {self.current_seq}")
@@ -721,8 +721,8 @@ class VehicleController:
             phase = "flying"  # the restart came between the start and its journal entry
             self._was_airborne = True
         self.phase = phase
-        self.detail = (f"vehicle heard after a restart ({'armed' if self.armed else 'disarmed'}, {self.mode}): "
-                       f"reading {self.mission_id} back to take its flight back")
+        self.detail = (f"vehicle heard after a restart ({'armed' if self.armed else 'disarmed'}, "
+                       f"{self.mode}): reading {self.mission_id} back to take its flight back")
         self._check_mission_total = self.mission_items > 0
         self._verify_aboard = 3
         self._want_capture_status = True  # the images taken while nobody listened
@@ -740,7 +740,8 @@ class VehicleController:
             if self.phase in ("disconnected", "lost"):
                 raise LinkError(f"vehicle {self.vehicle_id} is not connected ({self.phase})")
 
-    def upload(self, mission: MavMission, *, force: bool = False, keep: dict[str, Any] | None = None) -> float:
+    def upload(self, mission: MavMission, *, force: bool = False,
+               keep: dict[str, Any] | None = None) -> float:
         """Upload mission, fence and rally, read each back and compare. Returns the seconds taken.
 
         On failure the mission aboard counts as unknown (``mission_id`` None, nothing can be started)
@@ -979,8 +980,8 @@ class VehicleController:
                 return
             now = time.monotonic()
             if now >= deadline:
-                raise LinkError(f"vehicle {self.vehicle_id} reports {total} mission items within {timeout_s:g} s, "
-                                f"{self.mission_items} were uploaded")
+                raise LinkError(f"vehicle {self.vehicle_id} reports {total} mission items within "
+                                f"{timeout_s:g} s, {self.mission_items} were uploaded")
             if now >= next_request:
                 self._send_command(MavCmd.REQUEST_MESSAGE, [float(_MSG_MISSION_CURRENT)], _AUTOPILOT)
                 next_request = now + 0.3

@@ -246,7 +246,8 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
                 controller.check_upload(force=command.force)  # before the recording of another flight stops
                 path = session.start(command.mission_id, command.mission.flight_index)
                 controller.recording = str(path)
-                keep = {"assignment": command.assignment, "recording_first": str(path), "recording_segments": 1}
+                keep = {"assignment": command.assignment, "recording_first": str(path),
+                        "recording_segments": 1}
                 try:
                     upload_s = controller.upload(command.mission, force=command.force, keep=keep)
                 except MdsError:

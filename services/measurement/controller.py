@@ -20,12 +20,13 @@ Two trigger paths (``MeasurementAssignment.trigger``, paper 3.5):
     bus was down, a report lost), the slots of the images in between are held for them. A capture
     older than the last matched one (asked for again, heard only later) was taken between the captures
     matched just before and just after it in time, so it goes to the first close waypoint between theirs
-    with a held slot, else a free one (the nearest if there is none). Its image index is remembered, so a repeated
-    report is a ``duplicate_capture``; a capture that fits no pending slot is an ``unplanned_capture``.
-    Captures are attributed to the plan's sensors in plan order (by due offset, then action order),
-    whichever camera component took them, unless the controller knows which sensor each component is
-    (``camera_sensors``: this computer is the autopilot's camera components): then a photo fills only its
-    own sensor's slots, and its camera's unheard images are held from that camera's own last match.
+    with a held slot, else a free one (the nearest if there is none). Its image index is remembered, so a
+    repeated report is a ``duplicate_capture``; a capture that fits no pending slot is an
+    ``unplanned_capture``. Captures are attributed to the plan's sensors in plan order (by due offset, then
+    action order), whichever camera component took them, unless the controller knows which sensor each
+    component is (``camera_sensors``: this computer is the autopilot's camera components): then a photo
+    fills only its own sensor's slots, and its camera's unheard images are held from that camera's own last
+    match.
 
 Waypoint states (per inspection waypoint with measurements)::
 
@@ -70,7 +71,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 Notice = NavEvent
-"""A warning for the bus: ``code`` (see :data:`shared.messages.measurement.WARNING_CODES`), ``detail``, ``time_s``."""
+"""A warning for the bus: ``code`` (see :data:`shared.messages.measurement.WARNING_CODES`), ``detail``,
+``time_s``."""
 
 SIMULATED_KINDS = ("optical", "thermal", "video")
 """Sensor kinds the simulated sensors can produce."""
@@ -246,7 +248,8 @@ class MeasurementController:
         self._last_capture_s = -math.inf
         self._matched: list[tuple[float, int]] = []  # (time, waypoint position in indices), time order
         self._last_image: dict[int, int] = {}  # camera component -> highest image index matched
-        self._camera_cursor: dict[int, int] = {}  # camera component -> position (in indices) of its latest match
+        # camera component -> position (in indices) of its latest match
+        self._camera_cursor: dict[int, int] = {}
         self._held_slots: set[tuple[int, str, str, int]] = set()  # kept for captures taken, not yet heard
         self._images: set[tuple[int, int]] = set()
 
@@ -405,7 +408,8 @@ class MeasurementController:
             unheard = capture.image_index - last - 1 if last is not None else 0
             # a camera of its own sensor took the unheard ones after its own latest match, not after the
             # other cameras' (they move the cursor on meanwhile)
-            since = self._camera_cursor.get(capture.camera_component, 0) if sensor is not None else self._cursor
+            since = (self._camera_cursor.get(capture.camera_component, 0) if sensor is not None
+                     else self._cursor)
             target = self._hold(unheard, sensor, since) if unheard > 0 else None
             free = self._has(self._free, sensor)
             if target is not None and close[target] and free[target]:

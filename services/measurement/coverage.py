@@ -84,7 +84,8 @@ def coverage_report(
             elif progress is None or not progress.within_radius:
                 reason = "waypoint_not_reached"
                 detail = (
-                    f"closest approach {closest:.1f} m > acceptance radius {assignment.acceptance_radius_m:g} m"
+                    f"closest approach {closest:.1f} m > acceptance radius "
+                    f"{assignment.acceptance_radius_m:g} m"
                     if closest is not None
                     else "never within 50 m"
                 )

@@ -29,7 +29,8 @@ _PLAYER = """<!doctype html><html><head><meta charset="utf-8"><title>MDS preview
 <style>body{{font-family:sans-serif;background:#222;color:#eee}} img{{width:48%;margin:0.5%}}</style></head>
 <body><h3>{mission}: simulated camera (left) and view from the take-off point (right)</h3>
 <div><img id="cam"><img id="tp"></div>
-<div><button id="play">pause</button> <input id="seek" type="range" min="0" max="{last}" value="0" style="width:70%">
+<div><button id="play">pause</button>
+<input id="seek" type="range" min="0" max="{last}" value="0" style="width:70%">
 <span id="info"></span></div>
 <script>
 const times = {times};
@@ -38,7 +39,8 @@ const cam = document.getElementById('cam'), tp = document.getElementById('tp');
 const seek = document.getElementById('seek'), info = document.getElementById('info');
 function show() {{ const n = String(k).padStart(4, '0'); cam.src = 'camera_' + n + '.png';
   tp.src = 'takeoff_' + n + '.png'; seek.value = k; info.textContent = 't = ' + times[k].toFixed(1) + ' s'; }}
-document.getElementById('play').onclick = e => {{ playing = !playing; e.target.textContent = playing ? 'pause' : 'play'; }};
+document.getElementById('play').onclick = e => {{ playing = !playing;
+  e.target.textContent = playing ? 'pause' : 'play'; }};
 seek.oninput = () => {{ k = Number(seek.value); show(); }};
 setInterval(() => {{ if (playing) {{ k = (k + 1) % times.length; show(); }} }}, 200);
 show();

@@ -55,7 +55,8 @@ class SensorSuite:
     def path_of(self, order: CaptureOrder, seq: int) -> Path:
         """The image file of capture ``seq`` (its sidecar: the same name, ``.json``)."""
         slot = order.slot
-        return self.out_dir / f"{seq:05d}_{slot.sensor_id}_wp{slot.waypoint_index:04d}_{slot.capture_index}.png"
+        return (self.out_dir
+                / f"{seq:05d}_{slot.sensor_id}_wp{slot.waypoint_index:04d}_{slot.capture_index}.png")
 
     def capture(self, order: CaptureOrder, mission_id: str, seq: int) -> Measurement:
         """Render, save and describe capture number ``seq`` (the files are written anew if they exist:

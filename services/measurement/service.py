@@ -217,9 +217,11 @@ class MeasurementNode:
             return
         if self.controller is not None and self.controller.assignment == assignment:
             return  # the same assignment again (publish and query both delivered it): keep the progress
-        cameras = ({c: sensor for sensor, c in still_camera_components(assignment.mission.vehicle.sensors).items()}
+        cameras = ({c: sensor
+                    for sensor, c in still_camera_components(assignment.mission.vehicle.sensors).items()}
                    if self.camera_components else None)
-        controller = MeasurementController(assignment, carried_sensor_ids=self.carried, camera_sensors=cameras)
+        controller = MeasurementController(assignment, carried_sensor_ids=self.carried,
+                                           camera_sensors=cameras)
         out = self.journal.folder(assignment.mission_id)
         self.suite = SensorSuite(
             assignment.mission, self.vehicle_id, out, width_px=self.size[0], height_px=self.size[1]
@@ -233,7 +235,8 @@ class MeasurementNode:
             self._undelivered = 0
         with self._images_lock:
             self._images_seen = {(int(r["camera_component"]), int(r["image_index"])) for r in records
-                                 if r.get("camera_component") is not None and r.get("image_index") is not None}
+                                 if r.get("camera_component") is not None
+                                 and r.get("image_index") is not None}
         if assignment.trigger == "autopilot":
             self._reconcile.set()  # captures may have come before it (or while this process was down)
         if records:
@@ -431,7 +434,8 @@ class MeasurementNode:
             if flight.mission_id not in (None, ctrl.assignment.mission_id):
                 continue  # the vehicle flies another mission than the one assigned here
             with self._images_lock:
-                missed = [c for c in flight.captures if (c.camera_component, c.image_index) not in self._images_seen]
+                missed = [c for c in flight.captures
+                          if (c.camera_component, c.image_index) not in self._images_seen]
             for capture in sorted(missed, key=lambda c: (c.time_s, c.image_index)):
                 self.offer("camera_replay", capture)
             if missed:

@@ -55,7 +55,8 @@ _CAMERA_COMMANDS = frozenset(
 
 @dataclass(frozen=True, slots=True)
 class MessageRequest:
-    """A reply message to send: from ``component_id``, message ``msg_id``, with ``argument`` if it needs one."""
+    """A reply message to send: from ``component_id``, message ``msg_id``, with ``argument`` if it needs
+    one."""
 
     component_id: int
     msg_id: int

@@ -77,7 +77,8 @@ class Airframe:
 
 @dataclass(frozen=True, slots=True)
 class GuidanceLimits:
-    """Limits of the auto-mode trajectory generator, read from PX4 parameters (m, m/s, m/s^2, m/s^3, rad/s)."""
+    """Limits of the auto-mode trajectory generator, read from PX4 parameters (m, m/s, m/s^2, m/s^3,
+    rad/s)."""
 
     speed_xy_m_s: float = 5.0  # MPC_XY_CRUISE (or a mission speed change)
     speed_up_m_s: float = 3.0  # MPC_Z_V_AUTO_UP
@@ -99,9 +100,10 @@ class GuidanceLimits:
     def constraints(self) -> TrajectoryConstraints:
         """The trajectory generator's view of these limits."""
         return TrajectoryConstraints(
-            cruise_m_s=self.speed_xy_m_s, vel_max_xy_m_s=self.speed_xy_max_m_s, acc_xy_m_s2=self.accel_xy_m_s2,
-            jerk_m_s3=self.jerk_m_s3, vel_up_m_s=self.speed_up_m_s, vel_down_m_s=self.speed_down_m_s,
-            acc_up_m_s2=self.accel_up_m_s2, acc_down_m_s2=self.accel_down_m_s2, xy_accept_m=self.accept_xy_m,
+            cruise_m_s=self.speed_xy_m_s, vel_max_xy_m_s=self.speed_xy_max_m_s,
+            acc_xy_m_s2=self.accel_xy_m_s2, jerk_m_s3=self.jerk_m_s3, vel_up_m_s=self.speed_up_m_s,
+            vel_down_m_s=self.speed_down_m_s, acc_up_m_s2=self.accel_up_m_s2,
+            acc_down_m_s2=self.accel_down_m_s2, xy_accept_m=self.accept_xy_m,
             z_accept_m=self.accept_z_m, traj_p=self.traj_p, xy_err_max_m=self.xy_err_max_m,
         )
 

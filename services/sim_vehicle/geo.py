@@ -1,4 +1,5 @@
-"""Geodetic WGS-84 <-> local NED conversions of the simulated vehicle (PX4's azimuthal equidistant map projection).
+"""Geodetic WGS-84 <-> local NED conversions of the simulated vehicle (PX4's azimuthal equidistant map
+projection).
 
 The only place in ``sim_vehicle`` that converts between degrees and local metres. The local frame is
 north-east-down in metres, centred on the reference point (home); heights are metres AMSL.
@@ -45,7 +46,8 @@ def ned_to_geodetic(
     ref_longitude_deg: float,
     ref_altitude_amsl_m: float,
 ) -> tuple[float, float, float]:
-    """Latitude, longitude (deg) and altitude AMSL (m) of a local NED point; inverse of :func:`geodetic_to_ned`."""
+    """Latitude, longitude (deg) and altitude AMSL (m) of a local NED point; inverse of
+    :func:`geodetic_to_ned`."""
     x = north_m / EARTH_RADIUS_M
     y = east_m / EARTH_RADIUS_M
     c = math.hypot(x, y)

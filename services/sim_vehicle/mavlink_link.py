@@ -57,7 +57,8 @@ class MavlinkLinks:
     @classmethod
     @contextmanager
     def open(cls, config: Any, system_id: int) -> Iterator[MavlinkLinks]:
-        """Bind the links of a :class:`~services.sim_vehicle.vehicle.SimVehicleConfig`; closes them on exit."""
+        """Bind the links of a :class:`~services.sim_vehicle.vehicle.SimVehicleConfig`; closes them on
+        exit."""
         links: list[_Link | None] = [None, None]
         try:
             if config.gcs_port is not None:

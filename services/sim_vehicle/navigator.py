@@ -1,4 +1,5 @@
-"""Flight modes, mission execution and failsafes of the simulated vehicle, after PX4's commander and navigator.
+"""Flight modes, mission execution and failsafes of the simulated vehicle, after PX4's commander and
+navigator.
 
 Pure: no pymavlink, no sockets. The vehicle calls :meth:`Navigator.step` once per tick; the navigator
 turns its mode and mission into a :class:`~services.sim_vehicle.dynamics.Setpoint` and queues
@@ -685,7 +686,8 @@ class Navigator:
         self._rtl_climb_down = climb_down
         self._say(
             6,
-            f"RTL: start return at {self.origin.altitude_amsl_m - climb_down:.0f} m ({home_d - climb_down:.0f} m above destination)",
+            f"RTL: start return at {self.origin.altitude_amsl_m - climb_down:.0f} m "
+            f"({home_d - climb_down:.0f} m above destination)",
         )
 
     def _enter_land(self) -> None:

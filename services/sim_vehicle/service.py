@@ -33,11 +33,12 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
                                 instance_help="the vehicle instance N (default 1): its ports and system id")
     if prog is not None:
         parser.prog = prog
-    parser.description = ("Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports: instance N "
-                          "sends to the API port 14540+N and the ground-station port 14550).")
+    parser.description = ("Run a PX4-like simulated vehicle speaking MAVLink 2 over UDP (PX4 SITL ports: "
+                          "instance N sends to the API port 14540+N and the ground-station port 14550).")
     parser.add_argument("--id", dest="instance", metavar="N", help="the same as --instance")
     parser.add_argument("--speed-factor", type=float, default=None,
-                        help="simulated seconds per wall second (default [sim_vehicle] speed_factor; 0 = fastest)")
+                        help="simulated seconds per wall second (default [sim_vehicle] speed_factor; "
+                             "0 = fastest)")
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                         help="home position, degrees and metres AMSL (default [sim_vehicle] home)")
     parser.add_argument("--gcs-port", type=int, default=None, help="ground-station UDP port (0 = off)")
@@ -61,13 +62,16 @@ def _floats(text: str, count: int, what: str) -> list[float]:
     return values
 
 
-def config_from_args(args: argparse.Namespace, defaults: SimVehicleSettings | None = None) -> SimVehicleConfig:
-    """The vehicle configuration from the command line over the settings; :class:`InputError` names a bad one."""
+def config_from_args(args: argparse.Namespace,
+                     defaults: SimVehicleSettings | None = None) -> SimVehicleConfig:
+    """The vehicle configuration from the command line over the settings; :class:`InputError` names a bad
+    one."""
     defaults = defaults or SimVehicleSettings()
     try:
         instance = int(args.instance)
     except ValueError:
-        raise InputError(f"--instance: a simulated vehicle's instance is a number, not {args.instance!r}") from None
+        raise InputError(
+            f"--instance: a simulated vehicle's instance is a number, not {args.instance!r}") from None
     gcs_port = args.gcs_port if args.gcs_port is not None else defaults.gcs_port
     fields: dict[str, object] = {
         "instance": instance,
@@ -137,8 +141,10 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
     thread = threading.Thread(target=run, name=f"sim-vehicle-{vehicle_id}", daemon=True)
     thread.start()
     _described["text"] = (f"sim_vehicle {vehicle_id}: sysid {config.resolved_system_id}, "
-                          f"MAVLink on udp 127.0.0.1:{config.resolved_api_port} (api) and :{config.gcs_port} (gcs)")
-    _log.info("vehicle started", extra={"system_id": config.resolved_system_id, "api_port": config.resolved_api_port,
+                          f"MAVLink on udp 127.0.0.1:{config.resolved_api_port} (api) "
+                          f"and :{config.gcs_port} (gcs)")
+    _log.info("vehicle started", extra={"system_id": config.resolved_system_id,
+                                        "api_port": config.resolved_api_port,
                                         "gcs_port": config.gcs_port, "speed_factor": config.speed_factor})
 
     class _VehicleHandle:

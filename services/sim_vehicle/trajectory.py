@@ -11,10 +11,10 @@ What a PX4 multicopter does every position-control cycle in a mission (``FlightT
    / 2))`` (``computeXYSpeedFromWaypoints``); the vertical speed is found the same way on its own axis.
    While the trajectory is still turning towards a new target the speed is not raised and the aim point
    is the L1 point on the new leg (``_getL1Point``).
-2. Each axis follows its velocity request with a jerk- and acceleration-limited profile (``VelocitySmoothing``:
-   jerk ``+-j`` then zero then ``-+j``, the shortest such profile), the axes synchronised to finish their
-   velocity changes together; the trajectory's time is slowed while the vehicle lags behind it by more
-   than a share of ``MPC_XY_ERR_MAX``.
+2. Each axis follows its velocity request with a jerk- and acceleration-limited profile
+   (``VelocitySmoothing``: jerk ``+-j`` then zero then ``-+j``, the shortest such profile), the axes
+   synchronised to finish their velocity changes together; the trajectory's time is slowed while the
+   vehicle lags behind it by more than a share of ``MPC_XY_ERR_MAX``.
 
 The position controller then tracks the trajectory's position, velocity and acceleration. This module is
 the *vehicle's* model of that behaviour; the calculation service has its own model of the same autopilot
@@ -213,7 +213,8 @@ class PositionSmoothing:
         """New limits (a parameter or speed change); the current motion is kept."""
         self.c = constraints
         for ax in self.axes[:2]:
-            ax.max_jerk, ax.max_acc, ax.max_vel = constraints.jerk_m_s3, constraints.acc_xy_m_s2, constraints.vel_max_xy_m_s
+            ax.max_jerk, ax.max_acc, ax.max_vel = (constraints.jerk_m_s3, constraints.acc_xy_m_s2,
+                                                   constraints.vel_max_xy_m_s)
         self.axes[2].max_jerk = constraints.jerk_m_s3
 
     # -- state
@@ -244,7 +245,8 @@ class PositionSmoothing:
             return False
         return (vx * dx + vy * dy) / (speed * dist) < 0.98
 
-    def _xy_speed(self, target: tuple[float, float, float], nxt: tuple[float, float, float], cruise: float) -> float:
+    def _xy_speed(self, target: tuple[float, float, float], nxt: tuple[float, float, float],
+                  cruise: float) -> float:
         c = self.c
         px, py = self.axes[0].x, self.axes[1].x
         turn_acc = c.traj_p * c.acc_xy_m_s2

@@ -1,4 +1,5 @@
-"""The simulated PX4 vehicle: configuration, the socket-free core that ties the parts together, and ``run_vehicle``.
+"""The simulated PX4 vehicle: configuration, the socket-free core that ties the parts together, and
+``run_vehicle``.
 
 :class:`SimVehicle` takes decoded MAVLink messages per link and returns the messages to send (as
 ``Outgoing``); :func:`run_vehicle` is the entry point the service adapter calls: it opens the UDP links
@@ -110,7 +111,8 @@ class SimVehicleConfig(BaseModel):
     mass_kg: float = Field(1.5, gt=0.0, description="airframe mass (the thrust is normalised to it)")
     drag_linear_n_s_m: float = Field(0.10, ge=0.0, description="drag per m/s of air-relative speed")
     drag_quadratic_n_s2_m2: float = Field(0.06, ge=0.0, description="drag per (m/s)^2")
-    drag_vertical_n_s_m: float | None = Field(None, ge=0.0, description="vertical linear drag (None: drag_linear)")
+    drag_vertical_n_s_m: float | None = Field(None, ge=0.0,
+                                              description="vertical linear drag (None: drag_linear)")
     attitude_time_constant_s: float = Field(0.10, gt=0.0, description="first-order lag of the tilt")
     motor_time_constant_s: float = Field(0.04, gt=0.0, description="first-order lag of the thrust")
     hover_power_w: float = Field(180.0, gt=0.0)
@@ -207,9 +209,11 @@ class SimVehicle:
             rng,
             airframe=Airframe(
                 mass_kg=config.mass_kg, drag_linear_n_s_m=config.drag_linear_n_s_m,
-                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2, drag_vertical_n_s_m=config.drag_vertical_n_s_m,
+                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2,
+                drag_vertical_n_s_m=config.drag_vertical_n_s_m,
                 attitude_time_constant_s=config.attitude_time_constant_s,
-                motor_time_constant_s=config.motor_time_constant_s, battery_capacity_wh=config.battery_capacity_wh,
+                motor_time_constant_s=config.motor_time_constant_s,
+                battery_capacity_wh=config.battery_capacity_wh,
                 hover_power_w=config.hover_power_w, estimate_scatter_xy_m=config.estimate_scatter_xy_m,
                 estimate_scatter_settled_xy_m=config.estimate_scatter_settled_xy_m,
             ),

@@ -174,12 +174,12 @@ def predict(plan: FlightPlan, measurements: MeasurementPlan | None = None, *, ve
     geodetic = frame.enu_to_geodetic(s.position_enu_m)
     flagged = int(np.count_nonzero(s.flags))
     if np.any(s.flags & FLAG_ROTOR_SPEED):
-        warnings.append(f"{int(np.count_nonzero(s.flags & FLAG_ROTOR_SPEED))} samples need more than the maximum "
-                        f"rotor speed ({apm.max_rotor_speed_rad_s:.0f} rad/s); first at t = "
+        warnings.append(f"{int(np.count_nonzero(s.flags & FLAG_ROTOR_SPEED))} samples need more than the "
+                        f"maximum rotor speed ({apm.max_rotor_speed_rad_s:.0f} rad/s); first at t = "
                         f"{s.t_s[np.argmax(s.flags & FLAG_ROTOR_SPEED > 0)]:.2f} s")
     if np.any(s.flags & FLAG_TILT):
-        warnings.append(f"{int(np.count_nonzero(s.flags & FLAG_TILT))} samples need more tilt than the limit; "
-                        f"first at t = {s.t_s[np.argmax(s.flags & FLAG_TILT > 0)]:.2f} s")
+        warnings.append(f"{int(np.count_nonzero(s.flags & FLAG_TILT))} samples need more tilt than the "
+                        f"limit; first at t = {s.t_s[np.argmax(s.flags & FLAG_TILT > 0)]:.2f} s")
     usable = apm.battery_energy_wh * (1.0 - reserve_fraction)
 
     @functools.cache

@@ -87,9 +87,11 @@ class ApmModel:
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise InputError(f"vehicle {self.name!r}: {f.name} must be a positive number, got {value!r}")
         if self.max_tilt_deg >= 90.0:
-            raise InputError(f"vehicle {self.name!r}: max_tilt_deg must be below 90, got {self.max_tilt_deg:g}")
+            raise InputError(f"vehicle {self.name!r}: max_tilt_deg must be below 90, "
+                             f"got {self.max_tilt_deg:g}")
         if self.hover_efficiency > 1.0:
-            raise InputError(f"vehicle {self.name!r}: hover_efficiency must be at most 1, got {self.hover_efficiency:g}")
+            raise InputError(f"vehicle {self.name!r}: hover_efficiency must be at most 1, "
+                             f"got {self.hover_efficiency:g}")
         if self.max_thrust_n <= self.weight_n:
             raise InputError(
                 f"vehicle {self.name!r} cannot hover: thrust at maximum rotor speed "
@@ -135,7 +137,8 @@ class ApmModel:
     def hover_power_w(self, air_density_kg_m3: float = 1.225) -> float:
         """Electrical power in still-air hover (W)."""
         t = self.weight_n
-        return t * math.sqrt(t / (2 * air_density_kg_m3 * self.disc_area_m2)) / self.hover_efficiency + self.avionics_power_w
+        return (t * math.sqrt(t / (2 * air_density_kg_m3 * self.disc_area_m2)) / self.hover_efficiency
+                + self.avionics_power_w)
 
 
 def _b(ct: float, diameter_m: float) -> float:
@@ -143,7 +146,8 @@ def _b(ct: float, diameter_m: float) -> float:
     return ct * 1.225 * diameter_m**4 / (4 * math.pi**2)
 
 
-def _efficiency(mass_kg: float, rotors: int, diameter_m: float, hover_power_w: float, avionics_w: float) -> float:
+def _efficiency(mass_kg: float, rotors: int, diameter_m: float, hover_power_w: float,
+                avionics_w: float) -> float:
     """hover_efficiency giving ``hover_power_w`` in still-air hover at sea level."""
     t = mass_kg * GRAVITY_M_S2
     area = rotors * math.pi * (diameter_m / 2) ** 2
@@ -319,5 +323,6 @@ def resolve_vehicle(model: str | ApmModel) -> ApmModel:
     key = model.strip().lower().replace("-", "_")
     key = _ALIASES.get(key, key)
     if key not in CATALOG:
-        raise InputError(f"vehicle model {model!r} is not in the catalog (known: {', '.join(sorted(CATALOG))})")
+        raise InputError(f"vehicle model {model!r} is not in the catalog "
+                         f"(known: {', '.join(sorted(CATALOG))})")
     return CATALOG[key]

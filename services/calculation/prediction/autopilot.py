@@ -131,11 +131,13 @@ class _Profile:
         rise = max((peak - a0) / j, 0.0)
         peak = a0 + j * rise
         fall = max(peak / j, 0.0)
-        hold = max((dv - (peak * peak - a0 * a0) / (2 * j) - peak * peak / (2 * j)) / peak, 0.0) if abs(peak) > 1e-9 else 0.0
+        hold = (max((dv - (peak * peak - a0 * a0) / (2 * j) - peak * peak / (2 * j)) / peak, 0.0)
+                if abs(peak) > 1e-9 else 0.0)
         self.durations = (rise, hold, fall)
 
     def stretch(self, total_s: float) -> None:
-        """Lengthen the current profile to ``total_s`` with a lower peak acceleration (axis synchronisation)."""
+        """Lengthen the current profile to ``total_s`` with a lower peak acceleration (axis
+        synchronisation)."""
         j = self.jerk
         if j == 0.0:
             return
@@ -388,7 +390,8 @@ class _Tracker:
         self.err = [0.0, 0.0, 0.0]
         hold = (c.drag_xy_per_s * -c.wind_enu_m_s[0], c.drag_xy_per_s * -c.wind_enu_m_s[1],
                 c.drag_z_per_s * -c.wind_enu_m_s[2])  # the acceleration that cancels the wind's drag
-        self.i = [hold[0] / max(c.xy_vel_i, 1e-9), hold[1] / max(c.xy_vel_i, 1e-9), hold[2] / max(c.z_vel_i, 1e-9)]
+        self.i = [hold[0] / max(c.xy_vel_i, 1e-9), hold[1] / max(c.xy_vel_i, 1e-9),
+                  hold[2] / max(c.z_vel_i, 1e-9)]
         f = (hold[0], hold[1], hold[2] + GRAVITY_M_S2)
         self.thrust = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         self.axis = [x / self.thrust for x in f]
@@ -455,7 +458,8 @@ class _Model:
         asymptotically, so the model stops stepping cycles there (see :meth:`settle`)."""
         tr = self.tracker
         moving = tr is not None and any(abs(x) >= SETTLE_SPEED_M_S for x in (*tr.v, *tr.a))
-        return (not moving and all(abs(ax.v) < SETTLE_SPEED_M_S and abs(ax.a) < SETTLE_SPEED_M_S for ax in self.axes)
+        return (not moving
+                and all(abs(ax.v) < SETTLE_SPEED_M_S and abs(ax.a) < SETTLE_SPEED_M_S for ax in self.axes)
                 and abs(self.yaw_rate) < 1e-9)
 
     def _record(self, leg: int, activity: str) -> None:
@@ -674,9 +678,9 @@ class _Model:
         self.yaw_rate = sign * step / CYCLE_S
 
     def settle(self, target: tuple[float, float, float], until_s: float, leg: int) -> None:
-        """Creeping within SETTLE_DISTANCE_M of ``target``: the rest of the asymptotic approach as one piece that ends on
-        it at rest, at the mean speed of a constant deceleration (``T = 2 d / v``, bounded by the hold);
-        the hold then runs to ``until_s`` in one step (``inf``: no hold)."""
+        """Creeping within SETTLE_DISTANCE_M of ``target``: the rest of the asymptotic approach as one
+        piece that ends on it at rest, at the mean speed of a constant deceleration (``T = 2 d / v``,
+        bounded by the hold); the hold then runs to ``until_s`` in one step (``inf``: no hold)."""
         d = max(math.dist(self.pos(), target), math.dist(self.vehicle(), target))
         v = math.sqrt(sum(ax.v * ax.v for ax in self.axes))
         if self.tracker is not None:
@@ -718,7 +722,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     (``acceptance_radius_m`` for long legs), then their own hold (param 1, from entering the radius; PX4
     stops at a waypoint with a hold): ``settle_s[i]`` seconds, or, where ``settle_s`` is None, until the
     vehicle is within CAPTURE_TOLERANCE_M of the waypoint and slow (at least MIN_SETTLE_S, at most
-    MAX_SETTLE_S, rounded up to SETTLE_STEP_S), which ``Flown.settle_s`` keeps for the translation. Returns the model's cycles and the waypoint arrival/departure times.
+    MAX_SETTLE_S, rounded up to SETTLE_STEP_S), which ``Flown.settle_s`` keeps for the translation.
+    Returns the model's cycles and the waypoint arrival/departure times.
     """
     p = [tuple(float(c) for c in row) for row in positions]
     n = len(p)
@@ -732,7 +737,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
 
     def reached(target: tuple[float, float, float], radius: float) -> bool:
         x, y, z = m.vehicle()
-        return math.hypot(target[0] - x, target[1] - y) <= radius and abs(target[2] - z) <= lim.nav_mc_alt_rad_m
+        return (math.hypot(target[0] - x, target[1] - y) <= radius
+                and abs(target[2] - z) <= lim.nav_mc_alt_rad_m)
 
     def converge(target: tuple[float, float, float], yaw: float, leg: int) -> float:
         """Hold ``target`` until the vehicle is within CAPTURE_TOLERANCE_M of it and slower than
@@ -789,7 +795,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             # PX4 that no mission item decides.
             low = m.vehicle()[2] - ground < lim.land_alt1_m
             up = lim.tko_speed_m_s if low else lim.up_m_s
-            acc = min(lim.acc_up_m_s2, lim.tko_speed_m_s / lim.tko_ramp_s) if low and lim.tko_ramp_s > 0 else None
+            acc = (min(lim.acc_up_m_s2, lim.tko_speed_m_s / lim.tko_ramp_s) if low and lim.tko_ramp_s > 0
+                   else None)
             if lim.tko_ramp_s > 0:
                 up = min(up, (lim.up_m_s - lim.tko_ramp_start_m_s) * m.t / lim.tko_ramp_s)
             m.cycle(tko, None, None, yaw0, 0, "takeoff", up=up, acc_up=acc, z_at_vehicle=low)
@@ -804,7 +811,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         target = p[i]
         inspection = roles[i] == "inspection"
         leg_h = math.hypot(p[i][0] - p[i - 1][0], p[i][1] - p[i - 1][1])
-        radius = inspection_acceptance_radius_m(leg_h, acceptance_radius_m) if inspection else lim.nav_acc_rad_m
+        radius = (inspection_acceptance_radius_m(leg_h, acceptance_radius_m) if inspection
+                  else lim.nav_acc_rad_m)
         passes = hold_s[i] <= 0.0 and not inspection and i + 1 < last
         nxt = p[i + 1] if passes else None
         yaw = float(yaw_deg[i])
@@ -820,8 +828,9 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             if m.t - still_since > STALL_S:
                 x, y, z = m.vehicle()
                 raise InputError(
-                    f"waypoint {i}: the vehicle comes to rest {math.hypot(target[0] - x, target[1] - y):.2f} m "
-                    f"from it horizontally and {abs(target[2] - z):.2f} m vertically, outside its acceptance "
+                    f"waypoint {i}: the vehicle comes to rest "
+                    f"{math.hypot(target[0] - x, target[1] - y):.2f} m from it horizontally and "
+                    f"{abs(target[2] - z):.2f} m vertically, outside its acceptance "
                     f"radius ({radius:g} m, {lim.nav_mc_alt_rad_m:g} m): PX4 would never reach it (too much "
                     "wind for the vehicle?)")
         out.arrival_s.append(m.t)

@@ -20,8 +20,9 @@ What they drive (PX4 ``FlightTaskAuto`` and the navigator's ``MissionBlock``), a
 * Take-off climbs vertically at ``MPC_TKO_SPEED`` below ``MPC_LAND_ALT1``; the climb limit ramps over
   ``MPC_TKO_RAMP_T`` from ``-g / MPC_Z_VEL_P_ACC`` (the speed asking for zero thrust) to ``MPC_TKO_SPEED``,
   so the vehicle leaves the ground where it crosses zero and the limit then grows at
-  ``(MPC_TKO_SPEED + g / MPC_Z_VEL_P_ACC) / MPC_TKO_RAMP_T``; landing descends at ``MPC_Z_V_AUTO_DN`` above ``MPC_LAND_ALT1``, blends
-  linearly down to ``MPC_LAND_SPEED`` at ``MPC_LAND_ALT2`` and keeps it to touch-down
+  ``(MPC_TKO_SPEED + g / MPC_Z_VEL_P_ACC) / MPC_TKO_RAMP_T``; landing descends at ``MPC_Z_V_AUTO_DN``
+  above ``MPC_LAND_ALT1``, blends linearly down to ``MPC_LAND_SPEED`` at ``MPC_LAND_ALT2`` and keeps it to
+  touch-down
   (``FlightTaskAuto``: ``math::gradual(dist_to_ground, ALT2, ALT1, LAND_SPEED, speed_down)``).
 
 * The vehicle follows the trajectory through PX4's position controller (``MPC_XY_P``, ``MPC_Z_P``) and
@@ -98,9 +99,11 @@ class GuidanceParams:
             value = getattr(self, f.name)
             if f.name in _MAY_BE_ZERO:
                 if not math.isfinite(value) or value < 0.0:
-                    raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be zero or positive, got {value!r}")
+                    raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be zero or positive, "
+                                     f"got {value!r}")
             elif not math.isfinite(value) or value <= 0.0:
-                raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be a positive number, got {value!r}")
+                raise InputError(f"guidance {PX4_NAMES[f.name]} ({f.name}) must be a positive number, "
+                                 f"got {value!r}")
         if self.mpc_land_alt2_m >= self.mpc_land_alt1_m:
             raise InputError(
                 f"guidance MPC_LAND_ALT2 ({self.mpc_land_alt2_m:g} m) must be below MPC_LAND_ALT1 "

@@ -138,7 +138,8 @@ class _Limits:
 def _limits(g: GuidanceParams, apm: ApmModel, warnings: list[str]) -> _Limits:
     def cap(name: str, requested: float, limit: float, what: str) -> float:
         if requested > limit + _EPS:
-            warnings.append(f"{name} {requested:g} exceeds the vehicle's {what} {limit:g}: reduced to {limit:g}")
+            warnings.append(f"{name} {requested:g} exceeds the vehicle's {what} {limit:g}: "
+                            f"reduced to {limit:g}")
             return limit
         return requested
 
@@ -149,7 +150,8 @@ def _limits(g: GuidanceParams, apm: ApmModel, warnings: list[str]) -> _Limits:
     acc_h = cap("MPC_ACC_HOR", g.mpc_acc_hor_m_s2, apm.max_acc_m_s2, "max acceleration (m/s^2)")
     acc_up = cap("MPC_ACC_UP_MAX", g.mpc_acc_up_max_m_s2, apm.max_acc_m_s2, "max acceleration (m/s^2)")
     acc_dn = cap("MPC_ACC_DOWN_MAX", g.mpc_acc_down_max_m_s2, apm.max_acc_m_s2, "max acceleration (m/s^2)")
-    yaw_rate = cap("MPC_YAWRAUTO_MAX", g.mpc_yawrauto_max_deg_s, apm.max_yaw_rate_deg_s, "max yaw rate (deg/s)")
+    yaw_rate = cap("MPC_YAWRAUTO_MAX", g.mpc_yawrauto_max_deg_s, apm.max_yaw_rate_deg_s,
+                   "max yaw rate (deg/s)")
     tilt = min(g.mpc_tiltmax_air_deg, apm.max_tilt_deg)
     tko = min(g.mpc_tko_speed_m_s, up)
     return _Limits(cruise, up, down, acc_h, acc_up, acc_dn, g.mpc_jerk_auto_m_s3, yaw_rate,
@@ -265,9 +267,10 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     g = guidance
     model_limits = AutopilotLimits(
         cruise_m_s=lim.cruise, vel_max_xy_m_s=max(g.mpc_xy_vel_max_m_s, lim.cruise), acc_xy_m_s2=lim.acc_h,
-        jerk_m_s3=lim.jerk, up_m_s=lim.up, down_m_s=lim.down, acc_up_m_s2=lim.acc_up, acc_down_m_s2=lim.acc_down,
-        yaw_rate_deg_s=lim.yaw_rate, tko_speed_m_s=lim.tko_speed,
-        tko_ramp_s=g.mpc_tko_ramp_t_s, tko_ramp_start_m_s=-GRAVITY_M_S2 / g.mpc_z_vel_p_acc, land_speed_m_s=lim.land_speed, land_alt1_m=g.mpc_land_alt1_m,
+        jerk_m_s3=lim.jerk, up_m_s=lim.up, down_m_s=lim.down, acc_up_m_s2=lim.acc_up,
+        acc_down_m_s2=lim.acc_down, yaw_rate_deg_s=lim.yaw_rate, tko_speed_m_s=lim.tko_speed,
+        tko_ramp_s=g.mpc_tko_ramp_t_s, tko_ramp_start_m_s=-GRAVITY_M_S2 / g.mpc_z_vel_p_acc,
+        land_speed_m_s=lim.land_speed, land_alt1_m=g.mpc_land_alt1_m,
         land_alt2_m=g.mpc_land_alt2_m, land_alt3_m=g.mpc_land_alt3_m,
         land_crawl_m_s=min(g.mpc_land_crwl_m_s, lim.down) if apm.distance_sensor else 0.0,
         nav_acc_rad_m=g.nav_acc_rad_m, nav_mc_alt_rad_m=g.nav_mc_alt_rad_m,
@@ -284,7 +287,8 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
         xy_vel_d=g.mpc_xy_vel_d_acc, z_vel_p=g.mpc_z_vel_p_acc, z_vel_i=g.mpc_z_vel_i_acc,
         z_vel_d=g.mpc_z_vel_d_acc, drag_xy_per_s=apm.k_s_n_s_m / apm.mass_kg,
         drag_z_per_s=apm.k_u_n_s_m / apm.mass_kg, xy_err_max_m=g.mpc_xy_err_max_m,
-        attitude_time_constant_s=apm.attitude_time_constant_s, motor_time_constant_s=apm.motor_time_constant_s,
+        attitude_time_constant_s=apm.attitude_time_constant_s,
+        motor_time_constant_s=apm.motor_time_constant_s,
         tilt_max_deg=math.degrees(lim.tilt_rad), estimate_noise_xy_m=apm.estimate_noise_xy_m,
         estimate_noise_settled_xy_m=apm.estimate_noise_settled_xy_m,
         vel_xy_max_m_s=g.mpc_xy_vel_max_m_s,
@@ -314,7 +318,8 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     cycle_rate = np.where(moving, np.diff(yaw) / h[:, 0], 0.0)
     # instructions: runs of cycles with the same leg, law and phase
     speed = np.linalg.norm(vel, axis=1)
-    along = np.einsum("ij,ij->i", acc[:-1] + acc[1:], vel[:-1] + vel[1:]) / np.maximum(speed[:-1] + speed[1:], 1e-9)
+    along = (np.einsum("ij,ij->i", acc[:-1] + acc[1:], vel[:-1] + vel[1:])
+             / np.maximum(speed[:-1] + speed[1:], 1e-9))
     legs, acts = flown.leg, flown.activity
     idx = np.zeros(len(dt), dtype=np.int64)
     yidx = np.zeros(len(dt), dtype=np.int64)

@@ -6,9 +6,10 @@ State layout of a sampled trajectory (all arrays ``(N,)`` or ``(N, 3)``, ENU, SI
     roll_deg, pitch_deg (aerospace FRD: roll right-wing-down, pitch nose-up positive),
     thrust_n (U1), rotor_speed_rad_s, power_w, energy_wh, wind_enu_m_s, instruction, flags
 
-The instructions fix ``(v_x, v_y, v_z, psi)`` as piecewise polynomials, so position is their exact integral and acceleration their exact derivative. Equations 10-12
-then give the thrust vector ``F = m a + K (v - w) + m g e_z`` with ``K = diag(k_s, k_s, k_u)``;
-``U1 = |F|`` and the body z axis is ``F / U1``. Roll and pitch follow from that axis and the yaw.
+The instructions fix ``(v_x, v_y, v_z, psi)`` as piecewise polynomials, so position is their exact
+integral and acceleration their exact derivative. Equations 10-12 then give the thrust vector
+``F = m a + K (v - w) + m g e_z`` with ``K = diag(k_s, k_s, k_u)``; ``U1 = |F|`` and the body z axis is
+``F / U1``. Roll and pitch follow from that axis and the yaw.
 
 Departures from the paper: eq. 13 is summed over ``rotor_count`` rotors (eight on the S1000), all at the
 same speed (the model has no torque balance); the yaw ``psi`` of eqs 10-11 is the ENU heading
@@ -28,7 +29,8 @@ from services.calculation.prediction.apm import ApmModel
 from services.calculation.prediction.instructions import InstructionSet
 from services.calculation.prediction.weather import WeatherModel
 
-__all__ = ["FLAG_NEGATIVE_THRUST", "FLAG_ROTOR_SPEED", "FLAG_TILT", "Samples", "integrate", "solve_point_mass"]
+__all__ = ["FLAG_NEGATIVE_THRUST", "FLAG_ROTOR_SPEED", "FLAG_TILT", "Samples", "integrate",
+           "solve_point_mass"]
 
 FloatArray = NDArray[np.float64]
 FLAG_ROTOR_SPEED = 1

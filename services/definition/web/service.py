@@ -187,9 +187,9 @@ _ERROR_TEXT = {
 def _document_errors(schema: dict[str, Any]) -> dict[str, Any]:
     """Mark each discriminated union variant's ``kind`` required (the API cannot tell the variants apart
     without it, whatever Python defaults say) and add to each operation of an OpenAPI document the error
-    statuses it can answer, from what the operation is: authenticated (401), about one mission or notification (404), with a body (413, 422),
-    with If-Match (409, 422), a lifecycle step or a change (403, 422), a step that asks another service
-    (503), a PUT (428)."""
+    statuses it can answer, from what the operation is: authenticated (401), about one mission or
+    notification (404), with a body (413, 422), with If-Match (409, 422), a lifecycle step or a change
+    (403, 422), a step that asks another service (503), a PUT (428)."""
     for path, item in schema.get("paths", {}).items():
         for method, op in item.items():
             if method not in ("get", "put", "post", "delete", "patch"):
