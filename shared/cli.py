@@ -207,9 +207,9 @@ def cmd_demo(args: argparse.Namespace, settings: MdsSettings) -> int:
             raise ConfigError(f"--px4: {why}")
         if not px4.is_file():
             raise ConfigError(f"--px4: no PX4 SITL launcher at {px4}")
-    options = DemoOptions(mission=Path(args.mission) if args.mission else None, speed_factor=args.speed_factor,
-                          keep=args.keep, flight_timeout_s=args.timeout, out=Path(args.out) if args.out else None,
-                          px4=px4, px4_instance=args.px4_instance)
+    options = DemoOptions(mission=Path(args.mission) if args.mission else None,
+                          speed_factor=args.speed_factor, keep=args.keep, flight_timeout_s=args.timeout,
+                          out=Path(args.out) if args.out else None, px4=px4, px4_instance=args.px4_instance)
 
     def start() -> None:
         cmd_up(argparse.Namespace(foreground=False), load_settings())
@@ -399,7 +399,8 @@ def cmd_evaluate(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.drone_interface.evaluation import describe, evaluate
 
     if (args.recording is None) == (args.ulog is None):
-        raise InputError("evaluate: give either a recording (.mcap) or --ulog FILE (a PX4 flight log), not both")
+        raise InputError("evaluate: give either a recording (.mcap) or --ulog FILE (a PX4 flight log), "
+                         "not both")
     recording = Path(args.recording if args.recording is not None else args.ulog)
     if args.ulog is not None and recording.suffix.lower() != ".ulg":
         raise InputError(f"evaluate --ulog: {recording} is not a .ulg file")
@@ -408,15 +409,16 @@ def cmd_evaluate(args: argparse.Namespace, settings: MdsSettings) -> int:
                       liftoff_threshold_m=args.liftoff_threshold_m, max_offset_s=args.max_offset_s)
     for line in describe(report):
         print(line)
-    print(f"wrote {len(report.plots) + 1} files to {out}: evaluation.json, {', '.join(Path(p).name for p in report.plots)}")
+    print(f"wrote {len(report.plots) + 1} files to {out}: evaluation.json, "
+          f"{', '.join(Path(p).name for p in report.plots)}")
     return 0
 
 
 def cmd_preview(args: argparse.Namespace, settings: MdsSettings) -> int:
     from services.measurement.preview import preview
 
-    written = preview(Path(args.mission), Path(args.out), frames=args.frames, width=args.width, height=args.height,
-                      progress=_progress_printer(not args.quiet))
+    written = preview(Path(args.mission), Path(args.out), frames=args.frames, width=args.width,
+                      height=args.height, progress=_progress_printer(not args.quiet))
     players = [p for p in written if p.suffix in (".html", ".gif")]
     print(f"wrote {len(written)} files to {args.out}; open {', '.join(p.name for p in players)}")
     return 0
@@ -484,7 +486,8 @@ def _print_recording(info: Any) -> None:
         print(f"  {key}: {value}")
     width = max((len(c.topic) for c in info.channels), default=5)
     print(
-        f"  {'TOPIC'.ljust(width)}  {'SCHEMA':<24} {'MESSAGES':>8} {'MAX_GAP_S':>9} {'TIME_GAPS':>9} {'SEQ_GAPS':>8}"
+        f"  {'TOPIC'.ljust(width)}  {'SCHEMA':<24} {'MESSAGES':>8} {'MAX_GAP_S':>9} {'TIME_GAPS':>9} "
+        f"{'SEQ_GAPS':>8}"
     )
     for c in info.channels:
         gap = f"{c.max_interval_s:.2f}" if c.max_interval_s is not None else "-"
@@ -566,7 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--out", required=True, help="output folder (created if needed)")
     _mavlink_options(p)
     p.add_argument("--no-prediction", action="store_true", help="skip the trajectory prediction")
-    p.add_argument("--wind", default=None, metavar="EAST,NORTH", help="constant wind for the prediction (m/s)")
+    p.add_argument("--wind", default=None, metavar="EAST,NORTH",
+                   help="constant wind for the prediction (m/s)")
     p.add_argument("--reserve", type=float, default=0.2, help="battery reserve fraction (default 0.2)")
     p.add_argument("--params", metavar="FILE",
                    help="the vehicle's parameters (a QGroundControl .params file, e.g. from `mds params`) "
@@ -575,7 +579,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("params", cmd_params, "read a vehicle's autopilot parameters from the drone interface")
     p.add_argument("vehicle", help="vehicle id (as in [drone_interface.vehicles])")
     p.add_argument("names", nargs="*", help="parameter ids to show (default: all)")
-    p.add_argument("-o", "--out", help="write them as a QGroundControl .params file (for `mds calc --params`)")
+    p.add_argument("-o", "--out",
+                   help="write them as a QGroundControl .params file (for `mds calc --params`)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p = add("export", cmd_export, "write the MAVLink/GIS exports again from a calculation folder")
     p.add_argument("dir", help="folder holding flight_plan.json and measurement_plan.json")
@@ -585,7 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("evaluate", cmd_evaluate, "compare a flight recording with its prediction: errors, plots, report")
     p.add_argument("recording", nargs="?", help="the flight's .mcap recording")
     p.add_argument("--ulog", help="a PX4 flight log (.ulg) as the flown side instead of a recording")
-    p.add_argument("--prediction", required=True, help="the `mds calc` folder of the mission (trajectory.csv...)")
+    p.add_argument("--prediction", required=True,
+                   help="the `mds calc` folder of the mission (trajectory.csv...)")
     p.add_argument("-o", "--out", help="output folder (default: <recording>_evaluation beside it)")
     p.add_argument("--vehicle", help="vehicle id, when the recording holds several")
     p.add_argument("--max-offset-s", type=float, default=10.0, help="time-offset search bound (default 10 s)")
@@ -593,7 +599,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("preview", cmd_preview, "render the simulated camera view along the predicted trajectory")
     p.add_argument("mission", help="mission file (.yaml, .yml or .json)")
     p.add_argument("-o", "--out", required=True, help="output folder (PNG frames, GIFs, index.html player)")
-    p.add_argument("--frames", type=int, default=None, help="number of frames (default: one per 2 s, at most 300)")
+    p.add_argument("--frames", type=int, default=None,
+                   help="number of frames (default: one per 2 s, at most 300)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
@@ -604,7 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--id", required=True)
     q.add_argument("--name", default="")
     users.add_parser("list", help="list users and pilots")
-    p = add("coverage", cmd_coverage, "mark every sampling point of a recorded flight captured or missed, with the reason")
+    p = add("coverage", cmd_coverage,
+            "mark every sampling point of a recorded flight captured or missed, with the reason")
     p.add_argument("recording", help="the flight's .mcap recording")
     p.add_argument("-o", "--out", help="output folder (default: <recording>_coverage beside it)")
     p = add("record", lambda a, s: a.record_func(a, s), "flight recordings (MCAP)")
@@ -614,11 +622,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "summarised with its first)")
     q.add_argument("--json", action="store_true", help="machine-readable output")
     q.set_defaults(record_func=cmd_record_info)
-    p = add("demo", cmd_demo, "the end-to-end demo: up, define, calculate, approve, accept, fly, record, evaluate, down")
+    p = add("demo", cmd_demo,
+            "the end-to-end demo: up, define, calculate, approve, accept, fly, record, evaluate, down")
     p.add_argument("--mission", help="mission file (default: examples/complex.yaml)")
     p.add_argument("--speed-factor", type=float, default=20.0, help="simulated vehicle speed (default 20x)")
     p.add_argument("--timeout", type=float, default=600.0, help="seconds allowed for the flight (wall clock)")
-    p.add_argument("-o", "--out", help="folder for the prediction and evaluation (default <state_dir>/demo/<time>)")
+    p.add_argument("-o", "--out",
+                   help="folder for the prediction and evaluation (default <state_dir>/demo/<time>)")
     p.add_argument("--keep", action="store_true", help="leave MDS running afterwards")
     p.add_argument("--px4", nargs="?", const="", metavar="RUN_PX4",
                    help="fly on PX4 v1.16 SITL instead of the simulated vehicle (its run-px4; default: "

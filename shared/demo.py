@@ -57,7 +57,8 @@ def _notification_text(note: dict[str, Any]) -> str:
     parts = [str(facts.get("title") or note.get("summary") or note.get("kind"))]
     lat, lon = facts.get("takeoff_latitude_deg"), facts.get("takeoff_longitude_deg")
     if isinstance(lat, int | float) and isinstance(lon, int | float):
-        parts.append(f"take-off {abs(lat):.5f} {'N' if lat >= 0 else 'S'} {abs(lon):.5f} {'E' if lon >= 0 else 'W'}")
+        parts.append(f"take-off {abs(lat):.5f} {'N' if lat >= 0 else 'S'} "
+                     f"{abs(lon):.5f} {'E' if lon >= 0 else 'W'}")
     if facts.get("scheduled_date"):
         parts.append(f"on {facts['scheduled_date']}")
     duration = facts.get("estimated_duration_s")
@@ -82,7 +83,8 @@ def _api(client: httpx.Client, method: str, path: str, token: str, **kwargs: Any
         except ValueError:
             detail = response.text
         raise ProcessError(f"{method} {path} answered {response.status_code}: {detail}")
-    return response.json() if response.content and "json" in response.headers.get("content-type", "") else response
+    return (response.json() if response.content and "json" in response.headers.get("content-type", "")
+            else response)
 
 
 def _wait(predicate: Callable[[], bool], timeout_s: float, what: str, last: Callable[[], str]) -> None:
@@ -281,7 +283,8 @@ def run_demo(options: DemoOptions, start: Callable[[], None], stop: Callable[[],
             try:
                 _step("bringing MDS down")
             except OSError:
-                # the output is gone (`mds demo | head` closed its pipe): stop everything all the same, quietly
+                # the output is gone (`mds demo | head` closed its pipe): stop everything all the same,
+                # quietly
                 sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - for the rest of this process's life
             try:
                 stop()

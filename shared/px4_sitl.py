@@ -8,8 +8,8 @@ reason.
 
 Ports (PX4's own conventions, see the build's README): instance ``N`` sends its onboard (API) link to
 UDP 127.0.0.1:14540+N from local port 14580+N, and its camera link (onboard mode, 4000 B/s, where PX4
-sends its mission camera items) to 14030+N from 14280+N; system id N+1. PX4's clock runs ``speed`` times faster
-than real time (lockstep), so everything is timed on the vehicle's clock (``time_boot_ms``).
+sends its mission camera items) to 14030+N from 14280+N; system id N+1. PX4's clock runs ``speed`` times
+faster than real time (lockstep), so everything is timed on the vehicle's clock (``time_boot_ms``).
 """
 
 from __future__ import annotations
@@ -145,7 +145,8 @@ class Px4Sitl:
                                              stdin=subprocess.DEVNULL, start_new_session=True)
         time.sleep(0.2)
         if self._process.poll() is not None:
-            raise Px4SitlError(f"PX4 SITL exited at once (code {self._process.returncode}): {self.console_tail()}")
+            raise Px4SitlError(f"PX4 SITL exited at once (code {self._process.returncode}): "
+                               f"{self.console_tail()}")
         return self
 
     def _write_logged_topics(self) -> None:

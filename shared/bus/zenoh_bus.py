@@ -152,7 +152,8 @@ def open_bus(settings: BusSettings, *, wait_s: float = 10.0) -> ZenohBus:
 
 
 def _zenoh_reason(exc: Exception) -> str:
-    """Zenoh's error text without the Rust source location it ends with (``... at /root/.cargo/...rs:447.``)."""
+    """Zenoh's error text without the Rust source location it ends with
+    (``... at /root/.cargo/...rs:447.``)."""
     text = str(exc).strip()
     return re.sub(r"\s+at \S+\.rs:\d+\.?$", "", text).rstrip(" .!") or text
 

@@ -20,7 +20,8 @@ from typing import Protocol
 from shared.mavlink.commands import MavCmd
 
 __all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "VIDEO_COMMANDS", "Camera", "CameraPose", "Capture",
-           "camera_component", "camera_number", "capture_command", "requested_indices", "still_camera_components"]
+           "camera_component", "camera_number", "capture_command", "requested_indices",
+           "still_camera_components"]
 
 MAV_COMP_ID_CAMERA = 100
 CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))

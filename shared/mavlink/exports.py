@@ -235,7 +235,8 @@ def kml(plan: FlightPlan, spec: MissionSpec, trajectory_lla: NDArray[np.float64]
             f"<Placemark><name>{wp.index} {escape(wp.role)}</name>"
             f"<description>yaw {wp.yaw_deg:.1f} deg, tilt {wp.tilt_deg:.1f} deg, hover {wp.hover_s:.1f} s"
             f"</description><styleUrl>#wp</styleUrl><Point><altitudeMode>absolute</altitudeMode>"
-            f"<coordinates>{coords([(wp.latitude_deg, wp.longitude_deg, alt)])}</coordinates></Point></Placemark>"
+            f"<coordinates>{coords([(wp.latitude_deg, wp.longitude_deg, alt)])}</coordinates></Point>"
+            f"</Placemark>"
         )
     path = [
         (wp.latitude_deg, wp.longitude_deg, _amsl(plan, wp.height_above_takeoff_m)) for wp in plan.waypoints

@@ -38,7 +38,8 @@ class PredictionSummary(MdsMessage):
     energy_wh: float = Field(ge=0.0)
     battery_energy_wh: float = Field(gt=0.0)
     reserve_fraction: float = Field(ge=0.0, lt=1.0)
-    constant_speed_estimate_s: float = Field(ge=0.0, description="distance / cruise speed + holds, for contrast")
+    constant_speed_estimate_s: float = Field(ge=0.0,
+                                             description="distance / cruise speed + holds, for contrast")
     dt_s: float = Field(gt=0.0)
     samples: int = Field(ge=1)
     limit_flagged_samples: int = Field(ge=0, description="samples beyond the rotor-speed or tilt limit")
