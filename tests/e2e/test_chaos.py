@@ -82,7 +82,8 @@ def test_every_process_killed_mid_flight_loses_nothing(mds_env: dict[str, str], 
         rc = demo.wait(600)
         reader.join(10)
         text = "".join(lines)
-        assert [v for v, _, _ in killed] == list(VICTIMS), f"the flight ended before every kill:\n{text[-3000:]}"
+        assert [v for v, _, _ in killed] == list(VICTIMS), (
+            f"the flight ended before every kill:\n{text[-3000:]}")
         assert rc == 0, text[-5000:]
         assert ": END" in text
 

@@ -99,7 +99,8 @@ def test_hv_tower_flown_by_px4_matches_its_prediction(px4_at_hv_tower: Px4Sitl, 
     # whole, 0.52 s apart (now the last second: 0.03 s on that flight).
     ulogs = px4_at_hv_tower.ulogs()
     assert ulogs, "PX4 wrote no flight log"
-    from_log = evaluate(ulogs[-1], tmp_path / "prediction", tmp_path / "evaluation-ulog", liftoff_threshold_m=1.0)
+    from_log = evaluate(ulogs[-1], tmp_path / "prediction", tmp_path / "evaluation-ulog",
+                        liftoff_threshold_m=1.0)
     assert from_log.duration.flown_s == pytest.approx(report.duration.flown_s, abs=0.1 / 0.3)
     assert from_log.position.rms_3d_m == pytest.approx(report.position.rms_3d_m, abs=0.1)
 

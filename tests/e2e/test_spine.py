@@ -105,7 +105,8 @@ def test_up_trace_restart_down(mds_env: dict[str, str], monkeypatch: pytest.Monk
                 every_pid.add(now.pid)
                 return now.pid != old_pid
 
-            took = wait_until(restarted, 30.0, "calculation restarted by the supervisor")  # a busy machine is slow
+            # a busy machine is slow
+            took = wait_until(restarted, 30.0, "calculation restarted by the supervisor")
             print(f"calculation back after {took:.2f} s")
             reply = bus.request(
                 keys.service_trace("definition"),

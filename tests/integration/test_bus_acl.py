@@ -394,7 +394,8 @@ def test_the_readme_second_vehicle_joins_mds_up_with_its_own_identity(
 
 
 def test_no_router_is_said_plainly_without_zenohs_source_location() -> None:
-    """`mds status` with nothing up: the endpoint, the hint, zenoh's reason, not the Rust file it came from."""
+    """`mds status` with nothing up: the endpoint, the hint, zenoh's reason, not the Rust file it came
+    from."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]  # closed again: nothing listens there

@@ -13,8 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def mds(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "shared.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run([sys.executable, "-m", "shared.cli", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=300)
 
 
 def test_calc_then_export_write_every_file(tmp_path: Path) -> None:
@@ -30,7 +30,8 @@ def test_calc_then_export_write_every_file(tmp_path: Path) -> None:
     assert summary["duration_s"] > 0 and len(summary["flights"]) == 1
     assert (out / "trajectory.csv").read_text().splitlines()[0].startswith("t_s,east_m,north_m,up_m")
     again = tmp_path / "again"
-    result = mds("export", str(out), "--mission", "examples/hv_tower.yaml", "--max-items", "100", "-o", str(again))
+    result = mds("export", str(out), "--mission", "examples/hv_tower.yaml", "--max-items", "100",
+                 "-o", str(again))
     assert result.returncode == 0, result.stderr
     flights = sorted(p.name for p in again.glob("mission.flight*.waypoints"))
     assert len(flights) > 1, "a capacity of 100 items splits the tower into several flights"

@@ -360,7 +360,8 @@ def test_a_drone_interface_killed_mid_flight_takes_the_flight_back(mds_env, tmp_
         relay, w = s.relays[vehicle], s.watched[vehicle]
         mission = photo_mission("m-restart", 300.0, vehicle_id=vehicle)
         for command in (
-            VehicleCommand(kind="upload", mission_id=mission.mission_id, mission=mission, requested_by="test"),
+            VehicleCommand(kind="upload", mission_id=mission.mission_id, mission=mission,
+                           requested_by="test"),
             VehicleCommand(kind="start", mission_id=mission.mission_id, requested_by="test"),
         ):
             reply = s.ask(vehicle, command)
@@ -392,13 +393,15 @@ def test_a_drone_interface_killed_mid_flight_takes_the_flight_back(mds_env, tmp_
         # nothing uploaded or cleared after the restart: the mission was read back, not sent again
         assert relay.frames(MISSION_COUNT, TO_VEHICLE, delivered=False) == 1
         assert relay.frames(MISSION_CLEAR_ALL, TO_VEHICLE, delivered=False) == 0
-        wait_for(lambda: not journal.exists(), 60, "the journal removed once the recording closed", journal.read_text)
+        wait_for(lambda: not journal.exists(), 60, "the journal removed once the recording closed",
+                 journal.read_text)
 
         # the recording: two segments read as one flight, the restart reported as the gap between them
         second = Path(w.last().recording or "")
         assert second.name == first_recording.stem + ".seg2.mcap", (second, first_recording)
         info = record_info(second)
-        assert info["path"] == str(first_recording) and info["segments"] == [str(first_recording), str(second)]
+        assert (info["path"] == str(first_recording)
+                and info["segments"] == [str(first_recording), str(second)])
         assert info["complete"] and info["cut_segments"] == 1, "the first segment was cut by the kill"
         (gap,) = info["segment_gaps"]
         assert 1.5 <= gap["seconds"] < 40.0, gap

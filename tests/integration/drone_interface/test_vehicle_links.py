@@ -112,7 +112,8 @@ def test_parameters_are_read_whole_over_a_lossy_link_and_follow_later_changes() 
         link = v.controller.link
         link.send(link.mav.param_set_encode(link.target_system, 1, b"MPC_XY_CRUISE",
                                             encode_wire(6.0, MAV_PARAM_TYPE_REAL32), MAV_PARAM_TYPE_REAL32))
-        wait_for(lambda: table.get("MPC_XY_CRUISE") == 6.0, 10, "the changed value", lambda: table.get("MPC_XY_CRUISE"))
+        wait_for(lambda: table.get("MPC_XY_CRUISE") == 6.0, 10, "the changed value",
+                 lambda: table.get("MPC_XY_CRUISE"))
 
 
 def test_link_loss_is_noticed_upload_refused_and_monitoring_resumes() -> None:

@@ -64,7 +64,8 @@ def test_a_killed_controller_takes_its_assignment_back_and_loses_or_repeats_no_c
     bus = None
     try:
         time.sleep(0.5)
-        bus = open_bus(BusSettings(mode="client", router_endpoints=[endpoint], listen=[], request_timeout_s=2.0))
+        bus = open_bus(BusSettings(mode="client", router_endpoints=[endpoint], listen=[],
+                                   request_timeout_s=2.0))
         recorder = Recorder(refuse_first=3)
         bus.serve(keys.measurement_record("1"), MeasurementDelivery, recorder)
         a = make_assignment()
@@ -110,7 +111,8 @@ def test_a_killed_controller_takes_its_assignment_back_and_loses_or_repeats_no_c
         by_seq = {}
         for d in deliveries:
             m = d.measurement
-            by_seq.setdefault(m.seq, set()).add((m.waypoint_index, m.sensor_id, m.process_id, m.capture_index))
+            by_seq.setdefault(m.seq, set()).add(
+                (m.waypoint_index, m.sensor_id, m.process_id, m.capture_index))
         assert sorted(by_seq) == list(range(planned)), "every capture numbered once, none missing"
         assert all(len(slots) == 1 for slots in by_seq.values()), "a number always means the same capture"
         slots = [next(iter(v)) for v in by_seq.values()]

@@ -1,4 +1,5 @@
-"""A real simulated vehicle on UDP 127.0.0.1 for the integration tests (its own thread, stopped at teardown)."""
+"""A real simulated vehicle on UDP 127.0.0.1 for the integration tests (its own thread, stopped at
+teardown)."""
 
 from __future__ import annotations
 

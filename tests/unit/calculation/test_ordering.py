@@ -80,8 +80,10 @@ def _nn_two_opt(points: np.ndarray) -> float:
         for i in range(n - 1):
             for j in range(i + 1, n):
                 # reverse tour[i..j]: edges (i-1, i) and (j, j+1) become (i-1, j) and (i, j+1); ends are free
-                before = (d[tour[i - 1], tour[i]] if i > 0 else 0.0) + (d[tour[j], tour[j + 1]] if j < n - 1 else 0.0)
-                after = (d[tour[i - 1], tour[j]] if i > 0 else 0.0) + (d[tour[i], tour[j + 1]] if j < n - 1 else 0.0)
+                before = ((d[tour[i - 1], tour[i]] if i > 0 else 0.0)
+                          + (d[tour[j], tour[j + 1]] if j < n - 1 else 0.0))
+                after = ((d[tour[i - 1], tour[j]] if i > 0 else 0.0)
+                         + (d[tour[i], tour[j + 1]] if j < n - 1 else 0.0))
                 if after < before - 1e-9:
                     tour[i:j + 1] = tour[i:j + 1][::-1]
                     improved = True

@@ -63,13 +63,16 @@ def test_the_prediction_flies_the_vehicles_own_parameters_as_its_drone_interface
         # a vehicle set to climb at 1 m/s and descend at 0.8 (PX4: 3 and 1.5); its own cruise speed
         # (9 m/s) gives way to the mission's DO_CHANGE_SPEED (4 m/s)
         return VehicleParameters(vehicle_id=mission.vehicle.id, count=900, complete=True,
-                                 values={"MPC_Z_V_AUTO_UP": 1.0, "MPC_Z_V_AUTO_DN": 0.8, "MPC_XY_CRUISE": 9.0})
+                                 values={"MPC_Z_V_AUTO_UP": 1.0, "MPC_Z_V_AUTO_DN": 0.8,
+                                         "MPC_XY_CRUISE": 9.0})
 
     with InMemoryBus(request_timeout_s=30) as bus:
         _serve_calc(bus)
-        alone = bus.request(keys.calc_run(), CalcRequest(request_id="a", mission=mission), CalcReply, timeout_s=60)
+        alone = bus.request(keys.calc_run(), CalcRequest(request_id="a", mission=mission), CalcReply,
+                            timeout_s=60)
         bus.serve(keys.vehicle_parameters(mission.vehicle.id), ParametersRequest, parameters)
-        own = bus.request(keys.calc_run(), CalcRequest(request_id="b", mission=mission), CalcReply, timeout_s=60)
+        own = bus.request(keys.calc_run(), CalcRequest(request_id="b", mission=mission), CalcReply,
+                          timeout_s=60)
     assert alone.prediction is not None and own.prediction is not None
     assert "PX4 v1.16.0 defaults" in alone.prediction["guidance"]["source"]
     assert mission.vehicle.id in alone.prediction["guidance"]["source"]  # says whose were missing
@@ -81,7 +84,8 @@ def test_the_prediction_flies_the_vehicles_own_parameters_as_its_drone_interface
     # the take-off climb to the first waypoint alone (above MPC_LAND_ALT1) is slower by (h - 10) (1/1 - 1/3)
     climb_m = own.flight_plan.waypoints[1].height_above_takeoff_m
     assert climb_m > 20.0
-    assert own.prediction["duration_s"] > alone.prediction["duration_s"] + (climb_m - 10.0) * (1.0 - 1.0 / 3.0)
+    assert (own.prediction["duration_s"]
+            > alone.prediction["duration_s"] + (climb_m - 10.0) * (1.0 - 1.0 / 3.0))
     for reply in (alone, own):
         assert reply.prediction["summary"]["max_speed_m_s"] <= mission.vehicle.cruise_speed_m_s + 0.2
 
@@ -92,7 +96,8 @@ def test_the_missions_cruise_speed_is_flown_and_what_px4_cannot_be_told_is_said(
         update={"cruise_speed_m_s": 14.0, "vertical_speed_m_s": 1.0, "yaw_rate_deg_s": 30.0})})
     with InMemoryBus(request_timeout_s=30) as bus:
         _serve_calc(bus)
-        reply = bus.request(keys.calc_run(), CalcRequest(request_id="f", mission=fast), CalcReply, timeout_s=60)
+        reply = bus.request(keys.calc_run(), CalcRequest(request_id="f", mission=fast), CalcReply,
+                            timeout_s=60)
     text = " | ".join(reply.warnings)
     assert "cruise_speed_m_s 14 m/s exceeds the vehicle's MPC_XY_VEL_MAX 12 m/s" in text
     assert "vertical_speed_m_s 1 m/s is not flown" in text and "MPC_Z_V_AUTO_UP 3 m/s" in text

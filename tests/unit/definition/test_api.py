@@ -173,7 +173,8 @@ def test_approve_notifies_the_pilot_with_key_facts(
     other = client.post(f"/api/pilot/inbox/{inbox[0]['notification_id']}/ack", headers=world.auth("p2"))
     unknown = client.post("/api/pilot/inbox/n-unknown/ack", headers=world.auth("p2"))
     assert other.status_code == unknown.status_code == 404
-    assert other.json()["message"].replace(inbox[0]["notification_id"], "n-unknown") == unknown.json()["message"]
+    assert (other.json()["message"].replace(inbox[0]["notification_id"], "n-unknown")
+            == unknown.json()["message"])
     assert len(client.get("/api/pilot/inbox", headers=world.auth("p1")).json()["notifications"]) == 1
     ack = client.post(f"/api/pilot/inbox/{inbox[0]['notification_id']}/ack", headers=world.auth("p1"))
     assert ack.status_code == 204

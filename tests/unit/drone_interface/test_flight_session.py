@@ -29,8 +29,9 @@ class Link:
 
 def delivery(seq: int, mission: str = "m-1", pending: int = 0) -> MeasurementDelivery:
     m = Measurement(mission_id=mission, vehicle_id="7", seq=seq, sensor_id="rgb", sensor_kind="optical",
-                    process_id="p", trigger="controller", waypoint_index=seq, capture_index=0, time_s=1.0 + seq,
-                    latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=700.0, altitude_above_home_m=10.0,
+                    process_id="p", trigger="controller", waypoint_index=seq, capture_index=0,
+                    time_s=1.0 + seq, latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=700.0,
+                    altitude_above_home_m=10.0,
                     position_enu_m=(0.0, 0.0, 10.0), yaw_deg=0.0, tilt_deg=0.0, width_px=64, height_px=48,
                     file_path=f"/m/{seq}.png")
     return MeasurementDelivery(measurement=m, pending=pending)
@@ -57,8 +58,9 @@ def test_each_measurement_is_recorded_once_and_foreign_ones_are_refused(tmp_path
         session.stop()
         assert recorded_seqs(path) == [0, 1, 2]
 
-        journal = FlightJournal(vehicle_id="7", mission_id="m-1", phase="flying", mission=photo_mission("m-1", 50.0),
-                                recording_first=str(path), recording_segments=1)
+        journal = FlightJournal(vehicle_id="7", mission_id="m-1", phase="flying",
+                                mission=photo_mission("m-1", 50.0), recording_first=str(path),
+                                recording_segments=1)
         resumed = FlightSession(bus, Link(), "7", tmp_path)
         second = resumed.resume(journal, measured={0, 1, 2})
         assert second is not None and second.name == path.stem + ".seg2.mcap"

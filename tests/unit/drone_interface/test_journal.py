@@ -11,8 +11,9 @@ from services.drone_interface.journal import FlightJournal, JournalStore
 
 
 def journal(vehicle: str = "7", phase: str = "flying") -> FlightJournal:
-    return FlightJournal(vehicle_id=vehicle, mission_id="m-1", phase=phase, mission=photo_mission("m-1", 50.0),
-                         recording_first="/r/m-1.mcap", recording_segments=2, camera_baselines={100: 4, 101: None})
+    return FlightJournal(vehicle_id=vehicle, mission_id="m-1", phase=phase,
+                         mission=photo_mission("m-1", 50.0), recording_first="/r/m-1.mcap",
+                         recording_segments=2, camera_baselines={100: 4, 101: None})
 
 
 def test_a_journal_reads_back_as_written_and_clears(tmp_path: Path) -> None:

@@ -76,7 +76,8 @@ def test_round_trip_with_schemas_and_foxglove_channel(tmp_path: Path) -> None:
 def test_a_topic_keeps_its_model(tmp_path: Path) -> None:
     with FlightRecorder(tmp_path / "x.mcap") as rec:
         rec.write_message("mds/missions/m/state", position(0), 1)
-        with pytest.raises(RecordingError, match=r"records mds.VehiclePosition/1; refusing mds.TraceRequest/1"):
+        with pytest.raises(RecordingError,
+                           match=r"records mds.VehiclePosition/1; refusing mds.TraceRequest/1"):
             rec.write_message("mds/missions/m/state", TraceRequest(trace_id="t", route=["x"]), 2)
 
 
@@ -103,8 +104,8 @@ from shared.messages import VehiclePosition
 rec = FlightRecorder(sys.argv[1], chunk_size=4096)
 n = 0
 while True:
-    rec.write_message("mds/vehicles/1/telemetry/position", VehiclePosition(vehicle_id="1", seq=n, time_s=n*0.02,
-        latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=1.0, altitude_above_home_m=1.0,
+    rec.write_message("mds/vehicles/1/telemetry/position", VehiclePosition(vehicle_id="1", seq=n,
+        time_s=n*0.02, latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=1.0, altitude_above_home_m=1.0,
         velocity_ned_m_s=(0.0, 0.0, 0.0)), time.time_ns())
     n += 1
     if n % 200 == 0:
@@ -143,8 +144,8 @@ from shared.messages import VehiclePosition
 rec = FlightRecorder(sys.argv[1])  # 128 KiB chunks: 20 messages a second fill one in minutes
 n = 0
 while True:
-    rec.write_message("mds/vehicles/1/telemetry/position", VehiclePosition(vehicle_id="1", seq=n, time_s=n*0.05,
-        latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=1.0, altitude_above_home_m=1.0,
+    rec.write_message("mds/vehicles/1/telemetry/position", VehiclePosition(vehicle_id="1", seq=n,
+        time_s=n*0.05, latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=1.0, altitude_above_home_m=1.0,
         velocity_ned_m_s=(0.0, 0.0, 0.0)), time.time_ns())
     print(n, time.time_ns(), flush=True)
     n += 1
@@ -186,7 +187,8 @@ def test_a_flight_in_segments_reads_as_one_with_the_gap_between(tmp_path: Path) 
     assert second.name == "m__1__flight1__20261222T000000Z.seg2.mcap"
     with FlightRecorder(second, metadata={"mission_id": "m", "segment": "2"}) as s2:
         for n in range(10):  # the restarted publisher numbers from 0 again: not a sequence gap
-            s2.write_message("mds/vehicles/1/telemetry/position", position(n), 10_000_000_000 + n * 100_000_000)
+            s2.write_message("mds/vehicles/1/telemetry/position", position(n),
+                             10_000_000_000 + n * 100_000_000)
     third = segment_path(first, 3)
     with FlightRecorder(third) as s3:
         s3.write_message("mds/vehicles/1/telemetry/position", position(10), 20_000_000_000)
@@ -240,7 +242,8 @@ def test_record_info_over_a_glob_gives_one_summary_per_flight(tmp_path: Path, ca
     assert len(files) == 3
     assert main(["record", "info", "--json", *files]) == 0
     summaries = json.loads(capsys.readouterr().out)
-    assert [(s["path"], s["messages"], len(s["segments"])) for s in summaries] == [(str(one), 2, 2), (str(two), 3, 1)]
+    assert [(s["path"], s["messages"], len(s["segments"])) for s in summaries] == [
+        (str(one), 2, 2), (str(two), 3, 1)]
     assert main(["record", "info", *files]) == 0
     text = capsys.readouterr().out
     assert text.count("complete,") == 2 and "2 segments" in text

@@ -230,7 +230,8 @@ def test_autopilot_captures_heard_late_still_go_to_the_waypoint_they_were_taken_
             t += 0.5
             captures.append(_capture(ctrl.frame, len(captures), t, wp + rng.normal(0, 0.35, 3)))
     for start in (20, 90, 150):  # three outages, each heard after 12 later captures
-        heard = captures[:start] + captures[start + 12:start + 24] + captures[start:start + 12] + captures[start + 24:]
+        heard = (captures[:start] + captures[start + 12:start + 24] + captures[start:start + 12]
+                 + captures[start + 24:])
         ctrl = MeasurementController(a)
         orders, notices = [], []
         for c in heard:
@@ -275,7 +276,8 @@ def test_each_camera_component_fills_its_own_sensors_slots() -> None:
         t += 4.0
         shots = []
         for x in item.actions:  # each camera's sequence from the same start, 0.55 s apart (as flown)
-            shots += [(t + 0.55 * k * (1 + (x.sensor_id == "rgb")), component[x.sensor_id]) for k in range(x.captures)]
+            shots += [(t + 0.55 * k * (1 + (x.sensor_id == "rgb")), component[x.sensor_id])
+                      for k in range(x.captures)]
         for when, c in sorted(shots):
             captures.append(_capture(frame, indices[c], when, wp + rng.normal(0, 0.35, 3), component=c))
             truth[(c, indices[c])] = item.waypoint_index

@@ -14,7 +14,8 @@ from services.measurement.sensors import SensorSuite
 from shared.errors import InputError
 
 
-def test_coverage_of_a_recorded_flight_with_one_unreachable_waypoint(make_assignment, fly, tmp_path: Path) -> None:
+def test_coverage_of_a_recorded_flight_with_one_unreachable_waypoint(make_assignment, fly,
+                                                                     tmp_path: Path) -> None:
     assignment = make_assignment(trigger="controller")
     inspection = [w.index for w in assignment.flight_plan.waypoints if w.role == "inspection"]
     unreachable = inspection[1]
@@ -38,7 +39,8 @@ def test_coverage_of_a_recorded_flight_with_one_unreachable_waypoint(make_assign
     missed = [p for p in report.points if not p.captured]
     assert missed and {p.waypoint_index for p in missed} == {unreachable}
     assert all(p.reason == "waypoint_not_reached" for p in missed)
-    assert (tmp_path / "coverage" / "coverage.json").is_file() and (tmp_path / "coverage" / "coverage.png").is_file()
+    assert ((tmp_path / "coverage" / "coverage.json").is_file()
+            and (tmp_path / "coverage" / "coverage.png").is_file())
 
 
 def test_a_recording_without_assignment_is_refused(tmp_path: Path) -> None:

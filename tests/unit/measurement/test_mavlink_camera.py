@@ -98,7 +98,8 @@ def test_a_retransmission_with_unset_parameters_is_still_a_retransmission(cams) 
     start = (101, 1.0, 2, nan, nan, nan, nan)
     cams.handle(_command(2000, 101, start))
     cams.handle(_command(2000, 101, start, confirmation=1))
-    shots = [m.image_index for t in (10.0, 10.5, 11.0, 11.5, 12.0, 13.0) for _, m in cams.handle(_position(t))]
+    shots = [m.image_index for t in (10.0, 10.5, 11.0, 11.5, 12.0, 13.0)
+             for _, m in cams.handle(_position(t))]
     assert shots == [0, 1] and (cams.commands, cams.repeats) == (1, 1)
 
 

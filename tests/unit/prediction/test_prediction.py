@@ -76,7 +76,8 @@ def test_short_leg_never_reaches_cruise_and_still_ends_at_rest() -> None:
 def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
     _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 5]))
     assert_allclose(s.thrust_n, QUAD.mass_kg * GRAVITY_M_S2, rtol=1e-12)
-    assert_allclose(s.rotor_speed_rad_s, math.sqrt(QUAD.weight_n / (4 * QUAD.thrust_coefficient_n_s2)), rtol=1e-12)
+    assert_allclose(s.rotor_speed_rad_s, math.sqrt(QUAD.weight_n / (4 * QUAD.thrust_coefficient_n_s2)),
+                    rtol=1e-12)
     assert_allclose(s.roll_deg, 0.0, atol=1e-12)
     # at rest on an inspection waypoint: accepted at once, its own hold is the shortest (MIN_SETTLE_S);
     # the delay starts a navigator cycle after that
@@ -91,10 +92,11 @@ def test_steady_tilt_under_known_wind_and_friction() -> None:
     rel = np.array([5.0, 0.0, 0.0]) - wind
     expected = math.degrees(math.atan(QUAD.k_s_n_s_m * np.linalg.norm(rel) / QUAD.weight_n))
     assert_allclose(s.tilt_deg[mid], expected, rtol=1e-9)
-    assert_allclose(s.thrust_n[mid], math.hypot(QUAD.k_s_n_s_m * np.linalg.norm(rel), QUAD.weight_n), rtol=1e-9)
+    assert_allclose(s.thrust_n[mid], math.hypot(QUAD.k_s_n_s_m * np.linalg.norm(rel), QUAD.weight_n),
+                    rtol=1e-9)
     # heading east (yaw 90) with the air coming from ahead-left: nose down, roll right into the crosswind
-    _, s2, _ = run(route([[0, 0, 10], [200, 0, 10]], yaws=[90, 90]), weather=WeatherModel(wind_enu_m_s=(0, 0, 0)),
-                   track=False)
+    _, s2, _ = run(route([[0, 0, 10], [200, 0, 10]], yaws=[90, 90]),
+                   weather=WeatherModel(wind_enu_m_s=(0, 0, 0)), track=False)
     assert s2.pitch_deg[mid] < 0 and abs(s2.roll_deg[mid]) < 1e-9
 
 
@@ -166,7 +168,8 @@ def test_every_waypoint_reached_and_limits_respected() -> None:
             assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < 1e-6
         else:  # inside the acceptance radius, where PX4 counts it reached (and starts its hold)
             horiz = np.linalg.norm(s.position_enu_m[:, :2] - wp[:2], axis=1)
-            near = (horiz <= G.nav_acc_rad_m + 1e-6) & (np.abs(s.position_enu_m[:, 2] - wp[2]) <= G.nav_mc_alt_rad_m)
+            near = ((horiz <= G.nav_acc_rad_m + 1e-6)
+                    & (np.abs(s.position_enu_m[:, 2] - wp[2]) <= G.nav_mc_alt_rad_m))
             assert near.any()
     speed_h = np.linalg.norm(s.velocity_enu_m_s[:, :2], axis=1)
     tol = 1.03  # the vehicle overshoots its trajectory's speed by the controllers' transient
@@ -235,7 +238,8 @@ def test_random_plans_end_exactly_and_never_nan(points, yaws, hold) -> None:
     assert np.all(np.isfinite(s.position_enu_m)) and np.all(np.isfinite(s.power_w))
     assert_allclose(s.position_enu_m[-1], pts[-1], atol=1e-6)
     for wp in pts:  # within the acceptance radius (sampled every 0.05 s: up to 0.3 m between samples)
-        assert np.linalg.norm(s.position_enu_m - wp, axis=1).min() < G.nav_acc_rad_m + G.nav_mc_alt_rad_m + 0.3
+        assert (np.linalg.norm(s.position_enu_m - wp, axis=1).min()
+                < G.nav_acc_rad_m + G.nav_mc_alt_rad_m + 0.3)
 
 
 def plan_for(r: Route) -> tuple[p.FlightPlan, p.MeasurementPlan]:
@@ -248,10 +252,12 @@ def plan_for(r: Route) -> tuple[p.FlightPlan, p.MeasurementPlan]:
                                                         strict=True)))
     legs = tuple(p.Leg(index=i, start=i, end=i + 1, kind="transit",
                        length_m=float(np.linalg.norm(r.positions_enu_m[i + 1] - r.positions_enu_m[i])),
-                       yaw_start_deg=float(r.yaw_deg[i]), yaw_end_deg=float(r.yaw_deg[i + 1]), tilt_end_deg=0.0)
+                       yaw_start_deg=float(r.yaw_deg[i]), yaw_end_deg=float(r.yaw_deg[i + 1]),
+                       tilt_end_deg=0.0)
                  for i in range(len(wps) - 1))
-    fp = p.FlightPlan(mission_id="m", vehicle_id="v", origin=p.PlanOrigin(latitude_deg=40.0, longitude_deg=-3.0,
-                      altitude_amsl_m=600.0), waypoints=wps, legs=legs, total_length_m=1.0, total_hover_s=1.0)
+    fp = p.FlightPlan(mission_id="m", vehicle_id="v",
+                      origin=p.PlanOrigin(latitude_deg=40.0, longitude_deg=-3.0, altitude_amsl_m=600.0),
+                      waypoints=wps, legs=legs, total_length_m=1.0, total_hover_s=1.0)
     mp = p.MeasurementPlan(mission_id="m", vehicle_id="v", sensor_ids=(), items=(), total_captures=0)
     return fp, mp
 
@@ -262,10 +268,10 @@ def test_split_exactly_when_energy_exceeds_capacity_minus_reserve(tmp_path) -> N
     assert len(one.summary.flights) == 1
     energy = one.summary.energy_wh
     reserve = 0.2
-    fits = dataclasses.replace(QUAD, battery_capacity_mah=energy / (1 - reserve) / QUAD.battery_voltage_v * 1e3
-                               * (1 + 1e-6))
-    short = dataclasses.replace(QUAD, battery_capacity_mah=energy / (1 - reserve) / QUAD.battery_voltage_v * 1e3
-                                * (1 - 1e-6))
+    fits = dataclasses.replace(QUAD, battery_capacity_mah=energy / (1 - reserve) / QUAD.battery_voltage_v
+                               * 1e3 * (1 + 1e-6))
+    short = dataclasses.replace(QUAD, battery_capacity_mah=energy / (1 - reserve) / QUAD.battery_voltage_v
+                                * 1e3 * (1 - 1e-6))
     assert len(pred.predict(fp, mp, vehicle=fits, dt_s=0.02, reserve_fraction=reserve).summary.flights) == 1
     split = pred.predict(fp, mp, vehicle=short, dt_s=0.02, reserve_fraction=reserve).summary
     assert len(split.flights) >= 2
@@ -273,9 +279,11 @@ def test_split_exactly_when_energy_exceeds_capacity_minus_reserve(tmp_path) -> N
     assert all(f.energy_wh <= energy for f in split.flights)
     paths = pred.write_prediction_outputs(one, tmp_path)
     summary = json.loads(paths[1].read_text())
-    assert set(summary) >= {"duration_s", "path_length_m", "max_speed_m_s", "energy_wh", "flights", "warnings"}
+    assert set(summary) >= {"duration_s", "path_length_m", "max_speed_m_s", "energy_wh", "flights",
+                            "warnings"}
     lines = paths[0].read_text().splitlines()
-    assert lines[0].startswith("t_s,east_m,north_m,up_m,latitude_deg") and len(lines) == one.summary.samples + 1
+    assert (lines[0].startswith("t_s,east_m,north_m,up_m,latitude_deg")
+            and len(lines) == one.summary.samples + 1)
     assert not list(tmp_path.glob(".*.tmp"))
 
 
@@ -362,7 +370,8 @@ def test_forward_integration_of_eqs_10_to_12_reproduces_the_trajectory() -> None
     from scipy.integrate import solve_ivp
 
     wind = np.array([3.0, 1.0, 0.0])
-    _, s, _ = run(route([[0, 0, 10], [40, 30, 15]], yaws=[0, 60]), weather=WeatherModel(wind_enu_m_s=tuple(wind)))
+    _, s, _ = run(route([[0, 0, 10], [40, 30, 15]], yaws=[0, 60]),
+                  weather=WeatherModel(wind_enu_m_s=tuple(wind)))
     phi, theta = np.radians(s.roll_deg), -np.radians(s.pitch_deg)
     psi = np.radians(90 - s.yaw_deg)
     m, ks, ku = QUAD.mass_kg, QUAD.k_s_n_s_m, QUAD.k_u_n_s_m
@@ -370,8 +379,10 @@ def test_forward_integration_of_eqs_10_to_12_reproduces_the_trajectory() -> None
     def rhs(t, y):
         i = min(round(t / 0.01), len(s.t_s) - 1)
         u1, f, th, ps = s.thrust_n[i], phi[i], theta[i], psi[i]
-        ax = ((math.cos(f) * math.sin(th) * math.cos(ps) + math.sin(f) * math.sin(ps)) * u1 - ks * (y[3] - wind[0])) / m
-        ay = ((math.cos(f) * math.sin(th) * math.sin(ps) - math.sin(f) * math.cos(ps)) * u1 - ks * (y[4] - wind[1])) / m
+        ax = ((math.cos(f) * math.sin(th) * math.cos(ps) + math.sin(f) * math.sin(ps)) * u1
+              - ks * (y[3] - wind[0])) / m
+        ay = ((math.cos(f) * math.sin(th) * math.sin(ps) - math.sin(f) * math.cos(ps)) * u1
+              - ks * (y[4] - wind[1])) / m
         az = (math.cos(f) * math.cos(th) * u1 - ku * (y[5] - wind[2])) / m - GRAVITY_M_S2
         return [y[3], y[4], y[5], ax, ay, az]
 
@@ -486,8 +497,9 @@ def test_trajectory_csv_is_what_numpy_writes_and_reads_back() -> None:
     prediction = pred.predict(fp, mp, vehicle="px4_sih_quadx")
     s = prediction.samples
     text = trajectory_csv_bytes(prediction).decode()
-    numeric = np.column_stack([s.t_s, s.position_enu_m, prediction.geodetic, s.velocity_enu_m_s, s.roll_deg,
-                               s.pitch_deg, s.yaw_deg, s.thrust_n, s.rotor_speed_rad_s, s.power_w, s.energy_wh])
+    numeric = np.column_stack([s.t_s, s.position_enu_m, prediction.geodetic, s.velocity_enu_m_s,
+                               s.roll_deg, s.pitch_deg, s.yaw_deg, s.thrust_n, s.rotor_speed_rad_s, s.power_w,
+                               s.energy_wh])
     buf = io.StringIO()
     np.savetxt(buf, numeric, fmt=[f for _, f in CSV_COLUMNS[:17]], delimiter=",")
     lines = text.splitlines()

@@ -113,7 +113,8 @@ def test_handler_exception_does_not_stop_delivery(buses: tuple[Any, Any]) -> Non
         after.put(m.trace_id)
 
     sub.subscribe(key, TraceRequest, flaky)
-    wait_for(lambda: pub.publish(key, TraceRequest(trace_id="probe", route=["definition"])) or not after.empty(),
+    wait_for(lambda: (pub.publish(key, TraceRequest(trace_id="probe", route=["definition"]))
+                      or not after.empty()),
              5, "the subscription routed")
     time.sleep(0.1)  # probes still in flight
     while not after.empty():

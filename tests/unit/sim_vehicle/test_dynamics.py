@@ -133,7 +133,8 @@ def test_rotation_helpers_agree() -> None:
 
 def test_vertical_drag_is_its_own_and_costs_thrust_in_a_steady_climb() -> None:
     def climbing(vertical: float | None) -> Dynamics:
-        af = Airframe(mass_kg=2.0, drag_linear_n_s_m=0.5, drag_quadratic_n_s2_m2=0.0, drag_vertical_n_s_m=vertical)
+        af = Airframe(mass_kg=2.0, drag_linear_n_s_m=0.5, drag_quadratic_n_s2_m2=0.0,
+                      drag_vertical_n_s_m=vertical)
         dyn = _armed(airframe=af, limits=GuidanceLimits(speed_up_m_s=2.0))
         _fly(dyn, Setpoint((0.0, 0.0, -200.0)), 20.0)  # long enough for the integrator to learn the drag
         assert_allclose(-dyn.velocity_ned_m_s[2], 2.0, atol=0.01)

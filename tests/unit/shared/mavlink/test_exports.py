@@ -104,7 +104,8 @@ def test_geodata_says_what_it_means(planned, tmp_path: Path) -> None:
     volume = mission.no_fly_volumes[0]
     assert len(ring) == len(volume.footprint) + 1 and ring[0] == ring[-1]
     lon, lat, alt = map(float, ring[0].split(","))
-    assert (lat, lon) == pytest.approx((volume.footprint[0].latitude_deg, volume.footprint[0].longitude_deg), abs=1e-7)
+    assert (lat, lon) == pytest.approx(
+        (volume.footprint[0].latitude_deg, volume.footprint[0].longitude_deg), abs=1e-7)
     assert alt == pytest.approx(plan.origin.altitude_amsl_m + min(volume.ceiling_m, 2000.0), abs=0.01)
     old = os.umask(0o022)
     try:

@@ -34,7 +34,8 @@ QGC_FILE = """# Onboard parameters for Vehicle 1
 
 
 def test_a_qgroundcontrol_parameter_file_is_read() -> None:
-    assert parse_params_file(QGC_FILE) == {"COM_DISARM_LAND": 2.0, "MPC_XY_CRUISE": 6.5, "SYS_AUTOSTART": 10040}
+    assert parse_params_file(QGC_FILE) == {"COM_DISARM_LAND": 2.0, "MPC_XY_CRUISE": 6.5,
+                                           "SYS_AUTOSTART": 10040}
 
 
 def test_a_written_file_reads_back_and_keeps_integers_whole() -> None:
