@@ -199,20 +199,22 @@ def main() -> int:
 
     plan_mission(mission)  # warm-up (imports, PROJ database)
     stages: dict[str, float] = {}
-    last = [time.perf_counter(), "start"]
+    last_t, last_stage = time.perf_counter(), "start"
 
     def progress(stage: str, fraction: float) -> None:
+        nonlocal last_t, last_stage
         now = time.perf_counter()
-        stages[last[1]] = stages.get(last[1], 0.0) + now - last[0]
-        last[:] = [now, stage]
+        stages[last_stage] = stages.get(last_stage, 0.0) + now - last_t
+        last_t, last_stage = now, stage
 
     planner.apply_strategy, planner.check_waypoints = timed_apply, timed_check
     try:
         t0 = time.perf_counter()
-        flight, measurement = plan_mission(mission, progress=progress)
+        planned = plan_mission(mission, progress=progress)
         total = time.perf_counter() - t0
     finally:
         planner.apply_strategy, planner.check_waypoints = real_apply, real_check
+    flight, measurement = planned.flight_plan, planned.measurement_plan
     candidates = counts["visibility"] + sum(1 for r in flight.rejected if r.position_enu_m is None)
     n_wp = sum(1 for w in flight.waypoints if w.role == "inspection")
     sampling_s = stages.get("sampling", math.nan)

@@ -172,8 +172,12 @@ def run_spread(a: Path, b: Path, prediction_dir: Path) -> tuple[float, float]:
         h = flown.altitude_above_home_m
         ground = float(np.median(h[before])) if before.any() else float(h[0])
         t0 = detect_liftoff(flown.time_s, h - ground, LIFTOFF_M, after_s=armed)
+        if t0 is None:
+            raise SystemExit(f"{recording}: no lift-off")
         landing = ground + float(prediction.position_enu_m[-1, 2])
         t1 = detect_touchdown(flown.time_s, h - landing, LIFTOFF_M, after_s=t0)
+        if t1 is None:
+            raise SystemExit(f"{recording}: no touch-down")
         tracks.append((flown.time_s - t0, flown.position_enu_m, t1 - t0))
     (ta, pa, da), (tb, pb, db) = tracks
     keep = (ta >= 0) & (ta <= da)

@@ -22,6 +22,7 @@ import math
 import sys
 from collections import defaultdict
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -39,6 +40,21 @@ from shared.mavlink.commands import MavCmd
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 LIFTOFF_M = 0.3
 POSITION = (MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND)
+
+
+class DriftRow(TypedDict, total=False):
+    """One mission's comparison (only ``mission`` and ``note`` when it is not compared)."""
+
+    mission: str
+    note: str
+    rms_m: float
+    flown_s: float
+    predicted_s: float
+    arrive: dict[int, float]
+    depart: dict[int, float]
+    roles: list[str]
+    kinds: list[str]
+    holds: list[float]
 
 
 def _items(mission) -> tuple[dict[int, int], dict[int, int]]:
@@ -63,7 +79,7 @@ def _kind(a, b) -> str:
     return f"{shape} {'long' if math.hypot(h, v) > 4.0 else 'short'}{' +yaw' if turn else ''}"
 
 
-def fly(name: str, wind_en_m_s: tuple[float, float] = (0.0, 0.0)) -> dict[str, object]:
+def fly(name: str, wind_en_m_s: tuple[float, float] = (0.0, 0.0)) -> DriftRow:
     spec = load_mission(EXAMPLES / f"{name}.yaml")
     products = calculate(spec, weather=WeatherModel(wind_enu_m_s=(*wind_en_m_s, 0.0)))
     if len(products.missions) != 1 or products.prediction is None:
@@ -89,8 +105,12 @@ def fly(name: str, wind_en_m_s: tuple[float, float] = (0.0, 0.0)) -> dict[str, o
     # lift-off and touch-down as the evaluation finds them (both clocks on the physical events)
     liftoff = detect_liftoff(t_s, up, LIFTOFF_M)
     p_liftoff = detect_liftoff(samples.t_s, pup, LIFTOFF_M, min_airborne_s=0.0)
+    if liftoff is None or p_liftoff is None:
+        return {"mission": name, "note": "no lift-off (flown or predicted): not compared"}
     touchdown = detect_touchdown(t_s, up - up[-1], LIFTOFF_M, after_s=liftoff)
     p_touchdown = detect_touchdown(samples.t_s, pup - pup[-1], LIFTOFF_M, after_s=p_liftoff)
+    if touchdown is None or p_touchdown is None:
+        return {"mission": name, "note": "no touch-down (flown or predicted): not compared"}
     lag = p_liftoff
     tp = t_s - liftoff + lag
     inside = (tp >= 0.0) & (tp <= samples.t_s[-1])
@@ -123,8 +143,7 @@ def main() -> int:
         if "note" in row:
             print(f"{name}: {row['note']}")
             continue
-        arrive: dict[int, float] = row["arrive"]  # type: ignore[assignment]
-        depart: dict[int, float] = row["depart"]  # type: ignore[assignment]
+        arrive, depart = row["arrive"], row["depart"]
         roles, holds = row["roles"], row["holds"]
         ws = [w for w in sorted(arrive) if w in depart and w - 1 in depart and roles[w] != "landing"]
         # what the leg into w adds (flight, up to entering the radius) and what w's stop adds (yaw, hold)

@@ -119,6 +119,7 @@ def main() -> int:
     if args.ulog:
         logs = [read_ulog(p) for p in args.ulog]
     else:
+        assert run_px4 is not None  # refused above without --ulog
         with tempfile.TemporaryDirectory() as tmp:
             logs = [_fly(run_px4, products, takeoff, args.speed, Path(tmp) / f"px4-{k}", args.full_log)
                     for k in range(2)]

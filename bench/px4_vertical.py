@@ -68,6 +68,8 @@ def report(flight: Path) -> None:
     (mission,) = flight_missions(plan, measurements, spec, summary)
     ulog = sorted((flight / "px4" / "log").glob("*/*.ulg"))[-1]
     log = read_ulog(ulog)
+    if log.armed_time_s is None:
+        raise SystemExit(f"{ulog}: PX4 never armed")
     plan = plan.standing_at(float(np.interp(log.armed_time_s, log.time_s, log.heading_deg)))
     captured = {}
     fly = instructions.fly

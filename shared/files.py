@@ -17,7 +17,7 @@ def _file_mode() -> int:
     return 0o666 & ~umask
 
 
-def write_files_atomically(out_dir: Path | str, files: Mapping[str, bytes | str], *,
+def write_files_atomically(out_dir: str | os.PathLike[str], files: Mapping[str, bytes | str], *,
                            prune: Sequence[str] = ()) -> list[Path]:
     """Write ``{file name: content}`` into ``out_dir`` (created if needed) and return the paths.
 

@@ -18,6 +18,7 @@ Arrays are ``(N, 3)`` (or ``(3,)``) float arrays; inputs are never mutated.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cached_property
 
 import numpy as np
@@ -28,6 +29,7 @@ from shared.errors import InputError
 
 __all__ = [
     "LocalFrame",
+    "as_xyz",
     "compass_yaw_deg_to_enu_heading_rad",
     "deg_to_dege7",
     "dege7_to_deg",
@@ -123,6 +125,13 @@ class LocalFrame:
         lon, lat = self._inverse.transform(rows[:, 0], rows[:, 1], errcheck=True)
         out = np.column_stack([lat, lon, rows[:, 2] + self.altitude_m])
         return out.reshape(e.shape)
+
+
+def as_xyz(v: Sequence[float] | NDArray[np.floating]) -> tuple[float, float, float]:
+    """A point or vector of three components (a ``(3,)`` array, a list...) as the tuple of floats the
+    messages and poses hold."""
+    x, y, z = v
+    return float(x), float(y), float(z)
 
 
 def enu_to_ned(enu: ArrayLike) -> FloatArray:

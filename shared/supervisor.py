@@ -218,7 +218,7 @@ def state_paths(settings: MdsSettings) -> StatePaths:
 def read_state(settings: MdsSettings) -> dict[str, Any] | None:
     """The supervisor's published state, or None when no supervisor runs."""
     try:
-        return json.loads(state_paths(settings).state.read_text())  # type: ignore[no-any-return]
+        return json.loads(state_paths(settings).state.read_text())
     except (OSError, ValueError):
         return None
 

@@ -750,7 +750,7 @@ def _build_messages(
                 yaw_start_deg=yaw_l[k],
                 yaw_end_deg=yaw_l[k + 1],
                 tilt_end_deg=tilt_l[k + 1],
-                changed_controls=by_mask[code],  # type: ignore[arg-type]
+                changed_controls=by_mask[code],
                 collision_free=issue is None,
                 issues=(issue,) if issue is not None else (),
             )

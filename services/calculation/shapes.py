@@ -100,6 +100,7 @@ __all__ = [
     "PolylineGeometry",
     "SamplingSteps",
     "ShapeGeometry",
+    "ToEnu",
     "build_geometry",
 ]
 

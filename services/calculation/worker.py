@@ -99,7 +99,7 @@ def run_budgeted(payload: tuple[Any, ...], *, budget_s: float, wall_s: float) ->
     if message is not None:
         status, body = message
         if status == "ok":
-            return body  # type: ignore[no-any-return]
+            return body
         if status == "input":
             raise InputError(body)
         raise RuntimeError(body)

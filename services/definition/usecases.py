@@ -450,7 +450,7 @@ class Missions:
                 notification_id=f"n-{secrets.token_hex(8)}",
                 pilot_id=record.pilot_id,
                 mission_id=record.id,
-                kind=kind,  # type: ignore[arg-type]
+                kind=kind,
                 text=f"Mission {record.id}: {text}",
                 created_unix_s=self._clock(),
             ),

@@ -667,7 +667,7 @@ class VehicleController:
                 return
             baselines = self.captures.baselines() if phase == "flying" else {}
             self.journal = FlightJournal(
-                vehicle_id=self.vehicle_id, mission_id=self.mission_id, phase=phase,  # type: ignore[arg-type]
+                vehicle_id=self.vehicle_id, mission_id=self.mission_id, phase=phase,
                 mission=self._aboard, camera_baselines=baselines,
                 started_unix_ns=time.time_ns() if phase == "flying" else None, **self._journal_extras)
             self._write_journal()

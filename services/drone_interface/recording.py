@@ -369,14 +369,14 @@ def summarize(path: Path | str) -> RecordingSummary:
     all_first = [c.first_ns for c in channels if c.first_ns is not None]
     all_last = [c.last_ns for c in channels if c.last_ns is not None]
     duration = (max(all_last) - min(all_first)) / 1e9 if all_first else 0.0
-    gaps = []
+    segment_gaps: list[SegmentGap] = []  # (``gaps`` counted sequence gaps above)
     for k, (before, after) in enumerate(itertools.pairwise(bounds), start=1):
         if before is not None and after is not None:
-            gaps.append(SegmentGap(after_segment=k, from_ns=before[1], to_ns=after[0],
-                                   seconds=max(0.0, (after[0] - before[1]) / 1e9)))
+            segment_gaps.append(SegmentGap(after_segment=k, from_ns=before[1], to_ns=after[0],
+                                           seconds=max(0.0, (after[0] - before[1]) / 1e9)))
     return RecordingSummary(path=str(segments[0]), complete=readings[-1].complete,
                             metadata=readings[0].metadata, messages=sum(c.messages for c in channels),
                             duration_s=duration, channels=tuple(channels),
                             segments=tuple(str(p) for p in segments),
                             cut_segments=sum(1 for r in readings if not r.complete),
-                            segment_gaps=tuple(gaps))
+                            segment_gaps=tuple(segment_gaps))

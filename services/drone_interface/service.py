@@ -40,6 +40,7 @@ from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import (
     CameraCapture,
     CapturesRequest,
+    FlightCaptures,
     MeasurementAssignment,
     ParametersRequest,
     VehicleCommand,
@@ -380,8 +381,10 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest, parameters))
         handles.append(ctx.bus.serve(keys.measurement_record(vehicle_id), MeasurementDelivery,
                                      session.record_measurement))
-        handles.append(ctx.bus.serve(keys.vehicle_captures(vehicle_id), CapturesRequest,
-                                     lambda r, c=controller: c.captures_after(r.after_index)))
+        def captures(request: CapturesRequest, c: VehicleController = controller) -> FlightCaptures:
+            return c.captures_after(request.after_index)
+
+        handles.append(ctx.bus.serve(keys.vehicle_captures(vehicle_id), CapturesRequest, captures))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

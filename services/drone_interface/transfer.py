@@ -71,7 +71,7 @@ def _decode(msg: Any, mission_type: int) -> MavItem:
     return MavItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
                    autocontinue=msg.autocontinue, param1=param(msg.param1), param2=param(msg.param2),
                    param3=param(msg.param3), param4=param(msg.param4), x=x, y=y, z=float(msg.z),
-                   mission_type=mission_type)  # type: ignore[arg-type]
+                   mission_type=mission_type)
 
 
 def upload(link: VehicleLink, items: Sequence[MavItem], mission_type: int = 0, *,

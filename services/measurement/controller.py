@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 
 from services.calculation.planner import mission_frame
 from services.measurement.navigation import FilterConfig, NavEvent, NavigationFilter, NavSolution
-from shared.geodesy import wrap_deg_180
+from shared.geodesy import as_xyz, wrap_deg_180
 from shared.messages.measurement import sampling_point_id
 from shared.messages.plan import SamplingTarget, Waypoint
 from shared.messages.telemetry import VehiclePosition
@@ -327,7 +327,7 @@ class MeasurementController:
             if sol.time_s + 1e-9 >= arrival + slot.offset_s:
                 orders.append(
                     self._order(
-                        slot, "controller", sol.time_s, tuple(map(float, sol.position_enu_m)), sol, None
+                        slot, "controller", sol.time_s, as_xyz(sol.position_enu_m), sol, None
                     )
                 )
         if not self.pending(wi):
@@ -464,7 +464,7 @@ class MeasurementController:
         self._images.add(key)
         sol = self.filter.solution
         step.orders.append(
-            self._order(slot, "autopilot", t, tuple(map(float, pos)), sol, capture.image_index)
+            self._order(slot, "autopilot", t, as_xyz(pos), sol, capture.image_index)
         )
         return step
 

@@ -111,7 +111,7 @@ def coverage_report(
                     point_enu_m=target.point_enu_m,
                     captured=captured,
                     reason=reason,
-                    detail=detail,  # type: ignore[arg-type]
+                    detail=detail,
                     planned_captures=n_plan,
                     taken_captures=len(done),
                     seen=any(pid in m.seen_point_ids for m in done) if captured else None,

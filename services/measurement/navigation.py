@@ -230,7 +230,7 @@ class NavigationFilter:
         else:
             self._rejections += 1
             self.rejected["position"] += 1
-            miss = float(np.linalg.norm(z_pos - self.x[_POS]))  # type: ignore[index]
+            miss = float(np.linalg.norm(z_pos - self.x[_POS]))
             events.append(
                 NavEvent(
                     "gps_outlier",

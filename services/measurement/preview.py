@@ -19,7 +19,7 @@ from services.calculation.pipeline import calculate
 from services.measurement.camera import CameraIntrinsics, CameraPose
 from services.measurement.render import Renderer, save_png
 from services.measurement.scene import build_scene
-from shared.geodesy import direction_enu_to_yaw_tilt_deg
+from shared.geodesy import as_xyz, direction_enu_to_yaw_tilt_deg
 
 __all__ = ["preview"]
 
@@ -96,11 +96,11 @@ def preview(
     for j, i in enumerate(idx):
         pos = s.position_enu_m[i]
         pose = CameraPose(
-            tuple(map(float, pos)), float(s.yaw_deg[i]) % 360.0, float(np.clip(s.tilt_deg[i], -90, 90))
+            as_xyz(pos), float(s.yaw_deg[i]) % 360.0, float(np.clip(s.tilt_deg[i], -90, 90))
         )
         rgb = renderer.render(k_cam, pose).rgb
         yaw, tilt = direction_enu_to_yaw_tilt_deg(pos - observer)
-        tp_pose = CameraPose(tuple(map(float, observer)), float(yaw), float(np.clip(tilt, -89.0, 89.0)))
+        tp_pose = CameraPose(as_xyz(observer), float(yaw), float(np.clip(tilt, -89.0, 89.0)))
         tp_rgb = marker(k_tp, tp_pose, pos)
         written.append(save_png(out_dir / f"camera_{j:04d}.png", rgb))
         written.append(save_png(out_dir / f"takeoff_{j:04d}.png", tp_rgb))

@@ -11,6 +11,7 @@ The ground is the plane ``up = 0`` of the take-off point, drawn by the renderer 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,7 @@ from services.calculation.shapes import (
     PolyhedronGeometry,
     PolylineGeometry,
     ShapeGeometry,
+    ToEnu,
     build_geometry,
 )
 from shared.geodesy import LocalFrame
@@ -68,10 +70,10 @@ class Scene:
         return n / np.where(length > 0, length, 1.0)
 
 
-def mission_to_enu(frame: LocalFrame) -> object:
+def mission_to_enu(frame: LocalFrame) -> ToEnu:
     """``to_enu(points)`` for geodetic mission points with heights above take-off (as the planner does)."""
 
-    def to_enu(points: object) -> FloatArray:
+    def to_enu(points: Sequence[m.GeoPoint]) -> FloatArray:
         rows = np.array(
             [
                 [
@@ -80,7 +82,7 @@ def mission_to_enu(frame: LocalFrame) -> object:
                     frame.altitude_m + getattr(q, "height_above_takeoff_m", 0.0),
                 ]
                 for q in points
-            ],  # type: ignore[attr-defined]
+            ],
             dtype=float,
         )
         return frame.geodetic_to_enu(rows)
@@ -196,7 +198,7 @@ def build_scene(mission: m.MissionSpec, *, segments: int = 48, curve_step_m: flo
         (i.id, i.shape, False, f"inspections[{k}].shape") for k, i in enumerate(mission.inspections)
     ] + [(o.id, o.shape, True, f"obstacles[{k}].shape") for k, o in enumerate(mission.obstacles)]
     for k, (sid, shape, obstacle, field) in enumerate(items):
-        g: ShapeGeometry = build_geometry(shape, to_enu, field)  # type: ignore[arg-type]
+        g: ShapeGeometry = build_geometry(shape, to_enu, field)
         colour, temp = _colour(sid, obstacle, k), _temperature(sid, obstacle)
         t: FloatArray | None = None
         closed = False
@@ -228,8 +230,8 @@ def build_scene(mission: m.MissionSpec, *, segments: int = 48, curve_step_m: flo
         if t is not None:
             if closed:  # wind every face outward: away from the solid's centroid (convex solids)
                 centre = t.reshape(-1, 3).mean(axis=0)
-                n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-                inward = np.einsum("tk,tk->t", n, t.mean(axis=1) - centre) < 0.0
+                normals = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+                inward = np.einsum("tk,tk->t", normals, t.mean(axis=1) - centre) < 0.0
                 t = t.copy()
                 t[inward] = t[inward][:, ::-1]
             solid.append(np.full(len(t), closed))

@@ -10,6 +10,7 @@ raw temperatures (°C, float32) as ``.npy`` beside it.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +65,8 @@ class SensorSuite:
         slot = order.slot
         frame = self.render(order)
         targets = order.planned_targets
-        seen = frame.visible(np.array([t.point_enu_m for t in targets]).reshape(-1, 3)) if targets else []
+        seen: Sequence[bool] | np.ndarray = (
+            frame.visible(np.array([t.point_enu_m for t in targets]).reshape(-1, 3)) if targets else [])
         image_path = self.path_of(order, seq)
         stem = image_path.stem
         if slot.sensor_kind == "thermal":
@@ -79,9 +81,9 @@ class SensorSuite:
             vehicle_id=self.vehicle_id,
             seq=seq,
             sensor_id=slot.sensor_id,
-            sensor_kind=slot.sensor_kind,  # type: ignore[arg-type]
+            sensor_kind=slot.sensor_kind,
             process_id=slot.process_id,
-            trigger=order.trigger,  # type: ignore[arg-type]
+            trigger=order.trigger,
             waypoint_index=slot.waypoint_index,
             capture_index=slot.capture_index,
             time_s=max(0.0, order.time_s),

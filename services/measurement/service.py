@@ -40,12 +40,13 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TypeVar
 
 from services.measurement.controller import CaptureOrder, MeasurementController, Notice, check_assignment
 from services.measurement.journal import OnboardJournal
 from services.measurement.sensors import SensorSuite
 from shared.bus import keys
-from shared.bus.api import Handle
+from shared.bus.api import Bus, Handle
 from shared.errors import MdsError
 from shared.mavlink.camera import still_camera_components
 from shared.messages.measurement import (
@@ -71,6 +72,22 @@ SERVICE = "measurement"
 
 _log = logging.getLogger(__name__)
 _described = {"text": "measurement: no assignment"}
+
+_M = TypeVar("_M")
+
+_SAMPLE_MODELS: dict[str, type[VehiclePosition | VehicleAttitude | CameraCapture]] = {
+    "position": VehiclePosition, "attitude": VehicleAttitude, "camera": CameraCapture,
+    "camera_replay": CameraCapture,
+}
+"""The model of each kind of message :meth:`MeasurementNode.offer` takes besides the assignment."""
+
+
+def _expect(model: type[_M], message: object, kind: str) -> _M:
+    """``message`` as the ``model`` its ``kind`` says it is; :class:`TypeError` if it is not."""
+    if not isinstance(message, model):
+        raise TypeError(f"a {kind} message is a {model.__name__}, not a {type(message).__name__}")
+    return message
+
 
 RECONCILE_S = 10.0
 """Wall seconds between two askings for the autopilot captures this controller may have missed."""
@@ -106,7 +123,7 @@ class MeasurementNode:
 
     def __init__(
         self,
-        bus: object,
+        bus: Bus,
         vehicle_id: str,
         out_root: Path,
         *,
@@ -194,10 +211,10 @@ class MeasurementNode:
         _log.warning("%s: %s", notice.code, notice.detail)
         self.bus.publish(
             keys.vehicle_measurement_warnings(self.vehicle_id),
-            MeasurementWarning(  # type: ignore[attr-defined]
+            MeasurementWarning(
                 vehicle_id=self.vehicle_id,
                 mission_id=mission_id,
-                code=notice.code,  # type: ignore[arg-type]
+                code=notice.code,
                 detail=notice.detail,
                 time_s=notice.time_s or None,
             ),
@@ -285,14 +302,15 @@ class MeasurementNode:
 
     def _handle(self, kind: str, message: object) -> None:
         if kind == "assignment":
-            self._load(message)  # type: ignore[arg-type]
+            self._load(_expect(MeasurementAssignment, message, kind))
             return
+        sample = _expect(_SAMPLE_MODELS.get(kind, CameraCapture), message, kind)
         if kind == "position":
             self._last_nav_wall = time.monotonic()
             if self._nav_lost:
                 self._nav_lost = False
                 self._reconcile.set()  # what was said meanwhile may not have reached this process
-                self._warn(Notice("navigation_resumed", "position data is arriving again", message.time_s))  # type: ignore[attr-defined]
+                self._warn(Notice("navigation_resumed", "position data is arriving again", sample.time_s))
         ctrl = self.controller
         if ctrl is None:
             if not self._warned_no_assignment and kind == "camera":
@@ -301,17 +319,17 @@ class MeasurementNode:
                     Notice(
                         "no_assignment",
                         "an autopilot capture arrived before any measurement plan: ignored",
-                        message.time_s,
+                        sample.time_s,
                     ),
                     None,
-                )  # type: ignore[attr-defined]
+                )
             return
-        if kind == "position":
-            step = ctrl.on_position(message)  # type: ignore[arg-type]
-        elif kind == "attitude":
-            step = ctrl.on_attitude(message)  # type: ignore[arg-type]
+        if isinstance(sample, VehiclePosition):  # kind "position"
+            step = ctrl.on_position(sample)
+        elif isinstance(sample, VehicleAttitude):  # kind "attitude"
+            step = ctrl.on_attitude(sample)
         else:
-            image = (message.camera_component, message.image_index)  # type: ignore[attr-defined]
+            image = (sample.camera_component, sample.image_index)
             with self._images_lock:
                 known = image in self._images_seen
                 jump = not known and not any((image[0], i) in self._images_seen
@@ -323,12 +341,12 @@ class MeasurementNode:
                 self._reconcile.set()  # the image before it was not heard
             if kind == "camera_replay":
                 self.replayed += 1
-            step = ctrl.on_camera(message)  # type: ignore[arg-type]
+            step = ctrl.on_camera(sample)
         for notice in step.notices:
             self._warn(notice)
         assert self.suite is not None
         mission_id = ctrl.assignment.mission_id
-        component = message.camera_component if kind.startswith("camera") else None  # type: ignore[attr-defined]
+        component = sample.camera_component if isinstance(sample, CameraCapture) else None
         for order in step.orders:
             seq = self._next_seq
             self._next_seq += 1
@@ -395,7 +413,7 @@ class MeasurementNode:
             order, seq, mission_id, suite = item
             try:
                 measurement = suite.capture(order, mission_id, seq)
-                self.bus.publish(keys.vehicle_measurements(self.vehicle_id), measurement)  # type: ignore[attr-defined]
+                self.bus.publish(keys.vehicle_measurements(self.vehicle_id), measurement)
                 self.measurements += 1
                 self._outbox.put(measurement)
             except Exception as exc:
@@ -426,7 +444,7 @@ class MeasurementNode:
             if not asked and ctrl.finished:
                 continue
             try:
-                flight = self.bus.request(keys.vehicle_captures(self.vehicle_id), CapturesRequest(),  # type: ignore[attr-defined]
+                flight = self.bus.request(keys.vehicle_captures(self.vehicle_id), CapturesRequest(),
                                           FlightCaptures, timeout_s=5.0)
             except MdsError as exc:
                 _log.info("flight captures not asked: %s", exc)
@@ -458,7 +476,7 @@ class MeasurementNode:
             while not self._stop.is_set():
                 delivery = MeasurementDelivery(measurement=measurement, pending=max(0, self._undelivered - 1))
                 try:
-                    receipt = self.bus.request(key, delivery, MeasurementReceipt, timeout_s=5.0)  # type: ignore[attr-defined]
+                    receipt = self.bus.request(key, delivery, MeasurementReceipt, timeout_s=5.0)
                 except MdsError as exc:
                     if not failing:
                         _log.warning("measurement not delivered to the flight recorder: trying again",

@@ -967,7 +967,7 @@ class Navigator:
             self.events.append(CameraAction("trigger_distance", distance_m=max(item.param1, 0.0)))
         # other accepted DO items (ROI, camera mode/zoom/focus, mount configure) have no effect here
 
-    def _execute_position(self, item: MissionItem) -> Setpoint:
+    def _execute_position(self, item: MissionItem) -> Setpoint | None:
         st = self._item
         p = self.dyn.position_ned_m
         if st.target_ned_m is None:

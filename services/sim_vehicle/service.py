@@ -106,7 +106,7 @@ def config_from_args(args: argparse.Namespace,
         params[name.strip()] = _floats(value, 1, f"--param {name}")[0]
     fields["params"] = params
     try:
-        return SimVehicleConfig(**fields)  # type: ignore[arg-type]
+        return SimVehicleConfig(**fields)
     except ValueError as exc:
         raise InputError(f"simulated vehicle settings: {exc}") from None
 

@@ -24,6 +24,7 @@ the *vehicle's* model of that behaviour; the calculation service has its own mod
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 __all__ = ["AxisSmoothing", "PositionSmoothing", "TrajectoryConstraints", "max_speed_from_distance",
@@ -218,7 +219,7 @@ class PositionSmoothing:
         self.axes[2].max_jerk = constraints.jerk_m_s3
 
     # -- state
-    def reset(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> None:
+    def reset(self, position: Sequence[float], velocity: Sequence[float]) -> None:
         for ax, x, v in zip(self.axes, position, velocity, strict=True):
             ax.reset(float(x), float(v), 0.0)
         self._speed_previous = math.hypot(velocity[0], velocity[1])

@@ -318,11 +318,12 @@ class SimVehicle:
 
     def _on_command(self, link: int, msg: Any) -> None:
         if msg.get_type() == "COMMAND_LONG":
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            raw = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         else:
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        params = tuple(float(p) for p in params)
-        outcome = self.commands.handle(msg.target_component, msg.command, params, self.streams[link])  # type: ignore[arg-type]
+            raw = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        p1, p2, p3, p4, p5, p6, p7 = (float(p) for p in raw)
+        params = (p1, p2, p3, p4, p5, p6, p7)
+        outcome = self.commands.handle(msg.target_component, msg.command, params, self.streams[link])
         if outcome.result is None:
             return
         component = (

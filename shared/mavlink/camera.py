@@ -29,10 +29,14 @@ CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
 
 
 class SensorLike(Protocol):
-    """What :func:`still_camera_components` reads of a mission's sensor."""
+    """What :func:`still_camera_components` reads of a mission's sensor (read-only, so a frozen model with
+    a ``Literal`` kind fits)."""
 
-    id: str
-    kind: str
+    @property
+    def id(self) -> str: ...
+
+    @property
+    def kind(self) -> str: ...
 
 
 IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE = MavCmd.IMAGE_START_CAPTURE, MavCmd.IMAGE_STOP_CAPTURE

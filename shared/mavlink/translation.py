@@ -426,7 +426,7 @@ def _number(items: Sequence[_Item], mission_type: int) -> list[MavItem]:
             z=i.z,
             mission_type=mission_type,
             waypoint_index=i.waypoint,
-        )  # type: ignore[arg-type]
+        )
         for n, i in enumerate(items)
     ]
 

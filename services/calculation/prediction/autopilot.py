@@ -53,6 +53,7 @@ import numpy as np
 
 from services.calculation.prediction.apm import GRAVITY_M_S2
 from shared.errors import InputError
+from shared.geodesy import as_xyz
 from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
 from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, constrain_xy
 
@@ -381,7 +382,7 @@ class _Tracker:
         """At the trajectory's speed within 1 mm/s, not accelerating (cruise can be skipped)."""
         return all(abs(self.v[k] - ref_v[k]) < 1e-3 and abs(self.a[k]) < 1e-3 for k in range(3))
 
-    def place(self, p: tuple[float, float, float]) -> None:
+    def place(self, p: Sequence[float]) -> None:
         """At rest on ``p``, converged: the integrators and the thrust hold the drag of the wind."""
         c = self.c
         self.p = list(p)
@@ -437,7 +438,7 @@ class _Model:
         self.heading_good_s = -math.inf
         """When PX4's heading estimate is good for control (-inf: from the start; a take-off sets inf and
         EKF2's in-flight alignment a time, see :meth:`_record`); until then no waypoint waits for its yaw."""
-        self.tracker = None if tracking is None else _Tracker(tracking, tuple(float(x) for x in start))
+        self.tracker = None if tracking is None else _Tracker(tracking, as_xyz(start))
         if self.tracker is not None:
             self.tracker.place(self.tracker.p)  # at rest, integrators holding the wind
         self._record(-1, "hold")
@@ -515,7 +516,7 @@ class _Model:
         turning = (previous is not None and speed > 0.2 and dist > r
                    and (vx * dx + vy * dy) / (speed * dist) < 0.98)
         aim = target
-        if turning:
+        if turning and previous is not None:
             aim = self._l1(previous, target, r)
         # horizontal speed allowed now
         exit_v = 0.0
@@ -725,7 +726,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
     MAX_SETTLE_S, rounded up to SETTLE_STEP_S), which ``Flown.settle_s`` keeps for the translation.
     Returns the model's cycles and the waypoint arrival/departure times.
     """
-    p = [tuple(float(c) for c in row) for row in positions]
+    p = [as_xyz(row) for row in positions]
     n = len(p)
     m = _Model(lim, positions[0], float(yaw_deg[0]), tracking)  # the heading it stands at
     out = m.out
@@ -891,7 +892,7 @@ def _touch_down(m: _Model, ground_z: float) -> None:
     if z1 < ground_z and z0 > ground_z:
         f = (z0 - ground_z) / (z0 - z1)
         t = o.t[-2] + f * (o.t[-1] - o.t[-2])
-        v = tuple(a + f * (b - a) for a, b in zip(o.v[-2], o.v[-1], strict=True))
+        v = as_xyz([a + f * (b - a) for a, b in zip(o.v[-2], o.v[-1], strict=True)])
         pos = (o.p[-1][0], o.p[-1][1], ground_z)
         o.t[-1], o.p[-1], o.v[-1] = t, pos, v
         m.t = t

@@ -320,7 +320,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     speed = np.linalg.norm(vel, axis=1)
     along = (np.einsum("ij,ij->i", acc[:-1] + acc[1:], vel[:-1] + vel[1:])
              / np.maximum(speed[:-1] + speed[1:], 1e-9))
-    legs, acts = flown.leg, flown.activity
+    cycle_legs, acts = flown.leg, flown.activity  # (``legs`` are the limits per leg above)
     idx = np.zeros(len(dt), dtype=np.int64)
     yidx = np.zeros(len(dt), dtype=np.int64)
     laws: dict[tuple[int, str], str] = {}
@@ -329,7 +329,7 @@ def build_instructions(route: Route, guidance: GuidanceParams, apm: ApmModel, we
     ylast: tuple[int, str] | None = None
     run = yrun = -1
     for k in range(len(dt)):
-        leg = max(legs[k + 1], 0)
+        leg = max(cycle_legs[k + 1], 0)
         law = laws.get((leg, acts[k + 1]))
         if law is None:
             law = laws[(leg, acts[k + 1])] = _law(route, leg, acts[k + 1])

@@ -33,6 +33,11 @@ __all__ = ["FLAG_NEGATIVE_THRUST", "FLAG_ROTOR_SPEED", "FLAG_TILT", "Samples", "
            "solve_point_mass"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Kinematics = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray]
+"""Position, velocity, acceleration, yaw, yaw rate, piece and yaw piece instruction ids."""
+PointMass = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray]
+"""Roll, pitch, tilt, U1, rotor speed, thrust vector, flags."""
 FLAG_ROTOR_SPEED = 1
 """The required rotor speed exceeds the maximum."""
 FLAG_TILT = 2
@@ -64,7 +69,7 @@ class Samples:
     flags: NDArray[np.int64]
 
 
-def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> tuple[FloatArray, ...]:
+def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> Kinematics:
     """Position, velocity, acceleration (N, 3), yaw (deg, unwrapped), yaw rate, piece instruction ids."""
     i = np.clip(np.searchsorted(ins.t0, t, side="right") - 1, 0, len(ins.t0) - 1)
     tau = (t - ins.t0[i])[:, None]
@@ -81,7 +86,7 @@ def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> tuple[FloatArray,
 
 
 def solve_point_mass(apm: ApmModel, velocity: FloatArray, acceleration: FloatArray, wind: FloatArray,
-                     yaw_deg: FloatArray, tilt_max_deg: float) -> tuple[FloatArray, ...]:
+                     yaw_deg: FloatArray, tilt_max_deg: float) -> PointMass:
     """Invert eqs 10-13: roll, pitch, tilt (deg), U1 (N), rotor speed (rad/s), thrust vector, flags."""
     drag = np.array([apm.k_s_n_s_m, apm.k_s_n_s_m, apm.k_u_n_s_m])
     f = apm.mass_kg * acceleration + drag * (velocity - wind)
@@ -133,13 +138,13 @@ def integrate(ins: InstructionSet, apm: ApmModel, weather: WeatherModel, tilt_ma
 
         raise InputError(f"dt_s must be a positive number, got {dt_s!r}")
     n = math.floor(ins.end_s / dt_s + 1e-9) + 1
-    t = np.arange(n) * dt_s
+    t = np.arange(n, dtype=np.float64) * dt_s
     if t[-1] < ins.end_s - 1e-9:
         if ins.end_s - t[-1] < 0.5 * dt_s:
             t[-1] = ins.end_s  # a last sample a hair after the grid would print with the same t_s (1 ms)
         else:
             t = np.append(t, ins.end_s)
-    parts: list[tuple[FloatArray, ...]] = []
+    parts: list[Kinematics] = []
     for lo in range(0, len(t), chunk):
         parts.append(evaluate_kinematics(ins, t[lo:lo + chunk]))
         if progress is not None:

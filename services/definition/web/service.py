@@ -556,8 +556,9 @@ def _methods_of(app: FastAPI, path: str) -> set[str]:
     methods: set[str] = set()
     for route in app.routes:
         match, _ = route.matches(scope)
-        if match is not Match.NONE and getattr(route, "methods", None):
-            methods |= set(route.methods)
+        route_methods = getattr(route, "methods", None)  # a mount has none
+        if match is not Match.NONE and route_methods:
+            methods |= set(route_methods)
     return methods
 
 
