@@ -159,7 +159,7 @@ def wrap_deg_180(angle_deg: ArrayLike) -> FloatArray:
 
 def compass_yaw_deg_to_enu_heading_rad(yaw_deg: ArrayLike) -> FloatArray:
     """Compass yaw (deg clockwise from north) to ENU heading (rad counter-clockwise from east)."""
-    return np.deg2rad(90.0 - np.asarray(yaw_deg, dtype=float))
+    return np.deg2rad(90.0 - np.asarray(yaw_deg, dtype=np.float64))
 
 
 def enu_heading_rad_to_compass_yaw_deg(heading_rad: ArrayLike) -> FloatArray:
@@ -198,7 +198,7 @@ def direction_enu_to_yaw_tilt_deg(
 
 def deg_to_dege7(angle_deg: ArrayLike) -> NDArray[np.int64]:
     """Degrees to MAVLink integer degE7 (rounded to nearest)."""
-    return np.rint(np.asarray(angle_deg, dtype=float) * 1e7).astype(np.int64)
+    return np.rint(np.asarray(angle_deg, dtype=np.float64) * 1e7).astype(np.int64)
 
 
 def dege7_to_deg(angle_dege7: ArrayLike) -> FloatArray:

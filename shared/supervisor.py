@@ -218,7 +218,8 @@ def state_paths(settings: MdsSettings) -> StatePaths:
 def read_state(settings: MdsSettings) -> dict[str, Any] | None:
     """The supervisor's published state, or None when no supervisor runs."""
     try:
-        return json.loads(state_paths(settings).state.read_text())
+        state: dict[str, Any] = json.loads(state_paths(settings).state.read_text())
+        return state
     except (OSError, ValueError):
         return None
 

@@ -86,4 +86,5 @@ def inline_refs(schema: dict[str, Any]) -> dict[str, Any]:
             return [resolve(v, stack) for v in node]
         return node
 
-    return resolve(schema, ())
+    inlined: dict[str, Any] = resolve(schema, ())  # a dict resolves to a dict
+    return inlined
