@@ -18,6 +18,7 @@ Arrays are ``(N, 3)`` (or ``(3,)``) float arrays; inputs are never mutated.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cached_property
 
 import numpy as np
@@ -28,6 +29,7 @@ from shared.errors import InputError
 
 __all__ = [
     "LocalFrame",
+    "as_xyz",
     "compass_yaw_deg_to_enu_heading_rad",
     "deg_to_dege7",
     "dege7_to_deg",
@@ -125,6 +127,13 @@ class LocalFrame:
         return out.reshape(e.shape)
 
 
+def as_xyz(v: Sequence[float] | NDArray[np.floating]) -> tuple[float, float, float]:
+    """A point or vector of three components (a ``(3,)`` array, a list...) as the tuple of floats the
+    messages and poses hold."""
+    x, y, z = v
+    return float(x), float(y), float(z)
+
+
 def enu_to_ned(enu: ArrayLike) -> FloatArray:
     """Swap an ENU vector (or (N, 3) rows) to NED: ``(n, e, -u)``."""
     v = np.asarray(enu, dtype=float)
@@ -150,7 +159,7 @@ def wrap_deg_180(angle_deg: ArrayLike) -> FloatArray:
 
 def compass_yaw_deg_to_enu_heading_rad(yaw_deg: ArrayLike) -> FloatArray:
     """Compass yaw (deg clockwise from north) to ENU heading (rad counter-clockwise from east)."""
-    return np.deg2rad(90.0 - np.asarray(yaw_deg, dtype=float))
+    return np.deg2rad(90.0 - np.asarray(yaw_deg, dtype=np.float64))
 
 
 def enu_heading_rad_to_compass_yaw_deg(heading_rad: ArrayLike) -> FloatArray:
@@ -189,7 +198,7 @@ def direction_enu_to_yaw_tilt_deg(
 
 def deg_to_dege7(angle_deg: ArrayLike) -> NDArray[np.int64]:
     """Degrees to MAVLink integer degE7 (rounded to nearest)."""
-    return np.rint(np.asarray(angle_deg, dtype=float) * 1e7).astype(np.int64)
+    return np.rint(np.asarray(angle_deg, dtype=np.float64) * 1e7).astype(np.int64)
 
 
 def dege7_to_deg(angle_dege7: ArrayLike) -> FloatArray:

@@ -40,6 +40,7 @@ from shared.messages.telemetry import VehiclePosition
 from shared.messages.vehicle import (
     CameraCapture,
     CapturesRequest,
+    FlightCaptures,
     MeasurementAssignment,
     ParametersRequest,
     VehicleCommand,
@@ -246,7 +247,8 @@ def _serve_commands(bus: Bus, controller: VehicleController, session: FlightSess
                 controller.check_upload(force=command.force)  # before the recording of another flight stops
                 path = session.start(command.mission_id, command.mission.flight_index)
                 controller.recording = str(path)
-                keep = {"assignment": command.assignment, "recording_first": str(path), "recording_segments": 1}
+                keep = {"assignment": command.assignment, "recording_first": str(path),
+                        "recording_segments": 1}
                 try:
                     upload_s = controller.upload(command.mission, force=command.force, keep=keep)
                 except MdsError:
@@ -379,8 +381,10 @@ def attach(ctx: ServiceContext) -> Sequence[Handle]:
         handles.append(ctx.bus.serve(keys.vehicle_parameters(vehicle_id), ParametersRequest, parameters))
         handles.append(ctx.bus.serve(keys.measurement_record(vehicle_id), MeasurementDelivery,
                                      session.record_measurement))
-        handles.append(ctx.bus.serve(keys.vehicle_captures(vehicle_id), CapturesRequest,
-                                     lambda r, c=controller: c.captures_after(r.after_index)))
+        def captures(request: CapturesRequest, c: VehicleController = controller) -> FlightCaptures:
+            return c.captures_after(request.after_index)
+
+        handles.append(ctx.bus.serve(keys.vehicle_captures(vehicle_id), CapturesRequest, captures))
 
         class _Closer:
             def __init__(self, c: VehicleController, s: FlightSession, lk: VehicleLink) -> None:

@@ -20,12 +20,13 @@ Two trigger paths (``MeasurementAssignment.trigger``, paper 3.5):
     bus was down, a report lost), the slots of the images in between are held for them. A capture
     older than the last matched one (asked for again, heard only later) was taken between the captures
     matched just before and just after it in time, so it goes to the first close waypoint between theirs
-    with a held slot, else a free one (the nearest if there is none). Its image index is remembered, so a repeated
-    report is a ``duplicate_capture``; a capture that fits no pending slot is an ``unplanned_capture``.
-    Captures are attributed to the plan's sensors in plan order (by due offset, then action order),
-    whichever camera component took them, unless the controller knows which sensor each component is
-    (``camera_sensors``: this computer is the autopilot's camera components): then a photo fills only its
-    own sensor's slots, and its camera's unheard images are held from that camera's own last match.
+    with a held slot, else a free one (the nearest if there is none). Its image index is remembered, so a
+    repeated report is a ``duplicate_capture``; a capture that fits no pending slot is an
+    ``unplanned_capture``. Captures are attributed to the plan's sensors in plan order (by due offset, then
+    action order), whichever camera component took them, unless the controller knows which sensor each
+    component is (``camera_sensors``: this computer is the autopilot's camera components): then a photo
+    fills only its own sensor's slots, and its camera's unheard images are held from that camera's own last
+    match.
 
 Waypoint states (per inspection waypoint with measurements)::
 
@@ -50,7 +51,7 @@ from numpy.typing import NDArray
 
 from services.calculation.planner import mission_frame
 from services.measurement.navigation import FilterConfig, NavEvent, NavigationFilter, NavSolution
-from shared.geodesy import wrap_deg_180
+from shared.geodesy import as_xyz, wrap_deg_180
 from shared.messages.measurement import sampling_point_id
 from shared.messages.plan import SamplingTarget, Waypoint
 from shared.messages.telemetry import VehiclePosition
@@ -70,7 +71,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 Notice = NavEvent
-"""A warning for the bus: ``code`` (see :data:`shared.messages.measurement.WARNING_CODES`), ``detail``, ``time_s``."""
+"""A warning for the bus: ``code`` (see :data:`shared.messages.measurement.WARNING_CODES`), ``detail``,
+``time_s``."""
 
 SIMULATED_KINDS = ("optical", "thermal", "video")
 """Sensor kinds the simulated sensors can produce."""
@@ -246,7 +248,8 @@ class MeasurementController:
         self._last_capture_s = -math.inf
         self._matched: list[tuple[float, int]] = []  # (time, waypoint position in indices), time order
         self._last_image: dict[int, int] = {}  # camera component -> highest image index matched
-        self._camera_cursor: dict[int, int] = {}  # camera component -> position (in indices) of its latest match
+        # camera component -> position (in indices) of its latest match
+        self._camera_cursor: dict[int, int] = {}
         self._held_slots: set[tuple[int, str, str, int]] = set()  # kept for captures taken, not yet heard
         self._images: set[tuple[int, int]] = set()
 
@@ -324,7 +327,7 @@ class MeasurementController:
             if sol.time_s + 1e-9 >= arrival + slot.offset_s:
                 orders.append(
                     self._order(
-                        slot, "controller", sol.time_s, tuple(map(float, sol.position_enu_m)), sol, None
+                        slot, "controller", sol.time_s, as_xyz(sol.position_enu_m), sol, None
                     )
                 )
         if not self.pending(wi):
@@ -405,7 +408,8 @@ class MeasurementController:
             unheard = capture.image_index - last - 1 if last is not None else 0
             # a camera of its own sensor took the unheard ones after its own latest match, not after the
             # other cameras' (they move the cursor on meanwhile)
-            since = self._camera_cursor.get(capture.camera_component, 0) if sensor is not None else self._cursor
+            since = (self._camera_cursor.get(capture.camera_component, 0) if sensor is not None
+                     else self._cursor)
             target = self._hold(unheard, sensor, since) if unheard > 0 else None
             free = self._has(self._free, sensor)
             if target is not None and close[target] and free[target]:
@@ -460,7 +464,7 @@ class MeasurementController:
         self._images.add(key)
         sol = self.filter.solution
         step.orders.append(
-            self._order(slot, "autopilot", t, tuple(map(float, pos)), sol, capture.image_index)
+            self._order(slot, "autopilot", t, as_xyz(pos), sol, capture.image_index)
         )
         return step
 

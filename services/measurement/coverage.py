@@ -84,7 +84,8 @@ def coverage_report(
             elif progress is None or not progress.within_radius:
                 reason = "waypoint_not_reached"
                 detail = (
-                    f"closest approach {closest:.1f} m > acceptance radius {assignment.acceptance_radius_m:g} m"
+                    f"closest approach {closest:.1f} m > acceptance radius "
+                    f"{assignment.acceptance_radius_m:g} m"
                     if closest is not None
                     else "never within 50 m"
                 )
@@ -110,7 +111,7 @@ def coverage_report(
                     point_enu_m=target.point_enu_m,
                     captured=captured,
                     reason=reason,
-                    detail=detail,  # type: ignore[arg-type]
+                    detail=detail,
                     planned_captures=n_plan,
                     taken_captures=len(done),
                     seen=any(pid in m.seen_point_ids for m in done) if captured else None,

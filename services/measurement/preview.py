@@ -19,7 +19,7 @@ from services.calculation.pipeline import calculate
 from services.measurement.camera import CameraIntrinsics, CameraPose
 from services.measurement.render import Renderer, save_png
 from services.measurement.scene import build_scene
-from shared.geodesy import direction_enu_to_yaw_tilt_deg
+from shared.geodesy import as_xyz, direction_enu_to_yaw_tilt_deg
 
 __all__ = ["preview"]
 
@@ -29,7 +29,8 @@ _PLAYER = """<!doctype html><html><head><meta charset="utf-8"><title>MDS preview
 <style>body{{font-family:sans-serif;background:#222;color:#eee}} img{{width:48%;margin:0.5%}}</style></head>
 <body><h3>{mission}: simulated camera (left) and view from the take-off point (right)</h3>
 <div><img id="cam"><img id="tp"></div>
-<div><button id="play">pause</button> <input id="seek" type="range" min="0" max="{last}" value="0" style="width:70%">
+<div><button id="play">pause</button>
+<input id="seek" type="range" min="0" max="{last}" value="0" style="width:70%">
 <span id="info"></span></div>
 <script>
 const times = {times};
@@ -38,7 +39,8 @@ const cam = document.getElementById('cam'), tp = document.getElementById('tp');
 const seek = document.getElementById('seek'), info = document.getElementById('info');
 function show() {{ const n = String(k).padStart(4, '0'); cam.src = 'camera_' + n + '.png';
   tp.src = 'takeoff_' + n + '.png'; seek.value = k; info.textContent = 't = ' + times[k].toFixed(1) + ' s'; }}
-document.getElementById('play').onclick = e => {{ playing = !playing; e.target.textContent = playing ? 'pause' : 'play'; }};
+document.getElementById('play').onclick = e => {{ playing = !playing;
+  e.target.textContent = playing ? 'pause' : 'play'; }};
 seek.oninput = () => {{ k = Number(seek.value); show(); }};
 setInterval(() => {{ if (playing) {{ k = (k + 1) % times.length; show(); }} }}, 200);
 show();
@@ -94,11 +96,11 @@ def preview(
     for j, i in enumerate(idx):
         pos = s.position_enu_m[i]
         pose = CameraPose(
-            tuple(map(float, pos)), float(s.yaw_deg[i]) % 360.0, float(np.clip(s.tilt_deg[i], -90, 90))
+            as_xyz(pos), float(s.yaw_deg[i]) % 360.0, float(np.clip(s.tilt_deg[i], -90, 90))
         )
         rgb = renderer.render(k_cam, pose).rgb
         yaw, tilt = direction_enu_to_yaw_tilt_deg(pos - observer)
-        tp_pose = CameraPose(tuple(map(float, observer)), float(yaw), float(np.clip(tilt, -89.0, 89.0)))
+        tp_pose = CameraPose(as_xyz(observer), float(yaw), float(np.clip(tilt, -89.0, 89.0)))
         tp_rgb = marker(k_tp, tp_pose, pos)
         written.append(save_png(out_dir / f"camera_{j:04d}.png", rgb))
         written.append(save_png(out_dir / f"takeoff_{j:04d}.png", tp_rgb))
@@ -129,7 +131,7 @@ def _marker_renderer(scene: object) -> Callable[[CameraIntrinsics, CameraPose, n
         cam = pose.enu_to_cam(vehicle_enu[None, :])
         if cam[0, 2] > 0.1:
             u, v = k.project(cam)[0]
-            r = max(2, int(round(0.5 * k.fx_px / cam[0, 2])))
+            r = max(2, round(0.5 * k.fx_px / cam[0, 2]))
             jj, ii = np.ogrid[: k.height_px, : k.width_px]
             dot = (ii + 0.5 - u) ** 2 + (jj + 0.5 - v) ** 2 <= r * r
             rgb[dot] = (230, 30, 30)

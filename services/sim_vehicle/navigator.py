@@ -1,4 +1,5 @@
-"""Flight modes, mission execution and failsafes of the simulated vehicle, after PX4's commander and navigator.
+"""Flight modes, mission execution and failsafes of the simulated vehicle, after PX4's commander and
+navigator.
 
 Pure: no pymavlink, no sockets. The vehicle calls :meth:`Navigator.step` once per tick; the navigator
 turns its mode and mission into a :class:`~services.sim_vehicle.dynamics.Setpoint` and queues
@@ -685,7 +686,8 @@ class Navigator:
         self._rtl_climb_down = climb_down
         self._say(
             6,
-            f"RTL: start return at {self.origin.altitude_amsl_m - climb_down:.0f} m ({home_d - climb_down:.0f} m above destination)",
+            f"RTL: start return at {self.origin.altitude_amsl_m - climb_down:.0f} m "
+            f"({home_d - climb_down:.0f} m above destination)",
         )
 
     def _enter_land(self) -> None:
@@ -965,7 +967,7 @@ class Navigator:
             self.events.append(CameraAction("trigger_distance", distance_m=max(item.param1, 0.0)))
         # other accepted DO items (ROI, camera mode/zoom/focus, mount configure) have no effect here
 
-    def _execute_position(self, item: MissionItem) -> Setpoint:
+    def _execute_position(self, item: MissionItem) -> Setpoint | None:
         st = self._item
         p = self.dyn.position_ned_m
         if st.target_ned_m is None:

@@ -1,4 +1,5 @@
-"""The simulated PX4 vehicle: configuration, the socket-free core that ties the parts together, and ``run_vehicle``.
+"""The simulated PX4 vehicle: configuration, the socket-free core that ties the parts together, and
+``run_vehicle``.
 
 :class:`SimVehicle` takes decoded MAVLink messages per link and returns the messages to send (as
 ``Outgoing``); :func:`run_vehicle` is the entry point the service adapter calls: it opens the UDP links
@@ -110,7 +111,8 @@ class SimVehicleConfig(BaseModel):
     mass_kg: float = Field(1.5, gt=0.0, description="airframe mass (the thrust is normalised to it)")
     drag_linear_n_s_m: float = Field(0.10, ge=0.0, description="drag per m/s of air-relative speed")
     drag_quadratic_n_s2_m2: float = Field(0.06, ge=0.0, description="drag per (m/s)^2")
-    drag_vertical_n_s_m: float | None = Field(None, ge=0.0, description="vertical linear drag (None: drag_linear)")
+    drag_vertical_n_s_m: float | None = Field(None, ge=0.0,
+                                              description="vertical linear drag (None: drag_linear)")
     attitude_time_constant_s: float = Field(0.10, gt=0.0, description="first-order lag of the tilt")
     motor_time_constant_s: float = Field(0.04, gt=0.0, description="first-order lag of the thrust")
     hover_power_w: float = Field(180.0, gt=0.0)
@@ -207,9 +209,11 @@ class SimVehicle:
             rng,
             airframe=Airframe(
                 mass_kg=config.mass_kg, drag_linear_n_s_m=config.drag_linear_n_s_m,
-                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2, drag_vertical_n_s_m=config.drag_vertical_n_s_m,
+                drag_quadratic_n_s2_m2=config.drag_quadratic_n_s2_m2,
+                drag_vertical_n_s_m=config.drag_vertical_n_s_m,
                 attitude_time_constant_s=config.attitude_time_constant_s,
-                motor_time_constant_s=config.motor_time_constant_s, battery_capacity_wh=config.battery_capacity_wh,
+                motor_time_constant_s=config.motor_time_constant_s,
+                battery_capacity_wh=config.battery_capacity_wh,
                 hover_power_w=config.hover_power_w, estimate_scatter_xy_m=config.estimate_scatter_xy_m,
                 estimate_scatter_settled_xy_m=config.estimate_scatter_settled_xy_m,
             ),
@@ -314,11 +318,12 @@ class SimVehicle:
 
     def _on_command(self, link: int, msg: Any) -> None:
         if msg.get_type() == "COMMAND_LONG":
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            raw = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         else:
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        params = tuple(float(p) for p in params)
-        outcome = self.commands.handle(msg.target_component, msg.command, params, self.streams[link])  # type: ignore[arg-type]
+            raw = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        p1, p2, p3, p4, p5, p6, p7 = (float(p) for p in raw)
+        params = (p1, p2, p3, p4, p5, p6, p7)
+        outcome = self.commands.handle(msg.target_component, msg.command, params, self.streams[link])
         if outcome.result is None:
             return
         component = (
@@ -493,19 +498,19 @@ class SimVehicle:
                 ground = math.hypot(float(v[0]), float(v[1]))
                 air = float(np.linalg.norm(v - dyn.wind_ned_m_s))
                 return mavlink.MAVLink_vfr_hud_message(
-                    air, ground, int(round(heading)) % 360, int(round(dyn.thrust * 100)), alt, -float(v[2])
+                    air, ground, round(heading) % 360, round(dyn.thrust * 100), alt, -float(v[2])
                 )
             rel = alt - nav.home.altitude_amsl_m
             return mavlink.MAVLink_global_position_int_message(
                 t_ms,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                int(round(alt * 1000)),
-                int(round(rel * 1000)),
-                int(round(v[0] * 100)),
-                int(round(v[1] * 100)),
-                int(round(v[2] * 100)),
-                int(round(heading * 100)),
+                round(lat * 1e7),
+                round(lon * 1e7),
+                round(alt * 1000),
+                round(rel * 1000),
+                round(v[0] * 100),
+                round(v[1] * 100),
+                round(v[2] * 100),
+                round(heading * 100),
             )
         if mid in (MSG_ID.ATTITUDE, MSG_ID.ATTITUDE_QUATERNION):
             r = dyn.rotation()
@@ -524,20 +529,20 @@ class SimVehicle:
             )
             vn, ve, _ = s.gps_velocity_ned_m_s
             cog = (
-                int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100)) if math.hypot(vn, ve) > 0.2 else 0
+                round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100) if math.hypot(vn, ve) > 0.2 else 0
             )
             return mavlink.MAVLink_gps_raw_int_message(
                 clock.time_usec,
                 s.fix_type,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                int(round(alt * 1000)),
+                round(lat * 1e7),
+                round(lon * 1e7),
+                round(alt * 1000),
                 int(s.eph_m * 100),
                 int(s.epv_m * 100),
-                int(round(math.hypot(vn, ve) * 100)),
+                round(math.hypot(vn, ve) * 100),
                 cog,
                 s.satellites,
-                int(round((alt + 47.0) * 1000)),
+                round((alt + 47.0) * 1000),
                 int(s.eph_m * 1000),
                 int(s.epv_m * 1000),
                 300,
@@ -555,7 +560,7 @@ class SimVehicle:
                 250,
                 int(dyn.battery_voltage_v() * 1000),
                 int(dyn.battery_current_a() * 100),
-                int(round(dyn.battery_remaining * 100)),
+                round(dyn.battery_remaining * 100),
                 0,
                 0,
                 0,
@@ -588,7 +593,7 @@ class SimVehicle:
                 int(dyn.battery_current_a() * 100),
                 consumed_mah,
                 int(dyn.energy_used_wh * 36),
-                int(round(remaining * 100)),
+                round(remaining * 100),
                 time_remaining,
                 charge,
                 [0, 0, 0, 0],
@@ -611,9 +616,9 @@ class SimVehicle:
             h = nav.home
             hn, he, hd = nav.home_ned_m()
             return mavlink.MAVLink_home_position_message(
-                int(round(h.latitude_deg * 1e7)),
-                int(round(h.longitude_deg * 1e7)),
-                int(round(h.altitude_amsl_m * 1000)),
+                round(h.latitude_deg * 1e7),
+                round(h.longitude_deg * 1e7),
+                round(h.altitude_amsl_m * 1000),
                 hn,
                 he,
                 hd,

@@ -20,7 +20,8 @@ from typing import Protocol
 from shared.mavlink.commands import MavCmd
 
 __all__ = ["CAMERA_COMPONENTS", "MAV_COMP_ID_CAMERA", "VIDEO_COMMANDS", "Camera", "CameraPose", "Capture",
-           "camera_component", "camera_number", "capture_command", "requested_indices", "still_camera_components"]
+           "camera_component", "camera_number", "capture_command", "requested_indices",
+           "still_camera_components"]
 
 MAV_COMP_ID_CAMERA = 100
 CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
@@ -28,10 +29,14 @@ CAMERA_COMPONENTS = tuple(range(MAV_COMP_ID_CAMERA, MAV_COMP_ID_CAMERA + 6))
 
 
 class SensorLike(Protocol):
-    """What :func:`still_camera_components` reads of a mission's sensor."""
+    """What :func:`still_camera_components` reads of a mission's sensor (read-only, so a frozen model with
+    a ``Literal`` kind fits)."""
 
-    id: str
-    kind: str
+    @property
+    def id(self) -> str: ...
+
+    @property
+    def kind(self) -> str: ...
 
 
 IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE = MavCmd.IMAGE_START_CAPTURE, MavCmd.IMAGE_STOP_CAPTURE

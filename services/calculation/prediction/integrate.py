@@ -6,9 +6,10 @@ State layout of a sampled trajectory (all arrays ``(N,)`` or ``(N, 3)``, ENU, SI
     roll_deg, pitch_deg (aerospace FRD: roll right-wing-down, pitch nose-up positive),
     thrust_n (U1), rotor_speed_rad_s, power_w, energy_wh, wind_enu_m_s, instruction, flags
 
-The instructions fix ``(v_x, v_y, v_z, psi)`` as piecewise polynomials, so position is their exact integral and acceleration their exact derivative. Equations 10-12
-then give the thrust vector ``F = m a + K (v - w) + m g e_z`` with ``K = diag(k_s, k_s, k_u)``;
-``U1 = |F|`` and the body z axis is ``F / U1``. Roll and pitch follow from that axis and the yaw.
+The instructions fix ``(v_x, v_y, v_z, psi)`` as piecewise polynomials, so position is their exact
+integral and acceleration their exact derivative. Equations 10-12 then give the thrust vector
+``F = m a + K (v - w) + m g e_z`` with ``K = diag(k_s, k_s, k_u)``; ``U1 = |F|`` and the body z axis is
+``F / U1``. Roll and pitch follow from that axis and the yaw.
 
 Departures from the paper: eq. 13 is summed over ``rotor_count`` rotors (eight on the S1000), all at the
 same speed (the model has no torque balance); the yaw ``psi`` of eqs 10-11 is the ENU heading
@@ -28,9 +29,15 @@ from services.calculation.prediction.apm import ApmModel
 from services.calculation.prediction.instructions import InstructionSet
 from services.calculation.prediction.weather import WeatherModel
 
-__all__ = ["FLAG_NEGATIVE_THRUST", "FLAG_ROTOR_SPEED", "FLAG_TILT", "Samples", "integrate", "solve_point_mass"]
+__all__ = ["FLAG_NEGATIVE_THRUST", "FLAG_ROTOR_SPEED", "FLAG_TILT", "Samples", "integrate",
+           "solve_point_mass"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Kinematics = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray, IntArray]
+"""Position, velocity, acceleration, yaw, yaw rate, piece and yaw piece instruction ids."""
+PointMass = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, IntArray]
+"""Roll, pitch, tilt, U1, rotor speed, thrust vector, flags."""
 FLAG_ROTOR_SPEED = 1
 """The required rotor speed exceeds the maximum."""
 FLAG_TILT = 2
@@ -62,7 +69,7 @@ class Samples:
     flags: NDArray[np.int64]
 
 
-def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> tuple[FloatArray, ...]:
+def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> Kinematics:
     """Position, velocity, acceleration (N, 3), yaw (deg, unwrapped), yaw rate, piece instruction ids."""
     i = np.clip(np.searchsorted(ins.t0, t, side="right") - 1, 0, len(ins.t0) - 1)
     tau = (t - ins.t0[i])[:, None]
@@ -79,7 +86,7 @@ def evaluate_kinematics(ins: InstructionSet, t: FloatArray) -> tuple[FloatArray,
 
 
 def solve_point_mass(apm: ApmModel, velocity: FloatArray, acceleration: FloatArray, wind: FloatArray,
-                     yaw_deg: FloatArray, tilt_max_deg: float) -> tuple[FloatArray, ...]:
+                     yaw_deg: FloatArray, tilt_max_deg: float) -> PointMass:
     """Invert eqs 10-13: roll, pitch, tilt (deg), U1 (N), rotor speed (rad/s), thrust vector, flags."""
     drag = np.array([apm.k_s_n_s_m, apm.k_s_n_s_m, apm.k_u_n_s_m])
     f = apm.mass_kg * acceleration + drag * (velocity - wind)
@@ -130,14 +137,14 @@ def integrate(ins: InstructionSet, apm: ApmModel, weather: WeatherModel, tilt_ma
         from shared.errors import InputError
 
         raise InputError(f"dt_s must be a positive number, got {dt_s!r}")
-    n = int(math.floor(ins.end_s / dt_s + 1e-9)) + 1
-    t = np.arange(n) * dt_s
+    n = math.floor(ins.end_s / dt_s + 1e-9) + 1
+    t = np.arange(n, dtype=np.float64) * dt_s
     if t[-1] < ins.end_s - 1e-9:
         if ins.end_s - t[-1] < 0.5 * dt_s:
             t[-1] = ins.end_s  # a last sample a hair after the grid would print with the same t_s (1 ms)
         else:
             t = np.append(t, ins.end_s)
-    parts: list[tuple[FloatArray, ...]] = []
+    parts: list[Kinematics] = []
     for lo in range(0, len(t), chunk):
         parts.append(evaluate_kinematics(ins, t[lo:lo + chunk]))
         if progress is not None:

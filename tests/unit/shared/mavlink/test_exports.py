@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from pymavlink import mavwp
 
+from shared.files import write_files_atomically
 from shared.mavlink.exports import export_files, geojson, kml, plan_json, wpl
 from shared.mavlink.translation import translate
-from shared.files import write_files_atomically
 
 
 def test_wpl_is_read_back_by_pymavlink(planned, tmp_path: Path) -> None:
@@ -48,7 +48,7 @@ def test_plan_file_is_plain_qgc_json(planned) -> None:
 
 
 def test_geojson_and_kml(planned) -> None:
-    mission, plan, meas = planned("complex")
+    mission, plan, _ = planned("complex")
     trajectory = np.array(
         [[w.latitude_deg, w.longitude_deg, 655.0 + w.height_above_takeoff_m] for w in plan.waypoints]
     )
@@ -89,7 +89,7 @@ def test_geodata_says_what_it_means(planned, tmp_path: Path) -> None:
     import re
     import stat
 
-    mission, plan, meas = planned("hv_tower")
+    mission, plan, _ = planned("hv_tower")
     assert mission.no_fly_volumes
     doc = geojson(plan, mission)
     assert "above mean sea level" in doc["altitude"] and "ellipsoid" in doc["altitude"]
@@ -104,7 +104,8 @@ def test_geodata_says_what_it_means(planned, tmp_path: Path) -> None:
     volume = mission.no_fly_volumes[0]
     assert len(ring) == len(volume.footprint) + 1 and ring[0] == ring[-1]
     lon, lat, alt = map(float, ring[0].split(","))
-    assert (lat, lon) == pytest.approx((volume.footprint[0].latitude_deg, volume.footprint[0].longitude_deg), abs=1e-7)
+    assert (lat, lon) == pytest.approx(
+        (volume.footprint[0].latitude_deg, volume.footprint[0].longitude_deg), abs=1e-7)
     assert alt == pytest.approx(plan.origin.altitude_amsl_m + min(volume.ceiling_m, 2000.0), abs=0.01)
     old = os.umask(0o022)
     try:
