@@ -137,6 +137,8 @@ class SimVehicleSettings(_Section):
     """SD per axis of the horizontal estimate about the trajectory, which PX4's time stretch slows it by."""
     estimate_scatter_settled_xy_m: float = Field(default=0.0, ge=0.0)
     """The same on a landing straight down from a settled hover."""
+    estimate_scatter_z_m: float = Field(default=0.0, ge=0.0)
+    """SD of the height estimate about the vehicle, on which the navigator decides a waypoint is reached."""
 
 
 class DroneInterfaceSettings(_Section):

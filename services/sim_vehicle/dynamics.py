@@ -46,6 +46,9 @@ __all__ = [
 
 GRAVITY_M_S2 = 9.80665
 ESTIMATE_SCATTER_TIME_CONSTANT_S = 1.5
+ESTIMATE_SCATTER_Z_TIME_CONSTANT_S = 6.0
+"""PX4's height estimate about its trajectory on SIH drifts slowly: correlation 0.9 after 1 s, 0.78 after 2 s,
+0.4 after 5 s (session 14's full-rate ULogs)."""
 """Correlation time of PX4's estimate about its trajectory (SIH's full-rate ULogs: autocorrelation 0.4-0.9 at
 1 s, 0.1-0.7 at 2 s)."""
 
@@ -73,6 +76,11 @@ class Airframe:
     the trajectory generator only); 0: the vehicle's own position (the apm catalog's estimate_noise_xy_m)."""
     estimate_scatter_settled_xy_m: float = 0.0
     """The same on a landing straight down from a settled hover (``Setpoint.settled_estimate``)."""
+    estimate_scatter_z_m: float = 0.0
+    """SD of the autopilot's height estimate about the vehicle, as PX4's navigator sees it when it decides
+    that a waypoint is reached (within NAV_MC_ALT_RAD; a Gauss-Markov error with
+    ESTIMATE_SCATTER_Z_TIME_CONSTANT_S); 0: the vehicle's own height (the apm catalog's
+    estimate_noise_z_m)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -346,6 +354,9 @@ class Dynamics:
         # one every other noise draw is as it was)
         self._scatter_rng = (np.random.default_rng(int(rng.integers(0, 2**32)))
                              if af.estimate_scatter_xy_m > 0.0 else None)
+        self._height_error_m = 0.0
+        self._height_rng = (np.random.default_rng(int(rng.integers(0, 2**32)))
+                            if af.estimate_scatter_z_m > 0.0 else None)
 
     # ------------------------------------------------------------------ control
     @property
@@ -423,12 +434,25 @@ class Dynamics:
         self._scatter[0:2] = phi * self._scatter[0:2] + noise
         return self._scatter
 
+    def estimated_down_m(self) -> float:
+        """The height (NED down, m) PX4's navigator decides on: the vehicle's, off by its estimate's error."""
+        return float(self.position_ned_m[2]) + self._height_error_m
+
+    def _drift_height_error(self, dt_s: float) -> None:
+        if self._height_rng is None:
+            return
+        sd = self.airframe.estimate_scatter_z_m
+        phi = math.exp(-dt_s / ESTIMATE_SCATTER_Z_TIME_CONSTANT_S)
+        self._height_error_m = phi * self._height_error_m + float(
+            self._height_rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi)))
+
     # ------------------------------------------------------------------ physics
     def step(self, setpoint: Setpoint | None, dt_s: float) -> None:
         """Advance the vehicle by *dt_s*; ``setpoint`` ``None`` means motors off (disarmed)."""
         af = self.airframe
         wind = self.wind.step(dt_s) if self.wind is not None else np.zeros(3)
         self.wind_ned_m_s = wind
+        self._drift_height_error(dt_s)
         if setpoint is None or not self.armed:
             thrust_sp, body_z_sp, yaw_sp = 0.0, np.array([0.0, 0.0, 1.0]), self.yaw_rad
         else:

@@ -987,7 +987,7 @@ class Navigator:
             if item.command == MavCmd.NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0:
                 radius = item.param2
             horizontal = math.hypot(tn - p[0], te - p[1])
-            vertical = abs(td - p[2])
+            vertical = abs(td - self.dyn.estimated_down_m())  # on the estimate, as PX4 decides it
             yaw_sp = self._yaw_to(tn, te) if st.yaw_rad is None else st.yaw_rad
             if self._yaw_override is not None and st.yaw_rad is None:
                 yaw_sp = self._yaw_override

@@ -91,6 +91,7 @@ def config_from_args(args: argparse.Namespace,
         "distance_sensor": defaults.distance_sensor,
         "estimate_scatter_xy_m": defaults.estimate_scatter_xy_m,
         "estimate_scatter_settled_xy_m": defaults.estimate_scatter_settled_xy_m,
+        "estimate_scatter_z_m": defaults.estimate_scatter_z_m,
     }
     home = tuple(_floats(args.home, 3, "--home")) if args.home else defaults.home
     if home is not None:

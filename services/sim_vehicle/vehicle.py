@@ -121,6 +121,8 @@ class SimVehicleConfig(BaseModel):
                                          "time stretch)")
     estimate_scatter_settled_xy_m: float = Field(0.0, ge=0.0, description="the same on a landing straight "
                                                  "down from a settled hover")
+    estimate_scatter_z_m: float = Field(0.0, ge=0.0, description="SD of the autopilot's height estimate "
+                                        "about the vehicle, on which it decides that a waypoint is reached")
     distance_sensor: bool = Field(False, description="a downward distance sensor measures the height above "
                                   "ground: PX4 lands its last MPC_LAND_ALT3 at MPC_LAND_CRWL")
     mission_check_failures: int = Field(0, ge=0, description="the next N mission checks fail as PX4's do "
@@ -216,6 +218,7 @@ class SimVehicle:
                 battery_capacity_wh=config.battery_capacity_wh,
                 hover_power_w=config.hover_power_w, estimate_scatter_xy_m=config.estimate_scatter_xy_m,
                 estimate_scatter_settled_xy_m=config.estimate_scatter_settled_xy_m,
+                estimate_scatter_z_m=config.estimate_scatter_z_m,
             ),
             wind=wind,
         )

@@ -137,7 +137,7 @@ class ApmModel:
                 # a landing from a settled hover: none. The simulated vehicle is held to SIH's true track,
                 # whose two landings in the manoeuvre golden took 8.97-9.25 s (its estimate's 8.84-9.57 s);
                 # with the predictor's 0.085 m the sim takes 9.69 s, without 9.3 s
-                "estimate_scatter_settled_xy_m": 0.0}
+                "estimate_scatter_settled_xy_m": 0.0, "estimate_scatter_z_m": self.estimate_noise_z_m}
 
     def hover_power_w(self, air_density_kg_m3: float = 1.225) -> float:
         """Electrical power in still-air hover (W)."""

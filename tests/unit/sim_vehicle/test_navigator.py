@@ -348,3 +348,36 @@ def test_the_estimates_scatter_slows_a_climb_as_px4s_time_stretch_does() -> None
     stretch = 1.0 - sigma * math.sqrt(math.pi / 2.0) / 2.0  # MPC_XY_ERR_MAX 2 m
     assert climb_rate(0.0) == pytest.approx(3.0, rel=0.01)  # MPC_Z_V_AUTO_UP
     assert climb_rate(sigma) == pytest.approx(3.0 * stretch, rel=0.03)
+
+
+def test_a_waypoint_is_reached_when_the_height_estimate_is_within_nav_mc_alt_rad() -> None:
+    """PX4's navigator decides on its estimate (MissionBlock::is_mission_item_reached_or_completed on the
+    global position), whose height drifts about the vehicle's (SIH: SD 0.14 m). On a 1.15 m climb with a
+    hold, each drawn error makes the waypoint come at another time, always the first tick at which the
+    estimated height (not the vehicle's) is within NAV_MC_ALT_RAD; without the scatter every seed is the
+    same."""
+    radius_z = 0.8  # NAV_MC_ALT_RAD's default
+
+    def reach(seed: int, scatter: float) -> float:
+        airframe = Airframe(estimate_scatter_z_m=scatter)
+        nav = Navigator(Dynamics(np.random.default_rng(seed), airframe=airframe), ParamTable({}), HOME)
+        nav.home_set = True
+        nav.set_mission([_wp(0, 0.0, 0.0, 10.0, MavCmd.NAV_TAKEOFF),
+                         _wp(1, 0.0, 0.0, 10.0, param1=3.0, param2=2.0),
+                         _wp(2, 0.5, 0.3, 11.15, param1=2.0, param2=2.0),
+                         _wp(3, 0.0, 0.0, 0.0, MavCmd.NAV_LAND)])
+        assert nav.arm() == ACK.ACCEPTED and nav.set_mode(FlightMode.MISSION) == ACK.ACCEPTED
+        _run(nav, 60.0, until=lambda: nav.current_seq >= 2)
+        start, target_down = nav.now_s, nav.item_ned_m(nav.mission[2])[2]
+        inside = []  # per tick: the estimated height within NAV_MC_ALT_RAD as the navigator steps
+        while nav._item.phase == "fly":
+            assert nav.now_s - start < 20.0, "never reached"
+            inside.append(abs(target_down - nav.dyn.estimated_down_m()) <= radius_z)
+            _run(nav, DT)
+        assert inside[-1] and not any(inside[:-1])  # reached at the estimate's first tick inside
+        return nav.now_s - start
+
+    calm = {reach(seed, 0.0) for seed in range(3)}
+    assert len(calm) == 1
+    scattered = np.array([reach(seed, 0.14) for seed in range(12)])
+    assert scattered.std() > 0.1 and len(set(np.round(scattered, 3))) > 6
