@@ -84,6 +84,7 @@ __all__ = [
     "load_flown_ulog",
     "load_prediction",
     "search_time_offset",
+    "touchdown_airborne_m",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -447,17 +448,34 @@ sources' medians of one flight were 3 cm apart, which the 0.1 m/s end of PX4's l
 0.5 s of touch-down)."""
 
 
+def touchdown_airborne_m(threshold_m: float) -> float:
+    """Above this height (m) a track is clearly airborne, not drifting on the ground: twice the touch-down
+    threshold and at least a metre above it."""
+    return max(2.0 * threshold_m, threshold_m + 1.0)
+
+
 def detect_touchdown(
     time_s: FloatArray, height_m: FloatArray, threshold_m: float, *, after_s: float
 ) -> float | None:
-    """Last downward crossing of ``threshold_m`` after ``after_s`` (heights above the landing level, m).
+    """The downward crossing of ``threshold_m`` that ends the flight, after ``after_s`` (heights above
+    the landing level, m): the first one after the track was last clearly airborne (above
+    :func:`touchdown_airborne_m` of the threshold), else the last one.
 
+    PX4's height estimate can drift a metre up on the ground after landing and drop back when PX4 sets
+    its home again (cell_tower, session 14: 0.07 -> 1.24 m in 11 s, a "touch-down" 13 s late): the
+    crossing that ends the descent is the touch-down, not one made standing on the ground.
     Returns None when the last sample is still above the threshold (the track ends airborne).
     """
-    airborne = np.flatnonzero((height_m > threshold_m) & (time_s >= after_s))
+    late = time_s >= after_s
+    airborne = np.flatnonzero((height_m > threshold_m) & late)
     if airborne.size == 0 or airborne[-1] == len(time_s) - 1:
         return None
     k = int(airborne[-1])
+    high = np.flatnonzero((height_m > touchdown_airborne_m(threshold_m)) & late)
+    if high.size:
+        below = np.flatnonzero((height_m <= threshold_m) & (np.arange(len(time_s)) > high[-1]))
+        if below.size:
+            k = int(below[0]) - 1
     h0, h1 = height_m[k], height_m[k + 1]
     return float(time_s[k] + (h0 - threshold_m) / (h0 - h1) * (time_s[k + 1] - time_s[k]))
 

@@ -430,6 +430,19 @@ def test_touchdown_is_the_last_descent_and_none_while_airborne() -> None:
     assert detect_touchdown(t[t < 20.0], h[t < 20.0], 0.3, after_s=5.3) is None
 
 
+def test_touchdown_is_the_descents_end_not_an_estimate_drifting_on_the_ground() -> None:
+    """PX4's height estimate rose 1.2 m on the ground after cell_tower's landing (session 14) and fell
+    back when PX4 set its home again: the touch-down is where the descent crossed the threshold."""
+    t = np.arange(0.0, 60.0, 0.1)
+    h = np.clip(np.minimum(t - 5.0, 25.0 - t), 0.0, None)  # down to 0 at 25 s
+    drift = np.where((t > 26.0) & (t < 38.0), 0.1 * (t - 26.0), 0.0)  # 1.2 m by 38 s, then home reset
+    assert detect_touchdown(t, h + drift, 1.0, after_s=5.3) == pytest.approx(24.0, abs=1e-9)
+    assert detect_touchdown(t, h + drift, 0.3, after_s=5.3) == pytest.approx(24.7, abs=1e-9)
+    # a hop that never clears the airborne level: its last crossing, as before
+    hop = np.clip(np.minimum(t - 5.0, 6.5 - t), 0.0, None)  # up to 0.75 m
+    assert detect_touchdown(t, hop, 0.3, after_s=5.3) == pytest.approx(6.2, abs=1e-9)
+
+
 def test_offset_search_recovers_a_known_shift_between_the_grid_points() -> None:
     def track(t: np.ndarray) -> np.ndarray:
         return np.stack([10 * np.sin(t / 5), 5 * np.cos(t / 3), t / 4], axis=-1)
