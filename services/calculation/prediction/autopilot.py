@@ -761,16 +761,24 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         dz, r = target[2] - z, lim.nav_mc_alt_rad_m
         return 0.5 * (math.erf((r - dz) / root2_sigma) + math.erf((r + dz) / root2_sigma))
 
-    def converge(target: tuple[float, float, float], yaw: float, leg: int, since: float) -> float:
+    def converged(target: tuple[float, float, float]) -> bool:
+        tr = m.tracker
+        v = tr.v if tr is not None else [ax.v for ax in m.axes]
+        return (math.dist(m.vehicle(), target) <= CAPTURE_TOLERANCE_M
+                and math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) < CAPTURE_SPEED_M_S)
+
+    def converge(target: tuple[float, float, float], yaw: float, leg: int, since: float,
+                 converged_at: float = math.inf) -> float:
         """Hold ``target`` until the vehicle is within CAPTURE_TOLERANCE_M of it and slower than
         SETTLE_SPEED_M_S; the hold this takes from ``since`` (the waypoint's arrival), bounded and
-        rounded up to SETTLE_STEP_S."""
+        rounded up to SETTLE_STEP_S. ``converged_at``: when the vehicle already was, if the model has
+        flown past that (it then stays so while it holds)."""
         start = since
+        done = max(converged_at, start + MIN_SETTLE_S)
+        if m.t >= done - 1e-9:
+            return SETTLE_STEP_S * math.ceil((min(done, start + MAX_SETTLE_S) - start) / SETTLE_STEP_S - 1e-6)
         while m.t - start < MAX_SETTLE_S and m.t < deadline:
-            tr = m.tracker
-            v = tr.v if tr is not None else [ax.v for ax in m.axes]
-            if (m.t - start >= MIN_SETTLE_S - 1e-9 and math.dist(m.vehicle(), target) <= CAPTURE_TOLERANCE_M
-                    and math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) < CAPTURE_SPEED_M_S):
+            if m.t - start >= MIN_SETTLE_S - 1e-9 and converged(target):
                 break
             m.cycle(target, None, None, yaw, leg, "hold")
         return SETTLE_STEP_S * math.ceil((m.t - start) / SETTLE_STEP_S - 1e-6)
@@ -844,7 +852,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         # expected time its estimate first enters the region, the integral of the chance that it has not
         # yet (``outside``, the estimate's offset taken as constant over a leg: it drifts over ~10 s)
         noisy = sigma_z > 0.0 and (inspection or hold_s[i] > 0.0)
-        arrival, outside = m.t, 1.0
+        arrival, outside, converged_at = m.t, 1.0, math.inf
         while not reached(target, radius) and m.t < deadline:
             before = m.t
             if noisy:
@@ -876,6 +884,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 follows = NAVIGATOR_CYCLE_S + float(hold_s[i])
             expected = arrival
             while True:
+                if converged_at == math.inf and converged(target):
+                    converged_at = m.t
                 # on the cycle nearest to it: the hold's end is checked once a cycle, and a reach between two
                 # cycles would end it at the next one, half a cycle late on average (counted back from the
                 # model's clock, on whose sums the holds' ends are compared)
@@ -891,7 +901,10 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         previous = target
         completed = arrival  # the waypoint item (its position, its own hold, its yaw)
         if inspection:  # the waypoint's own hold, timed from entering the radius (mission_block.cpp)
-            settle = float(settle_s[i]) if settle_s is not None else converge(target, yaw, i - 1, arrival)
+            if settle_s is not None:
+                settle = float(settle_s[i])
+            else:
+                settle = converge(target, yaw, i - 1, arrival, converged_at)
             hold(target, yaw, arrival + settle, i - 1)
             out.settle_s[i] = settle
             completed = max(m.t, arrival + settle)

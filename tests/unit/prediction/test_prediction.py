@@ -499,6 +499,11 @@ def test_a_held_climb_is_reached_when_px4s_scattered_estimate_is_expected_to_ent
     if dz > 0:  # a climb crosses the region's edge braking, at 0.4 m/s: a late estimate costs more than an
         # early one gains (the descent crosses it at 0.5-0.7 m/s, where the difference is a few ms)
         assert noisy.arrival_s[1] > calm.arrival_s[1] + 0.01
+    # the hold a capture needs is the time to converge, the same vehicle's either way, from the reach:
+    # no longer for a reach that comes later
+    calm_hold = fly(*args, tracking=VehicleTracking(), settle_s=None).settle_s[1]
+    noisy_hold = fly(*args, tracking=VehicleTracking(estimate_noise_z_m=sigma), settle_s=None).settle_s[1]
+    assert noisy_hold <= calm_hold + 1e-9
     # the hold is timed from the reach: the next item comes as much later
     assert noisy.departure_s[1] - noisy.arrival_s[1] == pytest.approx(calm.departure_s[1] - calm.arrival_s[1],
                                                                       abs=1e-6)
