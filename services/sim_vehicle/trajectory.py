@@ -33,17 +33,11 @@ __all__ = ["AxisSmoothing", "PositionSmoothing", "TrajectoryConstraints", "max_s
 _EPS = 1e-6
 
 
-def max_speed_from_distance(jerk: float, accel: float, distance: float, final_speed: float, *,
-                            at_least_final: bool = False) -> float:
-    """The highest speed from which the vehicle brakes to ``final_speed`` within ``distance`` (PX4's law).
-
-    ``at_least_final``: never less than ``final_speed`` (PX4's TrajMath clamps it so; applied vertically
-    only for now, as the predictor does: PX4 v1.16 SITL climbed through hv_tower's via waypoint at
-    3 m/s where the law alone slows it)."""
+def max_speed_from_distance(jerk: float, accel: float, distance: float, final_speed: float) -> float:
+    """The highest speed from which the vehicle brakes to ``final_speed`` within ``distance`` (PX4's law)."""
     b = 4.0 * accel * accel / jerk
     c = -2.0 * accel * max(distance, 0.0) - final_speed * final_speed
-    v = 0.5 * (-b + math.sqrt(b * b - 4.0 * c))
-    return max(v, final_speed) if at_least_final else v
+    return 0.5 * (-b + math.sqrt(b * b - 4.0 * c))
 
 
 def max_speed_in_turn(alpha_rad: float, accel: float, radius_m: float) -> float:
@@ -284,8 +278,7 @@ class PositionSmoothing:
             a2 = math.atan2(abs(nxt[2] - target[2]), h2)
             alpha = min(max(math.pi - abs(a1 - a2), 0.0), math.pi - 1e-6)
             arrival = min(max_speed_in_turn(alpha, acc, c.z_accept_m), vel_max)
-        return min(vel_max, max_speed_from_distance(c.jerk_m_s3, acc, abs(target[2] - pz), arrival,
-                                                    at_least_final=True))
+        return min(vel_max, max_speed_from_distance(c.jerk_m_s3, acc, abs(target[2] - pz), arrival))
 
     def _l1_point(self, prev: tuple[float, float, float], target: tuple[float, float, float]
                   ) -> tuple[float, float, float]:
