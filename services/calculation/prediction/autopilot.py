@@ -91,21 +91,10 @@ trajectory and the vehicle are this close and this slow: the rest of the approac
 under SETTLE_DISTANCE_M, for a few seconds) and the vehicle's controllers are taken as converged."""
 
 
-def brake_speed(jerk: float, accel: float, distance: float, final_speed: float, *,
-                keep_final: bool = False) -> float:
-    """PX4's ``computeMaxSpeedFromDistance``: the highest speed that still brakes to ``final_speed``.
-
-    ``keep_final``: never below ``final_speed`` itself, as PX4's has it (TrajMath.hpp: "don't slow down
-    more than the end speed, even if the conservative accel ramp time requests it"); the law alone gives
-    less than ``final_speed`` near the point, so a climb through a pass-through waypoint brakes where
-    PX4 keeps its speed (hv_tower's 9 m climb through a via waypoint: PX4 at 3 m/s 0.3 m before it, the
-    law alone 1.1 s slower). Applied to the vertical axis only (a known departure): horizontally PX4 keeps
-    its speed too (solar_field's pass-through corner at 4 m/s, session 14), but with it the model rounds
-    the manoeuvre golden's two 49 degree corners 0.4-0.6 s faster than PX4, a corner error the law
-    alone hid, not yet found."""
+def brake_speed(jerk: float, accel: float, distance: float, final_speed: float) -> float:
+    """PX4's ``computeMaxSpeedFromDistance``: the highest speed that still brakes to ``final_speed``."""
     b = 4.0 * accel * accel / jerk
-    v = 0.5 * (-b + math.sqrt(b * b + 8.0 * accel * max(distance, 0.0) + 4.0 * final_speed * final_speed))
-    return v if v > final_speed or not keep_final else final_speed
+    return 0.5 * (-b + math.sqrt(b * b + 8.0 * accel * max(distance, 0.0) + 4.0 * final_speed * final_speed))
 
 
 def corner_speed(alpha_rad: float, accel: float, radius_m: float) -> float:
@@ -559,7 +548,7 @@ class _Model:
             e2 = math.atan2(abs(nxt[2] - target[2]), math.hypot(nxt[0] - target[0], nxt[1] - target[1]))
             alpha = min(max(math.pi - abs(e1 - e2), 0.0), math.pi - 1e-6)
             arrival = min(corner_speed(alpha, az, lim.nav_mc_alt_rad_m), vz_max)
-        z_speed = min(vz_max, brake_speed(lim.jerk_m_s3, az, abs(dz_t), arrival, keep_final=True))
+        z_speed = min(vz_max, brake_speed(lim.jerk_m_s3, az, abs(dz_t), arrival))
         # PositionSmoothing::_generateVelocitySetpoint: along the 3-D line to the aim point at
         # sqrt(xy^2 + z^2), the whole vector scaled down to the xy and z limits (clampToXYNorm,
         # clampToZNorm: the direction is kept, so both axes arrive together)

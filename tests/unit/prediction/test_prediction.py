@@ -509,25 +509,6 @@ def test_a_held_climb_is_reached_when_px4s_scattered_estimate_is_expected_to_ent
                                                                       abs=1e-6)
 
 
-def test_a_climb_through_a_pass_through_waypoint_keeps_its_speed() -> None:
-    """PX4's computeMaxSpeedFromDistance never asks for less than the speed wanted at the waypoint
-    ("don't slow down more than the end speed"): on hv_tower's two 9 m climbs through a via waypoint,
-    straight on in their vertical planes, PX4 v1.16 SITL's trajectory still climbed at MPC_Z_V_AUTO_UP
-    (3 m/s) 0.3 m below the waypoint when it was reached (session 14, full-rate ULog). The brake law
-    alone slows a climb straight up through a via point to about 1 m/s there. (hv_tower's climbs also
-    move 6.7 m across, where the model's horizontal brake law, not held at the corner speed, still
-    slows the climb to 2.5 m/s: see ``brake_speed``.)"""
-    from services.calculation.prediction.autopilot import VehicleTracking, fly
-
-    lim = _limits()
-    points = np.array([[0.0, 0.0, 10.0], [0.0, 0.0, 19.0], [0.0, 0.0, 28.0]])
-    flown = fly(points, np.zeros(3), np.array([0.0, 0.0, 1.0]), ("inspection", "via", "inspection"), lim, 0.3,
-                lambda leg: 1.0, tracking=VehicleTracking())
-    t, ref_z, ref_vz = np.asarray(flown.t), np.asarray(flown.ref_p)[:, 2], np.asarray(flown.ref_v)[:, 2]
-    near = (t < flown.arrival_s[1]) & (ref_z > points[1, 2] - 1.0)  # the last metre below the via point
-    assert near.any() and ref_vz[near].min() >= 0.95 * lim.up_m_s, ref_vz[near].min()
-
-
 def test_a_level_leg_is_reached_as_without_the_height_scatter() -> None:
     """At the waypoint's height the estimate's 0.14 m scatter is far inside NAV_MC_ALT_RAD (0.8 m)."""
     from services.calculation.prediction.autopilot import VehicleTracking, fly
