@@ -247,6 +247,13 @@ def _lag(dt_s: float, time_constant_s: float) -> float:
     return 1.0 - math.exp(-dt_s / time_constant_s) if time_constant_s > 0.0 else 1.0
 
 
+def _gauss_markov(value: float | np.ndarray, sd: float, time_constant_s: float, dt_s: float,
+                  rng: np.random.Generator, size: int | None = None) -> float | np.ndarray:
+    """One step of a first-order Gauss-Markov error of standard deviation ``sd`` (the estimate's scatter)."""
+    phi = math.exp(-dt_s / time_constant_s)
+    return phi * value + rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), size)
+
+
 def _wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -425,13 +432,12 @@ class Dynamics:
         if self._scatter_rng is None:
             return self._scatter
         af = self.airframe
-        phi = math.exp(-dt_s / ESTIMATE_SCATTER_TIME_CONSTANT_S)
         sd = af.estimate_scatter_settled_xy_m if settled else af.estimate_scatter_xy_m
         if settled and not self._was_settled:  # a calm estimate from the landing's start
             self._scatter[0:2] *= sd / max(af.estimate_scatter_xy_m, 1e-9)
         self._was_settled = settled
-        noise = self._scatter_rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi), 2)
-        self._scatter[0:2] = phi * self._scatter[0:2] + noise
+        self._scatter[0:2] = _gauss_markov(self._scatter[0:2], sd, ESTIMATE_SCATTER_TIME_CONSTANT_S, dt_s,
+                                           self._scatter_rng, 2)
         return self._scatter
 
     def estimated_down_m(self) -> float:
@@ -441,10 +447,8 @@ class Dynamics:
     def _drift_height_error(self, dt_s: float) -> None:
         if self._height_rng is None:
             return
-        sd = self.airframe.estimate_scatter_z_m
-        phi = math.exp(-dt_s / ESTIMATE_SCATTER_Z_TIME_CONSTANT_S)
-        self._height_error_m = phi * self._height_error_m + float(
-            self._height_rng.normal(0.0, sd * math.sqrt(1.0 - phi * phi)))
+        sd, tau = self.airframe.estimate_scatter_z_m, ESTIMATE_SCATTER_Z_TIME_CONSTANT_S
+        self._height_error_m = float(_gauss_markov(self._height_error_m, sd, tau, dt_s, self._height_rng))
 
     # ------------------------------------------------------------------ physics
     def step(self, setpoint: Setpoint | None, dt_s: float) -> None:

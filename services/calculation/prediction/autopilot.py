@@ -850,7 +850,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         still_since, checked = math.inf, m.t  # since when the vehicle has been at rest outside the radius
         # PX4 decides on its estimate, which scatters about the vehicle: a held waypoint is reached at the
         # expected time its estimate first enters the region, the integral of the chance that it has not
-        # yet (``outside``, the estimate's offset taken as constant over a leg: it drifts over ~10 s)
+        # yet (``outside``, the estimate's offset taken as constant over a leg: correlation 0.9 after 1 s)
         noisy = sigma_z > 0.0 and (inspection or hold_s[i] > 0.0)
         arrival, outside, converged_at = m.t, 1.0, math.inf
         while not reached(target, radius) and m.t < deadline:
