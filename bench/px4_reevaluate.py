@@ -9,12 +9,16 @@ plan it was flown with are predicted again with the parameters read from that PX
 the holds its mission carried (NAV_WAYPOINT param 1 of ``mission.plan``) and the heading PX4 stood at
 when it armed (from its ULog, when kept), and the recording is
 evaluated against that prediction as ``bench/prediction.py`` evaluates it. Prints one row per flight and
-the mean RMS; never fails on a figure.
+the mean RMS, then PX4's own run-to-run spread for every pair of kept flights that flew the same mission
+file (``mission.plan`` byte for byte: the holds depend on the model a plan was made with, so flights from
+different sessions are often different missions); never fails on a figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import itertools
 import json
 import shutil
 import sys
@@ -33,6 +37,8 @@ from shared.errors import InputError
 from shared.files import write_files_atomically
 from shared.mavlink.commands import MavCmd
 from shared.messages.plan import FlightPlan, MeasurementPlan
+
+from prediction import run_spread  # bench/prediction.py, beside this script
 
 LIFTOFF_M = 1.0  # as bench/prediction.py
 
@@ -77,8 +83,11 @@ def main() -> int:
     args = parser.parse_args()
     print(f"  {'mission':18s} {'run':5s} {'dur_err':>8s} {'rms_3d':>7s} {'offset':>7s}", flush=True)
     rms = []
+    same_mission: dict[tuple[str, str], list[Path]] = {}
     for folder in map(Path, args.folders):
         for flight in sorted(folder.glob("run*/*/flight.mcap")):
+            digest = hashlib.sha256((flight.parent / "prediction" / "mission.plan").read_bytes()).hexdigest()
+            same_mission.setdefault((flight.parent.name, digest), []).append(flight.parent)
             row = reevaluate(flight.parent)
             name, run = flight.parent.name, flight.parent.parent.name
             if isinstance(row, str):
@@ -88,6 +97,11 @@ def main() -> int:
             print(f"  {name:18s} {run:5s} {row[0]:+7.2f}% {row[1]:6.2f}m {row[2]:+6.2f}s", flush=True)
     if rms:
         print(f"  {len(rms)} flights: mean 3-D RMS {np.mean(rms):.2f} m, median {np.median(rms):.2f} m")
+    for (name, _), flights in sorted(same_mission.items()):
+        for a, b in itertools.combinations(flights, 2):
+            spread_pct, spread_m = run_spread(a / "flight.mcap", b / "flight.mcap", a / "prediction")
+            print(f"  {name:18s} PX4 run-to-run spread {b.parent} vs {a.parent}: duration {spread_pct:+.2f} %, "
+                  f"3-D RMS {spread_m:.2f} m", flush=True)
     return 0
 
 

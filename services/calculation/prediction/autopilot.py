@@ -767,6 +767,12 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         return (math.dist(m.vehicle(), target) <= CAPTURE_TOLERANCE_M
                 and math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) < CAPTURE_SPEED_M_S)
 
+    def settle_from(since: float, converged_at: float) -> float:
+        """The hold :func:`converge` finds from ``since`` for a vehicle converged at ``converged_at``
+        (``inf``: not yet, so the longest)."""
+        done = min(max(converged_at, since + MIN_SETTLE_S), since + MAX_SETTLE_S)
+        return SETTLE_STEP_S * math.ceil((done - since) / SETTLE_STEP_S - 1e-6)
+
     def converge(target: tuple[float, float, float], yaw: float, leg: int, since: float,
                  converged_at: float = math.inf) -> float:
         """Hold ``target`` until the vehicle is within CAPTURE_TOLERANCE_M of it and slower than
@@ -776,7 +782,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         start = since
         done = max(converged_at, start + MIN_SETTLE_S)
         if m.t >= done - 1e-9:
-            return SETTLE_STEP_S * math.ceil((min(done, start + MAX_SETTLE_S) - start) / SETTLE_STEP_S - 1e-6)
+            return settle_from(start, converged_at)
         while m.t - start < MAX_SETTLE_S and m.t < deadline:
             if m.t - start >= MIN_SETTLE_S - 1e-9 and converged(target):
                 break
@@ -877,11 +883,11 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             # the vehicle holds the waypoint as it would once reached (a held waypoint's setpoint does not
             # change when it is reached), so the flight is the same and only the hold's start moves. The
             # expectation is known once the estimate is inside for certain, or once the hold that follows
-            # the reach (when known) would be over: what is left of it then comes too late to matter
-            if inspection:
-                follows = float(settle_s[i]) if settle_s is not None else math.inf
-            else:
-                follows = NAVIGATOR_CYCLE_S + float(hold_s[i])
+            # the reach would be over: what is left of it then comes too late to matter. A capture's hold
+            # not given is the one converge will find from the reach (on a climb of a few metres the reach
+            # stays uncertain for longer than that hold: waiting it out would fly a longer hold than the
+            # one written into the mission)
+            follows = NAVIGATOR_CYCLE_S + float(hold_s[i])
             expected = arrival
             while True:
                 if converged_at == math.inf and converged(target):
@@ -890,6 +896,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 # cycles would end it at the next one, half a cycle late on average (counted back from the
                 # model's clock, on whose sums the holds' ends are compared)
                 arrival = m.t - CYCLE_S * round((m.t - expected) / CYCLE_S)
+                if inspection:
+                    follows = float(settle_s[i]) if settle_s is not None else settle_from(arrival, converged_at)
                 outside = min(outside, 1.0 - inside_share(target, radius))
                 if outside <= ACCEPTANCE_CERTAIN or m.t >= arrival + follows - 1e-9 or m.t >= deadline:
                     break

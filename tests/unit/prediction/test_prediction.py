@@ -509,6 +509,25 @@ def test_a_held_climb_is_reached_when_px4s_scattered_estimate_is_expected_to_ent
                                                                       abs=1e-6)
 
 
+@pytest.mark.parametrize("step_m", [2.76, -2.76, 1.2])
+def test_the_predicted_flight_is_the_flight_of_the_holds_it_writes(step_m) -> None:
+    """A prediction that finds each capture's hold itself (``settle_s=None``) writes those holds into the
+    mission (param 1 of NAV_WAYPOINT); the vehicle then flies the holds as written, timed from its reach.
+    Predicting again with the holds it wrote must give the same flight: the prediction is of the mission
+    that is uploaded, not of a longer one. A reach on PX4's scattered height estimate stays uncertain for a
+    while after the vehicle arrives, longer than a short hold on a climb of a few metres (cell_tower's
+    2.76 m steps up a mast): waiting out that uncertainty must not lengthen the hold."""
+    n = 6
+    positions = np.array([[0.0, 0.0, 0.0]] + [[5.0, 0.0, 10.0 + k * step_m] for k in range(n)]
+                         + [[0.0, 0.0, 0.0]])
+    r = Route(positions, np.zeros(n + 2), np.zeros(n + 2), ("takeoff",) + ("inspection",) * n + ("landing",))
+    found, _, _ = pred.predict_route(r, vehicle="px4_sih_quadx", track=True)
+    again, _, _ = pred.predict_route(r, vehicle="px4_sih_quadx", track=True, settle_s=found.settle_s)
+    assert all(s >= MIN_SETTLE_S for s in found.settle_s[1:-1])  # (holds were found)
+    assert again.arrival_s == pytest.approx(found.arrival_s, abs=1e-6)
+    assert again.departure_s == pytest.approx(found.departure_s, abs=1e-6)
+
+
 def test_a_level_leg_is_reached_as_without_the_height_scatter() -> None:
     """At the waypoint's height the estimate's 0.14 m scatter is far inside NAV_MC_ALT_RAD (0.8 m)."""
     from services.calculation.prediction.autopilot import VehicleTracking, fly
