@@ -29,6 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from prediction import run_spread  # type: ignore[import-not-found]  # bench/prediction.py, beside it
+
 from services.calculation.prediction import GuidanceParams, predict
 from services.calculation.prediction.outputs import prediction_files
 from services.drone_interface.evaluation import evaluate
@@ -37,8 +39,6 @@ from shared.errors import InputError
 from shared.files import write_files_atomically
 from shared.mavlink.commands import MavCmd
 from shared.messages.plan import FlightPlan, MeasurementPlan
-
-from prediction import run_spread  # bench/prediction.py, beside this script
 
 LIFTOFF_M = 1.0  # as bench/prediction.py
 
@@ -100,8 +100,8 @@ def main() -> int:
     for (name, _), flights in sorted(same_mission.items()):
         for a, b in itertools.combinations(flights, 2):
             spread_pct, spread_m = run_spread(a / "flight.mcap", b / "flight.mcap", a / "prediction")
-            print(f"  {name:18s} PX4 run-to-run spread {b.parent} vs {a.parent}: duration {spread_pct:+.2f} %, "
-                  f"3-D RMS {spread_m:.2f} m", flush=True)
+            print(f"  {name:18s} PX4 run-to-run spread {b.parent} vs {a.parent}: "
+                  f"duration {spread_pct:+.2f} %, 3-D RMS {spread_m:.2f} m", flush=True)
     return 0
 
 

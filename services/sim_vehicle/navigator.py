@@ -38,15 +38,17 @@ from services.sim_vehicle.mission_items import FRAME, MissionItem
 from services.sim_vehicle.params import ParamTable
 from shared.mavlink.camera import camera_number
 from shared.mavlink.commands import MavCmd
-from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, descent_velocity_bound
+from shared.px4_math import (
+    MAG_ALIGN_HEIGHT_M,
+    MAG_ALIGN_SETTLE_S,
+    NAVIGATOR_PERIOD_S,
+    descent_velocity_bound,
+    held_s,
+)
 
 MISSION_CHECK_S = 0.1
 """PX4 checks an uploaded mission a little after the upload: measured on v1.16 SITL, 0.1 s for 527 items,
 until then MISSION_START is denied ("Mission start denied! No valid mission")."""
-NAVIGATOR_CYCLE_S = 0.05
-"""PX4's navigator period (navigator_main.cpp: 20 Hz). An item after a completed one starts in the
-navigator's next cycle: measured on PX4 v1.16 SITL, an inspection waypoint (hold, captures, delay) takes
-0.048 s more than its two holds (median of hv_tower's 89)."""
 
 __all__ = [
     "ACK",
@@ -176,6 +178,7 @@ class _ItemProgress:
     target_ned_m: tuple[float, float, float] | None = None
     yaw_rad: float | None = None
     settled: bool = False  # a landing begun at rest above its point: the estimate keeps close (see Setpoint)
+    started_s: float = math.nan  # when the item became current: PX4's navigator cycles count from there
 
 
 @dataclass(slots=True)
@@ -246,6 +249,7 @@ class Navigator:
         self.gimbal_yaw_deg = 0.0
         self.last_gcs_heartbeat_s: float | None = None
         self.now_s = 0.0
+        self._tick_s = 0.0
         self._item = _ItemProgress()
         self._rtl = _Rtl()
         self._hold_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -701,6 +705,7 @@ class Navigator:
     def step(self, now_s: float, dt_s: float) -> Setpoint | None:
         """Advance the navigator to *now_s* and return the setpoint for the position controller."""
         self.now_s = now_s
+        self._tick_s = dt_s
         self.dyn.set_limits(self.limits())
         self._check_failsafes()
         if not self.armed:
@@ -918,8 +923,8 @@ class Navigator:
         if c == MavCmd.NAV_DELAY:
             if st.phase == "fly":
                 st.phase = "hold"
-                # the delay starts a navigator cycle after the item before it completed
-                st.hold_until_s = self.now_s + NAVIGATOR_CYCLE_S + max(item.param1, 0.0)
+                # the delay starts in the navigator cycle the item before it completed in
+                st.hold_until_s = self._hold_end(item.param1)
                 if self._previous_target_ned_m is None:
                     self._enter_hold_keep_mode()
                 # else: keep holding the waypoint just reached, with its heading (PX4 leaves the
@@ -971,6 +976,7 @@ class Navigator:
         st = self._item
         p = self.dyn.position_ned_m
         if st.target_ned_m is None:
+            st.started_s = self.now_s
             st.target_ned_m = self.item_ned_m(item)
             if item.command == MavCmd.NAV_TAKEOFF:
                 st.target_ned_m = (float(p[0]), float(p[1]), st.target_ned_m[2])
@@ -991,9 +997,10 @@ class Navigator:
             yaw_sp = self._yaw_to(tn, te) if st.yaw_rad is None else st.yaw_rad
             if self._yaw_override is not None and st.yaw_rad is None:
                 yaw_sp = self._yaw_override
-            if horizontal <= radius and vertical <= self.params["NAV_MC_ALT_RAD"]:
+            if (horizontal <= radius and vertical <= self.params["NAV_MC_ALT_RAD"]
+                    and (self._passes_through(item) or self._on_navigator_cycle(st))):
                 st.phase = "yaw" if st.yaw_rad is not None and not self._yaw_accepted(st.yaw_rad) else "hold"
-                st.hold_until_s = self.now_s + (item.param1 if item.command != MavCmd.NAV_TAKEOFF else 0.0)
+                st.hold_until_s = self._hold_end(item.param1 if item.command != MavCmd.NAV_TAKEOFF else 0.0)
                 self._hold_ned_m = (tn, te, td)
                 self._hold_yaw = st.yaw_rad
                 self._previous_target_ned_m = (tn, te, td)
@@ -1020,6 +1027,22 @@ class Navigator:
                 return None  # PX4 takes up the next item in the same navigator cycle
             return Setpoint((tn, te, td), yaw_rad=st.yaw_rad)
         return Setpoint((tn, te, td))
+
+    def _on_navigator_cycle(self, st: _ItemProgress) -> bool:
+        """Whether PX4's navigator runs in this tick (the tick nearest each of its cycles, which fall every
+        NAVIGATOR_PERIOD_S from the cycle that took the item up): it sees a waypoint where it stops reached
+        only then, up to a cycle after its estimate entered. (A waypoint flown through is switched on the
+        first tick inside, as the predictor does.)"""
+        half = self._tick_s / 2.0
+        since = self.now_s - st.started_s
+        return (math.floor((since + half) / NAVIGATOR_PERIOD_S + 1e-9)
+                > math.floor((since - half) / NAVIGATOR_PERIOD_S + 1e-9)) or since < half
+
+    def _hold_end(self, hold_s: float) -> float:
+        """When a timed item of ``hold_s`` started now ends: as long as PX4 holds it
+        (:func:`shared.px4_math.held_s`), on the nearest tick."""
+        tick = self._tick_s
+        return self.now_s + (tick * round(held_s(hold_s) / tick) if tick > 0.0 else held_s(hold_s))
 
     def _align_heading(self) -> None:
         """EKF2's in-flight heading alignment: on the ground and below MAG_ALIGN_HEIGHT_M its heading is

@@ -59,16 +59,12 @@ from services.calculation.prediction.apm import GRAVITY_M_S2
 from shared.errors import InputError
 from shared.geodesy import as_xyz
 from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
-from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, constrain_xy
+from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, NAVIGATOR_PERIOD_S, constrain_xy, held_s
 
-__all__ = ["CYCLE_S", "NAVIGATOR_CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
+__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly", "px4_hold_s"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
-NAVIGATOR_CYCLE_S = 0.05
-"""PX4's navigator runs at 20 Hz (navigator_main.cpp: ``orb_set_interval(_local_pos_sub, 50)``): an item
-after a completed one starts a navigator cycle later. Measured on PX4 v1.16 SITL: each inspection
-waypoint (waypoint, captures, delay) took 0.048 s more than its holds (median of hv_tower's 89)."""
 MIN_THRUST_G = 0.2
 """The least upward specific thrust the vehicle is given, in g (PX4 keeps MPC_THR_MIN in the air)."""
 STALL_S = 60.0
@@ -714,6 +710,12 @@ class _Model:
             self._record(leg, "hold")
 
 
+def px4_hold_s(hold_s: float) -> float:
+    """How long PX4 holds a timed item of ``hold_s`` (:func:`shared.px4_math.held_s`: whole navigator
+    cycles), on the model's nearest cycle (a hold starts on one)."""
+    return CYCLE_S * round(held_s(hold_s) / CYCLE_S)
+
+
 def _yaw_error(a: float, b: float) -> float:
     return abs((a - b + 180.0) % 360.0 - 180.0)
 
@@ -859,6 +861,13 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         # yet (``outside``, the estimate's offset taken as constant over a leg: correlation 0.9 after 1 s)
         noisy = sigma_z > 0.0 and (inspection or hold_s[i] > 0.0)
         arrival, outside, converged_at = m.t, 1.0, math.inf
+        # PX4 sees the reach on its navigator's next cycle, half a cycle later on average, unless the
+        # waypoint is inside already when it becomes current (the chance it is not: ``late``). Timed
+        # here for a held waypoint, whose setpoint stays where it is meanwhile; a waypoint flown through
+        # is left on the model's first cycle inside (PX4: on its navigator's next)
+        held = inspection or hold_s[i] > 0.0
+        late = 0.0 if not held else 1.0 - (inside_share(target, radius) if noisy
+                                             else float(reached(target, radius)))
         while not reached(target, radius) and m.t < deadline:
             before = m.t
             if noisy:
@@ -887,8 +896,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             # not given is the one converge will find from the reach (on a climb of a few metres the reach
             # stays uncertain for longer than that hold: waiting it out would fly a longer hold than the
             # one written into the mission)
-            follows = NAVIGATOR_CYCLE_S + float(hold_s[i])
-            expected = arrival
+            follows = px4_hold_s(float(hold_s[i]))
+            expected = arrival + late * NAVIGATOR_PERIOD_S / 2.0
             while True:
                 if converged_at == math.inf and converged(target):
                     converged_at = m.t
@@ -897,14 +906,15 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 # model's clock, on whose sums the holds' ends are compared)
                 arrival = m.t - CYCLE_S * round((m.t - expected) / CYCLE_S)
                 if inspection:
-                    follows = float(settle_s[i]) if settle_s is not None else settle_from(arrival, converged_at)
+                    follows = px4_hold_s(float(settle_s[i]) if settle_s is not None
+                                         else settle_from(arrival, converged_at))
                 outside = min(outside, 1.0 - inside_share(target, radius))
                 if outside <= ACCEPTANCE_CERTAIN or m.t >= arrival + follows - 1e-9 or m.t >= deadline:
                     break
                 expected += outside * CYCLE_S
                 m.cycle(target, None, None, yaw, i - 1, "hold")
         else:
-            arrival = m.t
+            arrival = m.t + CYCLE_S * round(late * NAVIGATOR_PERIOD_S / 2.0 / CYCLE_S)
         out.arrival_s.append(arrival)
         previous = target
         completed = arrival  # the waypoint item (its position, its own hold, its yaw)
@@ -913,17 +923,17 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 settle = float(settle_s[i])
             else:
                 settle = converge(target, yaw, i - 1, arrival, converged_at)
-            hold(target, yaw, arrival + settle, i - 1)
+            hold(target, yaw, arrival + px4_hold_s(settle), i - 1)
             out.settle_s[i] = settle
-            completed = max(m.t, arrival + settle)
+            completed = max(m.t, arrival + px4_hold_s(settle))
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t >= m.heading_good_s:
             # (before EKF2's in-flight heading alignment PX4 accepts any yaw: the turn goes on meanwhile)
             settle_yaw(target, yaw, i - 1, radius)
             completed = m.t
             passes = False
         if not passes and hold_s[i] > 0.0:
-            # the delay item starts one navigator cycle after the waypoint item completes
-            hold(target, yaw, completed + NAVIGATOR_CYCLE_S + float(hold_s[i]), i - 1)
+            # the delay item starts in the navigator cycle the waypoint item completes in
+            hold(target, yaw, completed + px4_hold_s(float(hold_s[i])), i - 1)
         out.departure_s.append(m.t)
         if progress is not None and i % 20 == 0:
             progress(0.3 * i / max(n - 1, 1), f"autopilot model: waypoint {i}/{n - 1}")

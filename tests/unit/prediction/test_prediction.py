@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 import services.calculation.prediction as pred
 from services.calculation.prediction.apm import CATALOG, GRAVITY_M_S2
 from services.calculation.prediction.assess import _last_fitting
-from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, NAVIGATOR_CYCLE_S, brake_speed
+from services.calculation.prediction.autopilot import CYCLE_S, MIN_SETTLE_S, brake_speed
 from services.calculation.prediction.guidance import GuidanceParams
 from services.calculation.prediction.instructions import THRUST_RESERVE_FRACTION, Route
 from services.calculation.prediction.integrate import FLAG_ROTOR_SPEED
@@ -74,14 +74,16 @@ def test_short_leg_never_reaches_cruise_and_still_ends_at_rest() -> None:
 
 
 def test_hover_thrust_is_weight_and_rotor_speed_follows() -> None:
-    _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 5]))
+    _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 20]))
     assert_allclose(s.thrust_n, QUAD.mass_kg * GRAVITY_M_S2, rtol=1e-12)
     assert_allclose(s.rotor_speed_rad_s, math.sqrt(QUAD.weight_n / (4 * QUAD.thrust_coefficient_n_s2)),
                     rtol=1e-12)
     assert_allclose(s.roll_deg, 0.0, atol=1e-12)
-    # at rest on an inspection waypoint: accepted at once, its own hold is the shortest (MIN_SETTLE_S);
-    # the delay starts a navigator cycle after that
-    assert_allclose(s.t_s[-1], MIN_SETTLE_S + 5.0 + NAVIGATOR_CYCLE_S, atol=1e-9)
+    # at rest on an inspection waypoint: accepted at once, its own hold is the shortest (MIN_SETTLE_S),
+    # the delay follows in the same navigator cycle; each as long as PX4 v1.16 SITL held it (measured on
+    # its clock: a 0.5 s hold 0.504 s, a 20 s NAV_DELAY 20.016-20.020 s), on the model's nearest cycle
+    assert MIN_SETTLE_S == 0.5
+    assert_allclose(s.t_s[-1], 0.504 + 20.018, atol=CYCLE_S)
 
 
 def test_steady_tilt_under_known_wind_and_friction() -> None:
@@ -349,10 +351,10 @@ def test_gusts_are_seeded_and_reproducible() -> None:
 
 def test_hover_power_matches_the_catalog_calibration() -> None:
     for apm in CATALOG.values():
-        _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 60]), apm=apm, dt=0.1)
+        _, s, _ = run(route([[0, 0, 10], [0, 0, 10]], holds=[0, 20]), apm=apm, dt=0.1)
         assert_allclose(s.power_w, apm.hover_power_w(), rtol=1e-6)
         assert_allclose(s.energy_wh[-1], apm.hover_power_w() * s.t_s[-1] / 3600, rtol=1e-6)
-        assert_allclose(s.t_s[-1], MIN_SETTLE_S + 60 + NAVIGATOR_CYCLE_S, atol=1e-9)
+        assert_allclose(s.t_s[-1], 0.504 + 20.018, atol=CYCLE_S)  # as PX4 held them (above)
 
 
 def test_px4_names_round_trip() -> None:
@@ -479,8 +481,9 @@ def test_a_held_climb_is_reached_when_px4s_scattered_estimate_is_expected_to_ent
     e ~ N(0, sigma^2), must be within NAV_MC_ALT_RAD. Checked by Monte Carlo on the same vehicle's track
     without the scatter (a held waypoint's setpoint is the same before and after it is reached, so the
     track does not depend on when): per drawn e, the first cycle at which the vehicle's height plus e is
-    inside; the model's reach time is their mean. On a short climb the trajectory brakes while the
-    estimate crosses the region's edge, so the mean comes later than the reach without scatter."""
+    inside, seen on PX4's navigator's next cycle; the model's reach time is their mean. On a short climb
+    the trajectory brakes while the estimate crosses the region's edge, so the mean comes later than the
+    reach without scatter."""
     from services.calculation.prediction.autopilot import VehicleTracking, fly
 
     lim, sigma = _limits(), 0.14
@@ -494,7 +497,11 @@ def test_a_held_climb_is_reached_when_px4s_scattered_estimate_is_expected_to_ent
     e = np.random.default_rng(7).normal(0.0, sigma, 20_000)
     inside = (np.abs(points[1, 2] - z[None, :] - e[:, None]) <= lim.nav_mc_alt_rad_m) & (xy[None, :] <= 1.6)
     assert inside.any(axis=1).all()
-    expected = float(np.mean(t[np.argmax(inside, axis=1)]))
+    # PX4's navigator sees it on its first cycle after (every 50.47 ms from the one that took the waypoint
+    # up, measured: shared.px4_math.NAVIGATOR_PERIOD_S)
+    start, period = calm.departure_s[0], 0.05047
+    entered = t[np.argmax(inside, axis=1)]
+    expected = float(np.mean(start + period * np.ceil((entered - start) / period - 1e-9)))
     assert noisy.arrival_s[1] == pytest.approx(expected, abs=CYCLE_S / 2 + 0.005)  # on the nearest cycle
     if dz > 0:  # a climb crosses the region's edge braking, at 0.4 m/s: a late estimate costs more than an
         # early one gains (the descent crosses it at 0.5-0.7 m/s, where the difference is a few ms)

@@ -71,6 +71,9 @@ def test_leg_by_leg_the_prediction_keeps_px4s_pace(golden_and_prediction) -> Non
             short.append(model[wp] - px4_s)
     assert len(errors) >= 80 and len(short) >= 60
     assert np.max(np.abs(short)) <= 0.2, sorted(short)[:3] + sorted(short)[-3:]
+    # and in sum: PX4 holds each item whole navigator cycles with no cycle between items (4.536 s for
+    # hv_tower's 2.5 s hold and 2 s delay); a cycle per item would add up to seconds over the 86 legs
+    assert abs(np.sum(short)) <= 0.3, (np.sum(short), np.median(short))
     assert np.max(np.abs(errors)) <= 2.5, sorted(errors)[:3] + sorted(errors)[-3:]
 
 

@@ -353,9 +353,12 @@ def test_the_estimates_scatter_slows_a_climb_as_px4s_time_stretch_does() -> None
 def test_a_waypoint_is_reached_when_the_height_estimate_is_within_nav_mc_alt_rad() -> None:
     """PX4's navigator decides on its estimate (MissionBlock::is_mission_item_reached_or_completed on the
     global position), whose height drifts about the vehicle's (SIH: SD 0.14 m). On a 1.15 m climb with a
-    hold, each drawn error makes the waypoint come at another time, always the first tick at which the
-    estimated height (not the vehicle's) is within NAV_MC_ALT_RAD; without the scatter every seed is the
+    hold, each drawn error makes the waypoint come at another time, always when the estimated height (not
+    the vehicle's) is within NAV_MC_ALT_RAD, seen on the navigator's first cycle after it came inside (PX4's
+    navigator runs every 50.47 ms from the cycle that took the waypoint up, measured on v1.16 SITL: it saw
+    vertical legs reached 0-48 ms after its estimate entered); without the scatter every seed is the
     same."""
+    period = 0.05047
     radius_z = 0.8  # NAV_MC_ALT_RAD's default
 
     def reach(seed: int, scatter: float) -> float:
@@ -374,7 +377,14 @@ def test_a_waypoint_is_reached_when_the_height_estimate_is_within_nav_mc_alt_rad
             assert nav.now_s - start < 20.0, "never reached"
             inside.append(abs(target_down - nav.dyn.estimated_down_m()) <= radius_z)
             _run(nav, DT)
-        assert inside[-1] and not any(inside[:-1])  # reached at the estimate's first tick inside
+        # inside[j] is what the navigator sees in its step at start + (j + 1) DT; it decides only in the
+        # ticks nearest its cycles: reached in the first of those that sees the estimate inside
+        def on_cycle(j: int) -> bool:
+            t = (j + 1) * DT
+            return abs(t - period * round(t / period)) <= DT / 2 + 1e-9
+
+        assert inside[-1] and on_cycle(len(inside) - 1)
+        assert not any(inside[j] and on_cycle(j) for j in range(len(inside) - 1))
         return nav.now_s - start
 
     calm = {reach(seed, 0.0) for seed in range(3)}

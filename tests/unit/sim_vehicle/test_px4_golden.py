@@ -7,9 +7,16 @@ or within PX4's own spread between two flights of the mission where that is larg
 from __future__ import annotations
 
 import pytest
-from px4_golden import compare, load_golden, manoeuvre_misses, model_manoeuvre_durations, sih_flight
+from px4_golden import (
+    compare,
+    load_golden,
+    manoeuvre_misses,
+    model_manoeuvre_durations,
+    px4_manoeuvre_durations,
+    sih_flight,
+)
 
-from services.drone_interface.legs import waypoint_starts
+from services.drone_interface.legs import manoeuvres, waypoint_starts
 from services.sim_vehicle.offline import OfflineFlight
 from shared.geodesy import LocalFrame
 
@@ -48,3 +55,19 @@ def test_manoeuvre_by_manoeuvre_the_simulated_vehicle_keeps_px4s_time() -> None:
     model = model_manoeuvre_durations(golden.plan, flight.t_s, frame.geodetic_to_enu(flight.geodetic),
                                       waypoint_starts(golden.mission, flight.item_started_s()))
     assert manoeuvre_misses(golden, model, truth=True) == []
+
+
+def test_the_simulated_vehicle_keeps_px4s_time_over_hv_towers_short_inspection_legs() -> None:
+    """hv_tower's 1 m inspection legs are accepted at once (all hold, no lottery: 4.536 s each in both of
+    PX4's flights, its 2.5 s hold and 2 s delay in whole navigator cycles, none between items): the simulated
+    vehicle's sum over them within 0.3 s of PX4's, where one navigator cycle per item would add 4 s."""
+    golden = load_golden("hv_tower")
+    flight, frame = _flown(golden)
+    model = model_manoeuvre_durations(golden.plan, flight.t_s, frame.geodetic_to_enu(flight.geodetic),
+                                      waypoint_starts(golden.mission, flight.item_started_s()))
+    px4 = px4_manoeuvre_durations(golden, truth=True)
+    names = manoeuvres(golden.plan)
+    short = [model[w] - px4[w] for w in px4 if names[w] == "short leg" and w in model
+             and golden.plan.waypoints[w].role == "inspection"]
+    assert len(short) >= 60
+    assert abs(sum(short)) <= 0.3, (sum(short), sorted(short)[len(short) // 2])
