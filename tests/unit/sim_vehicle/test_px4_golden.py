@@ -20,12 +20,10 @@ from services.drone_interface.legs import manoeuvres, waypoint_starts
 from services.sim_vehicle.offline import OfflineFlight
 from shared.geodesy import LocalFrame
 
-# hv_tower meets issue 13's targets. oblique_cylinder does not yet: its 1.15 m vertical legs are accepted
-# when PX4's height estimate (which lags 0.3-0.4 m in a slow climb and wanders 0.33 m RMS) comes within
-# NAV_MC_ALT_RAD, a crossing neither model predicts to better than a second; both stay within twice
-# PX4's own spread between its two flights there (measured 2.8-2.9 m against 1.9-2.2 m), which still
-# catches the errors of before (36.8 m).
-SLACK = {"hv_tower": 1.0, "oblique_cylinder": 2.0, "manoeuvres": 1.0}
+# Every golden within issue 13's targets or PX4's own spread between its two flights (oblique_cylinder:
+# 1.94 m). Until session 15 oblique_cylinder needed twice that spread (prediction 1.98 m, sim 3.29 m);
+# with PX4's navigator cycle modelled it is 1.30 m and 1.40 m.
+SLACK = {"hv_tower": 1.0, "oblique_cylinder": 1.0, "manoeuvres": 1.0}
 
 
 def _flown(golden) -> tuple[OfflineFlight, LocalFrame]:  # type: ignore[no-untyped-def]
