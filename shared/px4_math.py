@@ -30,12 +30,14 @@ on the estimate's 8 ms samples, over 383 vertical legs of three examples), or in
 current in when it is inside already."""
 
 
-def held_s(hold_s: float) -> float:
+def held_s(hold_s: float, step_s: float = 0.0) -> float:
     """How long PX4 holds a timed mission item of ``hold_s`` seconds: whole navigator cycles
-    (:data:`NAVIGATOR_PERIOD_S`) until at least that long has passed."""
+    (:data:`NAVIGATOR_PERIOD_S`) until at least that long has passed; on the nearest multiple of
+    ``step_s`` when given (a model's clock, on which the hold starts)."""
     if not hold_s > 0.0:  # (a NaN param 1 holds nothing, as PX4's comparison with it never waits)
         return 0.0
-    return NAVIGATOR_PERIOD_S * math.ceil(hold_s / NAVIGATOR_PERIOD_S - 1e-6)
+    held = NAVIGATOR_PERIOD_S * math.ceil(hold_s / NAVIGATOR_PERIOD_S - 1e-6)
+    return step_s * round(held / step_s) if step_s > 0.0 else held
 
 
 def descent_velocity_bound(mpc_z_vel_max_dn: float, mpc_z_v_auto_dn: float) -> float:

@@ -1041,8 +1041,7 @@ class Navigator:
     def _hold_end(self, hold_s: float) -> float:
         """When a timed item of ``hold_s`` started now ends: as long as PX4 holds it
         (:func:`shared.px4_math.held_s`), on the nearest tick."""
-        tick = self._tick_s
-        return self.now_s + (tick * round(held_s(hold_s) / tick) if tick > 0.0 else held_s(hold_s))
+        return self.now_s + held_s(hold_s, self._tick_s)
 
     def _align_heading(self) -> None:
         """EKF2's in-flight heading alignment: on the ground and below MAG_ALIGN_HEIGHT_M its heading is

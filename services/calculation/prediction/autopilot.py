@@ -61,7 +61,7 @@ from shared.geodesy import as_xyz
 from shared.mavlink.translation import CAPTURE_TOLERANCE_M, inspection_acceptance_radius_m
 from shared.px4_math import MAG_ALIGN_HEIGHT_M, MAG_ALIGN_SETTLE_S, NAVIGATOR_PERIOD_S, constrain_xy, held_s
 
-__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly", "px4_hold_s"]
+__all__ = ["CYCLE_S", "AutopilotLimits", "Flown", "VehicleTracking", "fly"]
 
 CYCLE_S = 0.02
 """Position-control cycle of the model (s)."""
@@ -710,12 +710,6 @@ class _Model:
             self._record(leg, "hold")
 
 
-def px4_hold_s(hold_s: float) -> float:
-    """How long PX4 holds a timed item of ``hold_s`` (:func:`shared.px4_math.held_s`: whole navigator
-    cycles), on the model's nearest cycle (a hold starts on one)."""
-    return CYCLE_S * round(held_s(hold_s) / CYCLE_S)
-
-
 def _yaw_error(a: float, b: float) -> float:
     return abs((a - b + 180.0) % 360.0 - 180.0)
 
@@ -859,13 +853,13 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
         # PX4 decides on its estimate, which scatters about the vehicle: a held waypoint is reached at the
         # expected time its estimate first enters the region, the integral of the chance that it has not
         # yet (``outside``, the estimate's offset taken as constant over a leg: correlation 0.9 after 1 s)
-        noisy = sigma_z > 0.0 and (inspection or hold_s[i] > 0.0)
+        held = inspection or hold_s[i] > 0.0
+        noisy = sigma_z > 0.0 and held
         arrival, outside, converged_at = m.t, 1.0, math.inf
         # PX4 sees the reach on its navigator's next cycle, half a cycle later on average, unless the
         # waypoint is inside already when it becomes current (the chance it is not: ``late``). Timed
         # here for a held waypoint, whose setpoint stays where it is meanwhile; a waypoint flown through
         # is left on the model's first cycle inside (PX4: on its navigator's next)
-        held = inspection or hold_s[i] > 0.0
         late = 0.0 if not held else 1.0 - (inside_share(target, radius) if noisy
                                              else float(reached(target, radius)))
         while not reached(target, radius) and m.t < deadline:
@@ -896,7 +890,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             # not given is the one converge will find from the reach (on a climb of a few metres the reach
             # stays uncertain for longer than that hold: waiting it out would fly a longer hold than the
             # one written into the mission)
-            follows = px4_hold_s(float(hold_s[i]))
+            follows = held_s(float(hold_s[i]), CYCLE_S)
             expected = arrival + late * NAVIGATOR_PERIOD_S / 2.0
             while True:
                 if converged_at == math.inf and converged(target):
@@ -906,8 +900,8 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 # model's clock, on whose sums the holds' ends are compared)
                 arrival = m.t - CYCLE_S * round((m.t - expected) / CYCLE_S)
                 if inspection:
-                    follows = px4_hold_s(float(settle_s[i]) if settle_s is not None
-                                         else settle_from(arrival, converged_at))
+                    follows = held_s(float(settle_s[i]) if settle_s is not None
+                                     else settle_from(arrival, converged_at), CYCLE_S)
                 outside = min(outside, 1.0 - inside_share(target, radius))
                 if outside <= ACCEPTANCE_CERTAIN or m.t >= arrival + follows - 1e-9 or m.t >= deadline:
                     break
@@ -923,9 +917,10 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
                 settle = float(settle_s[i])
             else:
                 settle = converge(target, yaw, i - 1, arrival, converged_at)
-            hold(target, yaw, arrival + px4_hold_s(settle), i - 1)
+            held_until = arrival + held_s(settle, CYCLE_S)
+            hold(target, yaw, held_until, i - 1)
             out.settle_s[i] = settle
-            completed = max(m.t, arrival + px4_hold_s(settle))
+            completed = max(m.t, held_until)
         if _yaw_error(m.yaw, yaw) > lim.mis_yaw_err_deg and m.t >= m.heading_good_s:
             # (before EKF2's in-flight heading alignment PX4 accepts any yaw: the turn goes on meanwhile)
             settle_yaw(target, yaw, i - 1, radius)
@@ -933,7 +928,7 @@ def fly(positions: np.ndarray, yaw_deg: np.ndarray, hold_s: np.ndarray, roles: t
             passes = False
         if not passes and hold_s[i] > 0.0:
             # the delay item starts in the navigator cycle the waypoint item completes in
-            hold(target, yaw, completed + px4_hold_s(float(hold_s[i])), i - 1)
+            hold(target, yaw, completed + held_s(float(hold_s[i]), CYCLE_S), i - 1)
         out.departure_s.append(m.t)
         if progress is not None and i % 20 == 0:
             progress(0.3 * i / max(n - 1, 1), f"autopilot model: waypoint {i}/{n - 1}")
